@@ -1,0 +1,27 @@
+"""granograph: statistical mechanics of static granular packings.
+
+Pipeline: ``Packing -> ContactNetwork -> VoidGraph -> HeightField -> stresses,
+clusters -> ensemble statistics``. See ``docs/`` and DESIGN conventions in
+``docs/conventions.md``.
+"""
+from importlib.metadata import PackageNotFoundError, version as _version
+
+from .box import Box
+from .contacts import ContactNetwork, contacts, find_pairs
+from .errors import (ClosureWarning, ConvergenceError, FormatError, GranographError, PrecisionWarning,
+                     TopologyError, ValidationError)
+from .packing import Packing
+from .potentials import DEFAULT_POTENTIAL, POTENTIALS
+
+try:
+    __version__ = _version("granograph")
+except PackageNotFoundError:  # running from a source tree without installation
+    __version__ = "0.0.0+unknown"
+
+load = Packing.load
+
+__all__ = [
+    "Box", "Packing", "ContactNetwork", "contacts", "find_pairs", "load",
+    "GranographError", "ValidationError", "FormatError", "ConvergenceError", "TopologyError",
+    "PrecisionWarning", "ClosureWarning", "POTENTIALS", "DEFAULT_POTENTIAL", "__version__",
+]

@@ -1,0 +1,158 @@
+"""Cell-list pair search in a periodic or open rectangular box."""
+import numpy as np
+from numba import njit
+
+
+@njit(cache=True)
+def _cell_grid(lx, ly, cutoff):
+    nx = max(1, int(np.floor(lx / cutoff)))
+    ny = max(1, int(np.floor(ly / cutoff)))
+    return nx, ny
+
+
+@njit(cache=True)
+def bin_particles(pos, lx, ly, nx, ny):
+    """Counting sort of wrapped positions (in [0, L)) into an nx * ny grid.
+
+    Returns (cell_start (nx*ny+1,), order (N,)) so that the particles of cell c
+    are order[cell_start[c]:cell_start[c+1]].
+    """
+    n = pos.shape[0]
+    ncell = nx * ny
+    cell_of = np.empty(n, np.int64)
+    counts = np.zeros(ncell + 1, np.int64)
+    for k in range(n):
+        cx = int(pos[k, 0] / lx * nx)
+        cy = int(pos[k, 1] / ly * ny)
+        if cx >= nx:
+            cx = nx - 1
+        if cy >= ny:
+            cy = ny - 1
+        if cx < 0:
+            cx = 0
+        if cy < 0:
+            cy = 0
+        c = cx + nx * cy
+        cell_of[k] = c
+        counts[c + 1] += 1
+    for c in range(ncell):
+        counts[c + 1] += counts[c]
+    fill = counts[:ncell].copy()
+    order = np.empty(n, np.int64)
+    for k in range(n):
+        c = cell_of[k]
+        order[fill[c]] = k
+        fill[c] += 1
+    return counts, order
+
+
+@njit(cache=True)
+def _visit_pairs(pos, radii, lx, ly, periodic, extra, nx, ny, cell_start, order, out_i, out_j, out_sx, out_sy, fill):
+    """Count (fill=False) or write (fill=True) pairs with r < R_i + R_j + extra.
+
+    Uses the half stencil when the grid has >= 3 cells in each periodic
+    direction; otherwise every pair is tested against the minimum image.
+    """
+    n = pos.shape[0]
+    m = 0
+    use_cells = (nx >= 3 and ny >= 3) or (not periodic)
+    if use_cells:
+        for cy in range(ny):
+            for cx in range(nx):
+                c = cx + nx * cy
+                for a in range(cell_start[c], cell_start[c + 1]):
+                    i = order[a]
+                    # half stencil: same cell (j after i), then 4 of the 8 neighbours
+                    for nb in range(5):
+                        if nb == 0:
+                            dx, dy = 0, 0
+                        elif nb == 1:
+                            dx, dy = 1, 0
+                        elif nb == 2:
+                            dx, dy = -1, 1
+                        elif nb == 3:
+                            dx, dy = 0, 1
+                        else:
+                            dx, dy = 1, 1
+                        ox = cx + dx
+                        oy = cy + dy
+                        sx = 0
+                        sy = 0
+                        if periodic:
+                            if ox < 0:
+                                ox += nx
+                                sx = -1
+                            elif ox >= nx:
+                                ox -= nx
+                                sx = 1
+                            if oy >= ny:
+                                oy -= ny
+                                sy = 1
+                        else:
+                            if ox < 0 or ox >= nx or oy >= ny:
+                                continue
+                        c2 = ox + nx * oy
+                        b0 = cell_start[c2]
+                        if nb == 0:
+                            b0 = a + 1
+                        for b in range(b0, cell_start[c2 + 1]):
+                            j = order[b]
+                            rx = pos[j, 0] + sx * lx - pos[i, 0]
+                            ry = pos[j, 1] + sy * ly - pos[i, 1]
+                            cut = radii[i] + radii[j] + extra
+                            if rx * rx + ry * ry < cut * cut:
+                                if fill:
+                                    if i < j:
+                                        out_i[m] = i
+                                        out_j[m] = j
+                                        out_sx[m] = sx
+                                        out_sy[m] = sy
+                                    else:
+                                        out_i[m] = j
+                                        out_j[m] = i
+                                        out_sx[m] = -sx
+                                        out_sy[m] = -sy
+                                m += 1
+    else:
+        for i in range(n):
+            for j in range(i + 1, n):
+                rx = pos[j, 0] - pos[i, 0]
+                ry = pos[j, 1] - pos[i, 1]
+                sx = -int(np.rint(rx / lx))
+                sy = -int(np.rint(ry / ly))
+                rx += sx * lx
+                ry += sy * ly
+                cut = radii[i] + radii[j] + extra
+                if rx * rx + ry * ry < cut * cut:
+                    if fill:
+                        out_i[m] = i
+                        out_j[m] = j
+                        out_sx[m] = sx
+                        out_sy[m] = sy
+                    m += 1
+    return m
+
+
+@njit(cache=True)
+def pairs_within(pos, radii, lx, ly, periodic, extra):
+    """All pairs (i < j) with |x_j + s L - x_i| < R_i + R_j + extra.
+
+    ``pos`` must be wrapped into [0, lx) x [0, ly) for periodic boxes (for
+    open boxes: shifted so that the minimum is >= 0; lx, ly then bound it).
+    Returns (i, j, sx, sy) int64 arrays, sorted by (i, j).
+    """
+    cutoff = 2.0 * np.max(radii) + extra
+    nx, ny = _cell_grid(lx, ly, cutoff)
+    cell_start, order = bin_particles(pos, lx, ly, nx, ny)
+    dummy = np.empty(0, np.int64)
+    m = _visit_pairs(pos, radii, lx, ly, periodic, extra, nx, ny, cell_start, order,
+                     dummy, dummy, dummy, dummy, False)
+    out_i = np.empty(m, np.int64)
+    out_j = np.empty(m, np.int64)
+    out_sx = np.empty(m, np.int64)
+    out_sy = np.empty(m, np.int64)
+    _visit_pairs(pos, radii, lx, ly, periodic, extra, nx, ny, cell_start, order,
+                 out_i, out_j, out_sx, out_sy, True)
+    key = out_i * pos.shape[0] + out_j
+    perm = np.argsort(key, kind="mergesort")
+    return out_i[perm], out_j[perm], out_sx[perm], out_sy[perm]

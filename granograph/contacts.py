@@ -1,0 +1,516 @@
+"""The contact graph: :class:`ContactNetwork` and :func:`contacts`.
+
+Sign conventions (DESIGN §3, stated once in ``docs/conventions.md``):
+
+- contact c joins grains ``i < j``; ``shifts[c]`` is the integer image shift
+  of j relative to i, so the branch vector is ``b_ij = x_j + shift * L - x_i``;
+- ``forces[c]`` is ``f_ij``, the force that grain i exerts ON grain j
+  (repulsive frictionless contacts: ``f_ij = +|f| n_ij``);
+- ``contact_points[c] = x_i + d_ij`` with ``d_ij = (R_i - delta/2) n_ij`` unless
+  the input gives contact points; it is expressed in the image frame of grain i;
+- grain stress (compression positive) ``sigma_i = sum_j d_ij (x) f_ij``.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Any, Mapping
+
+import numpy as np
+
+from ._kernels.cells import pairs_within
+from ._kernels.rattlers import remove_rattlers
+from .errors import ValidationError
+from .packing import Packing, _freeze_json, _thaw_json
+from .potentials import DEFAULT_POTENTIAL, pair_energy, pair_force, potential_code
+
+__all__ = ["ContactNetwork", "contacts", "find_pairs", "FRICTIONLESS_THRESHOLD", "FRICTIONAL_THRESHOLD"]
+
+#: Rattler threshold for frictionless disks in 2D (d + 1 contacts).
+FRICTIONLESS_THRESHOLD = 3
+#: Rattler threshold for frictional disks (two opposite collinear forces balance).
+FRICTIONAL_THRESHOLD = 2
+
+
+def _ro(a, dtype, name, shape):
+    try:
+        arr = np.array(a, dtype=dtype, copy=True)
+    except (TypeError, ValueError) as exc:
+        raise ValidationError(f"{name} must be numeric: {exc}") from None
+    if arr.size == 0:
+        arr = arr.reshape(shape)
+    if arr.shape != shape:
+        raise ValidationError(f"{name} must have shape {shape}, got {arr.shape}")
+    if arr.dtype.kind == "f" and not np.all(np.isfinite(arr)):
+        bad = int(np.flatnonzero(~np.isfinite(arr).reshape(arr.shape[0], -1).all(axis=1))[0])
+        raise ValidationError(f"{name} must be finite; row {bad} is {arr[bad].tolist()}")
+    arr = np.ascontiguousarray(arr)
+    arr.setflags(write=False)
+    return arr
+
+
+def _grain_frame(packing: Packing):
+    """Positions shifted into the kernel frame and the integer wrap per grain.
+
+    Periodic: wrapped = positions + wrap * L with wrapped in [0, L).
+    Open: positions shifted so the minimum is 0 (wrap = 0).
+    """
+    box = packing.box
+    pos = packing.positions
+    if box.periodic:
+        o = np.asarray(box.origin)
+        L = box.lengths
+        wrap = -np.floor((pos - o) / L)
+        frame = pos - o + wrap * L
+        frame = np.where(frame >= L, frame - L, frame)
+        frame = np.where(frame < 0.0, 0.0, frame)
+        return np.ascontiguousarray(frame), wrap.astype(np.int64), float(box.lx), float(box.ly)
+    lo = pos.min(axis=0)
+    frame = np.ascontiguousarray(pos - lo)
+    ext = frame.max(axis=0) + 1e-12
+    return frame, np.zeros(pos.shape, np.int64), float(max(ext[0], 1e-12)), float(max(ext[1], 1e-12))
+
+
+def find_pairs(packing: Packing, extra: float = 0.0):
+    """Pairs of grains closer than ``R_i + R_j + extra``.
+
+    Parameters
+    ----------
+    packing : Packing
+    extra : float
+        Added to the contact distance (a Verlet skin); 0 finds overlaps.
+
+    Returns
+    -------
+    edges : ndarray (M, 2) int64, i < j, sorted
+    shifts : ndarray (M, 2) int64, image shift of j relative to i in the
+        packing's stored (possibly unwrapped) coordinates.
+
+    Raises
+    ------
+    ValidationError
+        If a periodic box is smaller than twice the largest interaction range
+        (a pair could then touch through two images).
+    """
+    box = packing.box
+    cutoff = 2.0 * float(np.max(packing.radii)) + float(extra)
+    if box.periodic and (box.lx < 2.0 * cutoff or box.ly < 2.0 * cutoff):
+        raise ValidationError(
+            f"box {box.lx:g} x {box.ly:g} is smaller than twice the interaction range {cutoff:g}: "
+            "pairs would touch through more than one image")
+    frame, wrap, lx, ly = _grain_frame(packing)
+    ci, cj, sx, sy = pairs_within(frame, np.ascontiguousarray(packing.radii), lx, ly, box.periodic, float(extra))
+    shifts = np.stack([sx, sy], axis=1)
+    if box.periodic:
+        # convert the shift between wrapped images to one between stored positions
+        shifts = shifts + wrap[cj] - wrap[ci]
+    return np.stack([ci, cj], axis=1), shifts
+
+
+@dataclass(frozen=True, eq=False)
+class ContactNetwork:
+    """Contacts of a packing with their forces (structure of arrays).
+
+    Build one with :func:`contacts` (forces from overlaps and a potential) or
+    :meth:`ContactNetwork.from_forces` (given forces, e.g. imported data).
+
+    Attributes
+    ----------
+    packing : Packing
+    edges : ndarray (M, 2) int64
+        Contact end points ``(i, j)``, ``i < j``.
+    shifts : ndarray (M, 2) int64
+        Image shift of j relative to i.
+    forces : ndarray (M, 2) float64
+        ``f_ij``, the force grain i exerts on grain j (normal + tangential).
+    contact_points : ndarray (M, 2) float64
+        Contact points, in the image frame of grain i.
+    rattlers : ndarray (N,) bool
+        Iteratively removed grains (fewer than ``rattler_threshold`` contacts).
+    active : ndarray (M,) bool
+        Contacts between two non-rattlers.
+    potential : str or None
+        The pair potential that made the forces (None for imported forces).
+    frictional : bool
+        Whether forces carry tangential parts.
+    rattler_threshold : int
+        3 for frictionless, 2 for frictional grains (DESIGN §2).
+    external_grains : ndarray (K,) int64
+        Grains that carry an external load (wall contacts, boundary forces).
+    external_points : ndarray (K, 2) float64
+        Where each external load acts.
+    external_forces : ndarray (K, 2) float64
+        The force the outside exerts ON the grain.
+    metadata : mapping
+        JSON-able provenance (source file, program, ...).
+    """
+
+    packing: Packing
+    edges: np.ndarray
+    shifts: np.ndarray
+    forces: np.ndarray
+    contact_points: np.ndarray
+    rattlers: np.ndarray
+    active: np.ndarray
+    potential: str | None = None
+    frictional: bool = False
+    rattler_threshold: int = FRICTIONLESS_THRESHOLD
+    external_grains: np.ndarray = field(default_factory=lambda: np.zeros(0, np.int64))
+    external_points: np.ndarray = field(default_factory=lambda: np.zeros((0, 2)))
+    external_forces: np.ndarray = field(default_factory=lambda: np.zeros((0, 2)))
+    metadata: Mapping[str, Any] = field(default_factory=dict)
+
+    def __post_init__(self):
+        if not isinstance(self.packing, Packing):
+            raise ValidationError("ContactNetwork.packing must be a Packing")
+        n = self.packing.n
+        edges = _ro(self.edges, np.int64, "edges", (np.shape(self.edges)[0] if np.ndim(self.edges) else 0, 2))
+        m = edges.shape[0]
+        if m and (edges.min() < 0 or edges.max() >= n):
+            raise ValidationError(f"contact grain index out of range 0..{n - 1}")
+        if m and np.any(edges[:, 0] >= edges[:, 1]):
+            bad = int(np.flatnonzero(edges[:, 0] >= edges[:, 1])[0])
+            raise ValidationError(f"contacts must have i < j; contact {bad} is {edges[bad].tolist()}")
+        object.__setattr__(self, "edges", edges)
+        object.__setattr__(self, "shifts", _ro(self.shifts, np.int64, "shifts", (m, 2)))
+        object.__setattr__(self, "forces", _ro(self.forces, np.float64, "forces", (m, 2)))
+        object.__setattr__(self, "contact_points", _ro(self.contact_points, np.float64, "contact_points", (m, 2)))
+        object.__setattr__(self, "rattlers", _ro(self.rattlers, np.bool_, "rattlers", (n,)))
+        object.__setattr__(self, "active", _ro(self.active, np.bool_, "active", (m,)))
+        eg = _ro(self.external_grains, np.int64, "external_grains", (np.shape(self.external_grains)[0],))
+        k = eg.shape[0]
+        if k and (eg.min() < 0 or eg.max() >= n):
+            raise ValidationError(f"external load grain index out of range 0..{n - 1}")
+        object.__setattr__(self, "external_grains", eg)
+        object.__setattr__(self, "external_points", _ro(self.external_points, np.float64, "external_points", (k, 2)))
+        object.__setattr__(self, "external_forces", _ro(self.external_forces, np.float64, "external_forces", (k, 2)))
+        if self.potential is not None:
+            potential_code(self.potential)
+        object.__setattr__(self, "metadata", _freeze_json(_thaw_json(dict(self.metadata or {}))))
+
+    # ---- construction -----------------------------------------------------
+    @classmethod
+    def from_forces(cls, packing: Packing, edges, forces, shifts=None, contact_points=None, *,
+                    external_grains=None, external_points=None, external_forces=None,
+                    frictional: bool | None = None, rattler_threshold: int | None = None,
+                    potential: str | None = None, metadata=None) -> "ContactNetwork":
+        """A network from given contact forces (imported or experimental data).
+
+        Parameters
+        ----------
+        packing : Packing
+        edges : array_like (M, 2) int
+            Contact pairs. Pairs with ``i > j`` are flipped (and their force
+            negated, shift negated) so that ``i < j``.
+        forces : array_like (M, 2) float
+            Force that grain ``edges[c, 0]`` exerts on grain ``edges[c, 1]``.
+        shifts : array_like (M, 2) int, optional
+            Image shift of j relative to i. Default: minimum image (periodic)
+            or zero (open box).
+        contact_points : array_like (M, 2), optional
+            Default: middle of the overlap lens (DESIGN §3), in i's frame.
+        external_grains, external_points, external_forces : optional
+            External loads (open boundaries): the force the outside exerts on
+            the grain, and where. Default none.
+        frictional : bool, optional
+            Default: True when any force has a tangential part larger than
+            1e-12 of its magnitude.
+        rattler_threshold : int, optional
+            Default 2 if frictional else 3.
+        """
+        pk = packing
+        e = np.array(edges, dtype=np.int64).reshape(-1, 2)
+        f = np.array(forces, dtype=np.float64).reshape(-1, 2)
+        m = e.shape[0]
+        if f.shape[0] != m:
+            raise ValidationError(f"forces has {f.shape[0]} rows but edges has {m}")
+        if m and (e.min() < 0 or e.max() >= pk.n):
+            raise ValidationError(f"contact grain index out of range 0..{pk.n - 1}")
+        if m and np.any(e[:, 0] == e[:, 1]):
+            bad = int(np.flatnonzero(e[:, 0] == e[:, 1])[0])
+            raise ValidationError(f"contact {bad} joins grain {e[bad, 0]} to itself")
+        if shifts is None:
+            raw = pk.positions[e[:, 1]] - pk.positions[e[:, 0]]
+            _, s = pk.box.minimum_image(raw)
+        else:
+            s = np.array(shifts, dtype=np.int64).reshape(-1, 2)
+            if s.shape[0] != m:
+                raise ValidationError(f"shifts has {s.shape[0]} rows but edges has {m}")
+        cp = None if contact_points is None else np.array(contact_points, dtype=np.float64).reshape(-1, 2)
+        if cp is not None and cp.shape[0] != m:
+            raise ValidationError(f"contact_points has {cp.shape[0]} rows but edges has {m}")
+        flip = e[:, 0] > e[:, 1]
+        if np.any(flip):
+            e = e.copy()
+            e[flip] = e[flip][:, ::-1]
+            f = f.copy()
+            f[flip] = -f[flip]
+            s = s.copy()
+            s[flip] = -s[flip]
+            if cp is not None:
+                # the point was in the frame of the old i (new j): move it to new i's frame
+                cp = cp.copy()
+                cp[flip] = cp[flip] + s[flip] * pk.box.lengths
+        key = e[:, 0] * pk.n + e[:, 1]
+        if m and np.unique(np.stack([key, s[:, 0], s[:, 1]], 1), axis=0).shape[0] != m:
+            raise ValidationError("the same contact (i, j, image) is listed twice")
+        order = np.argsort(key, kind="stable")
+        e, f, s = e[order], f[order], s[order]
+        if cp is not None:
+            cp = cp[order]
+        b = pk.positions[e[:, 1]] + s * pk.box.lengths - pk.positions[e[:, 0]]
+        r = np.hypot(b[:, 0], b[:, 1])
+        if m and np.any(r == 0):
+            raise ValidationError(f"contact {int(np.flatnonzero(r == 0)[0])} joins two grains at the same position")
+        if cp is None:
+            ri = pk.radii[e[:, 0]]
+            rj = pk.radii[e[:, 1]]
+            delta = ri + rj - r
+            cp = pk.positions[e[:, 0]] + ((ri - 0.5 * delta) / np.where(r > 0, r, 1.0))[:, None] * b
+        if frictional is None:
+            n_hat = b / np.where(r > 0, r, 1.0)[:, None]
+            ft = f[:, 1] * n_hat[:, 0] - f[:, 0] * n_hat[:, 1]
+            fmag = np.hypot(f[:, 0], f[:, 1])
+            frictional = bool(m and np.any(np.abs(ft) > 1e-12 * np.maximum(fmag, 1e-300)))
+        if rattler_threshold is None:
+            rattler_threshold = FRICTIONAL_THRESHOLD if frictional else FRICTIONLESS_THRESHOLD
+        if int(rattler_threshold) < 0:
+            raise ValidationError(f"rattler_threshold must be >= 0, got {rattler_threshold}")
+        ext_g = np.zeros(0, np.int64) if external_grains is None else np.array(external_grains, dtype=np.int64).reshape(-1)
+        k = ext_g.shape[0]
+        ext_f = np.zeros((0, 2)) if external_forces is None else np.array(external_forces, dtype=np.float64).reshape(-1, 2)
+        ext_p = np.zeros((0, 2)) if external_points is None else np.array(external_points, dtype=np.float64).reshape(-1, 2)
+        if ext_f.shape[0] != k or ext_p.shape[0] != k:
+            raise ValidationError("external_grains, external_points and external_forces must have the same length")
+        rat, live = _rattlers(pk.n, e, int(rattler_threshold), ext_g)
+        return cls(pk, e, s, f, cp, rat, live, potential, bool(frictional), int(rattler_threshold),
+                   ext_g, ext_p, ext_f, metadata or {})
+
+    # ---- derived geometry ---------------------------------------------------
+    @property
+    def n_grains(self) -> int:
+        """Number of grains N, rattlers included."""
+        return self.packing.n
+
+    @property
+    def n_rattlers(self) -> int:
+        return int(np.count_nonzero(self.rattlers))
+
+    @property
+    def n_nonrattlers(self) -> int:
+        """N', the number of non-rattler grains."""
+        return self.n_grains - self.n_rattlers
+
+    @property
+    def n_contacts(self) -> int:
+        """Contacts between non-rattlers."""
+        return int(np.count_nonzero(self.active))
+
+    @property
+    def z(self) -> float:
+        """Mean number of contacts per non-rattler, ``2 N_c / N'`` (0 when N' = 0)."""
+        nn = self.n_nonrattlers
+        return 2.0 * self.n_contacts / nn if nn else 0.0
+
+    @property
+    def jammed(self) -> bool:
+        """Non-empty and at least isostatic.
+
+        Periodic box at fixed volume: ``N_c >= 2 (N' - 1) + 1``. Open packing
+        held by external loads: ``N_c + K >= 2 N'`` (K external loads; each
+        grain has two translational degrees of freedom).
+        """
+        nn = self.n_nonrattlers
+        if nn == 0:
+            return False
+        if self.packing.box.periodic:
+            return self.n_contacts >= 2 * (nn - 1) + 1
+        k = int(np.count_nonzero(~self.rattlers[self.external_grains]))
+        return self.n_contacts + k >= 2 * nn
+
+    @property
+    def branches(self) -> np.ndarray:
+        """Branch vectors ``b_ij = x_j + shift L - x_i``, (M, 2)."""
+        pk = self.packing
+        return pk.positions[self.edges[:, 1]] + self.shifts * pk.box.lengths - pk.positions[self.edges[:, 0]]
+
+    @property
+    def distances(self) -> np.ndarray:
+        """Centre distances ``r_ij``, (M,)."""
+        b = self.branches
+        return np.hypot(b[:, 0], b[:, 1])
+
+    @property
+    def normals(self) -> np.ndarray:
+        """Unit normals ``n_ij = b_ij / r_ij``, (M, 2)."""
+        b = self.branches
+        return b / np.hypot(b[:, 0], b[:, 1])[:, None]
+
+    @property
+    def overlaps(self) -> np.ndarray:
+        """``delta = R_i + R_j - r_ij`` (negative for separated grains), (M,)."""
+        r = self.packing.radii
+        return r[self.edges[:, 0]] + r[self.edges[:, 1]] - self.distances
+
+    @property
+    def normal_forces(self) -> np.ndarray:
+        """``f_ij . n_ij`` (> 0 repulsive), (M,)."""
+        return np.einsum("ij,ij->i", self.forces, self.normals)
+
+    @property
+    def tangential_forces(self) -> np.ndarray:
+        """``f_ij . t_ij`` with ``t_ij`` the normal rotated by +90 degrees, (M,)."""
+        n = self.normals
+        return self.forces[:, 1] * n[:, 0] - self.forces[:, 0] * n[:, 1]
+
+    @property
+    def lever_arms(self) -> np.ndarray:
+        """``d_ij = p_c - x_i``, (M, 2); ``d_ji = d_ij - b_ij``."""
+        return self.contact_points - self.packing.positions[self.edges[:, 0]]
+
+    def net_forces(self) -> np.ndarray:
+        """Net force on every grain from its contacts and external loads, (N, 2)."""
+        n = self.n_grains
+        out = np.zeros((n, 2))
+        np.add.at(out, self.edges[:, 1], self.forces)
+        np.subtract.at(out, self.edges[:, 0], self.forces)
+        if self.external_grains.size:
+            np.add.at(out, self.external_grains, self.external_forces)
+        return out
+
+    def net_torques(self) -> np.ndarray:
+        """Net torque (z component) on every grain about its centre, (N,)."""
+        n = self.n_grains
+        d_ij = self.lever_arms
+        d_ji = d_ij - self.branches
+        f = self.forces
+        out = np.zeros(n)
+        # grain j feels +f at p_c, grain i feels -f at p_c
+        np.add.at(out, self.edges[:, 1], d_ji[:, 0] * f[:, 1] - d_ji[:, 1] * f[:, 0])
+        np.add.at(out, self.edges[:, 0], -(d_ij[:, 0] * f[:, 1] - d_ij[:, 1] * f[:, 0]))
+        if self.external_grains.size:
+            arm = self.external_points - self.packing.positions[self.external_grains]
+            fe = self.external_forces
+            np.add.at(out, self.external_grains, arm[:, 0] * fe[:, 1] - arm[:, 1] * fe[:, 0])
+        return out
+
+    @property
+    def mean_force(self) -> float:
+        """Mean contact force magnitude over active contacts (0 if none)."""
+        if not np.any(self.active):
+            return 0.0
+        f = self.forces[self.active]
+        return float(np.mean(np.hypot(f[:, 0], f[:, 1])))
+
+    @property
+    def residual(self) -> float:
+        """Relative force residual ``max_i |net force on i| / mean contact force``.
+
+        Over all grains (rattlers included, whose net force should be zero
+        too). ``inf`` when there are forces but no active contacts; 0 for an
+        empty network.
+        """
+        nf = self.net_forces()
+        worst = float(np.max(np.hypot(nf[:, 0], nf[:, 1]))) if nf.size else 0.0
+        mf = self.mean_force
+        if mf == 0.0:
+            return 0.0 if worst == 0.0 else float("inf")
+        return worst / mf
+
+    # ---- stresses (DESIGN §3) -------------------------------------------------
+    @property
+    def stress(self) -> np.ndarray:
+        """Total stress ``Sigma = sum_contacts b_ij (x) f_ij`` (compression positive), (2, 2).
+
+        External loads add ``(p_k - origin) (x) F_k``... not included here: for
+        open packings use the grain-stress sum of :mod:`granograph.stress`.
+        """
+        return np.einsum("ia,ib->ab", self.branches, self.forces)
+
+    @property
+    def gamma(self) -> float:
+        """Internal virial ``Gamma = trace(Sigma)`` (dimensionless)."""
+        return float(np.trace(self.stress))
+
+    @property
+    def kappa(self) -> float:
+        """``det(Sigma)``, the second invariant."""
+        return float(np.linalg.det(self.stress))
+
+    @property
+    def pressure(self) -> float:
+        """``P = Gamma / (2 lx ly)``."""
+        return self.gamma / (2.0 * self.packing.box.area)
+
+    @property
+    def energy(self) -> float:
+        """Total pair energy of the overlaps under ``potential`` (nan if unknown)."""
+        if self.potential is None:
+            return float("nan")
+        r = self.packing.radii
+        sigma = r[self.edges[:, 0]] + r[self.edges[:, 1]]
+        delta = np.maximum(self.overlaps, 0.0)
+        return float(np.sum(pair_energy(delta, sigma, self.potential)))
+
+    def __repr__(self):
+        return (f"ContactNetwork(n_grains={self.n_grains}, n_contacts={self.n_contacts}, "
+                f"n_rattlers={self.n_rattlers}, z={self.z:.4g}, jammed={self.jammed})")
+
+
+def _rattlers(n, edges, threshold, external_grains=()):
+    """Rattler mask and live-contact mask. External loads count as contacts."""
+    ci = np.ascontiguousarray(edges[:, 0], dtype=np.int64)
+    cj = np.ascontiguousarray(edges[:, 1], dtype=np.int64)
+    ext = np.asarray(external_grains, dtype=np.int64)
+    if ext.size:
+        # an external load is a contact with a grain that is never removed: index n
+        ci = np.concatenate([ci, ext])
+        cj = np.concatenate([cj, np.full(ext.size, n, np.int64)])
+        rat, live = remove_rattlers(n + 1, ci, cj, threshold)
+        return rat[:n], live[: edges.shape[0]]
+    return remove_rattlers(n, ci, cj, threshold)
+
+
+def contacts(packing: Packing, potential: str | None = None) -> ContactNetwork:
+    """The contact network of a packing, forces from overlaps and a potential.
+
+    Parameters
+    ----------
+    packing : Packing
+    potential : str, optional
+        ``"soft-sphere"`` or ``"linear-spring"``. Default: the packing's
+        recorded potential, else ``"soft-sphere"``.
+
+    Returns
+    -------
+    ContactNetwork
+        All overlapping pairs, forces ``f_ij = |f| n_ij`` (i on j), contact
+        points in the middle of the overlap lens, rattlers removed iteratively
+        (threshold 3).
+
+    Examples
+    --------
+    >>> import granograph as gg
+    >>> pk = gg.Packing([[0.0, 0.0], [0.9, 0.0]], [0.5, 0.5], gg.Box(5.0, 5.0))
+    >>> net = gg.contacts(pk)
+    >>> net.edges.tolist(), round(net.normal_forces[0], 12)
+    ([[0, 1]], 0.1)
+    """
+    potential = potential or packing.potential or DEFAULT_POTENTIAL
+    potential_code(potential)
+    edges, shifts = find_pairs(packing, 0.0)
+    pk = packing
+    b = pk.positions[edges[:, 1]] + shifts * pk.box.lengths - pk.positions[edges[:, 0]]
+    r = np.hypot(b[:, 0], b[:, 1])
+    if np.any(r == 0):
+        c = int(np.flatnonzero(r == 0)[0])
+        raise ValidationError(f"grains {edges[c, 0]} and {edges[c, 1]} sit at the same position")
+    ri = pk.radii[edges[:, 0]]
+    rj = pk.radii[edges[:, 1]]
+    sigma = ri + rj
+    delta = sigma - r
+    n_hat = b / r[:, None]
+    fmag = pair_force(delta, sigma, potential)
+    forces = fmag[:, None] * n_hat
+    cp = pk.positions[edges[:, 0]] + (ri - 0.5 * delta)[:, None] * n_hat
+    rat, live = _rattlers(pk.n, edges, FRICTIONLESS_THRESHOLD)
+    return ContactNetwork(pk, edges, shifts, forces, cp, rat, live, potential, False, FRICTIONLESS_THRESHOLD)

@@ -1,0 +1,275 @@
+"""The :class:`Packing` value: grain positions, radii, box, species and provenance.
+
+A packing is immutable: its arrays are read-only float64 copies and a changed
+packing is a new value (:meth:`Packing.replace`). The native file format is a
+compressed ``.npz`` archive (:meth:`Packing.save`, :meth:`Packing.load`) that
+round-trips every field bit for bit, including the provenance metadata.
+"""
+from __future__ import annotations
+
+import json
+import os
+import tempfile
+import zipfile
+from dataclasses import dataclass, field
+from types import MappingProxyType
+from typing import Any, Mapping
+
+import numpy as np
+
+from .box import Box
+from .errors import FormatError, ValidationError
+
+__all__ = ["Packing", "FORMAT_NAME", "FORMAT_VERSION"]
+
+FORMAT_NAME = "granograph-packing"
+FORMAT_VERSION = 1
+
+
+def _frozen_array(a, dtype, name, shape_tail=()):
+    try:
+        arr = np.array(a, dtype=dtype, copy=True)
+    except (TypeError, ValueError) as exc:
+        raise ValidationError(f"{name} must be numeric: {exc}") from None
+    arr = np.ascontiguousarray(arr)
+    arr.setflags(write=False)
+    return arr
+
+
+def _freeze_json(obj: Any):
+    """Deep-freeze a JSON-able object (dicts become read-only mappings)."""
+    if isinstance(obj, dict):
+        return MappingProxyType({k: _freeze_json(v) for k, v in obj.items()})
+    if isinstance(obj, list):
+        return tuple(_freeze_json(v) for v in obj)
+    return obj
+
+
+def _thaw_json(obj: Any):
+    if isinstance(obj, Mapping):
+        return {k: _thaw_json(v) for k, v in obj.items()}
+    if isinstance(obj, (list, tuple)):
+        return [_thaw_json(v) for v in obj]
+    return obj
+
+
+def _json_default(o):
+    if isinstance(o, np.integer):
+        return int(o)
+    if isinstance(o, np.floating):
+        return float(o)
+    if isinstance(o, np.bool_):
+        return bool(o)
+    if isinstance(o, np.ndarray):
+        return o.tolist()
+    raise TypeError(f"metadata value {o!r} of type {type(o).__name__} is not JSON-serialisable")
+
+
+@dataclass(frozen=True, eq=False)
+class Packing:
+    """N disks in a box.
+
+    Parameters
+    ----------
+    positions : array_like, shape (N, 2)
+        Grain centres (length units: large-grain diameter). Stored as given
+        (not wrapped); use :meth:`wrapped` for positions inside a periodic box.
+    radii : array_like, shape (N,)
+        Grain radii, > 0.
+    box : Box
+        The box.
+    species : array_like of int, shape (N,), optional
+        Species label per grain (0 = small, 1 = large for the default mixture).
+        Defaults to all zeros.
+    metadata : mapping, optional
+        JSON-able provenance: ``potential``, ``protocol``, ``protocol_params``,
+        ``seed``, ``steps``, ``force_evaluations``, ``residual``,
+        ``granograph_version``, ``source`` ... Stored read-only.
+
+    Raises
+    ------
+    ValidationError
+        On wrong shapes, non-finite values, non-positive radii or
+        non-JSON-able metadata.
+    """
+
+    positions: np.ndarray
+    radii: np.ndarray
+    box: Box
+    species: np.ndarray | None = None
+    metadata: Mapping[str, Any] = field(default_factory=dict)
+
+    def __post_init__(self):
+        if not isinstance(self.box, Box):
+            raise ValidationError(f"Packing.box must be a granograph.Box, got {type(self.box).__name__}")
+        pos = _frozen_array(self.positions, np.float64, "positions")
+        if pos.ndim != 2 or pos.shape[1] != 2:
+            raise ValidationError(f"positions must have shape (N, 2), got {pos.shape}")
+        n = pos.shape[0]
+        if n == 0:
+            raise ValidationError("a packing needs at least one grain (got N = 0)")
+        if not np.all(np.isfinite(pos)):
+            bad = int(np.flatnonzero(~np.all(np.isfinite(pos), axis=1))[0])
+            raise ValidationError(f"positions must be finite; grain {bad} has {pos[bad].tolist()}")
+        rad = _frozen_array(self.radii, np.float64, "radii")
+        if rad.shape != (n,):
+            raise ValidationError(f"radii must have shape ({n},) to match positions, got {rad.shape}")
+        if not np.all(np.isfinite(rad) & (rad > 0)):
+            bad = int(np.flatnonzero(~(np.isfinite(rad) & (rad > 0)))[0])
+            raise ValidationError(f"radii must be finite and > 0; grain {bad} has {rad[bad]!r}")
+        if self.species is None:
+            spc = np.zeros(n, dtype=np.int64)
+            spc.setflags(write=False)
+        else:
+            raw = np.asarray(self.species)
+            if raw.shape != (n,):
+                raise ValidationError(f"species must have shape ({n},), got {raw.shape}")
+            if raw.size and not np.all(np.asarray(raw, dtype=np.float64) == np.rint(np.asarray(raw, dtype=np.float64))):
+                raise ValidationError("species must be integers")
+            spc = _frozen_array(raw, np.int64, "species")
+        try:
+            meta = json.loads(json.dumps(_thaw_json(dict(self.metadata or {})), default=_json_default, allow_nan=True))
+        except (TypeError, ValueError) as exc:
+            raise ValidationError(f"metadata must be JSON-serialisable: {exc}") from None
+        object.__setattr__(self, "positions", pos)
+        object.__setattr__(self, "radii", rad)
+        object.__setattr__(self, "species", spc)
+        object.__setattr__(self, "metadata", _freeze_json(meta))
+
+    # ---- derived values -------------------------------------------------
+    @property
+    def n(self) -> int:
+        """Number of grains N."""
+        return int(self.positions.shape[0])
+
+    @property
+    def phi(self) -> float:
+        """Packing fraction ``sum(pi R_i^2) / (lx ly)``."""
+        return float(np.pi * np.sum(self.radii**2) / self.box.area)
+
+    @property
+    def potential(self) -> str | None:
+        """The pair potential recorded in the metadata, if any."""
+        return self.metadata.get("potential")
+
+    def wrapped(self) -> np.ndarray:
+        """Positions wrapped into a periodic box, shape (N, 2)."""
+        return self.box.wrap(self.positions)
+
+    def replace(self, **changes) -> "Packing":
+        """A new packing with some fields changed (``metadata`` is merged).
+
+        Pass ``metadata=...`` to update keys; the old keys are kept unless
+        overwritten. Use ``replace_metadata=True`` to drop them instead.
+        """
+        replace_meta = changes.pop("replace_metadata", False)
+        fields = {
+            "positions": self.positions,
+            "radii": self.radii,
+            "box": self.box,
+            "species": self.species,
+            "metadata": self.metadata,
+        }
+        unknown = set(changes) - set(fields)
+        if unknown:
+            raise ValidationError(f"unknown Packing field(s): {sorted(unknown)}")
+        if "metadata" in changes and not replace_meta:
+            merged = _thaw_json(self.metadata)
+            merged.update(_thaw_json(dict(changes["metadata"])))
+            changes["metadata"] = merged
+        fields.update(changes)
+        return Packing(**fields)
+
+    def metadata_dict(self) -> dict:
+        """A plain, mutable deep copy of the metadata."""
+        return _thaw_json(self.metadata)
+
+    def __eq__(self, other):
+        if not isinstance(other, Packing):
+            return NotImplemented
+        return (
+            self.box == other.box
+            and np.array_equal(self.positions, other.positions)
+            and np.array_equal(self.radii, other.radii)
+            and np.array_equal(self.species, other.species)
+            and self.metadata_dict() == other.metadata_dict()
+        )
+
+    __hash__ = None
+
+    def __repr__(self):
+        kind = "periodic" if self.box.periodic else "open"
+        return (f"Packing(n={self.n}, phi={self.phi:.6g}, box={self.box.lx:.6g}x{self.box.ly:.6g} {kind}, "
+                f"potential={self.potential!r})")
+
+    # ---- native file format ----------------------------------------------
+    def save(self, path) -> None:
+        """Write the packing to a compressed ``.npz`` file, atomically.
+
+        The file is written to a temporary name in the same folder and then
+        renamed, so a killed writer never leaves a truncated file behind.
+        """
+        path = os.fspath(path)
+        header = {
+            "format": FORMAT_NAME,
+            "format_version": FORMAT_VERSION,
+            "box": self.box.to_dict(),
+            "metadata": self.metadata_dict(),
+        }
+        folder = os.path.dirname(os.path.abspath(path))
+        fd, tmp = tempfile.mkstemp(prefix=".tmp-", suffix=".npz", dir=folder)
+        try:
+            with os.fdopen(fd, "wb") as fh:
+                np.savez_compressed(
+                    fh,
+                    positions=self.positions,
+                    radii=self.radii,
+                    species=self.species,
+                    header=np.array(json.dumps(header, allow_nan=True)),
+                )
+            os.replace(tmp, path)
+        except BaseException:
+            if os.path.exists(tmp):
+                os.unlink(tmp)
+            raise
+
+    @classmethod
+    def load(cls, path) -> "Packing":
+        """Read a packing written by :meth:`save`.
+
+        Raises
+        ------
+        FormatError
+            If the file is missing, truncated, not a granograph archive, or
+            holds invalid values.
+        """
+        path = os.fspath(path)
+        try:
+            with np.load(path, allow_pickle=False) as z:
+                names = set(z.files)
+                need = {"positions", "radii", "species", "header"}
+                if not need <= names:
+                    raise FormatError(f"not a granograph packing archive (missing {sorted(need - names)})", path)
+                header = json.loads(str(z["header"][()]))
+                positions = z["positions"]
+                radii = z["radii"]
+                species = z["species"]
+        except FormatError:
+            raise
+        except FileNotFoundError:
+            raise FormatError("no such file", path) from None
+        except IsADirectoryError:
+            raise FormatError("is a directory, not a packing file", path) from None
+        except PermissionError:
+            raise FormatError("permission denied", path) from None
+        except (zipfile.BadZipFile, EOFError, OSError, ValueError, KeyError, json.JSONDecodeError) as exc:
+            raise FormatError(f"unreadable or truncated packing archive ({type(exc).__name__}: {exc})", path) from None
+        if not isinstance(header, dict) or header.get("format") != FORMAT_NAME:
+            raise FormatError(f"not a granograph packing archive (format {header.get('format') if isinstance(header, dict) else None!r})", path)
+        if header.get("format_version", 0) > FORMAT_VERSION:
+            raise FormatError(f"archive format version {header.get('format_version')} is newer than this granograph reads ({FORMAT_VERSION})", path)
+        try:
+            box = Box.from_dict(header["box"])
+            return cls(positions, radii, box, species, header.get("metadata", {}))
+        except (ValidationError, KeyError, TypeError) as exc:
+            raise FormatError(f"invalid packing data: {exc}", path) from None
