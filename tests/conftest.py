@@ -14,3 +14,29 @@ SHARED = Path(__file__).resolve().parents[1].parent / "shared" / "data"
 @pytest.fixture
 def data_dir():
     return DATA
+
+
+def lammps_reference(tag: str):
+    """(Packing, reference dict) of a LAMMPS reference state, read with numpy only.
+
+    Looks in tests/data/lammps/<tag>/ first, then ../shared/data/lammps/<tag>/.
+    Used by tests that must not depend on the io module's readers.
+    """
+    import json
+
+    import numpy as np
+
+    import granograph as gg
+
+    for root in (DATA / "lammps", SHARED / "lammps"):
+        d = root / tag
+        if (d / f"{tag}.dump").exists():
+            break
+    else:
+        pytest.skip(f"reference data {tag} not available")
+    lines = (d / f"{tag}.dump").read_text().splitlines()
+    L = float(lines[5].split()[1])
+    a = np.loadtxt(lines[9:])
+    pk = gg.Packing(a[:, 2:4], a[:, 4], gg.Box(L, L), (a[:, 1] - 1).astype(int), {"potential": "linear-spring"})
+    ref = json.loads((d / "reference.json").read_text())
+    return pk, ref
