@@ -1,0 +1,154 @@
+"""ContactNetwork: contacts from overlaps, rattlers, jammed check, reference data."""
+import numpy as np
+import pytest
+from hypothesis import given, settings, strategies as st
+
+import granograph as gg
+from conftest import lammps_reference
+
+
+def _net(edges, n, periodic=True, L=50.0):
+    """A network with the given contact pairs on grains laid out on a circle (geometry irrelevant)."""
+    ang = np.linspace(0, 2 * np.pi, n, endpoint=False)
+    pos = 10 + 5 * np.stack([np.cos(ang), np.sin(ang)], 1)
+    pk = gg.Packing(pos, np.full(n, 0.4), gg.Box(L, L, periodic))
+    e = np.asarray(edges, dtype=int).reshape(-1, 2)
+    f = np.ones((len(e), 2))
+    return gg.ContactNetwork.from_forces(pk, e, f, shifts=np.zeros_like(e), frictional=False)
+
+
+def test_iterative_rattler_removal_chain():
+    # triangle fan: grains 0-3 form K4 (3 contacts each); grain 4 hangs on 0 and 1 (2 contacts);
+    # grain 5 touches 4 only: removing 5 leaves 4 with 2 -> rattler; K4 stays.
+    edges = [(0, 1), (0, 2), (0, 3), (1, 2), (1, 3), (2, 3), (0, 4), (1, 4), (4, 5), (3, 4)]
+    net = _net(edges, 6)
+    # 4 has contacts 0,1,3,5 -> 4 >= 3: not a rattler; 5 has one -> rattler
+    assert net.rattlers.tolist() == [False] * 5 + [True]
+    edges2 = [(0, 1), (0, 2), (0, 3), (1, 2), (1, 3), (2, 3), (0, 4), (4, 5), (3, 4)]
+    net2 = _net(edges2, 6)
+    # 5 removed -> 4 left with (0, 3): 2 < 3 -> removed too (iterative)
+    assert net2.rattlers.tolist() == [False] * 4 + [True, True]
+    assert net2.n_contacts == 6
+    dead = {tuple(e) for e in net2.edges[~net2.active].tolist()}
+    assert dead == {(0, 4), (3, 4), (4, 5)}
+
+
+def test_rattler_threshold_frictional():
+    pos = np.array([[1.0, 1.0], [1.9, 1.0], [2.8, 1.0]])
+    pk = gg.Packing(pos, [0.5, 0.5, 0.5], gg.Box(10.0, 10.0, periodic=False))
+    e = [(0, 1), (1, 2)]
+    f = [(1.0, 0.1), (1.0, -0.1)]
+    net = gg.ContactNetwork.from_forces(pk, e, f)
+    assert net.frictional and net.rattler_threshold == 2
+    # ends have one contact (< 2) -> removed; then the middle grain has none
+    assert net.rattlers.all()
+    # a frictional grain held by two contacts is not a rattler at threshold 2
+    ring = [(0, 1), (1, 2), (0, 2)]
+    pk3 = gg.Packing([[1.0, 1.0], [1.9, 1.0], [1.45, 1.8]], [0.5, 0.5, 0.5], gg.Box(10.0, 10.0, periodic=False))
+    net3 = gg.ContactNetwork.from_forces(pk3, ring, [(1.0, 0.1), (1.0, -0.1), (0.2, 1.0)])
+    assert net3.frictional and not net3.rattlers.any()
+    assert gg.ContactNetwork.from_forces(pk3, ring, [(1.0, 0.1), (1.0, -0.1), (0.2, 1.0)],
+                                         rattler_threshold=3).rattlers.all()
+
+
+def test_isostatic_count():
+    # a periodic network with N' grains is jammed iff N_c >= 2(N'-1)+1
+    n = 6
+    full = [(i, j) for i in range(n) for j in range(i + 1, n)]
+    # 6 grains need 11 contacts
+    assert _net(full[:11], n).jammed
+    assert not _net(full[:10], n).jammed
+    assert not _net([], n).jammed
+
+
+def test_contact_from_overlap_both_potentials():
+    pk = gg.Packing([[1.0, 1.0], [1.0 + 0.8, 1.0]], [0.5, 0.4], gg.Box(10.0, 10.0))
+    soft = gg.contacts(pk, "soft-sphere")
+    lin = gg.contacts(pk, "linear-spring")
+    delta, sigma = 0.1, 0.9
+    np.testing.assert_allclose(soft.normal_forces, [delta / sigma**2], rtol=1e-13)
+    np.testing.assert_allclose(lin.normal_forces, [delta], rtol=1e-13)
+    np.testing.assert_allclose(soft.energy, 0.5 * (delta / sigma) ** 2, rtol=1e-12)
+    # contact point in the middle of the lens: |d_ij| + |d_ji| = r_ij
+    d_ij = soft.lever_arms
+    d_ji = d_ij - soft.branches
+    np.testing.assert_allclose(np.hypot(*d_ij.T) + np.hypot(*d_ji.T), soft.distances, rtol=1e-14)
+    np.testing.assert_allclose(np.hypot(*d_ij.T), [0.5 - delta / 2], rtol=1e-13)
+    # f_ij points from i to j (repulsive: pushes j away)
+    assert soft.forces[0, 0] > 0
+    with pytest.raises(gg.ValidationError):
+        gg.contacts(pk, "lennard-jones")
+
+
+@settings(max_examples=60)
+@given(st.integers(0, 2**31), st.floats(0.0, 30.0), st.floats(-30.0, 30.0))
+def test_periodic_images_and_unwrapped_positions(seed, ox, oy):
+    """Contacts do not depend on which image a stored position sits in."""
+    rng = np.random.default_rng(seed)
+    n = 40
+    box = gg.Box(7.0, 6.0)
+    pos = rng.uniform(0, 1, (n, 2)) * box.lengths
+    radii = rng.uniform(0.3, 0.6, n)
+    a = gg.contacts(gg.Packing(pos, radii, box))
+    jumps = rng.integers(-3, 4, (n, 2))
+    b = gg.contacts(gg.Packing(pos + jumps * box.lengths, radii, box))
+    assert a.edges.tolist() == b.edges.tolist()
+    np.testing.assert_allclose(a.branches, b.branches, atol=1e-12)
+    np.testing.assert_allclose(a.forces, b.forces, atol=1e-12)
+    # brute force over all pairs and images
+    want = set()
+    for i in range(n):
+        for j in range(i + 1, n):
+            d = pos[j] - pos[i]
+            d -= np.rint(d / box.lengths) * box.lengths
+            if np.hypot(*d) < radii[i] + radii[j]:
+                want.add((i, j))
+    assert set(map(tuple, a.edges.tolist())) == want
+
+
+def test_open_box_pairs():
+    rng = np.random.default_rng(3)
+    pos = rng.uniform(-5, 5, (60, 2))
+    radii = np.full(60, 0.6)
+    net = gg.contacts(gg.Packing(pos, radii, gg.Box(10.0, 10.0, periodic=False, origin=(-5.0, -5.0))))
+    d = np.hypot(*(pos[:, None] - pos[None]).transpose(2, 0, 1))
+    want = {(i, j) for i in range(60) for j in range(i + 1, 60) if d[i, j] < 1.2}
+    assert set(map(tuple, net.edges.tolist())) == want
+    assert not net.shifts.any()
+
+
+def test_small_periodic_box_rejected():
+    with pytest.raises(gg.ValidationError, match="twice the interaction range"):
+        gg.contacts(gg.Packing([[0.0, 0.0]], [0.5], gg.Box(1.5, 1.5)))
+
+
+@pytest.mark.parametrize("tag", ["N1024_phi0.84_s1", "N1024_phi0.95_s1"])
+def test_lammps_reference_numbers(tag):
+    pk, ref = lammps_reference(tag)
+    net = gg.contacts(pk)
+    r = ref["ref"]
+    assert net.potential == "linear-spring"
+    assert net.n_contacts == r["n_contacts_nonrattler"]
+    assert net.n_rattlers == r["n_rattlers"]
+    assert net.jammed
+    np.testing.assert_allclose(net.z, r["z"], rtol=1e-14)
+    np.testing.assert_allclose(net.gamma, r["gamma"], rtol=1e-10)
+    np.testing.assert_allclose(net.pressure, ref["lammps_log"]["pvir"], rtol=1e-10)
+    np.testing.assert_allclose(net.energy / pk.n, ref["lammps_log"]["pe_per_atom"], rtol=1e-10)
+    # a LAMMPS minimum: grains are force balanced to the tolerance it was run with
+    assert net.residual < 1e-8
+
+
+def test_from_forces_flips_reversed_pairs():
+    pk = gg.Packing([[1.0, 1.0], [1.9, 1.0]], [0.5, 0.5], gg.Box(10.0, 10.0))
+    a = gg.ContactNetwork.from_forces(pk, [(0, 1)], [(0.1, 0.0)])
+    b = gg.ContactNetwork.from_forces(pk, [(1, 0)], [(-0.1, 0.0)])
+    assert a.edges.tolist() == b.edges.tolist()
+    np.testing.assert_array_equal(a.forces, b.forces)
+    np.testing.assert_allclose(a.contact_points, b.contact_points)
+    with pytest.raises(gg.ValidationError):
+        gg.ContactNetwork.from_forces(pk, [(0, 1), (1, 0)], [(0.1, 0.0), (-0.1, 0.0)])
+    with pytest.raises(gg.ValidationError):
+        gg.ContactNetwork.from_forces(pk, [(0, 5)], [(0.1, 0.0)])
+    with pytest.raises(gg.ValidationError):
+        gg.ContactNetwork.from_forces(pk, [(0, 1)], [(np.nan, 0.0)])
