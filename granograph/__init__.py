@@ -12,6 +12,10 @@ from .errors import (ClosureWarning, ConvergenceError, FormatError, GranographEr
                      TopologyError, ValidationError)
 from .packing import Packing
 from .potentials import DEFAULT_POTENTIAL, POTENTIALS
+from .voids import VoidGraph, void_graph
+from .heights import HeightField, expected_jumps, height_field
+from .stress import GrainCells, grain_cells, grain_stresses, stress_invariants, total_stress
+from .clusters import Cluster, cluster_gamma, cluster_stresses, sample_clusters
 
 try:
     __version__ = _version("granograph")
@@ -24,4 +28,7 @@ __all__ = [
     "Box", "Packing", "ContactNetwork", "contacts", "find_pairs", "load",
     "GranographError", "ValidationError", "FormatError", "ConvergenceError", "TopologyError",
     "PrecisionWarning", "ClosureWarning", "POTENTIALS", "DEFAULT_POTENTIAL", "__version__",
+    "VoidGraph", "void_graph", "HeightField", "height_field", "expected_jumps",
+    "GrainCells", "grain_cells", "grain_stresses", "total_stress", "stress_invariants",
+    "Cluster", "sample_clusters", "cluster_stresses", "cluster_gamma",
 ]

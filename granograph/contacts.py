@@ -451,6 +451,35 @@ class ContactNetwork:
         delta = np.maximum(self.overlaps, 0.0)
         return float(np.sum(pair_energy(delta, sigma, self.potential)))
 
+    def graph(self):
+        """The contact graph of the non-rattlers as a ``networkx.Graph`` (a view, built on request).
+
+        Node attributes: ``position`` (2-tuple, stored coordinates), ``radius``.
+        Edge attributes (one per active contact, ``u < v``): ``force`` (the
+        2-vector ``f_uv``, force u exerts on v), ``normal_force`` (``f . n``,
+        > 0 repulsive), ``contact_point`` (in u's image frame), ``shift``
+        (image of v relative to u), ``contact`` (index into the arrays). Two
+        contacts of the same pair through different images (tiny boxes only)
+        would share one edge: the later one is kept.
+        """
+        import networkx as nx
+
+        g = nx.Graph()
+        nonr = np.flatnonzero(~self.rattlers)
+        pos = self.packing.positions[nonr].tolist()
+        rad = self.packing.radii[nonr].tolist()
+        g.add_nodes_from((i, {"position": tuple(p), "radius": r}) for i, p, r in zip(nonr.tolist(), pos, rad))
+        act = np.flatnonzero(self.active)
+        e = self.edges[act].tolist()
+        f = self.forces[act].tolist()
+        fn = self.normal_forces[act].tolist()
+        cp = self.contact_points[act].tolist()
+        sh = self.shifts[act].tolist()
+        g.add_edges_from((i, j, {"force": tuple(fv), "normal_force": n, "contact_point": tuple(p), "shift": tuple(s),
+                                 "contact": c})
+                         for (i, j), fv, n, p, s, c in zip(e, f, fn, cp, sh, act.tolist()))
+        return g
+
     def __repr__(self):
         return (f"ContactNetwork(n_grains={self.n_grains}, n_contacts={self.n_contacts}, "
                 f"n_rattlers={self.n_rattlers}, z={self.z:.4g}, jammed={self.jammed})")

@@ -1,0 +1,170 @@
+"""Rotation system and half-edge face tracing of an embedded graph.
+
+Half-edge ``2e`` sits at the first end of edge ``e`` and ``2e + 1`` at the
+second, so the twin of ``h`` is ``h ^ 1``. A *corner* is identified with the
+half-edge that starts it: corner ``h`` is the sector at ``h``'s vertex from
+``h`` counterclockwise to the next half-edge ``nxt[h]``. The face after corner
+``h`` continues at the corner ``nxt[h] ^ 1`` (faces are walked clockwise, face
+on the right of the walk).
+"""
+import numpy as np
+from numba import njit
+
+#: status codes
+OK = 0
+DUPLICATE_ANGLE = 1
+OPEN_FACE = 2
+
+
+@njit(cache=True)
+def rotation_system(n_vert, half_vertex, angle):
+    """Sort each vertex's half-edges by angle, counterclockwise.
+
+    Returns ``(ptr, rot, nxt, status, bad)``: half-edges of vertex v in
+    counterclockwise order are ``rot[ptr[v]:ptr[v+1]]``; ``nxt[h]`` is the next
+    one counterclockwise around h's vertex. ``status`` is DUPLICATE_ANGLE when
+    two half-edges of one vertex point the same way (``bad`` = that vertex).
+    """
+    nh = half_vertex.shape[0]
+    ptr = np.zeros(n_vert + 1, np.int64)
+    for h in range(nh):
+        ptr[half_vertex[h] + 1] += 1
+    for v in range(n_vert):
+        ptr[v + 1] += ptr[v]
+    fill = ptr[:n_vert].copy()
+    rot = np.empty(nh, np.int64)
+    for h in range(nh):
+        v = half_vertex[h]
+        rot[fill[v]] = h
+        fill[v] += 1
+    status = OK
+    bad = -1
+    for v in range(n_vert):
+        a = ptr[v]
+        b = ptr[v + 1]
+        # degrees are small (about 4 to 8): insertion sort is fastest
+        for k in range(a + 1, b):
+            x = rot[k]
+            ax = angle[x]
+            q = k - 1
+            while q >= a and angle[rot[q]] > ax:
+                rot[q + 1] = rot[q]
+                q -= 1
+            rot[q + 1] = x
+        for k in range(a + 1, b):
+            if angle[rot[k]] == angle[rot[k - 1]] and status == OK:
+                status = DUPLICATE_ANGLE
+                bad = v
+    nxt = np.empty(nh, np.int64)
+    for v in range(n_vert):
+        a = ptr[v]
+        b = ptr[v + 1]
+        for k in range(a, b):
+            nxt[rot[k]] = rot[k + 1] if k + 1 < b else rot[a]
+    return ptr, rot, nxt, status, bad
+
+
+@njit(cache=True)
+def trace_faces(nxt, half_shift, half_point, lx, ly):
+    """Faces of the rotation system ``nxt``, with images and centres.
+
+    Parameters
+    ----------
+    nxt : (H,) int64
+        Counterclockwise successor of each half-edge around its vertex.
+    half_shift : (H, 2) int64
+        Image of the far end of each half-edge relative to its own end.
+    half_point : (H, 2) float64
+        The contact point of each half-edge in its own vertex's frame.
+    lx, ly : float
+        Box lengths (unused for open boxes, where all shifts are zero).
+
+    Returns
+    -------
+    face_of : (H,) int64
+        Face of corner h.
+    ptr, corners : (F+1,), (H,) int64
+        Corners of face f in walk order: ``corners[ptr[f]:ptr[f+1]]``.
+    image : (H, 2) int64
+        Image of corner h's vertex in the frame of its face (the frame in
+        which the face's first corner vertex has image 0).
+    centre : (F, 2) float64
+        Mean of the contact points around each face, in the face's frame.
+    status, bad : int
+        OPEN_FACE when a face does not close on the torus (a walk around it
+        wraps the box: the embedding is not cellular); ``bad`` is that face.
+    """
+    nh = nxt.shape[0]
+    face_of = np.full(nh, -1, np.int64)
+    corners = np.empty(nh, np.int64)
+    ptr = np.zeros(nh + 1, np.int64)
+    image = np.zeros((nh, 2), np.int64)
+    csum = np.zeros((nh, 2), np.float64)
+    nf = 0
+    pos = 0
+    status = OK
+    bad = -1
+    for h0 in range(nh):
+        if face_of[h0] >= 0:
+            continue
+        h = h0
+        ox = 0
+        oy = 0
+        sx = 0.0
+        sy = 0.0
+        cnt = 0
+        while True:
+            face_of[h] = nf
+            corners[pos] = h
+            pos += 1
+            image[h, 0] = ox
+            image[h, 1] = oy
+            g = nxt[h]
+            sx += half_point[g, 0] + ox * lx
+            sy += half_point[g, 1] + oy * ly
+            ox += half_shift[g, 0]
+            oy += half_shift[g, 1]
+            cnt += 1
+            h = g ^ 1
+            if h == h0:
+                break
+        if (ox != 0 or oy != 0) and status == OK:
+            status = OPEN_FACE
+            bad = nf
+        csum[nf, 0] = sx / cnt
+        csum[nf, 1] = sy / cnt
+        nf += 1
+        ptr[nf] = pos
+    return face_of, ptr[: nf + 1].copy(), corners, image, csum[:nf].copy(), status, bad
+
+
+@njit(cache=True)
+def segments_cross(ax, ay, bx, by, cx, cy, dx, dy):
+    """Whether the open segments ab and cd cross (shared end points do not count)."""
+    d1 = (bx - ax) * (cy - ay) - (by - ay) * (cx - ax)
+    d2 = (bx - ax) * (dy - ay) - (by - ay) * (dx - ax)
+    d3 = (dx - cx) * (ay - cy) - (dy - cy) * (ax - cx)
+    d4 = (dx - cx) * (by - cy) - (dy - cy) * (bx - cx)
+    return d1 * d2 < 0.0 and d3 * d4 < 0.0
+
+
+@njit(cache=True)
+def crossing_pairs(a1, b1, id1, a2, b2, id2, limit):
+    """Crossing segments ``a1[p] -> b1[p]`` and ``a2[q] -> b2[q]`` with ``id1[p] < id2[q]``.
+
+    All pairs are tested (small candidate sets only). Returns an (P, 2) int64
+    array of ``(id1[p], id2[q])``, at most ``limit`` rows.
+    """
+    out = np.empty((limit, 2), np.int64)
+    m = 0
+    for p in range(a1.shape[0]):
+        for q in range(a2.shape[0]):
+            if id1[p] >= id2[q]:
+                continue
+            if segments_cross(a1[p, 0], a1[p, 1], b1[p, 0], b1[p, 1], a2[q, 0], a2[q, 1], b2[q, 0], b2[q, 1]):
+                if m >= limit:
+                    return out[:m]
+                out[m, 0] = id1[p]
+                out[m, 1] = id2[q]
+                m += 1
+    return out[:m]

@@ -1,0 +1,218 @@
+"""The Ball–Blumenfeld height field and the force tiling (DESIGN §5).
+
+Walking counterclockwise around grain i, crossing contact c from the void
+before it to the void after it, the height rises by the force that i exerts
+across c: ``h_after - h_before = f_ij``. The heights come from a BFS over the
+void graph from an origin void (height 0). On the torus they live on the
+unwrapped plane: the copy of a void moved by ``n_x Lx e_x + n_y Ly e_y`` has
+height ``h + n_x H_x + n_y H_y``, with jump vectors fixed by the total stress
+(:func:`expected_jumps`). Conventions: ``docs/conventions.md``.
+"""
+from __future__ import annotations
+
+import warnings
+from dataclasses import dataclass
+
+import numpy as np
+
+from ._kernels.csr import shoelace
+from ._kernels.heights import height_bfs
+from .contacts import _ro
+from .errors import ClosureWarning, ValidationError
+from .voids import VoidGraph
+
+__all__ = ["HeightField", "height_field", "expected_jumps", "CLOSURE_TOLERANCE"]
+
+#: Relative closure error (and torque residual, frictional grains) above which
+#: :func:`height_field` warns.
+CLOSURE_TOLERANCE = 1e-6
+
+
+@dataclass(frozen=True, eq=False)
+class HeightField:
+    """Height vectors of the voids of a :class:`VoidGraph`.
+
+    Attributes
+    ----------
+    voids : VoidGraph
+    origin : int
+        The void at height 0.
+    heights : (F, 2) float64
+        Height of each void's reference copy (the one at ``voids.centers``);
+        same units as the forces.
+    jumps : (2, 2) float64
+        Rows ``H_x``, ``H_y``: the height gained by moving a void copy by
+        ``+Lx e_x`` and ``+Ly e_y`` (zero in an open box).
+    closure_error : float
+        Largest height mismatch over the non-tree edges of the BFS, relative
+        to the mean contact force (0 for perfect force balance).
+    torque_residual : float
+        Largest net torque on a non-rattler, relative to mean force times
+        mean radius (frictional data: part of the closure check).
+    """
+
+    voids: VoidGraph
+    origin: int
+    heights: np.ndarray
+    jumps: np.ndarray
+    closure_error: float
+    torque_residual: float
+
+    def __post_init__(self):
+        if not isinstance(self.voids, VoidGraph):
+            raise ValidationError("HeightField.voids must be a VoidGraph")
+        nf = self.voids.n_voids
+        object.__setattr__(self, "heights", _ro(self.heights, np.float64, "heights", (nf, 2)))
+        jumps = _ro(self.jumps, np.float64, "jumps", (2, 2))
+        object.__setattr__(self, "jumps", jumps)
+        object.__setattr__(self, "origin", int(self.origin))
+        object.__setattr__(self, "closure_error", float(self.closure_error))
+        object.__setattr__(self, "torque_residual", float(self.torque_residual))
+
+    @property
+    def network(self):
+        return self.voids.network
+
+    def height_at(self, void: int, image=(0, 0)) -> np.ndarray:
+        """Height of the copy of ``void`` moved by ``image`` box vectors, (2,)."""
+        n = np.asarray(image, dtype=np.int64)
+        return self.heights[void] + n @ self.jumps
+
+    @property
+    def corner_heights(self) -> np.ndarray:
+        """Height of the void of every corner, for the copy next to the corner's grain at its stored position, (H, 2)."""
+        v = self.voids
+        return self.heights[v.void_of] - v.corner_images @ self.jumps
+
+    def shifted(self, constant) -> "HeightField":
+        """The same field with ``constant`` (2,) added to every height (a gauge change)."""
+        c = np.asarray(constant, dtype=np.float64).reshape(2)
+        return HeightField(self.voids, self.origin, self.heights + c, self.jumps, self.closure_error,
+                           self.torque_residual)
+
+    # ---- force tiling (Maxwell–Cremona reciprocal figure) -------------------
+    def tiles(self):
+        """The force tiling: each grain's tile is the polygon of its voids' heights.
+
+        Returns
+        -------
+        ptr : (N+1,) int64
+        vertices : (H_g, 2) float64
+            Tile of grain g: ``vertices[ptr[g]:ptr[g+1]]``, counterclockwise in
+            the order of the grain's voids; its edges are the forces the grain
+            exerts, in counterclockwise order of its contacts. Rattlers have
+            empty tiles.
+        """
+        v = self.voids
+        n = v.network.n_grains
+        ptr = v.rotation_ptr[: n + 1]
+        return ptr.copy(), self.corner_heights[v.rotation[: ptr[-1]]]
+
+    @property
+    def tile_areas(self) -> np.ndarray:
+        """Signed area of every grain's force tile, (N,) (force^2 units; 0 for rattlers)."""
+        ptr, xy = self.tiles()
+        return shoelace(ptr, np.ascontiguousarray(xy))
+
+    def __repr__(self):
+        return (f"HeightField(n_voids={self.voids.n_voids}, origin={self.origin}, "
+                f"closure_error={self.closure_error:.3g})")
+
+
+def expected_jumps(stress, box) -> np.ndarray:
+    """Jump vectors fixed by the total stress on the torus.
+
+    ``H_x`` is the total force transmitted across a horizontal line through
+    the box, ``H_y`` the one across a vertical line:
+
+        H_x = -(Sigma_yx, Sigma_yy) / Ly,    H_y = (Sigma_xx, Sigma_xy) / Lx
+
+    with ``Sigma = sum_contacts b_ij (x) f_ij`` (position index first,
+    compression positive). The derivation is in ``docs/conventions.md``.
+
+    Parameters
+    ----------
+    stress : (2, 2) array_like
+        Total stress Sigma (force x length).
+    box : Box
+
+    Returns
+    -------
+    (2, 2) float64, rows ``H_x``, ``H_y``.
+    """
+    s = np.asarray(stress, dtype=np.float64).reshape(2, 2)
+    return np.array([-s[1] / box.ly, s[0] / box.lx])
+
+
+def height_field(voids: VoidGraph, origin: int = 0, *, tol: float = CLOSURE_TOLERANCE) -> HeightField:
+    """Heights by BFS over the void graph from ``origin`` (DESIGN §5).
+
+    Parameters
+    ----------
+    voids : VoidGraph
+    origin : int
+        The void given height 0.
+    tol : float
+        Warn (:class:`ClosureWarning`) when the relative closure error, or for
+        frictional data the relative torque residual, exceeds this.
+
+    Returns
+    -------
+    HeightField
+        Periodic box: the jumps are fitted (least squares) to the non-tree
+        edges that wrap the box; the closure error is what they leave.
+
+    Examples
+    --------
+    >>> import granograph as gg
+    >>> pk = gg.Packing([[0.0, 0.0], [0.95, 0.0], [0.475, 0.82]], [0.5] * 3, gg.Box(9.0, 9.0, periodic=False))
+    >>> net = gg.ContactNetwork.from_forces(pk, [[0, 1]], [[0.0, 0.0]], rattler_threshold=0)
+    >>> h = gg.height_field(gg.void_graph(net))
+    >>> h.closure_error
+    0.0
+    """
+    if not isinstance(voids, VoidGraph):
+        raise ValidationError(f"height_field needs a VoidGraph, got {type(voids).__name__}")
+    nf = voids.n_voids
+    try:
+        origin = int(origin)
+    except (TypeError, ValueError):
+        raise ValidationError(f"origin must be a void index, got {origin!r}") from None
+    if not 0 <= origin < nf:
+        raise ValidationError(f"origin void {origin} out of range 0..{nf - 1}")
+    v = voids
+    hp, img, reached, tree = height_bfs(v.void_ptr, v.void_corners, v.void_of, v.corner_images, v.half_shifts,
+                                        v.half_forces, origin)
+    if not reached.all():
+        raise ValidationError("the void graph is disconnected; build it with void_graph()")
+    a = v.void_of[0::2]
+    b = v.void_of[1::2]
+    wrap = img[a] + v.corner_images[0::2] + v.half_shifts[0::2] - v.corner_images[1::2] - img[b]
+    resid = hp[a] - hp[b] - v.half_forces[0::2]
+    loose = ~tree
+    k, r = wrap[loose], resid[loose]
+    jumps = np.zeros((2, 2))
+    box = v.network.packing.box
+    if box.periodic:
+        rows = np.any(k != 0, axis=1)
+        if np.any(rows):
+            jumps, *_ = np.linalg.lstsq(k[rows].astype(np.float64), r[rows], rcond=None)
+    left = r - k @ jumps
+    worst = float(np.max(np.hypot(left[:, 0], left[:, 1]))) if left.size else 0.0
+    net = v.network
+    mf = net.mean_force
+    closure = worst / mf if mf > 0 else (0.0 if worst == 0.0 else float("inf"))
+    torque = _torque_residual(net, mf)
+    heights = hp - img @ jumps
+    if closure > tol or (net.frictional and torque > tol):
+        warnings.warn(f"height field is multivalued: closure error {closure:.3g} (relative to the mean force), "
+                      f"torque residual {torque:.3g}; tolerance {tol:g}", ClosureWarning, stacklevel=2)
+    return HeightField(voids, origin, heights, jumps, closure, torque)
+
+
+def _torque_residual(net, mean_force) -> float:
+    nonr = ~net.rattlers
+    if not np.any(nonr) or mean_force == 0.0:
+        return 0.0
+    tau = np.abs(net.net_torques()[nonr])
+    return float(np.max(tau) / (mean_force * np.mean(net.packing.radii[nonr])))

@@ -1,0 +1,198 @@
+"""Exact grain stresses, the total stress and the grain cells (DESIGN §3, §5).
+
+Grain stress, compression positive, position index first:
+
+    from forces:   sigma_i = sum_j d_ij (x) f_ij
+    from heights:  sigma_i = sum_k (p_{c_k} - p_{c_{k+1}}) (x) h_{mu_k}
+
+(contacts c_k counterclockwise around i, void mu_k between c_k and c_{k+1}).
+The two agree to round-off plus the closure error (summation by parts). Only
+the contacts between non-rattlers count (the ones the void graph embeds), and
+an external load F on grain g (open packings) counts as a contact at which g
+exerts ``-F``. Conventions: ``docs/conventions.md``.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from ._kernels.csr import segment_sum, shoelace
+from .contacts import ContactNetwork, _ro
+from .errors import ValidationError
+from .heights import HeightField
+from .voids import VoidGraph
+
+__all__ = ["grain_stresses", "total_stress", "stress_invariants", "GrainCells", "grain_cells"]
+
+
+def _force_terms(net: ContactNetwork):
+    """(grain, lever arm, force exerted) rows of every active contact end and external load."""
+    pos = net.packing.positions
+    act = net.active
+    e = net.edges[act]
+    f = net.forces[act]
+    d_ij = net.contact_points[act] - pos[e[:, 0]]
+    d_ji = d_ij - net.branches[act]
+    keep = ~net.rattlers[net.external_grains]
+    eg = net.external_grains[keep]
+    grain = np.concatenate([e[:, 0], e[:, 1], eg])
+    arm = np.concatenate([d_ij, d_ji, net.external_points[keep] - pos[eg]])
+    force = np.concatenate([f, -f, -net.external_forces[keep]])
+    return grain, arm, force
+
+
+def grain_stresses(source) -> np.ndarray:
+    """Stress (virial) of every grain, (N, 2, 2); zero for rattlers.
+
+    Parameters
+    ----------
+    source : ContactNetwork or HeightField
+        A network: ``sigma_i = sum_j d_ij (x) f_ij`` from the forces. A height
+        field: ``sigma_i = sum_k (p_{c_k} - p_{c_{k+1}}) (x) h_{mu_k}`` from the
+        heights of the grain's voids.
+
+    Returns
+    -------
+    ndarray (N, 2, 2) float64
+        ``out[i, a, b] = sum d_a f_b`` (force x length; compression positive).
+
+    Examples
+    --------
+    >>> import granograph as gg
+    >>> pk = gg.Packing([[0.0, 0.0], [0.9, 0.0]], [0.5, 0.5], gg.Box(5.0, 5.0, periodic=False))
+    >>> net = gg.ContactNetwork.from_forces(pk, [[0, 1]], [[0.1, 0.0]], rattler_threshold=0)
+    >>> gg.grain_stresses(net)[0].round(6).tolist()
+    [[0.045, 0.0], [0.0, 0.0]]
+    """
+    if isinstance(source, HeightField):
+        v = source.voids
+        n = v.network.n_grains
+        rot = v.rotation[: v.rotation_ptr[n]]
+        p = v.half_points
+        dp = p[rot] - p[v.rotation_next[rot]]
+        hc = source.corner_heights[rot]
+        terms = (dp[:, :, None] * hc[:, None, :]).reshape(-1, 4)
+        return segment_sum(v.rotation_ptr[: n + 1], np.ascontiguousarray(terms)).reshape(n, 2, 2)
+    if isinstance(source, ContactNetwork):
+        n = source.n_grains
+        grain, arm, force = _force_terms(source)
+        out = np.empty((n, 2, 2))
+        for a in range(2):
+            for b in range(2):
+                out[:, a, b] = np.bincount(grain, weights=arm[:, a] * force[:, b], minlength=n)
+        return out
+    raise ValidationError(f"grain_stresses needs a ContactNetwork or a HeightField, got {type(source).__name__}")
+
+
+def total_stress(source) -> np.ndarray:
+    """Total stress ``Sigma = sum_i sigma_i`` over the non-rattlers, (2, 2).
+
+    On the torus this is ``sum_contacts b_ij (x) f_ij`` over the active
+    contacts (``ContactNetwork.stress`` also counts contacts of rattlers,
+    which carry no force in a balanced packing). ``Gamma_N = trace(Sigma)``.
+    """
+    return grain_stresses(source).sum(axis=0)
+
+
+def stress_invariants(sigma, area: float) -> dict:
+    """``gamma`` = trace, ``kappa`` = det, ``pressure`` = gamma / (2 area) of a stress (2, 2)."""
+    s = np.asarray(sigma, dtype=np.float64).reshape(2, 2)
+    g = float(np.trace(s))
+    return {"gamma": g, "kappa": float(np.linalg.det(s)), "pressure": g / (2.0 * float(area))}
+
+
+@dataclass(frozen=True, eq=False)
+class GrainCells:
+    """Grain cells: polygons through a grain's contact points and void centres in turn.
+
+    Attributes
+    ----------
+    voids : VoidGraph
+    ptr : (N+1,) int64
+    vertices : (2 H_g, 2) float64
+        Cell of grain g: ``vertices[ptr[g]:ptr[g+1]]`` = ``p_{c_1}, v_{mu_1},
+        p_{c_2}, v_{mu_2}, ...`` counterclockwise, in g's image frame.
+        Rattlers have empty cells.
+    areas : (N,) float64
+        Signed areas (counterclockwise positive).
+    region_area : float
+        The area the cells tile: the box area on the torus; for an open
+        packing with external loads the area inside the loop of load points
+        and boundary-void centres; ``nan`` for an open packing without loads.
+    """
+
+    voids: VoidGraph
+    ptr: np.ndarray
+    vertices: np.ndarray
+    areas: np.ndarray
+    region_area: float
+
+    def __post_init__(self):
+        n = self.voids.network.n_grains
+        object.__setattr__(self, "ptr", _ro(self.ptr, np.int64, "ptr", (n + 1,)))
+        object.__setattr__(self, "vertices", _ro(self.vertices, np.float64, "vertices", (int(self.ptr[-1]), 2)))
+        object.__setattr__(self, "areas", _ro(self.areas, np.float64, "areas", (n,)))
+        object.__setattr__(self, "region_area", float(self.region_area))
+
+    @property
+    def area_error(self) -> float:
+        """``|sum of cell areas - region_area| / region_area`` (nan when there is no region)."""
+        return abs(float(np.sum(self.areas)) - self.region_area) / self.region_area
+
+    def polygon(self, grain: int) -> np.ndarray:
+        """Vertices of one grain's cell, (2 z, 2)."""
+        return self.vertices[self.ptr[grain]:self.ptr[grain + 1]]
+
+    def to_shapely(self, grains=None) -> list:
+        """Shapely polygons of the cells of ``grains`` (default: all non-rattlers)."""
+        import shapely
+
+        if grains is None:
+            grains = np.flatnonzero(np.diff(self.ptr) > 0)
+        return [shapely.Polygon(self.polygon(int(g))) for g in np.asarray(grains).reshape(-1)]
+
+
+def _corner_centres(v: VoidGraph) -> np.ndarray:
+    """Centre of each corner's void in the frame of the corner's grain, (H, 2)."""
+    return v.centers[v.void_of] - v.corner_images * v.network.packing.box.lengths
+
+
+def grain_cells(voids: VoidGraph) -> GrainCells:
+    """Grain cells and their signed areas; they tile the box exactly (DESIGN §5).
+
+    Examples
+    --------
+    >>> import granograph as gg
+    >>> import numpy as np
+    >>> x = np.array([[i + 0.5 * (j % 2), j * 3 ** 0.5 / 2] for j in range(4) for i in range(4)])
+    >>> pk = gg.Packing(x, [0.505] * 16, gg.Box(4.0, 2 * 3 ** 0.5))
+    >>> cells = gg.grain_cells(gg.void_graph(gg.contacts(pk)))
+    >>> round(float(cells.areas.sum() / pk.box.area), 12)
+    1.0
+    """
+    if not isinstance(voids, VoidGraph):
+        raise ValidationError(f"grain_cells needs a VoidGraph, got {type(voids).__name__}")
+    v = voids
+    n = v.network.n_grains
+    box = v.network.packing.box
+    centres = _corner_centres(v)
+    rot = v.rotation
+    gp = rot[: v.rotation_ptr[n]]
+    xy = np.empty((2 * gp.size, 2))
+    xy[0::2] = v.half_points[gp]
+    xy[1::2] = centres[gp]
+    ptr = 2 * v.rotation_ptr[: n + 1]
+    areas = shoelace(ptr, xy)
+    if box.periodic:
+        region = box.area
+    elif v.externals.size:
+        # the outside's own "cell" runs around the region the other way
+        op = rot[v.rotation_ptr[n]:v.rotation_ptr[n + 1]]
+        loop = np.empty((2 * op.size, 2))
+        loop[0::2] = v.half_points[op]
+        loop[1::2] = centres[op]
+        region = -float(shoelace(np.array([0, loop.shape[0]]), loop)[0])
+    else:
+        region = float("nan")
+    return GrainCells(v, ptr, xy, areas, region)

@@ -1,0 +1,400 @@
+"""The void graph: faces of the embedded contact graph and their dual (DESIGN §4).
+
+The contact graph of the non-rattlers is embedded by its geometry: around each
+grain its contacts are sorted counterclockwise by the angle of ``d_ij`` (the
+lever arm from the grain centre to the contact point). Half-edge tracing over
+this rotation system gives the faces, the voids. On the torus
+``V - E + F = 0``; in the plane ``V - E + F = 2``. In an open packing each
+external load is an edge to one extra vertex, *the outside*, placed in the
+grain's rotation system at its point of application, so the loads cut the
+outer face into boundary voids (conventions: ``docs/conventions.md``).
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from scipy.sparse import coo_matrix
+from scipy.sparse.csgraph import connected_components
+
+from ._kernels.csr import shoelace
+from ._kernels.faces import DUPLICATE_ANGLE, OPEN_FACE, crossing_pairs, rotation_system, trace_faces
+from .contacts import ContactNetwork, _ro
+from .errors import TopologyError, ValidationError
+
+__all__ = ["VoidGraph", "void_graph"]
+
+_ARRAYS = {
+    "contacts": (np.int64, 1), "externals": (np.int64, 1), "half_grains": (np.int64, 1),
+    "half_points": (np.float64, 2), "half_shifts": (np.int64, 2), "half_forces": (np.float64, 2),
+    "rotation_ptr": (np.int64, 1), "rotation": (np.int64, 1), "rotation_next": (np.int64, 1),
+    "void_of": (np.int64, 1), "void_ptr": (np.int64, 1), "void_corners": (np.int64, 1),
+    "corner_images": (np.int64, 2), "centers": (np.float64, 2), "boundary": (np.int64, 1),
+}
+
+
+@dataclass(frozen=True, eq=False)
+class VoidGraph:
+    """Voids (faces) of an embedded contact network, as half-edge arrays.
+
+    Built by :func:`void_graph`. Edge ``e`` of the embedded graph is active
+    contact ``contacts[e]`` of the network for ``e < n_contacts``, then external
+    load ``externals[e - n_contacts]``. Half-edge ``2e`` sits at the edge's
+    first grain (grain i of the contact, or the loaded grain), ``2e + 1`` at the
+    second (grain j, or the outside, vertex ``N``). A *corner* ``h`` is the
+    sector at ``h``'s grain from ``h`` counterclockwise to ``rotation_next[h]``;
+    it belongs to void ``void_of[h]``.
+
+    Attributes
+    ----------
+    network : ContactNetwork
+    contacts : (E_c,) int64
+        Network index of each embedded contact.
+    externals : (K,) int64
+        Index into ``network.external_*`` of each embedded external load.
+    half_grains : (H,) int64
+        Grain of each half-edge (``N`` = the outside), ``H = 2 (E_c + K)``.
+    half_points : (H, 2) float64
+        Contact point of each half-edge, in the image frame of its grain.
+    half_shifts : (H, 2) int64
+        Image of the far grain relative to the half-edge's grain.
+    half_forces : (H, 2) float64
+        Force the half-edge's grain exerts across it (``f_ij`` at i, ``-f_ij``
+        at j; ``-F`` at a loaded grain, ``+F`` at the outside).
+    rotation_ptr, rotation : (N+2,), (H,) int64
+        Half-edges of grain g counterclockwise: ``rotation[rotation_ptr[g]:rotation_ptr[g+1]]``.
+    rotation_next : (H,) int64
+        Next half-edge counterclockwise around the same grain.
+    void_of : (H,) int64
+        Void of each corner.
+    void_ptr, void_corners : (F+1,), (H,) int64
+        Corners of void mu in walk order (clockwise around the void).
+    corner_images : (H, 2) int64
+        Image of a corner's grain in its void's frame (the frame in which the
+        void's first corner grain sits at its stored position).
+    centers : (F, 2) float64
+        Void centres (mean of the contact points around the void), in the void's frame.
+    euler : int
+        ``V - E + F`` (0 on the torus, 2 in the plane; the outside counts as a vertex).
+    outer_void : int
+        Open packing without external loads: the outer face; -1 otherwise.
+    boundary : (B,) int64
+        Open packing with external loads: the boundary voids in order around
+        the outside; the outer void for an open packing without loads; empty on the torus.
+    """
+
+    network: ContactNetwork
+    contacts: np.ndarray
+    externals: np.ndarray
+    half_grains: np.ndarray
+    half_points: np.ndarray
+    half_shifts: np.ndarray
+    half_forces: np.ndarray
+    rotation_ptr: np.ndarray
+    rotation: np.ndarray
+    rotation_next: np.ndarray
+    void_of: np.ndarray
+    void_ptr: np.ndarray
+    void_corners: np.ndarray
+    corner_images: np.ndarray
+    centers: np.ndarray
+    euler: int
+    outer_void: int
+    boundary: np.ndarray
+
+    def __post_init__(self):
+        if not isinstance(self.network, ContactNetwork):
+            raise ValidationError("VoidGraph.network must be a ContactNetwork")
+        nh = np.shape(self.half_grains)[0]
+        nf = np.shape(self.void_ptr)[0] - 1
+        rows = {"half_grains": nh, "half_points": nh, "half_shifts": nh, "half_forces": nh, "rotation": nh,
+                "rotation_next": nh, "void_of": nh, "void_corners": nh, "corner_images": nh, "centers": nf,
+                "rotation_ptr": self.network.n_grains + 2}
+        for name, (dtype, ndim) in _ARRAYS.items():
+            a = getattr(self, name)
+            k = rows.get(name, np.shape(a)[0])
+            object.__setattr__(self, name, _ro(a, dtype, name, (k,) if ndim == 1 else (k, 2)))
+        if 2 * (self.contacts.shape[0] + self.externals.shape[0]) != nh:
+            raise ValidationError("VoidGraph: half-edge count must be twice the edge count")
+        object.__setattr__(self, "euler", int(self.euler))
+        object.__setattr__(self, "outer_void", int(self.outer_void))
+
+    # ---- counts -------------------------------------------------------------
+    @property
+    def n_voids(self) -> int:
+        """Number of voids F (boundary voids included)."""
+        return int(self.void_ptr.shape[0] - 1)
+
+    @property
+    def n_edges(self) -> int:
+        """Edges of the embedded graph: active contacts plus external loads."""
+        return int(self.half_grains.shape[0] // 2)
+
+    @property
+    def n_contacts(self) -> int:
+        return int(self.contacts.shape[0])
+
+    @property
+    def n_vertices(self) -> int:
+        """V: non-rattler grains, plus one for the outside when there are external loads."""
+        deg = np.diff(self.rotation_ptr)
+        return int(np.count_nonzero(deg))
+
+    @property
+    def void_sizes(self) -> np.ndarray:
+        """Number of sides (corners) of every void, (F,) int64."""
+        return np.diff(self.void_ptr)
+
+    def void_grains(self, mu: int) -> np.ndarray:
+        """Grains around void ``mu`` in walk order (``-1`` for the outside)."""
+        g = self.half_grains[self.void_corners[self.void_ptr[mu]:self.void_ptr[mu + 1]]]
+        return np.where(g == self.network.n_grains, -1, g)
+
+    def void_contacts(self, mu: int) -> np.ndarray:
+        """Network contact indices on the sides of void ``mu`` (``-1 - k`` for external load k)."""
+        e = self.rotation_next[self.void_corners[self.void_ptr[mu]:self.void_ptr[mu + 1]]] >> 1
+        return self.edge_labels[e]
+
+    @property
+    def edge_labels(self) -> np.ndarray:
+        """Per embedded edge: network contact index, or ``-1 - k`` for external load k."""
+        return np.concatenate([self.contacts, -1 - self.externals])
+
+    @property
+    def edge_voids(self) -> np.ndarray:
+        """The two voids on either side of each edge, (E, 2): ``(void after i, void after j)``."""
+        return self.void_of.reshape(-1, 2)
+
+    # ---- views ----------------------------------------------------------------
+    def graph(self):
+        """The dual as a ``networkx.MultiGraph``: one node per void, one edge per contact.
+
+        Node attributes: ``center`` (2-tuple, void frame), ``n_sides``,
+        ``boundary`` (bool). Edge key: the network contact index (``-1 - k``
+        for external load k); attributes ``grains`` (i, j; -1 = outside),
+        ``force`` (force i exerts on j), ``contact_point``, ``external``.
+        A bridge contact gives a self-loop.
+        """
+        import networkx as nx
+
+        g = nx.MultiGraph()
+        bnd = np.zeros(self.n_voids, bool)
+        bnd[self.boundary] = True
+        sizes = self.void_sizes.tolist()
+        g.add_nodes_from((mu, {"center": tuple(c), "n_sides": s, "boundary": b})
+                         for mu, (c, s, b) in enumerate(zip(self.centers.tolist(), sizes, bnd.tolist())))
+        ev = self.edge_voids.tolist()
+        labels = self.edge_labels.tolist()
+        hg = self.half_grains.reshape(-1, 2)
+        hg = np.where(hg == self.network.n_grains, -1, hg).tolist()
+        force = self.half_forces[0::2].tolist()
+        point = self.half_points[0::2].tolist()
+        g.add_edges_from(
+            (a, b, lab, {"grains": tuple(gr), "force": tuple(f), "contact_point": tuple(p), "external": lab < 0})
+            for (a, b), lab, gr, f, p in zip(ev, labels, hg, force, point))
+        return g
+
+    def __repr__(self):
+        return f"VoidGraph(n_voids={self.n_voids}, n_edges={self.n_edges}, euler={self.euler})"
+
+
+def _half_edges(net: ContactNetwork):
+    """Half-edge arrays of the active contacts and the external loads on non-rattlers."""
+    pk = net.packing
+    pos = pk.positions
+    L = pk.box.lengths
+    act = np.flatnonzero(net.active)
+    e = net.edges[act]
+    s = net.shifts[act]
+    f = net.forces[act]
+    cp = net.contact_points[act]
+    ext = np.flatnonzero(~net.rattlers[net.external_grains]) if net.external_grains.size else np.zeros(0, np.int64)
+    if ext.size and pk.box.periodic:
+        raise ValidationError("external loads need an open box (Box(..., periodic=False))")
+    eg = net.external_grains[ext]
+    ep = net.external_points[ext]
+    ef = net.external_forces[ext]
+    m, k = act.size, ext.size
+    nh = 2 * (m + k)
+    hv = np.empty(nh, np.int64)
+    hp = np.empty((nh, 2))
+    hs = np.zeros((nh, 2), np.int64)
+    hf = np.empty((nh, 2))
+    hd = np.empty((nh, 2))
+    hv[0:2 * m:2] = e[:, 0]
+    hv[1:2 * m:2] = e[:, 1]
+    hp[0:2 * m:2] = cp
+    hp[1:2 * m:2] = cp - s * L
+    hs[0:2 * m:2] = s
+    hs[1:2 * m:2] = -s
+    hf[0:2 * m:2] = f
+    hf[1:2 * m:2] = -f
+    hd[0:2 * m:2] = cp - pos[e[:, 0]]
+    hd[1:2 * m:2] = hp[1:2 * m:2] - pos[e[:, 1]]
+    # external load k: edge m + k from the loaded grain to the outside
+    hv[2 * m::2] = eg
+    hv[2 * m + 1::2] = pk.n
+    hp[2 * m:] = np.repeat(ep, 2, axis=0)
+    hf[2 * m::2] = -ef
+    hf[2 * m + 1::2] = ef
+    hd[2 * m::2] = ep - pos[eg]
+    hd[2 * m + 1::2] = 0.0
+    angle = np.arctan2(hd[:, 1], hd[:, 0])
+    return act, ext, hv, hp, hs, hf, angle
+
+
+def _check_connected(net, hv, n_vert):
+    """Raise TopologyError when the non-rattler network falls apart."""
+    nonr = np.flatnonzero(~net.rattlers)
+    u, v = hv[0::2], hv[1::2]
+    a = coo_matrix((np.ones(u.size), (u, v)), shape=(n_vert, n_vert))
+    _, lab = connected_components(a, directed=False)
+    nodes = nonr if n_vert == net.n_grains else np.append(nonr, n_vert - 1)
+    comp = lab[nodes]
+    labels, counts = np.unique(comp, return_counts=True)
+    if labels.size > 1:
+        big = labels[np.argmax(counts)]
+        stray = nodes[(comp != big) & (nodes < net.n_grains)]
+        raise TopologyError(
+            f"the non-rattler contact network is disconnected: {labels.size} components of sizes "
+            f"{sorted(counts.tolist(), reverse=True)[:10]}; grains outside the largest one are listed", stray)
+
+
+def _face_polygon_areas(hv, hp, image, ptr, corners, pos, L, n):
+    """Signed areas of the faces' grain-centre polygons (outside corners use the load point)."""
+    c = corners
+    g = hv[c]
+    xy = np.where((g < n)[:, None], pos[np.minimum(g, n - 1)], hp[c]) + image[c] * L
+    return shoelace(ptr, np.ascontiguousarray(xy))
+
+
+def _diagnose(net, hv, hp, image, ptr, corners, euler, expected, wrap_face):
+    """Raise a TopologyError naming the grains where the embedding breaks."""
+    pk = net.packing
+    n = pk.n
+    L = pk.box.lengths
+    area = _face_polygon_areas(hv, hp, image, ptr, corners, pk.positions, L, n)
+    bad = area >= 0.0
+    if not pk.box.periodic and area.size:
+        bad[int(np.argmax(area))] = False  # the outer face is the one counterclockwise face
+    if wrap_face >= 0:
+        bad[wrap_face] = True
+    face_of = np.empty(hv.size, np.int64)
+    face_of[corners] = np.repeat(np.arange(ptr.size - 1), np.diff(ptr))
+    cand = np.unique(np.flatnonzero(bad[face_of]) >> 1)
+    m = int(np.count_nonzero(net.active))
+    cand = cand[cand < m][:3000]
+    what = (f"V - E + F = {euler}, expected {expected} for a {'torus' if pk.box.periodic else 'plane'}"
+            if euler != expected else "a void wraps around the periodic box (the network does not fill the torus)")
+    if cand.size:
+        i = hv[2 * cand]
+        j = hv[2 * cand + 1]
+        a = pk.positions[i]
+        if pk.box.periodic:
+            a = pk.box.wrap(a)
+        b = a + (hp[2 * cand] - pk.positions[i]) - (hp[2 * cand + 1] - pk.positions[j])
+        if pk.box.periodic:
+            imgs = np.array([(x, y) for x in (-1, 0, 1) for y in (-1, 0, 1)]) * L
+        else:
+            imgs = np.zeros((1, 2))
+        a2 = (a[None] + imgs[:, None]).reshape(-1, 2)
+        b2 = (b[None] + imgs[:, None]).reshape(-1, 2)
+        ids = np.tile(cand, imgs.shape[0])
+        pairs = crossing_pairs(np.ascontiguousarray(a), np.ascontiguousarray(b), cand,
+                               np.ascontiguousarray(a2), np.ascontiguousarray(b2), ids, 10)
+        if pairs.shape[0]:
+            c1, c2 = int(pairs[0, 0]), int(pairs[0, 1])
+            grains = [hv[2 * c1], hv[2 * c1 + 1], hv[2 * c2], hv[2 * c2 + 1]]
+            raise TopologyError(f"{what}: contacts {grains[0]}-{grains[1]} and {grains[2]}-{grains[3]} cross "
+                                f"({pairs.shape[0]} crossing pair(s) found)", grains)
+    grains = np.unique(hv[np.flatnonzero(bad[face_of])])
+    raise TopologyError(f"{what}; the grains around the misoriented or wrapping voids are listed",
+                        grains[grains < n])
+
+
+def void_graph(net: ContactNetwork) -> VoidGraph:
+    """Voids of a contact network by half-edge tracing (DESIGN §4).
+
+    Parameters
+    ----------
+    net : ContactNetwork
+        Its active contacts (between non-rattlers) are embedded; external loads
+        on non-rattlers (open boxes only) become edges to the outside.
+
+    Returns
+    -------
+    VoidGraph
+
+    Raises
+    ------
+    TopologyError
+        No active contacts; a disconnected non-rattler network; two contacts
+        of one grain in the same direction; a void that wraps the torus; or
+        ``V - E + F`` not 0 (torus) / 2 (plane), e.g. crossing contacts. The
+        message names the grains involved.
+    ValidationError
+        External loads in a periodic box.
+
+    Examples
+    --------
+    >>> import granograph as gg
+    >>> pk = gg.Packing([[0.0, 0.0], [0.95, 0.0], [0.475, 0.82]], [0.5] * 3, gg.Box(9.0, 9.0, periodic=False))
+    >>> v = gg.void_graph(gg.ContactNetwork.from_forces(pk, [[0, 1], [1, 2], [0, 2]], [[1.0, 0], [0, 0], [0, 0]],
+    ...                   rattler_threshold=0))
+    >>> v.n_voids, v.euler
+    (2, 2)
+    """
+    if not isinstance(net, ContactNetwork):
+        raise ValidationError(f"void_graph needs a ContactNetwork, got {type(net).__name__}")
+    if net.n_contacts == 0:
+        raise TopologyError("no contacts between non-rattlers: there is no contact graph to embed")
+    pk = net.packing
+    n = pk.n
+    act, ext, hv, hp, hs, hf, angle = _half_edges(net)
+    m, k = act.size, ext.size
+    lx, ly = pk.box.lx, pk.box.ly
+    n_vert = n + 1 if k else n
+    _check_connected(net, hv, n_vert)
+    # pass 1: every load goes to its own leaf vertex, so the walk of the outer face
+    # visits the loads in boundary order
+    hv1 = hv.copy()
+    hv1[2 * m + 1::2] = n + np.arange(k)
+    ptr, rot, nxt, status, badv = rotation_system(n + k, hv1, angle)
+    if status == DUPLICATE_ANGLE:
+        raise TopologyError(f"two contacts of grain {badv} point in the same direction", [badv])
+    face_of, fptr, corners, image, centre, status, wrap_face = trace_faces(nxt, hs, hp, lx, ly)
+    boundary = np.zeros(0, np.int64)
+    if k:
+        loadfaces = face_of[2 * m::2]
+        if np.unique(loadfaces).size > 1:
+            common = np.bincount(loadfaces).argmax()
+            raise TopologyError("external loads must act from outside the packing, but some point into inner "
+                                "voids", net.external_grains[ext[loadfaces != common]])
+        f0 = int(loadfaces[0])
+        walk = corners[fptr[f0]:fptr[f0 + 1]]
+        leaves = walk[(walk >= 2 * m) & (walk % 2 == 1)]
+        # the outside's counterclockwise order is the reverse of the boundary walk
+        order = leaves[::-1]
+        nxt = nxt.copy()
+        nxt[order] = np.roll(order, -1)
+        rot = rot.copy()
+        rot[ptr[n]:] = order
+        ptr = np.append(ptr[:n + 1], ptr[n] + k)
+        face_of, fptr, corners, image, centre, status, wrap_face = trace_faces(nxt, hs, hp, lx, ly)
+        boundary = face_of[order]
+    else:
+        ptr = np.append(ptr, ptr[-1])
+    n_faces = fptr.size - 1
+    n_v = int(np.count_nonzero(np.diff(ptr)))
+    euler = n_v - (m + k) + n_faces
+    expected = 0 if pk.box.periodic else 2
+    if euler != expected or status == OPEN_FACE:
+        _diagnose(net, hv, hp, image, fptr, corners, euler, expected, wrap_face if status == OPEN_FACE else -1)
+    outer = -1
+    if not pk.box.periodic and not k:
+        area = _face_polygon_areas(hv, hp, image, fptr, corners, pk.positions, pk.box.lengths, n)
+        outer = int(np.argmax(area))
+        boundary = np.array([outer], np.int64)
+    return VoidGraph(net, act, ext, hv, hp, hs, hf, ptr, rot, nxt, face_of, fptr, corners, image, centre,
+                     euler, outer, boundary)
+
