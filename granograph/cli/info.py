@@ -1,24 +1,28 @@
-"""``granograph info FILE [--contacts FILE] [--format NAME] [--json]``."""
+"""``granograph info FILE [--contacts FILE] [--format NAME] [--json]`` (and the input flags of ``_input``)."""
 from __future__ import annotations
 
 import json
+
+from ._input import add_input_arguments, read_input
 
 
 def register(sub):
     p = sub.add_parser("info", help="summarise a packing file")
     p.add_argument("file", help="a packing file (any supported format)")
-    p.add_argument("--contacts", help="a contacts/forces file to go with FILE")
-    p.add_argument("--format", help="input format (default: detected from the content)")
     p.add_argument("--json", action="store_true", help="print one JSON object on stdout")
+    add_input_arguments(p)
     p.set_defaults(func=run)
 
 
 def run(args) -> int:
-    from .. import io
     from ..summary import summarize
 
-    obj = io.read(args.file, contacts=args.contacts, format=args.format)
+    obj = read_input(args, args.file)
     info = summarize(obj)
+    # imported forces without a potential: the file's own energies (LAMMPS eng column), when it had them
+    energy = obj.metadata.get("energy") if info["energy_per_grain"] is None else None
+    if energy is not None:
+        info["energy_per_grain"] = float(energy) / info["n"]
     if args.json:
         print(json.dumps(info, allow_nan=False))
     else:

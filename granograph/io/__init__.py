@@ -1,49 +1,264 @@
-"""Readers and writers. ``read`` detects the format from the content."""
+"""Readers and writers of packings and contact networks (``docs/io.md``).
+
+========================  ======================================  =========================
+format                    read                                    write
+========================  ======================================  =========================
+``npz``                   :meth:`Packing.load` (native)            :meth:`Packing.save`
+``lammps-dump``           :func:`read_lammps_dump`                 :func:`write_lammps_dump`
+  + ``lammps-local``      :func:`read_lammps_local` (contacts)     --
+``lammps-data``           :func:`read_lammps_data`                 :func:`write_lammps_data`
+``csv``                   :func:`read_csv` (+ contacts table)      :func:`write_csv`
+``gsd`` (needs ``gsd``)   :func:`read_gsd`                         :func:`write_gsd`
+``pegs``                  :func:`read_pegs` (+ adjacency list)     --
+========================  ======================================  =========================
+
+:func:`read` detects the format from the content, :func:`write` from the
+file extension; both take ``format=`` to say it. Every reader raises
+:class:`~granograph.errors.FormatError` naming the file (and line) for bad
+input, and warns with :class:`~granograph.errors.PrecisionWarning` for
+low-precision coordinates.
+"""
 from __future__ import annotations
 
 import os
+import re
+import warnings
 
-from ..errors import FormatError
+from ..contacts import ContactNetwork
+from ..errors import FormatError, ValidationError
 from ..packing import Packing
+from ..potentials import potential_code
+from .csv import contacts_path_for, parse_box, read_csv, write_csv
+from .gsd import GSD_MAGIC, read_gsd, write_gsd
+from .lammps_data import read_lammps_data, write_lammps_data
+from .lammps_dump import parse_type_radius, read_lammps_dump, write_lammps_dump
+from .lammps_local import parse_columns, read_lammps_local
+from .pegs import read_pegs
+from ._text import is_number, read_bytes
 
-__all__ = ["read", "write", "detect_format", "FORMATS"]
+__all__ = [
+    "read", "write", "detect_format", "FORMATS", "WRITERS", "READ_OPTIONS",
+    "read_lammps_dump", "write_lammps_dump", "read_lammps_local", "read_lammps_data", "write_lammps_data",
+    "read_csv", "write_csv", "read_gsd", "write_gsd", "read_pegs",
+    "parse_type_radius", "parse_columns", "parse_box", "contacts_path_for",
+]
 
-FORMATS = ("npz",)
+#: Formats :func:`read` knows (``lammps-local`` only as the contacts of a ``lammps-dump``).
+FORMATS = ("npz", "lammps-dump", "lammps-local", "lammps-data", "csv", "gsd", "pegs")
+#: Formats :func:`write` knows, and the extensions that select them.
+WRITERS = {"npz": (".npz",), "lammps-dump": (".dump", ".lammpstrj"), "lammps-data": (".data", ".lmp"),
+           "csv": (".csv",), "gsd": (".gsd",)}
+#: Options each reader takes (besides ``contacts``).
+READ_OPTIONS = {
+    "npz": ("potential",),
+    "lammps-dump": ("frame", "timestep", "type_radius", "potential", "columns"),
+    "lammps-data": ("atom_style", "type_radius", "periodic", "potential"),
+    "csv": ("box", "potential"),
+    "gsd": ("frame", "potential"),
+    "pegs": ("scale", "frame", "rtol"),
+}
+_WRITE_OPTIONS = {"npz": (), "lammps-dump": ("timestep",), "lammps-data": ("atom_style", "density"),
+                  "csv": ("contacts_path",), "gsd": ()}
+_ALIASES = {"lammps": "lammps-dump", "dump": "lammps-dump", "data": "lammps-data", "hoomd": "gsd",
+            "photoelastic": "pegs", "peg": "pegs"}
+_DATA_HEADER = re.compile(r"^[-+0-9.eE]+(\s+[-+0-9.eE]+)*\s+([a-z][a-z ]*[a-z])$")
+
+
+def _canonical(fmt: str) -> str:
+    name = _ALIASES.get(str(fmt).lower(), str(fmt).lower())
+    if name not in FORMATS:
+        raise ValidationError(f"unknown format {fmt!r}; known: {', '.join(FORMATS)}")
+    return name
 
 
 def detect_format(path) -> str:
-    """Name of the format of ``path``, from its content (and then its extension)."""
+    """Name of the format of ``path``, from its content.
+
+    Raises
+    ------
+    FormatError
+        Unreadable file, or content that matches no format (name one with
+        ``format=`` / ``--format``).
+    """
     path = os.fspath(path)
-    try:
-        with open(path, "rb") as fh:
-            head = fh.read(4096)
-    except FileNotFoundError:
-        raise FormatError("no such file", path) from None
-    except IsADirectoryError:
-        raise FormatError("is a directory", path) from None
-    except OSError as exc:
-        raise FormatError(f"cannot read: {exc.strerror}", path) from None
+    head = read_bytes(path, 8192)
     if head.startswith(b"PK"):
         return "npz"
-    raise FormatError("unrecognised file format (name one with --format)", path)
+    if head.startswith(GSD_MAGIC):
+        return "gsd"
+    lines = [ln.strip() for ln in head.decode("utf-8", "replace").splitlines()]
+    text = [ln for ln in lines if ln]
+    if not text:
+        raise FormatError("empty file: cannot tell its format", path, 1)
+    if text[0].startswith("ITEM:"):
+        items = " ".join(ln for ln in text if ln.startswith("ITEM:"))
+        if "ENTRIES" in items:
+            return "lammps-local"
+        return "lammps-dump"
+    if _is_lammps_data(lines):
+        return "lammps-data"
+    body = [ln for ln in text if not ln.startswith("#")]
+    if body:
+        first = [t.strip().lower() for t in (body[0].split(",") if "," in body[0] else body[0].split())]
+        numeric = all(is_number(t) for t in first)
+        if not numeric and "x" in first and "y" in first:
+            return "pegs" if ("edge" in first or "frame" in first) else "csv"
+        if not numeric and {"i", "j", "fx", "fy"} <= set(first):
+            return "csv"  # a contacts table: read_csv says it needs the grains table
+        if not numeric and {"id1", "id2"} <= set(first):
+            return "pegs"  # an adjacency list: read_pegs says it needs the particle table
+        if numeric and len(first) in (4, 6) and len(text) == len(body):
+            return "pegs"
+    if any(ln.startswith("# box") for ln in text):
+        return "csv"
+    raise FormatError("unrecognised file format (name one with --format: " + ", ".join(FORMATS) + ")", path)
 
 
-def read(path, contacts=None, format=None):
-    """Read a packing (or a contact network, when the input carries forces).
+def _is_lammps_data(lines) -> bool:
+    """Title line, then header lines (numbers and a keyword) up to ``N atoms``."""
+    for ln in lines[1:]:
+        text = ln.split("#")[0].strip()
+        if not text:
+            continue
+        m = _DATA_HEADER.match(text)
+        if not m:
+            return False
+        if m.group(2) == "atoms":
+            return True
+    return False
 
-    Returns a :class:`~granograph.Packing` or a :class:`~granograph.ContactNetwork`.
+
+def _options(fmt: str, table, options) -> dict:
+    given = {k: v for k, v in options.items() if v is not None}
+    extra = sorted(set(given) - set(table[fmt]))
+    if extra:
+        raise ValidationError(f"option(s) {', '.join(extra)} do not apply to the {fmt} format")
+    return given
+
+
+def read(path, contacts=None, format=None, **options):
+    """Read a packing, or a contact network when ``contacts`` is given or the file has forces.
+
+    Parameters
+    ----------
+    path : path-like
+    contacts : path-like, optional
+        The forces that go with ``path``: a ``dump local`` file for a LAMMPS
+        dump, a contacts table for CSV, an adjacency list for PeGS.
+    format : str, optional
+        One of :data:`FORMATS` (default: detected from the content).
+    **options
+        Reader options (None values are ignored): ``frame``, ``timestep``,
+        ``type_radius``, ``potential``, ``columns`` (LAMMPS dump / dump
+        local); ``atom_style``, ``periodic`` (LAMMPS data); ``box`` (CSV);
+        ``scale``, ``rtol`` (PeGS). See :data:`READ_OPTIONS`.
+
+    Returns
+    -------
+    Packing or ContactNetwork
+
+    Raises
+    ------
+    FormatError
+        Unreadable or malformed input (names the file and line).
+    ValidationError
+        An unknown format, or an option the format does not take.
+
+    Examples
+    --------
+    >>> import granograph as gg, os, tempfile
+    >>> p = os.path.join(tempfile.mkdtemp(), "a.csv")
+    >>> _ = open(p, "w").write("# box 4 4 periodic\\nid,x,y,radius\\n1,1.0,1.0,0.5\\n2,1.9,1.0,0.5\\n")
+    >>> gg.io.read(p).n
+    2
     """
-    fmt = format or detect_format(path)
+    fmt = _canonical(format) if format else detect_format(path)
+    if fmt == "lammps-local":
+        raise FormatError("a dump local file holds contacts only: read the per-atom dump and pass this file "
+                          "as its contacts (--contacts)", os.fspath(path))
+    opts = _options(fmt, READ_OPTIONS, options)
+    if "potential" in opts:
+        potential_code(opts["potential"])
     if fmt == "npz":
-        return Packing.load(path)
-    raise FormatError(f"unknown format {fmt!r}; known: {', '.join(FORMATS)}", os.fspath(path))
+        obj = Packing.load(path)
+        if "potential" in opts:
+            obj = obj.replace(metadata={"potential": opts["potential"]})
+        if contacts is not None:
+            raise ValidationError("npz packings take no contacts file")
+        return obj
+    if fmt == "lammps-dump":
+        columns = opts.pop("columns", None)
+        pk = read_lammps_dump(path, **opts)
+        if contacts is None:
+            if columns is not None:
+                raise ValidationError("columns names the dump local columns: give the contacts file too")
+            return pk
+        cfmt = detect_format(contacts)
+        if cfmt != "lammps-local":
+            raise FormatError(f"the contacts of a LAMMPS dump must be a dump local file, this looks like {cfmt}",
+                              os.fspath(contacts))
+        return read_lammps_local(contacts, pk, columns=columns)
+    if fmt == "lammps-data":
+        if contacts is not None:
+            raise ValidationError("LAMMPS data files take no contacts file")
+        return read_lammps_data(path, **opts)
+    if fmt == "csv":
+        return read_csv(path, contacts=contacts, **opts)
+    if fmt == "gsd":
+        if contacts is not None:
+            raise ValidationError("GSD packings take no contacts file")
+        return read_gsd(path, **opts)
+    return read_pegs(path, contacts=contacts, **opts)
 
 
-def write(obj, path, format=None):
-    """Write a packing (or a network's packing) in ``format`` (default from the extension)."""
-    fmt = format or ("npz" if os.fspath(path).endswith(".npz") else None)
-    pk = obj if isinstance(obj, Packing) else obj.packing
+def write(obj, path, format=None, **options) -> None:
+    """Write a packing (or a contact network) in ``format`` (default: from the extension).
+
+    Only ``csv`` stores contact forces; the other formats write the
+    network's packing and warn that the forces are left out.
+
+    Parameters
+    ----------
+    obj : Packing or ContactNetwork
+    path : path-like
+    format : str, optional
+        One of :data:`WRITERS`.
+    **options
+        ``timestep`` (lammps-dump); ``atom_style``, ``density``
+        (lammps-data); ``contacts_path`` (csv). None values are ignored.
+
+    Raises
+    ------
+    ValidationError
+        Unknown format or extension, an option the format does not take.
+    """
+    path = os.fspath(path)
+    if format:
+        fmt = _canonical(format)
+    else:
+        low = path.lower()
+        fmt = next((name for name, exts in WRITERS.items() if low.endswith(exts)), None)
+        if fmt is None:
+            raise ValidationError(f"cannot tell the output format from {path!r}: name one "
+                                  f"({', '.join(WRITERS)}) with format= / --to")
+    if fmt not in WRITERS:
+        raise ValidationError(f"granograph reads {fmt} but does not write it; writable: {', '.join(WRITERS)}")
+    opts = _options(fmt, _WRITE_OPTIONS, options)
+    if not isinstance(obj, (Packing, ContactNetwork)):
+        raise ValidationError(f"write takes a Packing or a ContactNetwork, got {type(obj).__name__}")
+    if fmt == "csv":
+        write_csv(obj, path, **opts)
+        return
+    pk = obj
+    if isinstance(obj, ContactNetwork):
+        pk = obj.packing
+        warnings.warn(f"{fmt} files hold no contact forces: writing the packing only (use csv to keep them)",
+                      UserWarning, stacklevel=2)
     if fmt == "npz":
         pk.save(path)
-        return
-    raise FormatError(f"cannot tell the output format from {os.fspath(path)!r} (name one with --format)")
+    elif fmt == "lammps-dump":
+        write_lammps_dump(pk, path, **opts)
+    elif fmt == "lammps-data":
+        write_lammps_data(pk, path, **opts)
+    else:
+        write_gsd(pk, path)

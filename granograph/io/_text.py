@@ -1,0 +1,298 @@
+"""Shared pieces of the text parsers: lines with numbers, tokens, tables, columns.
+
+Every parser in :mod:`granograph.io` reads its file through :func:`read_lines`
+and converts tokens with the helpers here, so every problem becomes a
+:class:`~granograph.errors.FormatError` that names the file and the 1-based
+line, and the numeric checks (finite values, integer ids, significant digits)
+are written once.
+"""
+from __future__ import annotations
+
+import math
+import os
+import re
+import warnings
+from typing import Iterable, Mapping, Sequence
+
+import numpy as np
+
+from ..errors import FormatError, PrecisionWarning
+
+__all__ = ["TextFile", "read_bytes", "read_lines", "write_lines", "is_number", "significant_digits", "warn_precision", "FULL_PRECISION_DIGITS"]
+
+#: Coordinates with fewer significant digits than this trigger a PrecisionWarning.
+FULL_PRECISION_DIGITS = 10
+
+_MANTISSA = re.compile(r"^[+-]?(\d*)\.?(\d*)(?:[eE][+-]?\d+)?$")
+
+
+def read_bytes(path, limit: int = -1) -> bytes:
+    """The bytes of a file (the first ``limit`` only, when given), or a FormatError.
+
+    Raises
+    ------
+    FormatError
+        Missing file, a folder, or unreadable.
+    """
+    path = os.fspath(path)
+    try:
+        with open(path, "rb") as fh:
+            return fh.read(limit)
+    except FileNotFoundError:
+        raise FormatError("no such file", path) from None
+    except IsADirectoryError:
+        raise FormatError("is a directory, not a file", path) from None
+    except OSError as exc:
+        raise FormatError(f"cannot read: {exc.strerror or exc}", path) from None
+
+
+def is_number(token: str) -> bool:
+    """Whether ``token`` parses as a float."""
+    try:
+        float(token)
+        return True
+    except ValueError:
+        return False
+
+
+def read_lines(path) -> list[str]:
+    """The lines of a text file (no line ends), or a FormatError.
+
+    Raises
+    ------
+    FormatError
+        Missing file, a folder, unreadable, binary (NUL bytes) or not UTF-8;
+        the line of the first bad byte is named.
+    """
+    path = os.fspath(path)
+    raw = read_bytes(path)
+    nul = raw.find(b"\0")
+    if nul >= 0:
+        raise FormatError("binary data (NUL byte) in a text file", path, raw.count(b"\n", 0, nul) + 1)
+    try:
+        text = raw.decode("utf-8")
+    except UnicodeDecodeError as exc:
+        raise FormatError("not UTF-8 text", path, raw.count(b"\n", 0, exc.start) + 1) from None
+    return text.splitlines()
+
+
+class TextFile:
+    """A text file as lines, with conversions that fail as FormatError at a line.
+
+    Parameters
+    ----------
+    path : path-like
+        The file; read at once with :func:`read_lines`.
+
+    Attributes
+    ----------
+    path : str
+    lines : list of str
+        Line ``k`` of the file (1-based) is ``lines[k - 1]``.
+    """
+
+    def __init__(self, path):
+        self.path = os.fspath(path)
+        self.lines = read_lines(self.path)
+
+    def __len__(self):
+        return len(self.lines)
+
+    def error(self, message: str, line: int | None) -> FormatError:
+        """A FormatError at 1-based ``line`` (clamped to the file; 1 for an empty file)."""
+        if line is None or line < 1:
+            line = 1
+        return FormatError(message, self.path, min(line, max(len(self.lines), 1)))
+
+    def line(self, k: int, what: str) -> str:
+        """Line ``k`` (1-based), or a FormatError saying the file ended before ``what``."""
+        if k > len(self.lines):
+            raise self.error(f"file ends before {what}", len(self.lines) + 1)
+        return self.lines[k - 1]
+
+    # ---- scalars -------------------------------------------------------------
+    def float(self, token: str, k: int, what: str) -> float:
+        """``token`` (at line ``k``) as a finite float."""
+        try:
+            v = float(token)
+        except (TypeError, ValueError):
+            raise self.error(f"{what}: expected a number, got {token!r}", k) from None
+        if not math.isfinite(v):
+            raise self.error(f"{what}: expected a finite number, got {token!r}", k)
+        return v
+
+    def int(self, token: str, k: int, what: str) -> int:
+        """``token`` (at line ``k``) as an integer (no fraction, no exponent)."""
+        try:
+            return int(token)
+        except (TypeError, ValueError):
+            raise self.error(f"{what}: expected an integer, got {token!r}", k) from None
+
+    def count(self, token: str, k: int, what: str) -> int:
+        """A non-negative integer count."""
+        v = self.int(token, k, what)
+        if v < 0:
+            raise self.error(f"{what}: expected a count >= 0, got {v}", k)
+        return v
+
+    # ---- tables --------------------------------------------------------------
+    def split_rows(self, first: int, n_rows: int, n_cols: int, what: str, sep: str | None = None) -> list[list[str]]:
+        """Tokens of ``n_rows`` lines starting at line ``first``, each with ``n_cols`` fields.
+
+        ``sep=None`` splits on white space (a trailing ``#`` comment is
+        dropped); otherwise on ``sep`` with fields stripped.
+        """
+        last = first + n_rows - 1
+        if last > len(self.lines):
+            raise self.error(f"file ends after {len(self.lines) - first + 1} of the {n_rows} {what} rows",
+                             len(self.lines) + 1)
+        rows = []
+        for k in range(first, last + 1):
+            text = self.lines[k - 1]
+            if sep is None:
+                cut = text.find("#")
+                fields = (text if cut < 0 else text[:cut]).split()
+            else:
+                fields = [f.strip() for f in text.split(sep)]
+            if len(fields) != n_cols:
+                raise self.error(f"{what} row: expected {n_cols} fields, got {len(fields)}", k)
+            rows.append(fields)
+        return rows
+
+    def table(self, rows: Sequence[Sequence[str]], first: int, cols: Sequence[int], names: Sequence[str],
+              integer: Sequence[bool] | None = None) -> list[np.ndarray]:
+        """Columns ``cols`` of token ``rows`` (file lines ``first``, ``first + 1``, ...) as arrays.
+
+        Float columns must be finite; integer columns (``integer[k]`` True)
+        must hold integers. Returns one array per column (float64 or int64).
+        """
+        integer = [False] * len(cols) if integer is None else list(integer)
+        out = []
+        for c, name, is_int in zip(cols, names, integer):
+            tokens = [r[c] for r in rows]
+            try:
+                arr = np.array(tokens, dtype=np.int64 if is_int else np.float64)
+            except (ValueError, OverflowError):
+                arr = None
+            if arr is None or (is_int and any(not _is_int_token(t) for t in tokens)):
+                convert = self.int if is_int else self.float
+                for k, t in enumerate(tokens):
+                    convert(t, first + k, f"column {name!r}")
+                raise self.error(f"column {name!r}: unreadable values", first)  # pragma: no cover
+            if not is_int and arr.size and not np.all(np.isfinite(arr)):
+                k = int(np.flatnonzero(~np.isfinite(arr))[0])
+                raise self.error(f"column {name!r}: expected a finite number, got {tokens[k]!r}", first + k)
+            out.append(arr)
+        return out
+
+    def unique_ids(self, ids: np.ndarray, lines, what: str = "id") -> None:
+        """FormatError at the first repeated id.
+
+        ``lines`` is the line of each id, or that of the first when the rows
+        are contiguous.
+        """
+        order = np.argsort(ids, kind="stable")
+        s = ids[order]
+        dup = np.flatnonzero(s[1:] == s[:-1])
+        if dup.size:
+            k = int(order[dup[0] + 1])
+            k0 = int(order[dup[0]])
+            at = (lambda q: int(lines[q])) if np.ndim(lines) else (lambda q: int(lines) + q)
+            raise self.error(f"{what} {int(ids[k])} appears twice (also at line {at(k0)})", at(k))
+
+    # ---- columns -------------------------------------------------------------
+    def pick_columns(self, names: Sequence[str], roles: Mapping[str, Iterable[str]], k: int,
+                     required: Iterable[str] = (), override: Mapping[str, str] | None = None) -> dict[str, int]:
+        """Index of the column that plays each role, chosen by header name.
+
+        Parameters
+        ----------
+        names : sequence of str
+            The header names, in file order.
+        roles : mapping role -> aliases
+            The first alias present (case-insensitive) names the column.
+        k : int
+            Line of the header (for errors).
+        required : roles that must be found.
+        override : mapping role -> header name, optional
+            The user's choice, which wins over the aliases.
+
+        Returns
+        -------
+        dict role -> column index, for the roles found.
+        """
+        lower = [n.lower() for n in names]
+        seen = {}
+        for c, n in enumerate(lower):
+            if n in seen:
+                raise self.error(f"column {names[c]!r} appears twice in the header", k)
+            seen[n] = c
+        found = {}
+        for role, aliases in roles.items():
+            for a in aliases:
+                if a.lower() in seen:
+                    found[role] = seen[a.lower()]
+                    break
+        for role, name in (override or {}).items():
+            if name.lower() not in seen:
+                raise self.error(f"column {name!r} (asked for as {role!r}) is not in the header {list(names)}", k)
+            found[role] = seen[name.lower()]
+        missing = [r for r in required if r not in found]
+        if missing:
+            raise self.error(f"no column for {', '.join(missing)} in the header {list(names)}", k)
+        return found
+
+
+def _is_int_token(t: str) -> bool:
+    t = t.strip()
+    if t[:1] in "+-":
+        t = t[1:]
+    return t.isdigit()
+
+
+def significant_digits(tokens: Iterable[str]) -> int:
+    """The largest number of significant decimal digits among number tokens.
+
+    ``"0.35714285714285715"`` has 17, ``"13.7206"`` has 6, ``"0.5"`` has 1
+    (so the maximum over many values is what tells the writer's precision).
+    """
+    best = 0
+    for t in tokens:
+        m = _MANTISSA.match(t.strip())
+        if not m:
+            continue
+        digits = (m.group(1) + m.group(2)).lstrip("0")
+        best = max(best, len(digits.rstrip("0")) if "." not in t and "e" not in t.lower() else len(digits))
+    return best
+
+
+def warn_precision(digits: int, path: str, what: str = "coordinates") -> None:
+    """Warn (PrecisionWarning) when ``digits`` is below :data:`FULL_PRECISION_DIGITS`."""
+    if digits < FULL_PRECISION_DIGITS:
+        warnings.warn(
+            f"{path}: {what} carry at most {digits} significant digits (float64 analysis near jamming "
+            f"needs ~16; in LAMMPS use dump_modify format float %.17g)",
+            PrecisionWarning, stacklevel=4)
+
+
+def write_lines(path, lines: Iterable[str]) -> None:
+    """Write text lines (each ended by a newline) to ``path``, atomically.
+
+    The text goes to a temporary file in the same folder that is then
+    renamed, so a failed writer never leaves a truncated file behind.
+    """
+    import tempfile
+
+    path = os.fspath(path)
+    folder = os.path.dirname(os.path.abspath(path))
+    fd, tmp = tempfile.mkstemp(prefix=".tmp-", dir=folder)
+    try:
+        with os.fdopen(fd, "w", encoding="utf-8") as fh:
+            for line in lines:
+                fh.write(line)
+                fh.write("\n")
+        os.replace(tmp, path)
+    except BaseException:
+        if os.path.exists(tmp):
+            os.unlink(tmp)
+        raise

@@ -1,0 +1,250 @@
+"""LAMMPS data files (``read_data`` / ``write_data``), atom styles ``atomic`` and ``sphere``.
+
+Atoms lines::
+
+    atomic:  id type x y z [ix iy iz]
+    sphere:  id type diameter density x y z [ix iy iz]
+
+The style comes from the ``Atoms # style`` comment, else from ``atom_style``,
+else from the number of columns (5 or 8: atomic, 7 or 10: sphere). Positions
+are ``x + ix * L`` (unwrapped) when image flags are given. ``atomic`` files
+carry no sizes: give a type -> radius map, or read a file written by
+granograph, whose title line records it (``type_radius 1:... 2:...``).
+Data files do not say whether the box is periodic: ``periodic`` (default
+True) does.
+"""
+from __future__ import annotations
+
+import os
+import re
+
+import numpy as np
+
+from ..box import Box
+from ..errors import ValidationError
+from ..packing import Packing
+from ..potentials import potential_code
+from ._ids import ids_metadata
+from ._text import TextFile, significant_digits, warn_precision, write_lines
+from .lammps_dump import parse_type_radius
+
+__all__ = ["read_lammps_data", "write_lammps_data", "ATOM_STYLES"]
+
+ATOM_STYLES = ("atomic", "sphere")
+_WIDTHS = {"atomic": (5, 8), "sphere": (7, 10)}
+_HEADER = re.compile(r"^\s*([-+0-9.eE]+(?:\s+[-+0-9.eE]+)*)\s+([a-z][a-z ]*[a-z])\s*$")
+_TITLE_MAP = re.compile(r"type_radius\s+(\S+)")
+
+
+def read_lammps_data(path, atom_style: str | None = None, type_radius=None, periodic: bool = True,
+                     potential: str | None = None) -> Packing:
+    """Read a LAMMPS data file (``atomic`` or ``sphere`` atoms).
+
+    Parameters
+    ----------
+    path : path-like
+    atom_style : {"atomic", "sphere"}, optional
+        Default: from the ``Atoms #`` comment or the column count.
+    type_radius : mapping or str, optional
+        Radius per type, required for ``atomic`` files not written by granograph.
+    periodic : bool
+        Whether the box is periodic (data files do not say).
+    potential : str, optional
+        Pair potential to record.
+
+    Returns
+    -------
+    Packing
+        Sorted by atom id, species = type - 1, radius = diameter / 2
+        (sphere) or from the type map, box origin = (xlo, ylo).
+
+    Raises
+    ------
+    FormatError
+        Naming the file and line.
+    """
+    f = TextFile(path)
+    if potential is not None:
+        potential_code(potential)
+    if atom_style is not None and atom_style not in ATOM_STYLES:
+        raise ValidationError(f"atom_style must be one of {ATOM_STYLES}, got {atom_style!r}")
+    head, sections = _layout(f)
+    if "atoms" not in head:
+        raise f.error("no 'N atoms' line in the header", 2)
+    n, n_line = head["atoms"]
+    n = f.count(n[0], n_line, "atoms")
+    for key in ("xlo xhi", "ylo yhi"):
+        if key not in head:
+            raise f.error(f"no '{key}' line in the header", 2)
+    (xlo, xhi), xl = [f.float(t, head["xlo xhi"][1], "xlo xhi") for t in head["xlo xhi"][0]], head["xlo xhi"][1]
+    (ylo, yhi) = [f.float(t, head["ylo yhi"][1], "ylo yhi") for t in head["ylo yhi"][0]]
+    if "xy xz yz" in head:
+        k = head["xy xz yz"][1]
+        tilt = [f.float(t, k, "tilt") for t in head["xy xz yz"][0]]
+        if any(t != 0.0 for t in tilt):
+            raise f.error(f"tilted (triclinic) box, tilts {tilt}: only orthogonal boxes are supported", k)
+    if not (xhi > xlo and yhi > ylo):
+        raise f.error(f"empty box: x {xlo}..{xhi}, y {ylo}..{yhi}", xl)
+    if "Atoms" not in sections:
+        raise f.error("no Atoms section", len(f))
+    k0, comment = sections["Atoms"]
+    style = atom_style or (comment if comment in ATOM_STYLES else None)
+    if comment and comment not in ATOM_STYLES and atom_style is None:
+        raise f.error(f"atom style {comment!r}: only {', '.join(ATOM_STYLES)} are supported", k0)
+    first = k0 + 1
+    while first <= len(f) and not f.lines[first - 1].strip():
+        first += 1
+    if n == 0:
+        raise f.error("no atoms (0 atoms)", head["atoms"][1])
+    width = len(f.line(first, "the Atoms rows").split("#")[0].split())
+    if style is None:
+        style = next((s for s, w in _WIDTHS.items() if width in w), None)
+        if style is None:
+            raise f.error(f"cannot tell the atom style from {width} columns (say atom_style)", first)
+    if width not in _WIDTHS[style]:
+        raise f.error(f"atom style {style}: expected {' or '.join(map(str, _WIDTHS[style]))} columns, got {width}",
+                      first)
+    rows = f.split_rows(first, n, width, "Atoms")
+    if first + n <= len(f) and f.lines[first + n - 1].split("#")[0].strip() and \
+            f.lines[first + n - 1].strip()[0] in "+-0123456789":
+        raise f.error(f"more Atoms rows than the {n} atoms of the header", first + n)
+    xcol = 2 if style == "atomic" else 4
+    cols = [0, 1, xcol, xcol + 1]
+    names = ["id", "type", "x", "y"]
+    ints = [True, True, False, False]
+    if style == "sphere":
+        cols += [2]; names += ["diameter"]; ints += [False]
+    if width in (8, 10):
+        cols += [width - 3, width - 2]; names += ["ix", "iy"]; ints += [True, True]
+    a = dict(zip(names, f.table(rows, first, cols, names, ints)))
+    ids, types = a["id"], a["type"]
+    f.unique_ids(ids, first, "atom id")
+    bad = np.flatnonzero(types < 1)
+    if bad.size:
+        raise f.error(f"atom type must be >= 1, got {int(types[bad[0]])}", first + int(bad[0]))
+    L = np.array([xhi - xlo, yhi - ylo])
+    pos = np.stack([a["x"], a["y"]], axis=1)
+    if "ix" in a:
+        pos = pos + np.stack([a["ix"], a["iy"]], axis=1) * L
+    if style == "sphere":
+        radii = 0.5 * a["diameter"]
+    else:
+        tmap = type_radius
+        if tmap is None:
+            m = _TITLE_MAP.search(f.lines[0] if len(f) else "")
+            tmap = m.group(1) if m else None
+        if tmap is None:
+            raise f.error("atomic style has no sizes: give a type -> radius map (type_radius, --type-radius)", k0)
+        try:
+            tmap = parse_type_radius(tmap)
+        except ValidationError as exc:
+            raise f.error(str(exc), 1) from None
+        radii = np.empty(n)
+        for k, t in enumerate(types):
+            if int(t) not in tmap:
+                raise f.error(f"atom type {int(t)} has no radius in the type -> radius map {tmap}", first + k)
+            radii[k] = tmap[int(t)]
+    bad = np.flatnonzero(~(radii > 0))
+    if bad.size:
+        raise f.error(f"diameter must be > 0, got {2 * radii[bad[0]]!r}", first + int(bad[0]))
+    digits = significant_digits(t for r in rows[:2000] for t in (r[xcol], r[xcol + 1]))
+    warn_precision(digits, f.path)
+    order = np.argsort(ids, kind="stable")
+    meta = {"source": {"program": "LAMMPS", "format": "lammps-data", "file": os.path.abspath(f.path),
+                       "atom_style": style, "title": f.lines[0][:200] if len(f) else "",
+                       "significant_digits": digits}, **ids_metadata(ids[order])}
+    if potential is not None:
+        meta["potential"] = potential
+    try:
+        return Packing(pos[order], radii[order], Box(L[0], L[1], bool(periodic), (xlo, ylo)), types[order] - 1, meta)
+    except ValueError as exc:
+        raise f.error(f"invalid packing: {exc}", first) from None
+
+
+def _layout(f: TextFile):
+    """Header keywords (``{"atoms": (tokens, line), "xlo xhi": ...}``) and section lines.
+
+    The first line is the title. Header lines are numbers followed by a
+    keyword; the first line starting with a letter opens the sections.
+    """
+    head = {}
+    sections = {}
+    k = 2
+    while k <= len(f):
+        text = f.lines[k - 1].split("#")[0].strip()
+        if not text:
+            k += 1
+            continue
+        if text[0].isalpha():
+            break
+        m = _HEADER.match(text)
+        if not m:
+            raise f.error(f"expected a header line like '1024 atoms', got {text[:40]!r}", k)
+        key = m.group(2)
+        if key in head:
+            raise f.error(f"header keyword {key!r} appears twice (also at line {head[key][1]})", k)
+        head[key] = (m.group(1).split(), k)
+        k += 1
+    while k <= len(f):
+        raw = f.lines[k - 1]
+        text = raw.split("#")[0].strip()
+        if text and text[0].isalpha():
+            name = text
+            comment = raw.split("#", 1)[1].strip() if "#" in raw else ""
+            if name in sections:
+                raise f.error(f"section {name!r} appears twice", k)
+            sections[name] = (k, comment)
+        k += 1
+    return head, sections
+
+
+def write_lammps_data(packing: Packing, path, atom_style: str = "sphere", density: float = 1.0) -> None:
+    """Write a packing as a LAMMPS data file that ``read_data`` accepts.
+
+    Parameters
+    ----------
+    packing : Packing
+    path : path-like
+    atom_style : {"sphere", "atomic"}
+        ``sphere``: ``id type diameter density x y z``. ``atomic``:
+        ``id type x y z`` with a Masses section of 1.0; needs one radius per
+        species (the map goes to the title line so granograph reads it back).
+    density : float
+        Density column of ``sphere`` atoms.
+
+    Notes
+    -----
+    Ids are 1..N in packing order, type = species + 1, positions as stored
+    (LAMMPS remaps atoms outside a periodic box itself), z = 0, box z from
+    -0.5 to 0.5, 17 significant digits. Use ``dimension 2`` and
+    ``boundary p p p`` (or ``f f p`` for an open packing) in the input.
+    """
+    pk = packing
+    if atom_style not in ATOM_STYLES:
+        raise ValidationError(f"atom_style must be one of {ATOM_STYLES}, got {atom_style!r}")
+    if np.any(pk.species < 0):
+        raise ValidationError("LAMMPS types are species + 1: species must be >= 0")
+    types = pk.species + 1
+    ntypes = int(types.max())
+    title = f"LAMMPS data file written by granograph ({pk.n} disks, {'periodic' if pk.box.periodic else 'open'} box)"
+    if atom_style == "atomic":
+        tmap = {}
+        for t, r in zip(types, pk.radii):
+            if tmap.setdefault(int(t), float(r)) != float(r):
+                raise ValidationError(f"species {int(t) - 1} has several radii: atomic style cannot store them "
+                                      "(use atom_style='sphere')")
+        title += " type_radius " + ",".join(f"{t}:{r!r}" for t, r in sorted(tmap.items()))
+    (x0, y0) = pk.box.origin
+    lines = [title, "", f"{pk.n} atoms", f"{ntypes} atom types", "",
+             f"{x0!r} {x0 + pk.box.lx!r} xlo xhi", f"{y0!r} {y0 + pk.box.ly!r} ylo yhi", "-0.5 0.5 zlo zhi", ""]
+    if atom_style == "atomic":
+        lines += ["Masses", ""] + [f"{t} 1.0" for t in range(1, ntypes + 1)] + [""]
+    lines += [f"Atoms # {atom_style}", ""]
+    dens = repr(float(density))
+    for k, (p, r, t) in enumerate(zip(pk.positions, pk.radii, types)):
+        xy = f"{float(p[0])!r} {float(p[1])!r} 0.0"
+        if atom_style == "sphere":
+            lines.append(f"{k + 1} {int(t)} {2.0 * float(r)!r} {dens} {xy}")
+        else:
+            lines.append(f"{k + 1} {int(t)} {xy}")
+    write_lines(path, lines)
