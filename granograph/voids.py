@@ -18,7 +18,7 @@ from scipy.sparse import coo_matrix
 from scipy.sparse.csgraph import connected_components
 
 from ._kernels.csr import shoelace
-from ._kernels.faces import DUPLICATE_ANGLE, OPEN_FACE, crossing_pairs, rotation_system, trace_faces
+from ._kernels.faces import DUPLICATE_ANGLE, OPEN_FACE, local_crossings, rotation_system, trace_faces
 from .contacts import ContactNetwork, _ro
 from .errors import TopologyError, ValidationError
 
@@ -268,45 +268,30 @@ def _face_polygon_areas(hv, hp, image, ptr, corners, pos, L, n):
     return shoelace(ptr, np.ascontiguousarray(xy))
 
 
-def _diagnose(net, hv, hp, image, ptr, corners, euler, expected, wrap_face):
+def _diagnose(net, hv, hp, ptr, rot, image, fptr, corners, euler, expected, wrap_face):
     """Raise a TopologyError naming the grains where the embedding breaks."""
     pk = net.packing
     n = pk.n
-    L = pk.box.lengths
-    area = _face_polygon_areas(hv, hp, image, ptr, corners, pk.positions, L, n)
+    what = (f"V - E + F = {euler}, expected {expected} for a {'torus' if pk.box.periodic else 'plane'}"
+            if euler != expected else "a void wraps around the periodic box (the network does not fill the torus)")
+    far = hv[np.arange(hv.size) ^ 1]
+    own = pk.positions[np.minimum(hv, n - 1)]
+    other = pk.positions[np.minimum(far, n - 1)]
+    branch = (hp - own) - (hp[np.arange(hv.size) ^ 1] - other)
+    pairs = local_crossings(ptr, rot, hv, np.ascontiguousarray(branch), n, 10)
+    if pairs.shape[0]:
+        c1, c2 = int(pairs[0, 0]), int(pairs[0, 1])
+        grains = [hv[2 * c1], hv[2 * c1 + 1], hv[2 * c2], hv[2 * c2 + 1]]
+        raise TopologyError(f"{what}: contacts {grains[0]}-{grains[1]} and {grains[2]}-{grains[3]} cross "
+                            f"({pairs.shape[0]} crossing pair(s) found)", grains)
+    area = _face_polygon_areas(hv, hp, image, fptr, corners, pk.positions, pk.box.lengths, n)
     bad = area >= 0.0
     if not pk.box.periodic and area.size:
         bad[int(np.argmax(area))] = False  # the outer face is the one counterclockwise face
     if wrap_face >= 0:
         bad[wrap_face] = True
     face_of = np.empty(hv.size, np.int64)
-    face_of[corners] = np.repeat(np.arange(ptr.size - 1), np.diff(ptr))
-    cand = np.unique(np.flatnonzero(bad[face_of]) >> 1)
-    m = int(np.count_nonzero(net.active))
-    cand = cand[cand < m][:3000]
-    what = (f"V - E + F = {euler}, expected {expected} for a {'torus' if pk.box.periodic else 'plane'}"
-            if euler != expected else "a void wraps around the periodic box (the network does not fill the torus)")
-    if cand.size:
-        i = hv[2 * cand]
-        j = hv[2 * cand + 1]
-        a = pk.positions[i]
-        if pk.box.periodic:
-            a = pk.box.wrap(a)
-        b = a + (hp[2 * cand] - pk.positions[i]) - (hp[2 * cand + 1] - pk.positions[j])
-        if pk.box.periodic:
-            imgs = np.array([(x, y) for x in (-1, 0, 1) for y in (-1, 0, 1)]) * L
-        else:
-            imgs = np.zeros((1, 2))
-        a2 = (a[None] + imgs[:, None]).reshape(-1, 2)
-        b2 = (b[None] + imgs[:, None]).reshape(-1, 2)
-        ids = np.tile(cand, imgs.shape[0])
-        pairs = crossing_pairs(np.ascontiguousarray(a), np.ascontiguousarray(b), cand,
-                               np.ascontiguousarray(a2), np.ascontiguousarray(b2), ids, 10)
-        if pairs.shape[0]:
-            c1, c2 = int(pairs[0, 0]), int(pairs[0, 1])
-            grains = [hv[2 * c1], hv[2 * c1 + 1], hv[2 * c2], hv[2 * c2 + 1]]
-            raise TopologyError(f"{what}: contacts {grains[0]}-{grains[1]} and {grains[2]}-{grains[3]} cross "
-                                f"({pairs.shape[0]} crossing pair(s) found)", grains)
+    face_of[corners] = np.repeat(np.arange(fptr.size - 1), np.diff(fptr))
     grains = np.unique(hv[np.flatnonzero(bad[face_of])])
     raise TopologyError(f"{what}; the grains around the misoriented or wrapping voids are listed",
                         grains[grains < n])
@@ -389,7 +374,8 @@ def void_graph(net: ContactNetwork) -> VoidGraph:
     euler = n_v - (m + k) + n_faces
     expected = 0 if pk.box.periodic else 2
     if euler != expected or status == OPEN_FACE:
-        _diagnose(net, hv, hp, image, fptr, corners, euler, expected, wrap_face if status == OPEN_FACE else -1)
+        _diagnose(net, hv, hp, ptr, rot, image, fptr, corners, euler, expected,
+                  wrap_face if status == OPEN_FACE else -1)
     outer = -1
     if not pk.box.periodic and not k:
         area = _face_polygon_areas(hv, hp, image, fptr, corners, pk.positions, pk.box.lengths, n)

@@ -149,22 +149,40 @@ def segments_cross(ax, ay, bx, by, cx, cy, dx, dy):
 
 
 @njit(cache=True)
-def crossing_pairs(a1, b1, id1, a2, b2, id2, limit):
-    """Crossing segments ``a1[p] -> b1[p]`` and ``a2[q] -> b2[q]`` with ``id1[p] < id2[q]``.
+def local_crossings(rot_ptr, rotation, half_vertex, branch, n, limit):
+    """Crossing contacts among the contacts of each grain and of its neighbours.
 
-    All pairs are tested (small candidate sets only). Returns an (P, 2) int64
-    array of ``(id1[p], id2[q])``, at most ``limit`` rows.
+    ``branch[h]`` is the vector from half-edge h's grain to the far grain
+    (unwrapped). Contacts of the outside (vertex ``n``) are skipped. Returns an
+    (P, 2) int64 array of crossing edge pairs, at most ``limit`` rows.
     """
     out = np.empty((limit, 2), np.int64)
     m = 0
-    for p in range(a1.shape[0]):
-        for q in range(a2.shape[0]):
-            if id1[p] >= id2[q]:
+    for i in range(n):
+        for r1 in range(rot_ptr[i], rot_ptr[i + 1]):
+            h1 = rotation[r1]
+            j = half_vertex[h1 ^ 1]
+            if j >= n:
                 continue
-            if segments_cross(a1[p, 0], a1[p, 1], b1[p, 0], b1[p, 1], a2[q, 0], a2[q, 1], b2[q, 0], b2[q, 1]):
-                if m >= limit:
-                    return out[:m]
-                out[m, 0] = id1[p]
-                out[m, 1] = id2[q]
-                m += 1
+            bx = branch[h1, 0]
+            by = branch[h1, 1]
+            for r2 in range(rot_ptr[i], rot_ptr[i + 1]):
+                h2 = rotation[r2]
+                k = half_vertex[h2 ^ 1]
+                if h2 == h1 or k >= n or k == j:
+                    continue
+                kx = branch[h2, 0]
+                ky = branch[h2, 1]
+                for r3 in range(rot_ptr[k], rot_ptr[k + 1]):
+                    h3 = rotation[r3]
+                    l = half_vertex[h3 ^ 1]
+                    if l >= n or l == i or l == j or (h3 >> 1) == (h1 >> 1):
+                        continue
+                    if segments_cross(0.0, 0.0, bx, by, kx, ky, kx + branch[h3, 0], ky + branch[h3, 1]):
+                        e1 = h1 >> 1
+                        e2 = h3 >> 1
+                        if m < limit and e1 < e2:
+                            out[m, 0] = e1
+                            out[m, 1] = e2
+                            m += 1
     return out[:m]

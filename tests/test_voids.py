@@ -1,0 +1,174 @@
+"""Faces of the embedded contact graph: Euler characteristic, sides, errors, views."""
+import networkx as nx
+import numpy as np
+import pytest
+
+import granograph as gg
+from conftest import lammps_reference
+from force_networks import lattice_network, loaded_patch, triangular_lattice
+
+TAGS = ["N1024_phi0.84_s1", "N1024_phi0.95_s1"]
+
+
+def _check_faces(v):
+    net = v.network
+    # every corner appears exactly once in the walks, every contact borders two face sides
+    assert np.array_equal(np.sort(v.void_corners), np.arange(v.half_grains.size))
+    sides = np.concatenate([v.void_contacts(mu) for mu in range(v.n_voids)])
+    lab, cnt = np.unique(sides, return_counts=True)
+    assert np.all(cnt == 2) and lab.size == v.n_edges
+    assert v.n_vertices - v.n_edges + v.n_voids == v.euler
+    assert v.n_contacts == net.n_contacts
+    # the walk goes on at the twin of the next half-edge counterclockwise
+    nxt = v.void_corners[np.r_[1:v.void_corners.size, 0]]
+    ends = v.void_ptr[1:] - 1
+    follow = v.rotation_next[v.void_corners] ^ 1
+    inner = np.ones(v.void_corners.size, bool)
+    inner[ends] = False
+    assert np.array_equal(follow[inner], nxt[inner])
+    assert np.array_equal(follow[ends], v.void_corners[v.void_ptr[:-1]])
+
+
+@pytest.mark.parametrize("tag", TAGS)
+def test_reference_packings_embed_on_the_torus(tag):
+    pk, ref = lammps_reference(tag)
+    net = gg.contacts(pk)
+    v = gg.void_graph(net)
+    assert v.euler == 0
+    assert v.n_vertices == ref["ref"]["n_nonrattlers"]
+    assert v.n_edges == ref["ref"]["n_contacts_nonrattler"]
+    assert v.n_voids == v.n_edges - v.n_vertices
+    assert v.void_sizes.min() >= 3
+    _check_faces(v)
+
+
+def test_triangular_lattice_has_triangular_voids():
+    net = lattice_network(6, 6)
+    v = gg.void_graph(net)
+    assert v.euler == 0 and v.n_voids == 72
+    assert np.all(v.void_sizes == 3)
+    _check_faces(v)
+    # each void centre is the centroid of its three contact points, 1/sqrt(3) from each of its grains
+    L = net.packing.box.lengths
+    for mu in range(v.n_voids):
+        c = v.void_corners[v.void_ptr[mu]:v.void_ptr[mu + 1]]
+        x = net.packing.positions[v.half_grains[c]] + v.corner_images[c] * L
+        np.testing.assert_allclose(np.hypot(*(x - v.centers[mu]).T), 1 / np.sqrt(3), atol=1e-12)
+
+
+def test_open_patch_with_loads_has_boundary_voids():
+    net = loaded_patch(3)
+    v = gg.void_graph(net)
+    assert v.euler == 2
+    k = net.external_grains.size
+    assert v.boundary.size == k and np.unique(v.boundary).size == k
+    assert v.n_vertices == net.n_nonrattlers + 1
+    _check_faces(v)
+    # the boundary voids sit outside the interior triangles: each touches the outside once
+    for mu in v.boundary:
+        assert np.count_nonzero(v.void_grains(mu) == -1) == 1
+
+
+def test_open_packing_without_loads_has_one_outer_face():
+    pos, _, edges, _ = triangular_lattice(4, 4)
+    d = np.hypot(*(pos[edges[:, 1]] - pos[edges[:, 0]]).T)
+    keep = d < 1.5  # drop the contacts that wrap
+    pk = gg.Packing(pos, np.full(len(pos), 0.5), gg.Box(10.0, 10.0, periodic=False))
+    net = gg.ContactNetwork.from_forces(pk, edges[keep], np.zeros((keep.sum(), 2)), rattler_threshold=0)
+    v = gg.void_graph(net)
+    assert v.euler == 2 and v.outer_void >= 0
+    assert v.boundary.tolist() == [v.outer_void]
+    assert v.void_sizes[v.outer_void] > 3
+
+
+def test_crossing_contacts_raise_naming_the_grains():
+    pos, box, edges, shifts = triangular_lattice(6, 6)
+    pk = gg.Packing(pos, np.full(36, 0.5), box)
+    # grains 0 and 7 are second neighbours across the rhombus of the contact 1-6
+    extra = np.array([[0, 7]])
+    e = np.concatenate([edges, extra])
+    s = np.concatenate([shifts, [[0, 0]]])
+    net = gg.ContactNetwork.from_forces(pk, e, np.zeros((len(e), 2)), s)
+    with pytest.raises(gg.TopologyError) as err:
+        gg.void_graph(net)
+    assert set(err.value.grains) == {0, 7, 1, 6}
+    assert "cross" in str(err.value)
+
+
+def test_disconnected_network_raises():
+    pos = np.array([[0.0, 0.0], [1.0, 0.0], [0.5, 0.866], [5.0, 0.0], [6.0, 0.0], [5.5, 0.866]])
+    pk = gg.Packing(pos, np.full(6, 0.5), gg.Box(10.0, 10.0, periodic=False))
+    e = [[0, 1], [1, 2], [0, 2], [3, 4], [4, 5], [3, 5]]
+    net = gg.ContactNetwork.from_forces(pk, e, np.zeros((6, 2)), rattler_threshold=0)
+    with pytest.raises(gg.TopologyError, match="disconnected") as err:
+        gg.void_graph(net)
+    assert set(err.value.grains) in ({0, 1, 2}, {3, 4, 5})
+
+
+def test_no_contacts_and_wrong_input():
+    pk = gg.Packing([[0.0, 0.0], [3.0, 0.0]], [0.5, 0.5], gg.Box(10.0, 10.0))
+    with pytest.raises(gg.TopologyError, match="no contacts"):
+        gg.void_graph(gg.contacts(pk))
+    with pytest.raises(gg.ValidationError):
+        gg.void_graph(pk)
+
+
+def test_band_that_does_not_fill_the_torus_raises():
+    # a single row of grains touching around x: a cycle that wraps, no 2D network
+    pos = np.array([[i + 0.5, 2.0] for i in range(6)])
+    pk = gg.Packing(pos, np.full(6, 0.5), gg.Box(6.0, 6.0))
+    net = gg.ContactNetwork.from_forces(pk, [[i, (i + 1) % 6] for i in range(6)], np.zeros((6, 2)),
+                                        rattler_threshold=0)
+    with pytest.raises(gg.TopologyError):
+        gg.void_graph(net)
+
+
+def test_load_pointing_into_an_inner_void_raises():
+    net = loaded_patch(2)
+    pts = net.external_points.copy()
+    g = net.external_grains[0]
+    pts[0] = 2 * net.packing.positions[g] - pts[0]  # turn the load point inward
+    bad = gg.ContactNetwork.from_forces(net.packing, net.edges, net.forces, external_grains=net.external_grains,
+                                        external_points=pts, external_forces=net.external_forces)
+    with pytest.raises(gg.TopologyError):
+        gg.void_graph(bad)
+
+
+def test_bridge_gives_a_self_loop():
+    # two triangles joined by one contact, in the plane: the bridge has the outer face on both sides
+    pos = np.array([[0.0, 0.0], [1.0, 0.0], [0.5, 0.866], [2.0, 0.0], [3.0, 0.0], [2.5, 0.866]])
+    pk = gg.Packing(pos, np.full(6, 0.5), gg.Box(10.0, 10.0, periodic=False))
+    e = [[0, 1], [1, 2], [0, 2], [3, 4], [4, 5], [3, 5], [1, 3]]
+    net = gg.ContactNetwork.from_forces(pk, e, np.zeros((7, 2)), rattler_threshold=0)
+    v = gg.void_graph(net)
+    assert v.euler == 2 and v.n_voids == 3
+    g = v.graph()
+    assert g.number_of_edges() == 7 and g.number_of_nodes() == 3
+    loops = list(nx.selfloop_edges(g, keys=True))
+    bridge = int(np.flatnonzero((net.edges == [1, 3]).all(1))[0])
+    assert [k for _, _, k in loops] == [bridge]
+
+
+def test_void_graph_view_attributes():
+    pk, _ = lammps_reference(TAGS[1])
+    net = gg.contacts(pk)
+    v = gg.void_graph(net)
+    g = v.graph()
+    assert g.number_of_nodes() == v.n_voids and g.number_of_edges() == net.n_contacts
+    a, b, k, data = next(iter(g.edges(keys=True, data=True)))
+    assert data["grains"] == tuple(net.edges[k].tolist())
+    np.testing.assert_allclose(data["force"], net.forces[k])
+    assert {a, b} == set(v.edge_voids[int(np.flatnonzero(v.contacts == k)[0])].tolist())
+
+
+def test_contact_graph_view():
+    pk, ref = lammps_reference(TAGS[0])
+    net = gg.contacts(pk)
+    g = net.graph()
+    assert g.number_of_nodes() == ref["ref"]["n_nonrattlers"]
+    assert g.number_of_edges() == net.n_contacts
+    i, j, d = next(iter(g.edges(data=True)))
+    c = d["contact"]
+    assert {i, j} == set(net.edges[c].tolist())
+    assert d["normal_force"] > 0 and len(d["force"]) == 2 and len(d["shift"]) == 2
+    assert g.nodes[i]["radius"] == net.packing.radii[i]
