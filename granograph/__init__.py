@@ -16,6 +16,9 @@ from .voids import VoidGraph, void_graph
 from .heights import HeightField, expected_jumps, height_field
 from .stress import GrainCells, grain_cells, grain_stresses, stress_invariants, total_stress
 from .clusters import Cluster, cluster_gamma, cluster_stresses, sample_clusters
+from .summary import summarize
+from .generate import FireParams, fixed_phi, jam, relax
+from .generate import make_ensemble
 
 try:
     __version__ = _version("granograph")
@@ -31,4 +34,6 @@ __all__ = [
     "VoidGraph", "void_graph", "HeightField", "height_field", "expected_jumps",
     "GrainCells", "grain_cells", "grain_stresses", "total_stress", "stress_invariants",
     "Cluster", "sample_clusters", "cluster_stresses", "cluster_gamma",
+    "summarize", "fixed_phi", "jam", "relax", "FireParams",
+    "make_ensemble",
 ]

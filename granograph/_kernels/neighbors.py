@@ -1,0 +1,180 @@
+"""Verlet neighbour list (half list, CSR by first grain) in a periodic box.
+
+Built from the cell-list pair search of :mod:`cells` with a skin; a list stays
+valid while no grain has moved more than half the skin since the build.
+"""
+import numpy as np
+from numba import njit
+
+from .cells import bin_particles, pairs_within
+
+
+@njit(cache=True)
+def wrap_in_place(pos, lx, ly):
+    """Wrap positions into [0, lx) x [0, ly) in place (the same rule as Box.wrap)."""
+    n = pos.shape[0]
+    for i in range(n):
+        x = pos[i, 0]
+        if x < 0.0 or x >= lx:
+            x = x - np.floor(x / lx) * lx
+            if x >= lx:
+                x = 0.0
+            if x < 0.0:
+                x = 0.0
+            pos[i, 0] = x
+        y = pos[i, 1]
+        if y < 0.0 or y >= ly:
+            y = y - np.floor(y / ly) * ly
+            if y >= ly:
+                y = 0.0
+            if y < 0.0:
+                y = 0.0
+            pos[i, 1] = y
+
+
+@njit(cache=True)
+def _csr_from_pairs(n, ci, cj, sx, sy, lx, ly):
+    """CSR half list from (i < j)-sorted pairs (small boxes: the all-pairs path)."""
+    m = ci.shape[0]
+    start = np.zeros(n + 1, np.int64)
+    for k in range(m):
+        start[ci[k] + 1] += 1
+    for i in range(n):
+        start[i + 1] += start[i]
+    offx = np.empty(m, np.float64)
+    offy = np.empty(m, np.float64)
+    for k in range(m):
+        offx[k] = sx[k] * lx
+        offy[k] = sy[k] * ly
+    return start, cj.copy(), offx, offy
+
+
+@njit(cache=True)
+def build_neighbors(pos, radii, lx, ly, skin, ref):
+    """Wrap ``pos`` in place and list every pair closer than R_i + R_j + skin.
+
+    One pass over the grains, visiting the half stencil of their cell in the
+    grid of :func:`cells.bin_particles`, written straight into CSR order (no
+    sort) with a branch-free append. Boxes with fewer than 3 cells a side use
+    :func:`cells.pairs_within`. Grain i's row lists j > i only within its own
+    cell; rows need not have j > i otherwise.
+
+    Parameters
+    ----------
+    pos : float64 (N, 2), modified in place (wrapped into the box)
+    radii : float64 (N,)
+    lx, ly : box sides (periodic)
+    skin : Verlet skin
+    ref : float64 (N, 2), overwritten with the wrapped positions (the reference
+        for the displacement check)
+
+    Returns
+    -------
+    start : int64 (N + 1,)  pairs of grain i are start[i]:start[i+1]
+    nbr : int64 (M,)        the second grain of each pair
+    offx, offy : float64 (M,)  image offset of j relative to i (shift * L)
+    """
+    wrap_in_place(pos, lx, ly)
+    n = pos.shape[0]
+    for i in range(n):
+        ref[i, 0] = pos[i, 0]
+        ref[i, 1] = pos[i, 1]
+    rmax = 0.0
+    for i in range(n):
+        if radii[i] > rmax:
+            rmax = radii[i]
+    cutoff = 2.0 * rmax + skin
+    nx = int(np.floor(lx / cutoff))
+    ny = int(np.floor(ly / cutoff))
+    if nx < 3 or ny < 3:
+        ci, cj, sx, sy = pairs_within(pos, radii, lx, ly, True, skin)
+        return _csr_from_pairs(n, ci, cj, sx, sy, lx, ly)
+    cell_start, order = bin_particles(pos, lx, ly, nx, ny)
+    # upper bound on the list length: candidates of the half stencil
+    cap = 1
+    for cy in range(ny):
+        for cx in range(nx):
+            c = cx + nx * cy
+            own = cell_start[c + 1] - cell_start[c]
+            others = 0
+            for h in range(1, 5):
+                others += _cell_count(cell_start, cx, cy, h, nx, ny)
+            cap += own * (own + others)
+    nbr = np.empty(cap, np.int64)
+    offx = np.empty(cap, np.float64)
+    offy = np.empty(cap, np.float64)
+    start = np.empty(n + 1, np.int64)
+    m = 0
+    for i in range(n):
+        start[i] = m
+        xi = pos[i, 0]
+        yi = pos[i, 1]
+        ri = radii[i] + skin
+        cx = min(max(int(xi / lx * nx), 0), nx - 1)
+        cy = min(max(int(yi / ly * ny), 0), ny - 1)
+        for h in range(5):
+            ox, oy, shx, shy = _half_stencil(cx, cy, h, nx, ny, lx, ly)
+            c = ox + nx * oy
+            for b in range(cell_start[c], cell_start[c + 1]):
+                j = order[b]
+                dx = (pos[j, 0] + shx) - xi
+                dy = (pos[j, 1] + shy) - yi
+                cut = ri + radii[j]
+                # branch-free append: write always, advance only for a real pair
+                nbr[m] = j
+                offx[m] = shx
+                offy[m] = shy
+                keep = (dx * dx + dy * dy < cut * cut) & ((h > 0) | (j > i))
+                m += np.int64(keep)
+    start[n] = m
+    return start, nbr[:m].copy(), offx[:m].copy(), offy[:m].copy()
+
+
+@njit(cache=True, inline="always")
+def _half_stencil(cx, cy, h, nx, ny, lx, ly):
+    """Cell h of the half stencil of (cx, cy): itself, then (+1,0), (-1,+1), (0,+1), (+1,+1).
+
+    Returns the wrapped cell coordinates and the image offset of that cell.
+    """
+    if h == 0:
+        return cx, cy, 0.0, 0.0
+    if h == 1:
+        ox, oy = cx + 1, cy
+    elif h == 2:
+        ox, oy = cx - 1, cy + 1
+    elif h == 3:
+        ox, oy = cx, cy + 1
+    else:
+        ox, oy = cx + 1, cy + 1
+    shx = 0.0
+    shy = 0.0
+    if ox < 0:
+        ox += nx
+        shx = -lx
+    elif ox >= nx:
+        ox -= nx
+        shx = lx
+    if oy >= ny:
+        oy -= ny
+        shy = ly
+    return ox, oy, shx, shy
+
+
+@njit(cache=True, inline="always")
+def _cell_count(cell_start, cx, cy, h, nx, ny):
+    ox, oy, _, _ = _half_stencil(cx, cy, h, nx, ny, 1.0, 1.0)
+    c = ox + nx * oy
+    return cell_start[c + 1] - cell_start[c]
+
+
+@njit(cache=True)
+def max_displacement2(pos, ref):
+    """Largest squared displacement of any grain since the last build."""
+    worst = 0.0
+    for i in range(pos.shape[0]):
+        dx = pos[i, 0] - ref[i, 0]
+        dy = pos[i, 1] - ref[i, 1]
+        d2 = dx * dx + dy * dy
+        if d2 > worst:
+            worst = d2
+    return worst

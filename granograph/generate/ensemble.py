@@ -1,0 +1,265 @@
+"""Many packings of one protocol, one file each, resumable: :func:`make_ensemble`.
+
+Packing ``k`` of an ensemble with seed ``s`` is made from the integer seed
+:func:`member_seed` ``(s, k)`` (a :class:`numpy.random.SeedSequence` of
+``[s, k]``), so the files do not depend on the number of workers or on the
+order in which they finish, and each packing can be made again alone with
+``fixed_phi(..., rng=pk.metadata["seed"])``.
+
+Every file is written atomically (:meth:`Packing.save`: temporary file, then
+rename), so a killed run loses only the packings in flight; running the same
+call again skips the files that load and carry the same ensemble record, and
+redoes missing or unreadable ones.
+"""
+from __future__ import annotations
+
+import json
+import os
+import sys
+import time
+from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
+from concurrent.futures.process import BrokenProcessPool
+from multiprocessing import get_context
+
+import numpy as np
+
+from ..errors import ConvergenceError, FormatError, GranographError, ValidationError
+from ..packing import Packing
+from .minimize import FireParams
+from .protocols import fixed_phi, jam
+
+__all__ = ["make_ensemble", "member_seed", "member_path", "PROTOCOLS"]
+
+#: Protocol names of the CLI and of :func:`make_ensemble`, mapped to the library function.
+PROTOCOLS = {"fixed-phi": fixed_phi, "jam": jam}
+
+
+def member_seed(seed: int, index: int) -> int:
+    """The integer seed of packing ``index`` of an ensemble with seed ``seed``.
+
+    Two 32-bit words of ``numpy.random.SeedSequence([seed, index])`` joined
+    into one non-negative 64-bit integer.
+
+    Examples
+    --------
+    >>> member_seed(1, 0) == member_seed(1, 0) != member_seed(1, 1)
+    True
+    """
+    words = np.random.SeedSequence([int(seed), int(index)]).generate_state(2, np.uint32)
+    return int(words[0]) | (int(words[1]) << 32)
+
+
+def member_path(out_dir, index: int, count: int, prefix: str = "packing") -> str:
+    """File of packing ``index``: ``out_dir/prefix-00042.npz`` (at least 5 digits)."""
+    width = max(5, len(str(max(int(count) - 1, 0))))
+    return os.path.join(os.fspath(out_dir), f"{prefix}-{index:0{width}d}.npz")
+
+
+def _json_params(params: dict) -> dict:
+    def default(o):
+        if isinstance(o, FireParams):
+            return o.to_dict()
+        if isinstance(o, np.generic):
+            return o.item()
+        raise ValidationError(f"ensemble parameter {o!r} ({type(o).__name__}) cannot be recorded; "
+                              "pass numbers, strings or FireParams")
+    return json.loads(json.dumps(params, default=default, allow_nan=True))
+
+
+def _make_one(protocol, params, seed, index, path, record):
+    """Make and save one member (runs in a worker). Returns ``(index, kind, message)``.
+
+    ``kind`` is None on success, ``"invalid"`` for a ValidationError (the same
+    for every member: the parent stops), ``"failed"`` for other granograph
+    errors (this member only).
+    """
+    try:
+        pk = PROTOCOLS[protocol](rng=member_seed(seed, index), **params)
+        pk = pk.replace(metadata={"ensemble": record})
+        pk.save(path)
+    except ValidationError as exc:
+        return index, "invalid", str(exc)
+    except GranographError as exc:
+        return index, "failed", str(exc)
+    return index, None, ""
+
+
+def _finished(path, record) -> bool:
+    """Whether ``path`` holds a member with this record (unreadable files are redone)."""
+    if not os.path.exists(path):
+        return False
+    try:
+        pk = Packing.load(path)
+    except FormatError:
+        return False
+    have = pk.metadata_dict().get("ensemble")
+    if have != record:
+        raise ValidationError(
+            f"{path} holds a packing of another ensemble (its record {have!r}, wanted {record!r}); "
+            "use another out_dir or the same parameters")
+    return True
+
+
+class _Progress:
+    """done/total and rate on stderr: tqdm when it is installed, else one rewritten line."""
+
+    def __init__(self, total, initial, enabled):
+        self.enabled = enabled
+        self.total = total
+        self.done = initial
+        self.initial = initial
+        self.t0 = time.monotonic()
+        self.bar = None
+        if not enabled:
+            return
+        try:
+            from tqdm import tqdm
+        except ImportError:
+            self._line()
+            return
+        self.bar = tqdm(total=total, initial=initial, unit="packing", file=sys.stderr, dynamic_ncols=True)
+
+    def _line(self, end=""):
+        elapsed = time.monotonic() - self.t0
+        rate = (self.done - self.initial) / elapsed if elapsed > 0 else 0.0
+        sys.stderr.write(f"\r{self.done}/{self.total} packings, {rate:.3g} packings/s{end}")
+        sys.stderr.flush()
+
+    def update(self):
+        self.done += 1
+        if not self.enabled:
+            return
+        if self.bar is not None:
+            self.bar.update(1)
+        else:
+            self._line()
+
+    def close(self):
+        if not self.enabled:
+            return
+        if self.bar is not None:
+            self.bar.close()
+        else:
+            self._line("\n")
+
+
+def make_ensemble(protocol: str, count: int, out_dir, seed: int, *, workers: int = 1, progress: bool = False,
+                  prefix: str = "packing", **params) -> list[str]:
+    """Make (or finish) an ensemble of ``count`` packings, one ``.npz`` file each.
+
+    Parameters
+    ----------
+    protocol : {"fixed-phi", "jam"}
+        :func:`granograph.fixed_phi` or :func:`granograph.jam`.
+    count : int
+        Number of packings, > 0.
+    out_dir : path
+        Folder of the files (created if missing); packing ``k`` goes to
+        :func:`member_path` ``(out_dir, k, count, prefix)``.
+    seed : int
+        Ensemble seed, >= 0; packing ``k`` uses :func:`member_seed` ``(seed, k)``.
+    workers : int
+        Processes (``concurrent.futures.ProcessPoolExecutor``, spawn start
+        method); 1 runs in this process. The files do not depend on it. A
+        script that uses ``workers > 1`` needs the usual
+        ``if __name__ == "__main__":`` guard of the spawn start method.
+    progress : bool
+        Show done/total and the rate on stderr (tqdm if installed).
+    prefix : str
+        File name prefix.
+    **params
+        Keyword arguments of the protocol function (``n``, ``phi`` or
+        ``target_gamma`` ..., ``potential``, ``tol`` ...), the same for every
+        packing. Recorded, with ``protocol``, ``seed`` and the index, in each
+        file's ``metadata["ensemble"]``.
+
+    Returns
+    -------
+    list of str
+        The ``count`` file paths, in index order.
+
+    Raises
+    ------
+    ValidationError
+        Bad parameters (before or while making the first packings), or a file
+        in ``out_dir`` that belongs to another ensemble.
+    GranographError
+        A worker process died (the finished files are kept).
+    ConvergenceError
+        When some packings failed (the others are saved; the message lists
+        the failed indices and why; running again retries just those).
+
+    Examples
+    --------
+    >>> import tempfile, granograph as gg
+    >>> d = tempfile.mkdtemp()
+    >>> paths = gg.make_ensemble("fixed-phi", 2, d, seed=7, n=64, phi=0.9)
+    >>> [gg.load(p).metadata["ensemble"]["index"] for p in paths]
+    [0, 1]
+    """
+    if protocol not in PROTOCOLS:
+        raise ValidationError(f"unknown protocol {protocol!r}; choose one of {sorted(PROTOCOLS)}")
+    for name, value, low in (("count", count, 1), ("seed", seed, 0), ("workers", workers, 1)):
+        if isinstance(value, bool) or not isinstance(value, (int, np.integer)) or value < low:
+            raise ValidationError(f"{name} must be an integer >= {low}, got {value!r}")
+    if "rng" in params:
+        raise ValidationError("make_ensemble derives every packing's rng from seed; do not pass rng")
+    if not isinstance(prefix, str) or not prefix or os.sep in prefix:
+        raise ValidationError(f"prefix must be a non-empty file name prefix, got {prefix!r}")
+    count, seed, workers = int(count), int(seed), int(workers)
+    recorded = _json_params(params)
+    out_dir = os.fspath(out_dir)
+    try:
+        os.makedirs(out_dir, exist_ok=True)
+    except OSError as exc:
+        raise ValidationError(f"cannot create out_dir {out_dir!r}: {exc.strerror or exc}") from None
+    paths = [member_path(out_dir, k, count, prefix) for k in range(count)]
+    records = [{"protocol": protocol, "seed": seed, "index": k, "params": recorded} for k in range(count)]
+    todo = [k for k in range(count) if not _finished(paths[k], records[k])]
+    bar = _Progress(count, count - len(todo), progress)
+    failed = {}
+    try:
+        if workers == 1 or len(todo) <= 1:
+            for k in todo:
+                _collect(_make_one(protocol, params, seed, k, paths[k], records[k]), bar, failed)
+        else:
+            _run_pool(protocol, params, seed, todo, paths, records, workers, bar, failed)
+    finally:
+        bar.close()
+    if failed:
+        lines = "; ".join(f"{k}: {msg}" for k, msg in sorted(failed.items())[:5])
+        more = "" if len(failed) <= 5 else f"; ... ({len(failed)} in all)"
+        raise ConvergenceError(f"{len(failed)} of {count} packings failed (run again to retry them): {lines}{more}")
+    return paths
+
+
+def _collect(result, bar, failed):
+    """Account for one :func:`_make_one` result (a ValidationError stops the ensemble)."""
+    k, kind, msg = result
+    if kind == "invalid":
+        raise ValidationError(msg)
+    if kind == "failed":
+        failed[k] = msg
+    else:
+        bar.update()
+
+
+def _run_pool(protocol, params, seed, todo, paths, records, workers, bar, failed):
+    ex = ProcessPoolExecutor(max_workers=min(workers, len(todo)), mp_context=get_context("spawn"))
+    try:
+        pending = {ex.submit(_make_one, protocol, params, seed, k, paths[k], records[k]) for k in todo}
+        while pending:
+            done, pending = wait(pending, return_when=FIRST_COMPLETED)
+            for fut in done:
+                try:
+                    result = fut.result()
+                except BrokenProcessPool:
+                    raise GranographError(
+                        "a worker process of the ensemble died (killed, out of memory, or a script without "
+                        "the `if __name__ == \"__main__\":` guard that the spawn start method needs); "
+                        "finished packings are saved, run again to resume") from None
+                _collect(result, bar, failed)
+    except BaseException:
+        ex.shutdown(wait=False, cancel_futures=True)
+        raise
+    ex.shutdown(wait=True)

@@ -1,0 +1,381 @@
+"""The two generation protocols of DESIGN §2: :func:`fixed_phi` and :func:`jam`.
+
+Both start from uniform random positions in a periodic box, drawn as
+``rng.uniform(0, [lx, ly], (n, 2))`` after the mixture is laid out (first the
+small grains, species 0, then the large ones, species 1), so that with
+``rng = numpy.random.default_rng(seed)`` the initial state is the one the
+LAMMPS peer scripts use for the same seed.
+"""
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from ..box import Box
+from ..contacts import contacts
+from ..errors import ConvergenceError, ValidationError
+from ..packing import Packing
+from .minimize import FireParams, check_settings, minimize_run
+
+__all__ = ["fixed_phi", "jam", "bidisperse", "resolve_rng"]
+
+
+def resolve_rng(rng):
+    """``(Generator, seed)`` from ``int | Generator | None``.
+
+    ``None`` draws fresh entropy and records it, so every packing can be made
+    again bit for bit from its metadata; a Generator is used as given and the
+    seed is recorded as None.
+    """
+    if rng is None:
+        seed = int(np.random.SeedSequence().entropy)
+        return np.random.default_rng(seed), seed
+    if isinstance(rng, np.random.Generator):
+        return rng, None
+    if isinstance(rng, (int, np.integer)) and not isinstance(rng, bool):
+        if rng < 0:
+            raise ValidationError(f"rng seed must be >= 0, got {rng}")
+        return np.random.default_rng(int(rng)), int(rng)
+    raise ValidationError(f"rng must be an int seed, a numpy.random.Generator or None, got {type(rng).__name__}")
+
+
+def _positive_number(name, value, upper=None):
+    try:
+        v = float(value)
+    except (TypeError, ValueError):
+        raise ValidationError(f"{name} must be a number, got {value!r}") from None
+    if isinstance(value, bool) or not math.isfinite(v) or v <= 0 or (upper is not None and v > upper):
+        rng = f"in (0, {upper}]" if upper is not None else "finite and > 0"
+        raise ValidationError(f"{name} must be {rng}, got {value!r}")
+    return v
+
+
+def bidisperse(n, size_ratio=1.4, fraction_small=0.5):
+    """Radii and species of the binary mixture: first the small grains, then the large.
+
+    Parameters
+    ----------
+    n : int
+        Number of grains, > 0.
+    size_ratio : float
+        Large over small diameter, >= 1 (1.4). The large diameter is 1.
+    fraction_small : float
+        Fraction of small grains by number, in [0, 1] (0.5); the count is
+        ``round(n * fraction_small)``.
+
+    Returns
+    -------
+    radii : ndarray (n,) float64
+    species : ndarray (n,) int64, 0 = small, 1 = large
+    """
+    if isinstance(n, bool) or not isinstance(n, (int, np.integer)) or n <= 0:
+        raise ValidationError(f"n must be a positive integer, got {n!r}")
+    size_ratio = _positive_number("size_ratio", size_ratio)
+    if size_ratio < 1.0:
+        raise ValidationError(f"size_ratio is large over small diameter and must be >= 1, got {size_ratio!r}")
+    try:
+        fs = float(fraction_small)
+    except (TypeError, ValueError):
+        raise ValidationError(f"fraction_small must be a number, got {fraction_small!r}") from None
+    if not (0.0 <= fs <= 1.0):
+        raise ValidationError(f"fraction_small must be in [0, 1], got {fraction_small!r}")
+    n = int(n)
+    n_small = int(round(n * fs))
+    species = np.ones(n, dtype=np.int64)
+    species[:n_small] = 0
+    diameters = np.where(species == 0, 1.0 / size_ratio, 1.0).astype(np.float64)
+    return 0.5 * diameters, species
+
+
+def _box_for(radii, phi, aspect):
+    area = float(np.sum(np.pi * radii * radii) / phi)
+    if aspect == 1.0:
+        side = float(np.sqrt(area))
+        return Box(side, side)
+    ly = float(np.sqrt(area / aspect))
+    return Box(aspect * ly, ly)
+
+
+def _initial(n, phi, rng, size_ratio, fraction_small, aspect):
+    radii, species = bidisperse(n, size_ratio, fraction_small)
+    phi = _positive_number("phi", phi)
+    aspect = _positive_number("aspect", aspect)
+    box = _box_for(radii, phi, aspect)
+    gen, seed = resolve_rng(rng)
+    if box.lx == box.ly:
+        pos = gen.uniform(0.0, box.lx, size=(n, 2))
+    else:
+        pos = gen.uniform(0.0, [box.lx, box.ly], size=(n, 2))
+    return Packing(pos, radii, box, species), seed
+
+
+def fixed_phi(n, phi, rng=None, *, potential="soft-sphere", size_ratio=1.4, fraction_small=0.5, aspect=1.0,
+              tol=1e-12, atol=None, max_steps=1_000_000, stall_steps=50_000, skin=0.3,
+              energy_floor=1e-30, fire: FireParams = FireParams(), strict=True) -> Packing:
+    """A packing at fixed packing fraction: uniform random start, then :func:`relax`.
+
+    Parameters
+    ----------
+    n : int
+        Number of grains (> 0; the box must hold at least a few grains).
+    phi : float
+        Packing fraction ``sum(pi R^2) / (lx ly)``, > 0.
+    rng : int, numpy.random.Generator or None
+        Seed or generator of the initial positions; the same seed gives
+        bit-identical arrays.
+    potential : {"soft-sphere", "linear-spring"}
+    size_ratio, fraction_small : float
+        The binary mixture (see :func:`bidisperse`); default 1.4 and 0.5.
+    aspect : float
+        Box aspect ratio ``lx / ly`` (1 = square).
+    tol, atol, max_steps, stall_steps, skin, energy_floor, fire, strict
+        Minimizer settings, see :func:`granograph.relax`.
+
+    Returns
+    -------
+    Packing
+        Wrapped positions, metadata with ``protocol = "fixed-phi"``,
+        ``protocol_params``, ``seed`` and the minimizer record of
+        :func:`granograph.relax` (``status`` is ``unjammed-zero-energy``
+        below jamming).
+
+    Examples
+    --------
+    >>> import granograph as gg
+    >>> pk = gg.fixed_phi(64, 0.9, rng=1)
+    >>> pk.metadata["protocol"], pk.metadata["status"]
+    ('fixed-phi', 'converged')
+    """
+    start, seed = _initial(n, phi, rng, size_ratio, fraction_small, aspect)
+    potential, tol, atol_v, max_steps, stall_steps, skin = check_settings(
+        start.box, start.radii, potential, tol, atol, max_steps, stall_steps, skin)
+    energy_floor = float(energy_floor)
+    if not (math.isfinite(energy_floor) and energy_floor >= 0):
+        raise ValidationError(f"energy_floor must be finite and >= 0, got {energy_floor!r}")
+    run = minimize_run(start, potential, tol, atol_v, max_steps, stall_steps, skin, energy_floor * start.n, fire)
+    params = {"n": int(n), "phi": float(phi), "potential": potential, "size_ratio": float(size_ratio),
+              "fraction_small": float(fraction_small), "aspect": float(aspect), "tol": tol,
+              "atol": atol, "max_steps": max_steps, "stall_steps": stall_steps, "skin": skin,
+              "energy_floor": energy_floor, "fire": fire.to_dict()}
+    meta = {"protocol": "fixed-phi", "protocol_params": params, "seed": seed, **run.metadata(start.n)}
+    result = start.replace(positions=run.positions, metadata=meta)
+    if strict and run.status in ("max_steps", "stalled"):
+        raise run.error()
+    return result
+
+
+def _scaled(packing: Packing, phi: float) -> Packing:
+    """The packing with positions and box scaled affinely to packing fraction ``phi``."""
+    s = math.sqrt(packing.phi / phi)
+    box = Box(packing.box.lx * s, packing.box.ly * s)
+    return Packing(packing.positions * s, packing.radii, box, packing.species)
+
+
+def jam(n, target_gamma=None, target_pressure=None, rng=None, *, window=0.1, potential="soft-sphere",
+        size_ratio=1.4, fraction_small=0.5, aspect=1.0, phi_start=0.86, phi_max=1.5, max_iterations=60,
+        search_tol=1e-6, tol=1e-12, atol=None, max_steps=1_000_000, stall_steps=50_000, skin=0.3,
+        fire: FireParams = FireParams()) -> Packing:
+    """A packing just above jamming, at a target Gamma_N or pressure.
+
+    From a uniform random start at ``phi_start`` the packing is minimized,
+    then repeatedly scaled (positions and box together) to a new packing
+    fraction and re-minimized, until it is jammed (``contacts(p).jammed``)
+    with Gamma_N (or P = Gamma_N / (2 lx ly)) within ``window`` (relative) of
+    the target. The next phi is a secant step on Gamma_N(phi), which is close
+    to linear just above jamming for both (harmonic) potentials, kept inside
+    the current bracket and replaced by bisection when it stops shrinking the
+    bracket. Trial minimizations use the looser ``search_tol`` and stop
+    early once the energy proves that Gamma_N must end below the window
+    (Cauchy-Schwarz: Gamma_N <= c sqrt(2 N_c E)); the accepted packing is
+    minimized to ``tol``.
+
+    Parameters
+    ----------
+    n : int
+        Number of grains.
+    target_gamma, target_pressure : float
+        Exactly one: the target internal virial Gamma_N, or pressure.
+    rng : int, numpy.random.Generator or None
+        Seed of the initial positions.
+    window : float
+        Relative half-width of the accepted window, in (0, 1) (0.1 = ±10%).
+    potential, size_ratio, fraction_small, aspect
+        As in :func:`fixed_phi`.
+    phi_start : float
+        Packing fraction of the random start (0.86, just above phi_J of the
+        default mixture).
+    phi_max : float
+        Largest packing fraction the search may compress to (1.5; lowered to
+        what the box allows for small ``n``). A target still above Gamma_N
+        (or P) there is out of reach: :class:`ConvergenceError`.
+    max_iterations : int
+        Re-minimizations allowed before :class:`ConvergenceError`.
+    search_tol : float
+        Relative tolerance of the trial minimizations.
+    tol, atol, max_steps, stall_steps, skin, fire
+        Minimizer settings of every minimization, see :func:`granograph.relax`.
+
+    Returns
+    -------
+    Packing
+        Metadata: ``protocol = "jam"``, ``protocol_params``, ``seed``,
+        ``phi_j`` (the final packing fraction), ``gamma``, ``pressure``,
+        ``iterations``, ``steps`` and ``force_evaluations`` summed over all
+        minimizations, and the minimizer record of the last one.
+
+    Raises
+    ------
+    ValidationError
+        Bad parameters (including both or neither target), or a target so
+        small that its overlaps are below the float64 resolution of the
+        positions (Gamma_N < N eps max(lx, ly), about 1e-13 for N = 64).
+    ConvergenceError
+        When the target is out of reach (above Gamma_N at ``phi_max``), the
+        bracket on phi shrank to round-off without hitting the window, or
+        the window is not reached in ``max_iterations`` minimizations.
+
+    Examples
+    --------
+    >>> import granograph as gg
+    >>> pk = gg.jam(64, target_gamma=1e-3, rng=3)
+    >>> abs(pk.metadata["gamma"] / 1e-3 - 1) <= 0.1, gg.contacts(pk).jammed
+    (True, True)
+    """
+    if (target_gamma is None) == (target_pressure is None):
+        raise ValidationError("give exactly one of target_gamma and target_pressure")
+    use_p = target_pressure is not None
+    target = _positive_number("target_pressure" if use_p else "target_gamma", target_pressure if use_p else target_gamma)
+    window = _positive_number("window", window)
+    if window >= 1.0:
+        raise ValidationError(f"window is relative and must be in (0, 1), got {window!r}")
+    if isinstance(max_iterations, bool) or not isinstance(max_iterations, (int, np.integer)) or max_iterations <= 0:
+        raise ValidationError(f"max_iterations must be a positive integer, got {max_iterations!r}")
+    search_tol = _positive_number("search_tol", search_tol)
+    phi_max = _positive_number("phi_max", phi_max)
+    start, seed = _initial(n, phi_start, rng, size_ratio, fraction_small, aspect)
+    if phi_max <= start.phi:
+        raise ValidationError(f"phi_max must be above phi_start = {start.phi:g}, got {phi_max!r}")
+    potential, tol, atol_v, max_steps, stall_steps, skin = check_settings(
+        start.box, start.radii, potential, tol, atol, max_steps, stall_steps, skin)
+    n = start.n
+    # the box shrinks as phi grows: stop where it would become smaller than twice the interaction range
+    reach = 2.0 * float(np.max(start.radii)) + skin
+    phi_cap = min(phi_max, start.phi * (min(start.box.lx, start.box.ly) / (2.0 * reach)) ** 2)
+    scale = target * 2.0 * start.box.area if use_p else target
+    floor = n * np.finfo(np.float64).eps * max(start.box.lx, start.box.ly)
+    if scale < floor:
+        what = "target_pressure" if use_p else "target_gamma"
+        raise ValidationError(
+            f"{what} = {target:g} is below the float64 resolution of this packing (Gamma_N ~ {floor:.2g}: "
+            "overlaps smaller than one unit in the last place of the positions)")
+    # Gamma_N <= c * sum(delta/sigma) <= c * sqrt(N_c * 2E) with N_c <= 3N (six contacts a grain)
+    c = 1.0 if potential == "soft-sphere" else 2.0 * float(np.max(start.radii))
+    lo_t, hi_t = target * (1.0 - window), target * (1.0 + window)
+
+    def measure(pk):
+        net = contacts(pk, potential)
+        return net, (net.pressure if use_p else net.gamma)
+
+    def minimize(pk, tol_now):
+        gamma_lo = lo_t * 2.0 * pk.box.area if use_p else lo_t
+        e_stop = (gamma_lo / c) ** 2 / (6.0 * n)
+        run = minimize_run(pk, potential, tol_now, atol_v, max_steps, stall_steps, skin, e_stop, fire)
+        if run.status in ("max_steps", "stalled"):
+            raise run.error()
+        return run
+
+    steps = evals = 0
+    hi = lo = None          # (phi, value, Packing); lo's value is 0 when it is not jammed
+    jammed_points = []      # (phi, value) of jammed minima, for the secant slope
+    current = start
+    moves_hi = moves_lo = 0
+    last = None
+    for iteration in range(1, int(max_iterations) + 1):
+        run = minimize(current, search_tol)
+        steps += run.steps
+        evals += run.force_evaluations
+        pk = current.replace(positions=run.positions)
+        net, value = measure(pk)
+        jammed = net.jammed and run.status == "converged"
+        if jammed and lo_t <= value <= hi_t:
+            final = minimize(pk, tol)
+            steps += final.steps
+            evals += final.force_evaluations
+            pk_f = pk.replace(positions=final.positions)
+            net_f, value_f = measure(pk_f)
+            if final.status == "converged" and net_f.jammed and lo_t <= value_f <= hi_t:
+                params = {"n": n, "target_gamma": None if use_p else target, "target_pressure": target if use_p else None,
+                          "window": window, "potential": potential, "size_ratio": float(size_ratio),
+                          "fraction_small": float(fraction_small), "aspect": float(aspect),
+                          "phi_start": float(phi_start), "phi_max": phi_max, "max_iterations": int(max_iterations),
+                          "search_tol": search_tol, "tol": tol, "atol": atol, "max_steps": max_steps,
+                          "stall_steps": stall_steps, "skin": skin, "fire": fire.to_dict()}
+                meta = {"protocol": "jam", "protocol_params": params, "seed": seed, **final.metadata(n),
+                        "steps": steps, "force_evaluations": evals, "iterations": iteration,
+                        "phi_j": pk_f.phi, "pressure": net_f.pressure}
+                return pk_f.replace(metadata=meta)
+            pk, net, value, jammed = pk_f, net_f, value_f, net_f.jammed and final.status == "converged"
+        phi = pk.phi
+        last = (phi, value, jammed)
+        if jammed:
+            jammed_points.append((phi, value))
+        if jammed and value > hi_t:
+            hi = (phi, value, pk)
+            moves_hi += 1
+            moves_lo = 0
+        else:
+            lo = (phi, value if jammed else 0.0, pk if jammed else None)
+            moves_lo += 1
+            moves_hi = 0
+        if hi is None and phi >= phi_cap * (1.0 - 1e-12):
+            what = "pressure" if use_p else "Gamma_N"
+            raise ConvergenceError(
+                f"jam: target {what} = {target:g} is out of reach: at phi = {phi:.6g} (phi_max) the minimized "
+                f"packing has {what} = {value:.3g}")
+        phi_next = min(_next_phi(hi, lo, jammed_points, target, moves_hi, moves_lo), phi_cap)
+        if hi is not None and lo is not None and abs(hi[0] - lo[0]) <= 4e-16 * hi[0]:
+            what = "pressure" if use_p else "Gamma_N"
+            raise ConvergenceError(
+                f"jam: the bracket on phi shrank to round-off at phi = {phi:.16g} without a jammed packing with "
+                f"{what} in {lo_t:.3g} .. {hi_t:.3g} (last {what} = {value:.3g}, jammed = {jammed}); "
+                "widen the window")
+        # start from the jammed end of the bracket closest to phi_next
+        ends = [e for e in (hi, lo) if e is not None and e[2] is not None]
+        base = min(ends, key=lambda e: abs(e[0] - phi_next))[2] if ends else pk
+        current = _scaled(base, phi_next)
+    what = "pressure" if use_p else "Gamma_N"
+    raise ConvergenceError(
+        f"jam: {what} = {target:g} ± {100 * window:g}% not reached in {max_iterations} minimizations "
+        f"(last: phi = {last[0]:.10g}, {what} = {last[1]:.3g}, jammed = {last[2]}); "
+        "raise max_iterations or widen the window")
+
+
+def _next_phi(hi, lo, jammed_points, target, moves_hi, moves_lo):
+    """Next packing fraction of the jamming search (secant, safeguarded by the bracket)."""
+    if hi is None:
+        # everything so far is below the window: compress, by more each time
+        return lo[0] + 0.01 * 2.0 ** min(moves_lo - 1, 5)
+    phi_hi, v_hi, _ = hi
+    slope = None
+    if len(jammed_points) >= 2:
+        (p1, v1), (p2, v2) = jammed_points[-2], jammed_points[-1]
+        if p1 != p2 and (v2 - v1) / (p2 - p1) > 0:
+            slope = (v2 - v1) / (p2 - p1)
+    if lo is None:
+        if slope is None:
+            # one jammed point: assume Gamma ~ (phi - phi_J) with phi_J 0.02 below, then aim
+            slope = v_hi / 0.02
+        return phi_hi - (v_hi - target) / slope
+    phi_lo, v_lo, _ = lo
+    if v_lo > 0.0:
+        guess = phi_lo + (target - v_lo) * (phi_hi - phi_lo) / (v_hi - v_lo)
+    elif slope is not None:
+        guess = phi_hi - (v_hi - target) / slope
+    else:
+        guess = 0.5 * (phi_lo + phi_hi)
+    width = phi_hi - phi_lo
+    # Illinois-like safeguard: bisect when one end keeps moving
+    if moves_hi >= 3 or moves_lo >= 3:
+        return 0.5 * (phi_lo + phi_hi)
+    return min(max(guess, phi_lo + 0.02 * width), phi_hi - 0.02 * width)
