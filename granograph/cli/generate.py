@@ -1,8 +1,96 @@
-"""``granograph generate {fixed-phi,jam} ...`` (filled in by the generator work)."""
+"""``granograph generate {fixed-phi,jam} ...``: one packing (``-o FILE``) or an ensemble (``--count K --out-dir DIR``).
+
+Each form is one library call: :func:`granograph.fixed_phi`,
+:func:`granograph.jam` or :func:`granograph.make_ensemble`.
+"""
 from __future__ import annotations
+
+import sys
+
+
+def _common(p):
+    p.add_argument("--n", type=int, required=True, help="number of grains")
+    p.add_argument("--seed", type=int, help="random seed (one packing: default fresh entropy, recorded in the file; "
+                                            "an ensemble needs it)")
+    out = p.add_argument_group("output (one of)")
+    out.add_argument("-o", "--output", metavar="FILE", help="write one packing to FILE (.npz)")
+    out.add_argument("--count", type=int, metavar="K", help="make an ensemble of K packings (needs --out-dir)")
+    out.add_argument("--out-dir", metavar="DIR", help="ensemble folder: DIR/packing-00000.npz ...; rerun to resume")
+    out.add_argument("--workers", type=int, default=1, metavar="W", help="ensemble worker processes (default 1)")
+    out.add_argument("--quiet", action="store_true", help="no progress bar or summary line")
+    g = p.add_argument_group("system")
+    g.add_argument("--potential", default="soft-sphere", choices=("soft-sphere", "linear-spring"),
+                   help="pair potential (default soft-sphere)")
+    g.add_argument("--size-ratio", type=float, default=1.4, help="large over small diameter (default 1.4)")
+    g.add_argument("--fraction-small", type=float, default=0.5, help="number fraction of small grains (default 0.5)")
+    g.add_argument("--aspect", type=float, default=1.0, help="box aspect ratio lx/ly (default 1)")
+    m = p.add_argument_group("minimizer")
+    m.add_argument("--tol", type=float, default=1e-12,
+                   help="relative force residual max|F_i| / mean contact force (default 1e-12)")
+    m.add_argument("--atol", type=float, help="absolute force floor (default: round-off level, 8 eps max(L) k)")
+    m.add_argument("--max-steps", type=int, default=1_000_000, help="FIRE step limit per minimization (default 1e6)")
+    m.add_argument("--stall-steps", type=int, default=50_000,
+                   help="stop when max|F| has not improved for this many steps (default 5e4)")
+    m.add_argument("--skin", type=float, default=0.3, help="Verlet skin (default 0.3)")
 
 
 def register(sub):
-    p = sub.add_parser("generate", help="generate packings")
-    gsub = p.add_subparsers(dest="protocol", metavar="PROTOCOL")
+    p = sub.add_parser("generate", help="generate packings (fixed phi, or jammed at a target Gamma_N / pressure)")
+    gsub = p.add_subparsers(dest="protocol", metavar="PROTOCOL", parser_class=type(p))
     gsub.required = True
+    f = gsub.add_parser("fixed-phi", help="random start at packing fraction phi, then FIRE minimization")
+    f.add_argument("--phi", type=float, required=True, help="packing fraction")
+    _common(f)
+    f.set_defaults(func=run)
+    j = gsub.add_parser("jam", help="compress/decompress and re-minimize until jammed at a target")
+    t = j.add_mutually_exclusive_group(required=True)
+    t.add_argument("--target-gamma", type=float, help="target internal virial Gamma_N")
+    t.add_argument("--target-pressure", type=float, help="target pressure Gamma_N / (2 lx ly)")
+    j.add_argument("--window", type=float, default=0.1, help="relative half-width of the target window (default 0.1)")
+    j.add_argument("--phi-start", type=float, default=0.86, help="packing fraction of the random start (default 0.86)")
+    j.add_argument("--max-iterations", type=int, default=60, help="re-minimizations allowed (default 60)")
+    _common(j)
+    j.set_defaults(func=run)
+
+
+def _params(args) -> dict:
+    params = {"n": args.n, "potential": args.potential, "size_ratio": args.size_ratio,
+              "fraction_small": args.fraction_small, "aspect": args.aspect, "tol": args.tol, "atol": args.atol,
+              "max_steps": args.max_steps, "stall_steps": args.stall_steps, "skin": args.skin}
+    if args.protocol == "fixed-phi":
+        params["phi"] = args.phi
+    else:
+        params.update(target_gamma=args.target_gamma, target_pressure=args.target_pressure, window=args.window,
+                      phi_start=args.phi_start, max_iterations=args.max_iterations)
+    return params
+
+
+def run(args) -> int:
+    from ..errors import ValidationError
+    from ..generate import fixed_phi, jam, make_ensemble
+
+    params = _params(args)
+    if args.count is None:
+        if args.output is None:
+            raise ValidationError("give -o FILE for one packing, or --count K --out-dir DIR for an ensemble")
+        if args.out_dir is not None or args.workers != 1:
+            raise ValidationError("--out-dir and --workers go with --count")
+        make = fixed_phi if args.protocol == "fixed-phi" else jam
+        pk = make(rng=args.seed, **params)
+        pk.save(args.output)
+        if not args.quiet:
+            m = pk.metadata
+            print(f"{args.output}: n={pk.n} phi={pk.phi:.6g} status={m['status']} steps={m['steps']} "
+                  f"gamma={m['gamma']:.6g} residual={m['residual']:.3g} seed={m['seed']}")
+        return 0
+    if args.output is not None:
+        raise ValidationError("-o is for one packing; an ensemble (--count) writes into --out-dir")
+    if args.out_dir is None:
+        raise ValidationError("--count needs --out-dir DIR")
+    if args.seed is None:
+        raise ValidationError("--count needs --seed (packing k's seed derives from it, so a rerun can resume)")
+    paths = make_ensemble(args.protocol, args.count, args.out_dir, args.seed, workers=args.workers,
+                          progress=not args.quiet, **params)
+    if not args.quiet:
+        print(f"{len(paths)} packings in {args.out_dir}", file=sys.stderr)
+    return 0
