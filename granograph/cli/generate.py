@@ -77,7 +77,10 @@ def run(args) -> int:
             raise ValidationError("--out-dir and --workers go with --count")
         make = fixed_phi if args.protocol == "fixed-phi" else jam
         pk = make(rng=args.seed, **params)
-        pk.save(args.output)
+        try:
+            pk.save(args.output)
+        except OSError as exc:  # name the file asked for, not the temporary one
+            raise OSError(exc.errno, exc.strerror, args.output) from None
         if not args.quiet:
             m = pk.metadata
             print(f"{args.output}: n={pk.n} phi={pk.phi:.6g} status={m['status']} steps={m['steps']} "

@@ -13,6 +13,7 @@ redoes missing or unreadable ones.
 """
 from __future__ import annotations
 
+import inspect
 import json
 import os
 import sys
@@ -64,6 +65,19 @@ def _json_params(params: dict) -> dict:
         raise ValidationError(f"ensemble parameter {o!r} ({type(o).__name__}) cannot be recorded; "
                               "pass numbers, strings or FireParams")
     return json.loads(json.dumps(params, default=default, allow_nan=True))
+
+
+def _with_defaults(protocol, params) -> dict:
+    """``params`` with the protocol's defaults filled in (so equal ensembles have equal records)."""
+    sig = inspect.signature(PROTOCOLS[protocol])
+    try:
+        bound = sig.bind_partial(**params)
+    except TypeError as exc:
+        raise ValidationError(f"bad parameters for protocol {protocol!r}: {exc}") from None
+    bound.apply_defaults()
+    out = dict(bound.arguments)
+    out.pop("rng", None)
+    return out
 
 
 def _make_one(protocol, params, seed, index, path, record):
@@ -170,8 +184,10 @@ def make_ensemble(protocol: str, count: int, out_dir, seed: int, *, workers: int
     **params
         Keyword arguments of the protocol function (``n``, ``phi`` or
         ``target_gamma`` ..., ``potential``, ``tol`` ...), the same for every
-        packing. Recorded, with ``protocol``, ``seed`` and the index, in each
-        file's ``metadata["ensemble"]``.
+        packing. Recorded with the protocol's defaults filled in, together
+        with ``protocol``, ``seed`` and the index, in each file's
+        ``metadata["ensemble"]``; a rerun resumes only files with the same
+        record (whether the call came from the library or the CLI).
 
     Returns
     -------
@@ -207,7 +223,7 @@ def make_ensemble(protocol: str, count: int, out_dir, seed: int, *, workers: int
     if not isinstance(prefix, str) or not prefix or os.sep in prefix:
         raise ValidationError(f"prefix must be a non-empty file name prefix, got {prefix!r}")
     count, seed, workers = int(count), int(seed), int(workers)
-    recorded = _json_params(params)
+    recorded = _json_params(_with_defaults(protocol, params))
     out_dir = os.fspath(out_dir)
     try:
         os.makedirs(out_dir, exist_ok=True)
