@@ -111,7 +111,9 @@ def detect_format(path) -> str:
             return "pegs"
     if any(ln.startswith("# box") for ln in text):
         return "csv"
-    raise FormatError("unrecognised file format (name one with --format: " + ", ".join(FORMATS) + ")", path)
+    first_line = next(k for k, ln in enumerate(lines, 1) if ln)
+    raise FormatError("unrecognised file format (name one with --format: " + ", ".join(FORMATS) + ")", path,
+                      first_line)
 
 
 def _is_lammps_data(lines) -> bool:

@@ -72,15 +72,17 @@ def read_lammps_data(path, atom_style: str | None = None, type_radius=None, peri
     if "atoms" not in head:
         raise f.error("no 'N atoms' line in the header", 2)
     n, n_line = head["atoms"]
+    if len(n) != 1:
+        raise f.error(f"expected one number before 'atoms', got {len(n)}", n_line)
     n = f.count(n[0], n_line, "atoms")
     for key in ("xlo xhi", "ylo yhi"):
         if key not in head:
             raise f.error(f"no '{key}' line in the header", 2)
-    (xlo, xhi), xl = [f.float(t, head["xlo xhi"][1], "xlo xhi") for t in head["xlo xhi"][0]], head["xlo xhi"][1]
-    (ylo, yhi) = [f.float(t, head["ylo yhi"][1], "ylo yhi") for t in head["ylo yhi"][0]]
+    (xlo, xhi), xl = _header_numbers(f, head, "xlo xhi"), head["xlo xhi"][1]
+    (ylo, yhi) = _header_numbers(f, head, "ylo yhi")
     if "xy xz yz" in head:
         k = head["xy xz yz"][1]
-        tilt = [f.float(t, k, "tilt") for t in head["xy xz yz"][0]]
+        tilt = _header_numbers(f, head, "xy xz yz")
         if any(t != 0.0 for t in tilt):
             raise f.error(f"tilted (triclinic) box, tilts {tilt}: only orthogonal boxes are supported", k)
     if not (xhi > xlo and yhi > ylo):
@@ -159,6 +161,15 @@ def read_lammps_data(path, atom_style: str | None = None, type_radius=None, peri
         return Packing(pos[order], radii[order], Box(L[0], L[1], bool(periodic), (xlo, ylo)), types[order] - 1, meta)
     except ValueError as exc:
         raise f.error(f"invalid packing: {exc}", first) from None
+
+
+def _header_numbers(f: TextFile, head, key) -> list[float]:
+    """The finite numbers of header line ``key`` (as many as the keyword has words)."""
+    tokens, k = head[key]
+    want = len(key.split())
+    if len(tokens) != want:
+        raise f.error(f"expected {want} numbers before {key!r}, got {len(tokens)}", k)
+    return [f.float(t, k, key) for t in tokens]
 
 
 def _layout(f: TextFile):

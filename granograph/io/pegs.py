@@ -219,7 +219,7 @@ def _read_adjacency(path, pk: Packing, edge, frame, rtol) -> ContactNetwork:
     key = ci * pk.n + cj
     order = np.argsort(key, kind="stable")
     ks = key[order]
-    starts = np.flatnonzero(np.r_[True, ks[1:] != ks[:-1]])
+    starts = np.flatnonzero(np.r_[True, ks[1:] != ks[:-1]]) if ks.size else np.zeros(0, np.int64)
     sizes = np.diff(np.r_[starts, ks.size])
     edges, forces, points = [], [], []
     n_merged = 0
