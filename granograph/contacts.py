@@ -17,7 +17,7 @@ from typing import Any, Mapping
 
 import numpy as np
 
-from ._kernels.cells import pairs_within
+from ._kernels.cells import pair_geometry, pairs_within
 from ._kernels.rattlers import remove_rattlers
 from .errors import ValidationError
 from .packing import Packing, _freeze_json, _thaw_json
@@ -31,11 +31,38 @@ FRICTIONLESS_THRESHOLD = 3
 FRICTIONAL_THRESHOLD = 2
 
 
+def _frozen_already(a, dtype) -> bool:
+    """Whether ``a`` is a C-contiguous ``dtype`` array that nobody can write (itself and every base)."""
+    if not (isinstance(a, np.ndarray) and a.dtype == dtype and a.flags.c_contiguous):
+        return False
+    while isinstance(a, np.ndarray):
+        if a.flags.writeable:
+            return False
+        a = a.base
+    return True
+
+
+def _frozen(*arrays):
+    """Mark freshly built arrays read-only (so value types share them instead of copying)."""
+    for a in arrays:
+        a.setflags(write=False)
+    return arrays[0] if len(arrays) == 1 else arrays
+
+
 def _ro(a, dtype, name, shape):
-    try:
-        arr = np.array(a, dtype=dtype, copy=True)
-    except (TypeError, ValueError) as exc:
-        raise ValidationError(f"{name} must be numeric: {exc}") from None
+    """A read-only, C-contiguous ``dtype`` array of ``shape`` from ``a``, validated.
+
+    Arrays that are already read-only all the way down (see :func:`_frozen`)
+    are shared, anything else is copied, so a value type never aliases memory
+    its caller can still write.
+    """
+    if _frozen_already(a, dtype):
+        arr = a
+    else:
+        try:
+            arr = np.array(a, dtype=dtype, copy=True)
+        except (TypeError, ValueError) as exc:
+            raise ValidationError(f"{name} must be numeric: {exc}") from None
     if arr.size == 0:
         arr = arr.reshape(shape)
     if arr.shape != shape:
@@ -100,9 +127,9 @@ def find_pairs(packing: Packing, extra: float = 0.0):
     frame, wrap, lx, ly = _grain_frame(packing)
     ci, cj, sx, sy = pairs_within(frame, np.ascontiguousarray(packing.radii), lx, ly, box.periodic, float(extra))
     shifts = np.stack([sx, sy], axis=1)
-    if box.periodic:
+    if box.periodic and wrap.any():
         # convert the shift between wrapped images to one between stored positions
-        shifts = shifts + wrap[cj] - wrap[ci]
+        shifts += wrap[cj] - wrap[ci]
     return np.stack([ci, cj], axis=1), shifts
 
 
@@ -398,7 +425,7 @@ class ContactNetwork:
         """Mean contact force magnitude over active contacts (0 if none)."""
         if not np.any(self.active):
             return 0.0
-        f = self.forces[self.active]
+        f = self.forces if self.active.all() else self.forces[self.active]
         return float(np.mean(np.hypot(f[:, 0], f[:, 1])))
 
     @property
@@ -521,25 +548,17 @@ def contacts(packing: Packing, potential: str | None = None) -> ContactNetwork:
     >>> import granograph as gg
     >>> pk = gg.Packing([[0.0, 0.0], [0.9, 0.0]], [0.5, 0.5], gg.Box(5.0, 5.0))
     >>> net = gg.contacts(pk)
-    >>> net.edges.tolist(), round(net.normal_forces[0], 12)
+    >>> net.edges.tolist(), round(float(net.normal_forces[0]), 12)
     ([[0, 1]], 0.1)
     """
     potential = potential or packing.potential or DEFAULT_POTENTIAL
     potential_code(potential)
     edges, shifts = find_pairs(packing, 0.0)
     pk = packing
-    b = pk.positions[edges[:, 1]] + shifts * pk.box.lengths - pk.positions[edges[:, 0]]
-    r = np.hypot(b[:, 0], b[:, 1])
-    if np.any(r == 0):
-        c = int(np.flatnonzero(r == 0)[0])
-        raise ValidationError(f"grains {edges[c, 0]} and {edges[c, 1]} sit at the same position")
-    ri = pk.radii[edges[:, 0]]
-    rj = pk.radii[edges[:, 1]]
-    sigma = ri + rj
-    delta = sigma - r
-    n_hat = b / r[:, None]
-    fmag = pair_force(delta, sigma, potential)
+    r, n_hat, delta, cp, bad = pair_geometry(pk.positions, pk.radii, edges, shifts, pk.box.lx, pk.box.ly)
+    if bad >= 0:
+        raise ValidationError(f"grains {edges[bad, 0]} and {edges[bad, 1]} sit at the same position")
+    fmag = pair_force(delta, pk.radii[edges[:, 0]] + pk.radii[edges[:, 1]], potential)
     forces = fmag[:, None] * n_hat
-    cp = pk.positions[edges[:, 0]] + (ri - 0.5 * delta)[:, None] * n_hat
     rat, live = _rattlers(pk.n, edges, FRICTIONLESS_THRESHOLD)
-    return ContactNetwork(pk, edges, shifts, forces, cp, rat, live, potential, False, FRICTIONLESS_THRESHOLD)
+    return ContactNetwork(pk, *_frozen(edges, shifts, forces, cp, rat, live), potential, False, FRICTIONLESS_THRESHOLD)

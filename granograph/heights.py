@@ -16,8 +16,8 @@ from dataclasses import dataclass
 import numpy as np
 
 from ._kernels.csr import shoelace
-from ._kernels.heights import height_bfs
-from .contacts import _ro
+from ._kernels.heights import corner_heights, half_edge_torques, height_bfs, loose_edges, unwrap_heights
+from .contacts import _frozen, _ro
 from .errors import ClosureWarning, ValidationError
 from .voids import VoidGraph
 
@@ -82,7 +82,7 @@ class HeightField:
     def corner_heights(self) -> np.ndarray:
         """Height of the void of every corner, for the copy next to the corner's grain at its stored position, (H, 2)."""
         v = self.voids
-        return self.heights[v.void_of] - v.corner_images @ self.jumps
+        return corner_heights(v.void_of, v.corner_images, self.heights, self.jumps[0].copy(), self.jumps[1].copy())
 
     def shifted(self, constant) -> "HeightField":
         """The same field with ``constant`` (2,) added to every height (a gauge change)."""
@@ -166,10 +166,10 @@ def height_field(voids: VoidGraph, origin: int = 0, *, tol: float = CLOSURE_TOLE
     --------
     >>> import granograph as gg
     >>> pk = gg.Packing([[0.0, 0.0], [0.95, 0.0], [0.475, 0.82]], [0.5] * 3, gg.Box(9.0, 9.0, periodic=False))
-    >>> net = gg.ContactNetwork.from_forces(pk, [[0, 1]], [[0.0, 0.0]], rattler_threshold=0)
+    >>> net = gg.ContactNetwork.from_forces(pk, [[0, 1], [1, 2], [0, 2]], [[0.0, 0.0]] * 3, rattler_threshold=0)
     >>> h = gg.height_field(gg.void_graph(net))
-    >>> h.closure_error
-    0.0
+    >>> h.closure_error, h.heights.shape
+    (0.0, (2, 2))
     """
     if not isinstance(voids, VoidGraph):
         raise ValidationError(f"height_field needs a VoidGraph, got {type(voids).__name__}")
@@ -185,34 +185,36 @@ def height_field(voids: VoidGraph, origin: int = 0, *, tol: float = CLOSURE_TOLE
                                         v.half_forces, origin)
     if not reached.all():
         raise ValidationError("the void graph is disconnected; build it with void_graph()")
-    a = v.void_of[0::2]
-    b = v.void_of[1::2]
-    wrap = img[a] + v.corner_images[0::2] + v.half_shifts[0::2] - v.corner_images[1::2] - img[b]
-    resid = hp[a] - hp[b] - v.half_forces[0::2]
-    loose = ~tree
-    k, r = wrap[loose], resid[loose]
+    wrap, resid = loose_edges(v.void_of, v.corner_images, v.half_shifts, v.half_forces, img, hp, tree)
     jumps = np.zeros((2, 2))
     box = v.network.packing.box
     if box.periodic:
-        rows = np.any(k != 0, axis=1)
+        rows = np.any(wrap != 0, axis=1)
         if np.any(rows):
-            jumps, *_ = np.linalg.lstsq(k[rows].astype(np.float64), r[rows], rcond=None)
-    left = r - k @ jumps
-    worst = float(np.max(np.hypot(left[:, 0], left[:, 1]))) if left.size else 0.0
+            jumps, *_ = np.linalg.lstsq(wrap[rows].astype(np.float64), resid[rows], rcond=None)
+    left = resid - wrap[:, :1] * jumps[0] - wrap[:, 1:] * jumps[1]
+    worst = float(np.sqrt(np.max(np.einsum("ij,ij->i", left, left)))) if left.size else 0.0
     net = v.network
     mf = net.mean_force
     closure = worst / mf if mf > 0 else (0.0 if worst == 0.0 else float("inf"))
-    torque = _torque_residual(net, mf)
-    heights = hp - img @ jumps
-    if closure > tol or (net.frictional and torque > tol):
-        warnings.warn(f"height field is multivalued: closure error {closure:.3g} (relative to the mean force), "
-                      f"torque residual {torque:.3g}; tolerance {tol:g}", ClosureWarning, stacklevel=2)
-    return HeightField(voids, origin, heights, jumps, closure, torque)
+    torque = _torque_residual(v, mf)
+    heights = unwrap_heights(hp, img, jumps[0].copy(), jumps[1].copy())
+    if closure > tol:
+        warnings.warn(f"height field is multivalued: closure error {closure:.3g} (relative to the mean force) "
+                      f"exceeds the tolerance {tol:g}; some grains are out of force balance",
+                      ClosureWarning, stacklevel=2)
+    if net.frictional and torque > tol:
+        warnings.warn(f"grains are out of torque balance: torque residual {torque:.3g} (relative to mean force "
+                      f"times mean radius) exceeds the tolerance {tol:g}", ClosureWarning, stacklevel=2)
+    return HeightField(voids, origin, _frozen(heights), jumps, closure, torque)
 
 
-def _torque_residual(net, mean_force) -> float:
-    nonr = ~net.rattlers
-    if not np.any(nonr) or mean_force == 0.0:
+def _torque_residual(v: VoidGraph, mean_force: float) -> float:
+    """Largest net torque on an embedded grain, relative to mean force times mean radius."""
+    net = v.network
+    n = net.n_grains
+    if mean_force == 0.0 or v.n_edges == 0:
         return 0.0
-    tau = np.abs(net.net_torques()[nonr])
-    return float(np.max(tau) / (mean_force * np.mean(net.packing.radii[nonr])))
+    tau = half_edge_torques(n, v.half_grains, v.half_points, v.half_forces, net.packing.positions)
+    grains = np.diff(v.rotation_ptr[: n + 1]) > 0
+    return float(np.max(np.abs(tau[grains])) / (mean_force * np.mean(net.packing.radii[grains])))

@@ -17,8 +17,10 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ._kernels.csr import segment_sum, shoelace
-from .contacts import ContactNetwork, _ro
+from ._kernels.csr import shoelace
+from ._kernels.faces import cell_polygons
+from ._kernels.heights import height_stresses
+from .contacts import ContactNetwork, _frozen, _ro
 from .errors import ValidationError
 from .heights import HeightField
 from .voids import VoidGraph
@@ -67,13 +69,9 @@ def grain_stresses(source) -> np.ndarray:
     """
     if isinstance(source, HeightField):
         v = source.voids
-        n = v.network.n_grains
-        rot = v.rotation[: v.rotation_ptr[n]]
-        p = v.half_points
-        dp = p[rot] - p[v.rotation_next[rot]]
-        hc = source.corner_heights[rot]
-        terms = (dp[:, :, None] * hc[:, None, :]).reshape(-1, 4)
-        return segment_sum(v.rotation_ptr[: n + 1], np.ascontiguousarray(terms)).reshape(n, 2, 2)
+        j = source.jumps
+        return height_stresses(v.network.n_grains, v.rotation_ptr, v.rotation, v.rotation_next, v.half_points,
+                               v.void_of, v.corner_images, source.heights, j[0].copy(), j[1].copy())
     if isinstance(source, ContactNetwork):
         n = source.n_grains
         grain, arm, force = _force_terms(source)
@@ -153,11 +151,6 @@ class GrainCells:
         return [shapely.Polygon(self.polygon(int(g))) for g in np.asarray(grains).reshape(-1)]
 
 
-def _corner_centres(v: VoidGraph) -> np.ndarray:
-    """Centre of each corner's void in the frame of the corner's grain, (H, 2)."""
-    return v.centers[v.void_of] - v.corner_images * v.network.packing.box.lengths
-
-
 def grain_cells(voids: VoidGraph) -> GrainCells:
     """Grain cells and their signed areas; they tile the box exactly (DESIGN §5).
 
@@ -176,23 +169,17 @@ def grain_cells(voids: VoidGraph) -> GrainCells:
     v = voids
     n = v.network.n_grains
     box = v.network.packing.box
-    centres = _corner_centres(v)
-    rot = v.rotation
-    gp = rot[: v.rotation_ptr[n]]
-    xy = np.empty((2 * gp.size, 2))
-    xy[0::2] = v.half_points[gp]
-    xy[1::2] = centres[gp]
+    xy, areas = cell_polygons(n, v.rotation_ptr, v.rotation, v.half_points, v.void_of, v.corner_images, v.centers,
+                              box.lx, box.ly)
     ptr = 2 * v.rotation_ptr[: n + 1]
-    areas = shoelace(ptr, xy)
     if box.periodic:
         region = box.area
     elif v.externals.size:
         # the outside's own "cell" runs around the region the other way
-        op = rot[v.rotation_ptr[n]:v.rotation_ptr[n + 1]]
-        loop = np.empty((2 * op.size, 2))
-        loop[0::2] = v.half_points[op]
-        loop[1::2] = centres[op]
+        outside = v.rotation_ptr[n:n + 2] - v.rotation_ptr[n]
+        loop, _ = cell_polygons(1, outside, v.rotation[v.rotation_ptr[n]:], v.half_points, v.void_of,
+                                v.corner_images, v.centers, box.lx, box.ly)
         region = -float(shoelace(np.array([0, loop.shape[0]]), loop)[0])
     else:
         region = float("nan")
-    return GrainCells(v, ptr, xy, areas, region)
+    return GrainCells(v, *_frozen(ptr, xy, areas), region)

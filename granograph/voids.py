@@ -14,12 +14,10 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
-from scipy.sparse import coo_matrix
-from scipy.sparse.csgraph import connected_components
 
 from ._kernels.csr import shoelace
-from ._kernels.faces import DUPLICATE_ANGLE, OPEN_FACE, local_crossings, rotation_system, trace_faces
-from .contacts import ContactNetwork, _ro
+from ._kernels.faces import DUPLICATE_ANGLE, OPEN_FACE, components, half_edges, local_crossings, rotation_system, trace_faces
+from .contacts import ContactNetwork, _frozen, _ro
 from .errors import TopologyError, ValidationError
 
 __all__ = ["VoidGraph", "void_graph"]
@@ -201,55 +199,28 @@ class VoidGraph:
 def _half_edges(net: ContactNetwork):
     """Half-edge arrays of the active contacts and the external loads on non-rattlers."""
     pk = net.packing
-    pos = pk.positions
-    L = pk.box.lengths
     act = np.flatnonzero(net.active)
-    e = net.edges[act]
-    s = net.shifts[act]
-    f = net.forces[act]
-    cp = net.contact_points[act]
     ext = np.flatnonzero(~net.rattlers[net.external_grains]) if net.external_grains.size else np.zeros(0, np.int64)
     if ext.size and pk.box.periodic:
         raise ValidationError("external loads need an open box (Box(..., periodic=False))")
-    eg = net.external_grains[ext]
-    ep = net.external_points[ext]
-    ef = net.external_forces[ext]
-    m, k = act.size, ext.size
-    nh = 2 * (m + k)
-    hv = np.empty(nh, np.int64)
-    hp = np.empty((nh, 2))
-    hs = np.zeros((nh, 2), np.int64)
-    hf = np.empty((nh, 2))
-    hd = np.empty((nh, 2))
-    hv[0:2 * m:2] = e[:, 0]
-    hv[1:2 * m:2] = e[:, 1]
-    hp[0:2 * m:2] = cp
-    hp[1:2 * m:2] = cp - s * L
-    hs[0:2 * m:2] = s
-    hs[1:2 * m:2] = -s
-    hf[0:2 * m:2] = f
-    hf[1:2 * m:2] = -f
-    hd[0:2 * m:2] = cp - pos[e[:, 0]]
-    hd[1:2 * m:2] = hp[1:2 * m:2] - pos[e[:, 1]]
-    # external load k: edge m + k from the loaded grain to the outside
-    hv[2 * m::2] = eg
-    hv[2 * m + 1::2] = pk.n
-    hp[2 * m:] = np.repeat(ep, 2, axis=0)
-    hf[2 * m::2] = -ef
-    hf[2 * m + 1::2] = ef
-    hd[2 * m::2] = ep - pos[eg]
-    hd[2 * m + 1::2] = 0.0
-    angle = np.arctan2(hd[:, 1], hd[:, 0])
+    if act.size == net.edges.shape[0]:
+        e, s, f, cp = net.edges, net.shifts, net.forces, net.contact_points
+    else:
+        e, s, f, cp = net.edges[act], net.shifts[act], net.forces[act], net.contact_points[act]
+    hv, hp, hs, hf, angle = half_edges(e, s, f, cp, pk.positions, pk.box.lx, pk.box.ly,
+                                       net.external_grains[ext], np.ascontiguousarray(net.external_points[ext]),
+                                       np.ascontiguousarray(net.external_forces[ext]), pk.n)
     return act, ext, hv, hp, hs, hf, angle
 
 
 def _check_connected(net, hv, n_vert):
     """Raise TopologyError when the non-rattler network falls apart."""
-    nonr = np.flatnonzero(~net.rattlers)
-    u, v = hv[0::2], hv[1::2]
-    a = coo_matrix((np.ones(u.size), (u, v)), shape=(n_vert, n_vert))
-    _, lab = connected_components(a, directed=False)
-    nodes = nonr if n_vert == net.n_grains else np.append(nonr, n_vert - 1)
+    node = np.ones(n_vert, bool)
+    node[: net.n_grains] = ~net.rattlers
+    count, lab = components(n_vert, hv, node)
+    if count <= 1:
+        return
+    nodes = np.flatnonzero(node)
     comp = lab[nodes]
     labels, counts = np.unique(comp, return_counts=True)
     if labels.size > 1:
@@ -381,6 +352,6 @@ def void_graph(net: ContactNetwork) -> VoidGraph:
         area = _face_polygon_areas(hv, hp, image, fptr, corners, pk.positions, pk.box.lengths, n)
         outer = int(np.argmax(area))
         boundary = np.array([outer], np.int64)
-    return VoidGraph(net, act, ext, hv, hp, hs, hf, ptr, rot, nxt, face_of, fptr, corners, image, centre,
-                     euler, outer, boundary)
+    arrays = _frozen(act, ext, hv, hp, hs, hf, ptr, rot, nxt, face_of, fptr, corners, image, centre, boundary)
+    return VoidGraph(net, *arrays[:14], euler, outer, arrays[14])
 

@@ -139,7 +139,7 @@ def pairs_within(pos, radii, lx, ly, periodic, extra):
 
     ``pos`` must be wrapped into [0, lx) x [0, ly) for periodic boxes (for
     open boxes: shifted so that the minimum is >= 0; lx, ly then bound it).
-    Returns (i, j, sx, sy) int64 arrays, sorted by (i, j).
+    Returns (i, j, sx, sy) int64 arrays, sorted by (i, j) (then by shift).
     """
     cutoff = 2.0 * np.max(radii) + extra
     nx, ny = _cell_grid(lx, ly, cutoff)
@@ -153,6 +153,80 @@ def pairs_within(pos, radii, lx, ly, periodic, extra):
     out_sy = np.empty(m, np.int64)
     _visit_pairs(pos, radii, lx, ly, periodic, extra, nx, ny, cell_start, order,
                  out_i, out_j, out_sx, out_sy, True)
-    key = out_i * pos.shape[0] + out_j
-    perm = np.argsort(key, kind="mergesort")
-    return out_i[perm], out_j[perm], out_sx[perm], out_sy[perm]
+    return sort_pairs(pos.shape[0], out_i, out_j, out_sx, out_sy)
+
+
+@njit(cache=True)
+def sort_pairs(n, ci, cj, sx, sy):
+    """Pairs sorted by (i, j), then shift: a counting sort by i, then insertion sort of each i's few pairs."""
+    m = ci.shape[0]
+    start = np.zeros(n + 1, np.int64)
+    for c in range(m):
+        start[ci[c] + 1] += 1
+    for g in range(n):
+        start[g + 1] += start[g]
+    fill = start[:n].copy()
+    oi = np.empty(m, np.int64)
+    oj = np.empty(m, np.int64)
+    ox = np.empty(m, np.int64)
+    oy = np.empty(m, np.int64)
+    for c in range(m):
+        q = fill[ci[c]]
+        fill[ci[c]] += 1
+        oi[q] = ci[c]
+        oj[q] = cj[c]
+        ox[q] = sx[c]
+        oy[q] = sy[c]
+    for g in range(n):
+        for k in range(start[g] + 1, start[g + 1]):
+            j, x, y = oj[k], ox[k], oy[k]
+            q = k - 1
+            while q >= start[g] and (oj[q] > j or (oj[q] == j and (ox[q] > x or (ox[q] == x and oy[q] > y)))):
+                oj[q + 1] = oj[q]
+                ox[q + 1] = ox[q]
+                oy[q + 1] = oy[q]
+                q -= 1
+            oj[q + 1] = j
+            ox[q + 1] = x
+            oy[q + 1] = y
+    return oi, oj, ox, oy
+
+
+@njit(cache=True)
+def pair_geometry(pos, radii, edges, shifts, lx, ly):
+    """Branch geometry of contacts: ``b_ij = x_j + shift L - x_i``.
+
+    Returns ``(r (M,), normal (M, 2), delta (M,), point (M, 2), bad)``: centre
+    distance, unit normal ``b / r``, overlap ``R_i + R_j - r``, contact point
+    ``x_i + (R_i - delta / 2) n`` (the middle of the overlap lens, in i's
+    frame); ``bad`` is the first contact with ``r = 0`` (-1 if none; its
+    normal is left zero).
+    """
+    m = edges.shape[0]
+    r = np.empty(m, np.float64)
+    normal = np.zeros((m, 2), np.float64)
+    delta = np.empty(m, np.float64)
+    point = np.empty((m, 2), np.float64)
+    bad = -1
+    for c in range(m):
+        i = edges[c, 0]
+        j = edges[c, 1]
+        bx = pos[j, 0] + shifts[c, 0] * lx - pos[i, 0]
+        by = pos[j, 1] + shifts[c, 1] * ly - pos[i, 1]
+        d = np.sqrt(bx * bx + by * by)
+        r[c] = d
+        delta[c] = radii[i] + radii[j] - d
+        if d == 0.0:
+            if bad < 0:
+                bad = c
+            point[c, 0] = pos[i, 0]
+            point[c, 1] = pos[i, 1]
+            continue
+        nx = bx / d
+        ny = by / d
+        normal[c, 0] = nx
+        normal[c, 1] = ny
+        a = radii[i] - 0.5 * delta[c]
+        point[c, 0] = pos[i, 0] + a * nx
+        point[c, 1] = pos[i, 1] + a * ny
+    return r, normal, delta, point, bad

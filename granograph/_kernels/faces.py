@@ -186,3 +186,162 @@ def local_crossings(rot_ptr, rotation, half_vertex, branch, n, limit):
                             out[m, 1] = e2
                             m += 1
     return out[:m]
+
+
+@njit(cache=True)
+def pseudo_angle(dx, dy):
+    """A number in [0, 4) that grows with the angle of (dx, dy) from the +x axis, counterclockwise.
+
+    Same order as ``atan2`` on [0, 2 pi) (a "diamond angle"), without the
+    trigonometry; (0, 0) gives 0.
+    """
+    s = abs(dx) + abs(dy)
+    if s == 0.0:
+        return 0.0
+    if dy >= 0.0:
+        return dy / s if dx >= 0.0 else 1.0 - dx / s
+    return 2.0 - dy / s if dx < 0.0 else 3.0 + dx / s
+
+
+@njit(cache=True)
+def half_edges(edges, shifts, forces, points, pos, lx, ly, ext_grain, ext_point, ext_force, n):
+    """Half-edge arrays of the embedded contacts and external loads.
+
+    Contact c (grain i = ``edges[c, 0]`` to j) gives half-edges ``2c`` at i and
+    ``2c + 1`` at j; external load k gives ``2(M + k)`` at its grain and
+    ``2(M + k) + 1`` at the outside (vertex ``n``).
+
+    Returns
+    -------
+    grain : (H,) int64
+    point : (H, 2) float64
+        Contact point in the frame of the half-edge's grain.
+    shift : (H, 2) int64
+        Image of the far grain relative to the half-edge's grain.
+    force : (H, 2) float64
+        Force the half-edge's grain exerts across it (``f_ij`` at i, ``-f_ij``
+        at j; ``-F`` at a loaded grain, ``+F`` at the outside).
+    angle : (H,) float64
+        Direction of the lever arm ``p - x`` as a :func:`pseudo_angle` (0 at the outside).
+    """
+    m = edges.shape[0]
+    k = ext_grain.shape[0]
+    nh = 2 * (m + k)
+    grain = np.empty(nh, np.int64)
+    point = np.empty((nh, 2), np.float64)
+    shift = np.zeros((nh, 2), np.int64)
+    force = np.empty((nh, 2), np.float64)
+    angle = np.empty(nh, np.float64)
+    for c in range(m):
+        i = edges[c, 0]
+        j = edges[c, 1]
+        sx = shifts[c, 0]
+        sy = shifts[c, 1]
+        px = points[c, 0]
+        py = points[c, 1]
+        qx = px - sx * lx
+        qy = py - sy * ly
+        a = 2 * c
+        grain[a] = i
+        grain[a + 1] = j
+        point[a, 0] = px
+        point[a, 1] = py
+        point[a + 1, 0] = qx
+        point[a + 1, 1] = qy
+        shift[a, 0] = sx
+        shift[a, 1] = sy
+        shift[a + 1, 0] = -sx
+        shift[a + 1, 1] = -sy
+        force[a, 0] = forces[c, 0]
+        force[a, 1] = forces[c, 1]
+        force[a + 1, 0] = -forces[c, 0]
+        force[a + 1, 1] = -forces[c, 1]
+        angle[a] = pseudo_angle(px - pos[i, 0], py - pos[i, 1])
+        angle[a + 1] = pseudo_angle(qx - pos[j, 0], qy - pos[j, 1])
+    for q in range(k):
+        g = ext_grain[q]
+        a = 2 * (m + q)
+        grain[a] = g
+        grain[a + 1] = n
+        for d in range(2):
+            point[a, d] = ext_point[q, d]
+            point[a + 1, d] = ext_point[q, d]
+            force[a, d] = -ext_force[q, d]
+            force[a + 1, d] = ext_force[q, d]
+        angle[a] = pseudo_angle(ext_point[q, 0] - pos[g, 0], ext_point[q, 1] - pos[g, 1])
+        angle[a + 1] = 0.0
+    return grain, point, shift, force, angle
+
+
+@njit(cache=True)
+def cell_polygons(n, rot_ptr, rotation, half_point, void_of, corner_image, centre, lx, ly):
+    """Grain cells: contact points and void centres in turn, counterclockwise.
+
+    The cell of grain g is ``xy[2 rot_ptr[g]:2 rot_ptr[g+1]]``: for each
+    half-edge h of g in counterclockwise order, its contact point, then the
+    centre of the void after it (moved into g's frame by ``-corner_image[h]``).
+
+    Returns ``(xy (2 H_g, 2) float64, area (n,) float64)``, areas signed
+    (counterclockwise positive), coordinates taken relative to the grain's
+    first contact point for precision.
+    """
+    total = rot_ptr[n]
+    xy = np.empty((2 * total, 2), np.float64)
+    area = np.zeros(n, np.float64)
+    for g in range(n):
+        a = rot_ptr[g]
+        b = rot_ptr[g + 1]
+        for r in range(a, b):
+            h = rotation[r]
+            mu = void_of[h]
+            xy[2 * r, 0] = half_point[h, 0]
+            xy[2 * r, 1] = half_point[h, 1]
+            xy[2 * r + 1, 0] = centre[mu, 0] - corner_image[h, 0] * lx
+            xy[2 * r + 1, 1] = centre[mu, 1] - corner_image[h, 1] * ly
+        if b - a < 1:
+            continue
+        x0 = xy[2 * a, 0]
+        y0 = xy[2 * a, 1]
+        acc = 0.0
+        for q in range(2 * a, 2 * b):
+            p = q + 1 if q + 1 < 2 * b else 2 * a
+            acc += (xy[q, 0] - x0) * (xy[p, 1] - y0) - (xy[p, 0] - x0) * (xy[q, 1] - y0)
+        area[g] = 0.5 * acc
+    return xy, area
+
+
+@njit(cache=True)
+def components(n_vert, half_vertex, node):
+    """Connected components of the graph (edge e joins ``half_vertex[2e]`` and ``half_vertex[2e + 1]``).
+
+    Union-find with path halving. Returns ``(count, label)``: the number of
+    components among the vertices with ``node`` true, and a component label
+    (a root vertex) for every vertex.
+    """
+    parent = np.arange(n_vert)
+    for e in range(half_vertex.shape[0] // 2):
+        a = half_vertex[2 * e]
+        b = half_vertex[2 * e + 1]
+        while parent[a] != a:
+            parent[a] = parent[parent[a]]
+            a = parent[a]
+        while parent[b] != b:
+            parent[b] = parent[parent[b]]
+            b = parent[b]
+        if a != b:
+            if a < b:
+                parent[b] = a
+            else:
+                parent[a] = b
+    for v in range(n_vert):
+        r = v
+        while parent[r] != r:
+            r = parent[r]
+        parent[v] = r
+    seen = np.zeros(n_vert, np.bool_)
+    count = 0
+    for v in range(n_vert):
+        if node[v] and not seen[parent[v]]:
+            seen[parent[v]] = True
+            count += 1
+    return count, parent

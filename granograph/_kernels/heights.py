@@ -53,3 +53,126 @@ def height_bfs(void_ptr, void_corners, void_of, corner_image, half_shift, half_f
             queue[tail] = b
             tail += 1
     return height, image, reached, tree
+
+
+@njit(cache=True)
+def corner_heights(void_of, corner_image, height, jx, jy):
+    """Height of each corner's void, for the copy next to the corner's grain at its stored position.
+
+    ``height[void_of[h]] - corner_image[h] . (H_x, H_y)``, (H, 2).
+    """
+    nh = void_of.shape[0]
+    out = np.empty((nh, 2), np.float64)
+    for h in range(nh):
+        mu = void_of[h]
+        ix = corner_image[h, 0]
+        iy = corner_image[h, 1]
+        out[h, 0] = height[mu, 0] - ix * jx[0] - iy * jy[0]
+        out[h, 1] = height[mu, 1] - ix * jx[1] - iy * jy[1]
+    return out
+
+
+@njit(cache=True)
+def loose_edges(void_of, corner_image, half_shift, half_force, image, height, tree):
+    """Mismatch of the non-tree edges of the BFS.
+
+    For every edge ``e`` not in the spanning tree: ``wrap[e]``, the box
+    vectors between the placed copies of its two voids, and ``resid[e]``, the
+    height difference across it minus the force (for a single-valued field
+    ``resid = wrap . (H_x, H_y)``).
+
+    Returns ``(wrap (K, 2) int64, resid (K, 2) float64)``.
+    """
+    ne = tree.shape[0]
+    k = 0
+    for e in range(ne):
+        if not tree[e]:
+            k += 1
+    wrap = np.empty((k, 2), np.int64)
+    resid = np.empty((k, 2), np.float64)
+    q = 0
+    for e in range(ne):
+        if tree[e]:
+            continue
+        h = 2 * e
+        t = h + 1
+        a = void_of[h]
+        b = void_of[t]
+        for c in range(2):
+            wrap[q, c] = image[a, c] + corner_image[h, c] + half_shift[h, c] - corner_image[t, c] - image[b, c]
+            resid[q, c] = height[a, c] - height[b, c] - half_force[h, c]
+        q += 1
+    return wrap, resid
+
+
+@njit(cache=True)
+def unwrap_heights(height, image, jx, jy):
+    """Heights of the reference copies: ``height - image . (H_x, H_y)``, (F, 2)."""
+    nf = height.shape[0]
+    out = np.empty((nf, 2), np.float64)
+    for mu in range(nf):
+        for c in range(2):
+            out[mu, c] = height[mu, c] - image[mu, 0] * jx[c] - image[mu, 1] * jy[c]
+    return out
+
+
+@njit(cache=True)
+def half_edge_torques(n, half_grain, half_point, half_force, pos):
+    """Net torque (z) on each of the ``n`` grains from its half-edges, (n,).
+
+    Half-edge h acts on grain ``half_grain[h]`` (skipped when ``>= n``, the
+    outside) with ``-half_force[h]`` (it carries the force the grain exerts)
+    at ``half_point[h]``.
+    """
+    out = np.zeros(n, np.float64)
+    for h in range(half_grain.shape[0]):
+        g = half_grain[h]
+        if g >= n:
+            continue
+        dx = half_point[h, 0] - pos[g, 0]
+        dy = half_point[h, 1] - pos[g, 1]
+        out[g] -= dx * half_force[h, 1] - dy * half_force[h, 0]
+    return out
+
+
+@njit(cache=True)
+def height_stresses(n, rot_ptr, rotation, rot_next, half_point, void_of, corner_image, height, jx, jy):
+    """Grain stresses by summation by parts, (n, 2, 2).
+
+    ``sigma_g = sum_k (p_{c_k} - p_{c_{k+1}}) (x) h_{mu_k}`` over the corners of
+    grain g in counterclockwise order, with the corner heights of
+    :func:`corner_heights`. The differences ``p_{c_k} - p_{c_{k+1}}`` add up to
+    zero around the grain, so the height of the grain's first corner is
+    subtracted from all of them first: the same sum, with smaller products
+    (heights grow with the box size, the grain stress does not).
+    """
+    out = np.zeros((n, 2, 2), np.float64)
+    for g in range(n):
+        a = rot_ptr[g]
+        if a == rot_ptr[g + 1]:
+            continue
+        h0 = rotation[a]
+        m0 = void_of[h0]
+        rx = height[m0, 0] - corner_image[h0, 0] * jx[0] - corner_image[h0, 1] * jy[0]
+        ry = height[m0, 1] - corner_image[h0, 0] * jx[1] - corner_image[h0, 1] * jy[1]
+        s00 = 0.0
+        s01 = 0.0
+        s10 = 0.0
+        s11 = 0.0
+        for r in range(a, rot_ptr[g + 1]):
+            h = rotation[r]
+            b = rot_next[h]
+            mu = void_of[h]
+            hx = height[mu, 0] - corner_image[h, 0] * jx[0] - corner_image[h, 1] * jy[0] - rx
+            hy = height[mu, 1] - corner_image[h, 0] * jx[1] - corner_image[h, 1] * jy[1] - ry
+            dx = half_point[h, 0] - half_point[b, 0]
+            dy = half_point[h, 1] - half_point[b, 1]
+            s00 += dx * hx
+            s01 += dx * hy
+            s10 += dy * hx
+            s11 += dy * hy
+        out[g, 0, 0] = s00
+        out[g, 0, 1] = s01
+        out[g, 1, 0] = s10
+        out[g, 1, 1] = s11
+    return out

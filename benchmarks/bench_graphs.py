@@ -1,0 +1,118 @@
+"""Speed of the graph chain: contacts, rattlers, faces, heights, grain stresses, cells.
+
+Run: ``python benchmarks/bench_graphs.py [--repeats R] [--seed S]``.
+
+Makes one N = 4096 packing at phi = 0.9 with :func:`granograph.generate.fixed_phi`
+(soft-sphere, FIRE), then an N = 262144 packing by tiling it 8 x 8 (exact: the
+periodic packing repeated, still a force-balanced minimum), and times after
+warm-up (median of repeats, wall clock):
+
+- ``chain``: ``contacts`` (rattlers included) -> ``void_graph`` -> ``height_field``
+  -> ``grain_stresses(heights)`` -> ``grain_cells``;
+- each stage on its own;
+- the networkx views ``ContactNetwork.graph()`` and ``VoidGraph.graph()``.
+
+Goals (issue 3): chain(4096) <= 50 ms, chain(262144) / chain(4096) <= 80,
+networkx views (4096) <= 0.5 s. Prints a markdown table.
+"""
+from __future__ import annotations
+
+import argparse
+import statistics
+import time
+
+import numpy as np
+
+import granograph as gg
+from granograph.generate import fixed_phi
+
+
+def tiled(pk: gg.Packing, k: int) -> gg.Packing:
+    """The periodic packing ``pk`` repeated ``k x k`` times (a k^2 N packing of the same phi)."""
+    L = pk.box.lengths
+    x = pk.wrapped()
+    shifts = np.array([(a, b) for b in range(k) for a in range(k)], dtype=np.float64) * L
+    pos = (x[None, :, :] + shifts[:, None, :]).reshape(-1, 2)
+    radii = np.tile(pk.radii, k * k)
+    species = np.tile(pk.species, k * k)
+    box = gg.Box(k * pk.box.lx, k * pk.box.ly, origin=pk.box.origin)
+    return gg.Packing(pos, radii, box, species, {"potential": pk.potential, "protocol": f"tiled {k}x{k}"})
+
+
+def median_time(fn, repeats: int) -> float:
+    fn()  # warm-up (numba compilation, caches)
+    times = []
+    for _ in range(repeats):
+        t = time.perf_counter()
+        fn()
+        times.append(time.perf_counter() - t)
+    return statistics.median(times)
+
+
+def stages(pk: gg.Packing, repeats: int) -> dict:
+    net = gg.contacts(pk)
+    voids = gg.void_graph(net)
+    heights = gg.height_field(voids)
+
+    def chain():
+        n = gg.contacts(pk)
+        v = gg.void_graph(n)
+        h = gg.height_field(v)
+        gg.grain_stresses(h)
+        gg.grain_cells(v)
+
+    out = {
+        "chain": median_time(chain, repeats),
+        "contacts + rattlers": median_time(lambda: gg.contacts(pk), repeats),
+        "void_graph (faces)": median_time(lambda: gg.void_graph(net), repeats),
+        "height_field": median_time(lambda: gg.height_field(voids), repeats),
+        "grain_stresses (heights)": median_time(lambda: gg.grain_stresses(heights), repeats),
+        "grain_stresses (forces)": median_time(lambda: gg.grain_stresses(net), repeats),
+        "grain_cells": median_time(lambda: gg.grain_cells(voids), repeats),
+    }
+    out["_info"] = (net.n_nonrattlers, net.n_contacts, voids.n_voids, heights.closure_error)
+    return out
+
+
+def main(argv=None):
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--repeats", type=int, default=7)
+    ap.add_argument("--seed", type=int, default=1)
+    ap.add_argument("--tile", type=int, default=8, help="tiling factor k of the large packing (k^2 * 4096 grains)")
+    args = ap.parse_args(argv)
+
+    t = time.perf_counter()
+    small = fixed_phi(n=4096, phi=0.9, rng=args.seed)
+    t_gen = time.perf_counter() - t
+    large = tiled(small, args.tile)
+    rs = stages(small, args.repeats)
+    rl = stages(large, max(3, args.repeats // 2))
+    net = gg.contacts(small)
+    voids = gg.void_graph(net)
+    t_nx_c = median_time(net.graph, 3)
+    t_nx_v = median_time(voids.graph, 3)
+
+    ns, nl = small.n, large.n
+    print(f"packing: fixed_phi(n=4096, phi=0.9, rng={args.seed}) in {t_gen:.2f} s; "
+          f"large = {args.tile}x{args.tile} tiling, N = {nl}")
+    for name, r in (("N=4096", rs), (f"N={nl}", rl)):
+        nn, nc, nv, ce = r["_info"]
+        print(f"{name}: N' = {nn}, contacts = {nc}, voids = {nv}, closure error = {ce:.2g}")
+    print()
+    print(f"| stage | N={ns} (ms) | N={nl} (ms) | ratio |")
+    print("|---|---:|---:|---:|")
+    for key in rs:
+        if key.startswith("_"):
+            continue
+        print(f"| {key} | {1e3 * rs[key]:.2f} | {1e3 * rl[key]:.1f} | {rl[key] / rs[key]:.1f} |")
+    print()
+    print("| goal | measured | target |")
+    print("|---|---:|---:|")
+    print(f"| chain N=4096 | {1e3 * rs['chain']:.1f} ms | <= 50 ms |")
+    print(f"| chain ratio N={nl}/N=4096 (N ratio {nl // ns}) | {rl['chain'] / rs['chain']:.1f} | <= 80 |")
+    print(f"| networkx views N=4096 (graph() + voids.graph()) | {t_nx_c + t_nx_v:.3f} s "
+          f"({t_nx_c:.3f} + {t_nx_v:.3f}) | <= 0.5 s |")
+
+
+if __name__ == "__main__":
+    main()
