@@ -10,8 +10,8 @@ else from the number of columns (5 or 8: atomic, 7 or 10: sphere). Positions
 are ``x + ix * L`` (unwrapped) when image flags are given. ``atomic`` files
 carry no sizes: give a type -> radius map, or read a file written by
 granograph, whose title line records it (``type_radius 1:... 2:...``).
-Data files do not say whether the box is periodic: ``periodic`` (default
-True) does.
+Data files do not say whether the box is periodic: ``periodic`` does
+(default True, or open when the title line of a granograph file says so).
 """
 from __future__ import annotations
 
@@ -34,9 +34,10 @@ ATOM_STYLES = ("atomic", "sphere")
 _WIDTHS = {"atomic": (5, 8), "sphere": (7, 10)}
 _HEADER = re.compile(r"^\s*([-+0-9.eE]+(?:\s+[-+0-9.eE]+)*)\s+([a-z][a-z ]*[a-z])\s*$")
 _TITLE_MAP = re.compile(r"type_radius\s+(\S+)")
+_TITLE_OPEN = re.compile(r"written by granograph .*\bopen box\b")
 
 
-def read_lammps_data(path, atom_style: str | None = None, type_radius=None, periodic: bool = True,
+def read_lammps_data(path, atom_style: str | None = None, type_radius=None, periodic: bool | None = None,
                      potential: str | None = None) -> Packing:
     """Read a LAMMPS data file (``atomic`` or ``sphere`` atoms).
 
@@ -47,8 +48,10 @@ def read_lammps_data(path, atom_style: str | None = None, type_radius=None, peri
         Default: from the ``Atoms #`` comment or the column count.
     type_radius : mapping or str, optional
         Radius per type, required for ``atomic`` files not written by granograph.
-    periodic : bool
-        Whether the box is periodic (data files do not say).
+    periodic : bool, optional
+        Whether the box is periodic (data files do not say). Default: as the
+        title line of a file written by granograph says (``open box``), else
+        True.
     potential : str, optional
         Pair potential to record.
 
@@ -152,6 +155,8 @@ def read_lammps_data(path, atom_style: str | None = None, type_radius=None, peri
     digits = significant_digits(t for r in rows[:2000] for t in (r[xcol], r[xcol + 1]))
     warn_precision(digits, f.path)
     order = np.argsort(ids, kind="stable")
+    if periodic is None:
+        periodic = _TITLE_OPEN.search(f.lines[0] if len(f) else "") is None
     meta = {"source": {"program": "LAMMPS", "format": "lammps-data", "file": os.path.abspath(f.path),
                        "atom_style": style, "title": f.lines[0][:200] if len(f) else "",
                        "significant_digits": digits}, **ids_metadata(ids[order])}
