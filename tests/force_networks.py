@@ -117,3 +117,74 @@ def loaded_patch(rings=3, pressure=1.0):
     pk = gg.Packing(pos, np.full(n, 0.5), box)
     return gg.ContactNetwork.from_forces(pk, edges, f, external_grains=loaded, external_points=ext_p,
                                          external_forces=ext_f)
+
+
+def equilibrium_matrix(net):
+    """The (3N, 2M) matrix A with A @ forces.ravel() = (net forces (N, 2), net torques (N,)) of the grains.
+
+    Grain j feels ``+f_ij`` at the contact point, grain i feels ``-f_ij``.
+    """
+    n, m = net.n_grains, net.edges.shape[0]
+    d_ij = net.lever_arms
+    d_ji = d_ij - net.branches
+    a = np.zeros((3 * n, 2 * m))
+    for c, (i, j) in enumerate(net.edges.tolist()):
+        for k in range(2):
+            a[2 * j + k, 2 * c + k] += 1.0
+            a[2 * i + k, 2 * c + k] -= 1.0
+        # torque z = d_x f_y - d_y f_x
+        a[2 * n + j, 2 * c + 1] += d_ji[c, 0]
+        a[2 * n + j, 2 * c] -= d_ji[c, 1]
+        a[2 * n + i, 2 * c + 1] -= d_ij[c, 0]
+        a[2 * n + i, 2 * c] += d_ij[c, 1]
+    return a
+
+
+def frictional_lattice(nx=6, ny=6, rng=0, amplitude=0.2, stress=(1.0, 1.0, 0.0)):
+    """A periodic triangular lattice with frictional forces balanced in force AND torque.
+
+    Homogeneous compression plus random force 2-vectors projected onto the
+    self-stresses of the lattice (the null space of the equilibrium matrix),
+    so every contact carries a tangential part and every grain is balanced
+    to round-off.
+    """
+    rng = np.random.default_rng(rng)
+    pos, box, edges, shifts = triangular_lattice(nx, ny)
+    pk = gg.Packing(pos, np.full(nx * ny, 0.5), box)
+    f0 = compression(pos, box, edges, shifts, stress)
+    net = gg.ContactNetwork.from_forces(pk, edges, f0, shifts)
+    a = equilibrium_matrix(net)
+    noise = rng.normal(0.0, amplitude, 2 * len(edges))
+    noise -= np.linalg.pinv(a) @ (a @ noise)
+    f = net.forces + noise.reshape(-1, 2)
+    return gg.ContactNetwork.from_forces(pk, net.edges, f, net.shifts, frictional=True)
+
+
+_GENERATED = {}
+#: packing fractions of the generated test packings
+PHIS = (0.84, 0.88, 0.92, 0.96, 1.0)
+
+
+def generated(phi, n=128):
+    """A jammed fixed-phi packing's contact network (cached; first jammed seed from 1 on)."""
+    key = (phi, n)
+    if key not in _GENERATED:
+        from granograph.generate import fixed_phi
+
+        for seed in range(1, 20):
+            net = gg.contacts(fixed_phi(n=n, phi=phi, rng=seed))
+            if net.jammed:
+                break
+        _GENERATED[key] = net
+    return _GENERATED[key]
+
+
+def frictional_patch(rings=3, rng=0, amplitude=0.2):
+    """:func:`loaded_patch` plus a random frictional self-stress of its inner contacts (force and torque balanced)."""
+    net = loaded_patch(rings)
+    a = equilibrium_matrix(net)
+    noise = np.random.default_rng(rng).normal(0.0, amplitude, a.shape[1])
+    noise -= np.linalg.pinv(a) @ (a @ noise)
+    return gg.ContactNetwork.from_forces(net.packing, net.edges, net.forces + noise.reshape(-1, 2),
+                                         external_grains=net.external_grains, external_points=net.external_points,
+                                         external_forces=net.external_forces, frictional=True)
