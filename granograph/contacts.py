@@ -448,8 +448,10 @@ class ContactNetwork:
     def stress(self) -> np.ndarray:
         """Total stress ``Sigma = sum_contacts b_ij (x) f_ij`` (compression positive), (2, 2).
 
-        External loads add ``(p_k - origin) (x) F_k``... not included here: for
-        open packings use the grain-stress sum of :mod:`granograph.stress`.
+        Over all contacts (those of rattlers too, which carry no force in a
+        balanced packing). External loads of open packings are not included:
+        :func:`granograph.total_stress` sums the grain stresses, which count
+        them.
         """
         return np.einsum("ia,ib->ab", self.branches, self.forces)
 

@@ -6,7 +6,7 @@ import pytest
 
 import granograph as gg
 from conftest import lammps_reference
-from force_networks import lattice_network, loaded_patch
+from force_networks import PHIS, frictional_lattice, generated, lattice_network, loaded_patch
 
 TAGS = ["N1024_phi0.84_s1", "N1024_phi0.95_s1"]
 
@@ -124,3 +124,43 @@ def test_open_boundary_heights_rise_by_the_external_loads():
         else sorted(map(tuple, np.round(-loads, 9)))
     np.testing.assert_allclose(got, want, atol=1e-9)
     np.testing.assert_allclose(steps.sum(axis=0), 0.0, atol=1e-12)
+
+
+@pytest.mark.parametrize("phi", PHIS)
+def test_generated_heights_jumps_and_origin(phi):
+    net = generated(phi)
+    v = gg.void_graph(net)
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")  # a minimized packing closes: no ClosureWarning
+        h = gg.height_field(v)
+    assert h.closure_error < 1e-7
+    _rule_holds(h, 1e-7)
+    want = gg.expected_jumps(gg.total_stress(net), net.packing.box)
+    np.testing.assert_allclose(h.jumps, want, atol=1e-7 * np.abs(want).max())
+    # under compression the heights fall along +x and rise along +y (H_x,y < 0 < H_y,x)
+    assert h.jumps[0, 1] < 0 < h.jumps[1, 0]
+    # the force tiles tile the periodic height plane: total tile area = det(H_x, H_y) = kappa / (Lx Ly)
+    kappa = np.linalg.det(gg.total_stress(net))
+    np.testing.assert_allclose(h.tile_areas.sum(), kappa / net.packing.box.area, rtol=1e-6)
+    other = gg.height_field(v, origin=int(np.argmax(v.void_sizes)))
+    d = other.heights - h.heights
+    np.testing.assert_allclose(d, np.broadcast_to(d[0], d.shape), atol=1e-9 * np.abs(want).max() * 10)
+
+
+def test_balanced_frictional_heights_close_without_warning():
+    net = frictional_lattice(6, 6, rng=5)
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        h = gg.height_field(gg.void_graph(net))
+    assert h.closure_error < 1e-12 and h.torque_residual < 1e-12
+    _rule_holds(h, 1e-12)
+    np.testing.assert_allclose(h.jumps, gg.expected_jumps(gg.total_stress(net), net.packing.box), atol=1e-12)
+    # the tiles' edges are the full force vectors, tangential parts included
+    ptr, xy = h.tiles()
+    v = h.voids
+    for g in (0, 17):
+        tile = xy[ptr[g]:ptr[g + 1]]
+        rot = v.rotation[v.rotation_ptr[g]:v.rotation_ptr[g + 1]]
+        np.testing.assert_allclose(tile - np.roll(tile, 1, axis=0), v.half_forces[rot], atol=1e-12)
+    # tiles of a balanced network tile the height plane: their areas add up to det of the jumps
+    np.testing.assert_allclose(h.tile_areas.sum(), np.linalg.det(h.jumps), rtol=1e-10)

@@ -5,7 +5,7 @@ import pytest
 
 import granograph as gg
 from conftest import lammps_reference
-from force_networks import lattice_network, loaded_patch, triangular_lattice
+from force_networks import PHIS, generated, lattice_network, loaded_patch, triangular_lattice
 
 TAGS = ["N1024_phi0.84_s1", "N1024_phi0.95_s1"]
 
@@ -172,3 +172,33 @@ def test_contact_graph_view():
     assert {i, j} == set(net.edges[c].tolist())
     assert d["normal_force"] > 0 and len(d["force"]) == 2 and len(d["shift"]) == 2
     assert g.nodes[i]["radius"] == net.packing.radii[i]
+
+
+@pytest.mark.parametrize("phi", PHIS)
+def test_generated_packings_embed_on_the_torus(phi):
+    net = generated(phi)
+    v = gg.void_graph(net)
+    assert v.euler == 0
+    assert v.n_vertices == net.n_nonrattlers and v.n_edges == net.n_contacts
+    _check_faces(v)
+    # void centres lie inside their void: the mean of its contact points, at most one grain diameter away
+    L = net.packing.box.lengths
+    for mu in range(0, v.n_voids, 7):
+        c = v.void_corners[v.void_ptr[mu]:v.void_ptr[mu + 1]]
+        p = v.half_points[v.rotation_next[c]] + v.corner_images[c] * L
+        np.testing.assert_allclose(p.mean(axis=0), v.centers[mu], atol=1e-12)
+
+
+def test_moved_images_give_the_same_faces():
+    """Storing grains in other periodic images changes no face (the shifts carry the images)."""
+    net = generated(0.9)
+    pk = net.packing
+    rng = np.random.default_rng(4)
+    moved = gg.Packing(pk.positions + rng.integers(-2, 3, (pk.n, 2)) * pk.box.lengths, pk.radii, pk.box,
+                       pk.species, pk.metadata_dict())
+    a, b = gg.void_graph(net), gg.void_graph(gg.contacts(moved))
+    assert a.n_voids == b.n_voids
+    assert sorted(a.void_sizes.tolist()) == sorted(b.void_sizes.tolist())
+    ga = sorted(tuple(sorted(a.void_grains(mu).tolist())) for mu in range(a.n_voids))
+    gb = sorted(tuple(sorted(b.void_grains(mu).tolist())) for mu in range(b.n_voids))
+    assert ga == gb
