@@ -76,3 +76,15 @@ def test_cli_info_json(tmp_path):
                          text=True, check=True)
     info = json.loads(out.stdout)
     assert info["euler"] == 0 and len(info["jump_vectors"]) == 2 and info["n_voids"] > 0
+
+
+def test_graphs_doc_examples_run():
+    """Every python block of docs/graphs.md runs as written (its assertions hold)."""
+    import re
+    from pathlib import Path
+
+    text = (Path(__file__).resolve().parents[1] / "docs" / "graphs.md").read_text()
+    blocks = re.findall(r"```python\n(.*?)```", text, flags=re.S)
+    assert len(blocks) >= 4
+    for k, code in enumerate(blocks):
+        exec(compile(code, f"docs/graphs.md[{k}]", "exec"), {})
