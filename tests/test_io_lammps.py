@@ -300,3 +300,34 @@ def test_local_mismatches(tmp_path):
         io.read_lammps_local(_local_file(tmp_path, net), other, timestep=pk.metadata["source"]["timestep"])
     with pytest.raises(gg.FormatError, match="dump local"):
         io.read(p)
+
+
+def test_granular_lammps_run_tangential_forces():
+    """A frictional LAMMPS run: the contacts read back add up to LAMMPS's per-atom forces and torques."""
+    d = DATA / "lammps_granular"
+    cols = "fx=c_pl[3],fy=c_pl[4],ftx=c_pl[5],fty=c_pl[6]"
+    net = io.read(d / "granular.dump", contacts=d / "granular_contacts.dump", columns=cols)
+    assert net.frictional and net.rattler_threshold == 2
+    assert np.abs(net.tangential_forces).max() > 0.03 * np.abs(net.normal_forces).max()
+    atoms = np.loadtxt((d / "granular.dump").read_text().splitlines()[9:])
+    force, torque = atoms[:, 5:7], atoms[:, 7]
+    scale = np.abs(force).max()
+    np.testing.assert_allclose(net.net_forces(), force, rtol=0, atol=1e-12 * scale)
+    # LAMMPS's torque arms are R_i n on atom i and -R_j n on atom j (no single contact point)
+    cross = net.normals[:, 0] * net.forces[:, 1] - net.normals[:, 1] * net.forces[:, 0]
+    r = net.packing.radii
+    tq = np.zeros(net.n_grains)
+    np.add.at(tq, net.edges[:, 0], -r[net.edges[:, 0]] * cross)
+    np.add.at(tq, net.edges[:, 1], -r[net.edges[:, 1]] * cross)
+    np.testing.assert_allclose(tq, torque, rtol=0, atol=1e-12 * np.abs(torque).max())
+    # the anonymous p1 p2 columns are never guessed
+    with pytest.raises(gg.FormatError, match="not recognised"):
+        io.read(d / "granular.dump", contacts=d / "granular_contacts.dump")
+
+
+def test_granular_initial_condition_is_a_granograph_data_file():
+    """LAMMPS read the data file granograph wrote (init.data): the run started from exactly that packing."""
+    d = DATA / "lammps_granular"
+    pk = io.read(d / "init.data")
+    assert pk.n == 64 and pk.metadata["source"]["atom_style"] == "sphere"
+    assert "written by granograph" in pk.metadata["source"]["title"]

@@ -275,6 +275,12 @@ def warn_precision(digits: int, path: str, what: str = "coordinates") -> None:
             PrecisionWarning, stacklevel=4)
 
 
+def _umask() -> int:
+    mask = os.umask(0)
+    os.umask(mask)
+    return mask
+
+
 def write_lines(path, lines: Iterable[str]) -> None:
     """Write text lines (each ended by a newline) to ``path``, atomically.
 
@@ -291,6 +297,7 @@ def write_lines(path, lines: Iterable[str]) -> None:
             for line in lines:
                 fh.write(line)
                 fh.write("\n")
+        os.chmod(tmp, 0o666 & ~_umask())  # mkstemp makes 0600 files; give the usual permissions
         os.replace(tmp, path)
     except BaseException:
         if os.path.exists(tmp):
