@@ -331,3 +331,46 @@ def test_granular_initial_condition_is_a_granograph_data_file():
     pk = io.read(d / "init.data")
     assert pk.n == 64 and pk.metadata["source"]["atom_style"] == "sphere"
     assert "written by granograph" in pk.metadata["source"]["title"]
+
+
+def _g_format(path, out):
+    """The file with every float token rewritten as LAMMPS's default ``%g`` (6 significant digits)."""
+    lines = []
+    for ln in path.read_text().splitlines():
+        toks = ln.split()
+        if not ln.startswith("ITEM") and any("." in t or "e" in t for t in toks):
+            toks = [f"{float(t):g}" if ("." in t or "e" in t) else t for t in toks]
+        lines.append(" ".join(toks))
+    out.write_text("\n".join(lines) + "\n")
+    return out
+
+
+@pytest.mark.parametrize("tag", TAGS)
+def test_default_precision_lammps_output(tmp_path, tag):
+    """``%g`` dumps (LAMMPS's default): a PrecisionWarning, columns still found by value, Gamma to ~1e-4."""
+    dump, local, _, log, refj = _files(tag)
+    ref = json.loads(refj.read_text())["ref"]
+    gd, gl = _g_format(dump, tmp_path / "g.dump"), _g_format(local, tmp_path / "g_contacts.dump")
+    with pytest.warns(gg.PrecisionWarning, match="6 significant digits"):
+        net = io.read(gd, contacts=gl, potential="linear-spring")
+    assert net.metadata["source"]["columns"]["fx"] == "c_pl[4]"
+    assert net.n_contacts == ref["n_contacts"]
+    assert abs(net.gamma - ref["gamma"]) < 1e-4 * ref["gamma"]
+
+
+@pytest.mark.parametrize("tag", TAGS)
+def test_dump_local_matches_reference_json(tag):
+    """The dump local numbers reference.json recorded (LAMMPS's own contact list): Gamma and energy to 1e-10."""
+    dump, local, _, _, refj = _files(tag)
+    ref = json.loads(refj.read_text())
+    net = io.read(dump, contacts=local, potential="linear-spring")
+    vs = ref["vs_lammps_local"]
+    assert vs["same_contact_set"] and net.edges.shape[0] == vs["lammps_n_contacts"]
+    _close(net.gamma, vs["lammps_gamma_from_local"])
+    _close(net.metadata["energy"], vs["lammps_energy_from_local"])
+    _close(net.energy, ref["ref"]["energy"])
+    _close(net.energy / net.n_grains, ref["ref"]["energy_per_particle"])
+    _close(net.z, ref["ref"]["z"])
+    assert net.n_nonrattlers == ref["ref"]["n_nonrattlers"]
+    _close(net.packing.phi, ref["ref"]["phi"])
+    _close(net.packing.box.lx, ref["ref"]["L"])

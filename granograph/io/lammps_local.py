@@ -49,7 +49,7 @@ from ..packing import Packing
 from ..potentials import pair_energy
 from ._ids import indices_of
 from ._lammps import choose_frame, frame_box, scan_frames
-from ._text import TextFile
+from ._text import TextFile, significant_digits
 
 __all__ = ["read_lammps_local", "parse_columns"]
 
@@ -142,10 +142,11 @@ def read_lammps_local(path, packing: Packing, columns=None, frame: int | None = 
         raise f.error(f"atom {int(ai[same[0]])} is paired with itself", fr.first + int(same[0]))
     b, _ = packing.box.minimum_image(packing.positions[gj] - packing.positions[gi])
     r = np.hypot(b[:, 0], b[:, 1])
+    tol = _tolerances(rows, packing)
     if "fx" not in col or "fy" not in col:
-        col.update(_force_columns(f, fr, names, rows, col, b, r))
+        col.update(_force_columns(f, fr, names, rows, col, b, r, tol))
     if "dist" not in col or "eng" not in col:
-        col.update(_scalar_columns(f, fr, names, rows, col, packing, gi, gj, r))
+        col.update(_scalar_columns(f, fr, names, rows, col, packing, gi, gj, r, tol))
     if how == "values":
         # found by value: a leftover column pair could be a tangential force we would silently drop
         left = [names[c] for c in _anonymous(names, col)]
@@ -158,7 +159,7 @@ def read_lammps_local(path, packing: Packing, columns=None, frame: int | None = 
     if "ftx" in vals and "fty" in vals:
         f_on_i = f_on_i + np.stack([vals["ftx"], vals["fty"]], axis=1)
     if "dist" in vals:
-        bad = np.flatnonzero(np.abs(vals["dist"] - r) > 1e-6 * np.maximum(r, 1e-300))
+        bad = np.flatnonzero(np.abs(vals["dist"] - r) > tol[0] * r + 2.0 * tol[1])
         if bad.size:
             k = int(bad[0])
             raise f.error(f"dist {vals['dist'][k]!r} of atoms {int(ai[k])}, {int(aj[k])} differs from their "
@@ -236,7 +237,20 @@ def _float_columns(rows, cands):
     return out
 
 
-def _force_columns(f, fr, names, rows, col, b, r):
+def _tolerances(rows, packing):
+    """(relative, absolute) tolerances for comparing file values with values from the positions.
+
+    Full-precision files: 1e-6 relative. Files written with ``%g`` (LAMMPS's default, 6 digits):
+    the rounding of the dump local values (relative) and of the per-atom coordinates (absolute).
+    """
+    digits_file = significant_digits(t for row in rows[:200] for t in row) or 17
+    rel = max(1e-6, 4.0 * 10.0 ** (1 - digits_file))
+    digits_pos = (packing.metadata.get("source") or {}).get("significant_digits") or 17
+    scale = float(np.max(np.abs(packing.positions))) + max(packing.box.lx, packing.box.ly)
+    return rel, 4.0 * 10.0 ** (1 - min(int(digits_pos), 17)) * scale
+
+
+def _force_columns(f, fr, names, rows, col, b, r, tol):
     """The one adjacent column pair parallel to the branch vectors and not of length r."""
     vals = _float_columns(rows, _anonymous(names, col))
     keys = sorted(vals)
@@ -247,8 +261,8 @@ def _force_columns(f, fr, names, rows, col, b, r):
         if not np.any(mag > 0):
             continue
         cross = np.abs(fx * b[:, 1] - fy * b[:, 0])
-        parallel = np.all(cross <= 1e-6 * mag * r + 1e-300)
-        is_dx = np.all(np.abs(mag - r) <= 1e-6 * r)
+        parallel = np.all(cross <= tol[0] * mag * r + 2.0 * tol[1] * mag + 1e-300)
+        is_dx = np.all(np.abs(mag - r) <= tol[0] * r + 2.0 * tol[1])
         if parallel and not is_dx:
             hits.append((a, c))
     if len(hits) != 1:
@@ -258,24 +272,27 @@ def _force_columns(f, fr, names, rows, col, b, r):
     out = {"fx": hits[0][0], "fy": hits[0][1]}
     mag = np.hypot(vals[hits[0][0]], vals[hits[0][1]])
     for c, v in vals.items():
-        if c not in hits[0] and np.all(np.abs(np.abs(v) - mag) <= 1e-6 * np.max(mag)):
+        if c not in hits[0] and np.all(np.abs(np.abs(v) - mag) <= tol[0] * np.max(mag)):
             out["force"] = c  # the magnitude column of pair/local 'force'
             break
     return out
 
 
-def _scalar_columns(f, fr, names, rows, col, packing, gi, gj, r):
+def _scalar_columns(f, fr, names, rows, col, packing, gi, gj, r, tol):
     """``dist`` and ``eng`` recognised by value among the remaining columns."""
     out = {}
     vals = _float_columns(rows, _anonymous(names, col))
     sigma = packing.radii[gi] + packing.radii[gj]
     eng = None
     if packing.potential is not None:
-        eng = pair_energy(np.maximum(sigma - r, 0.0), sigma, packing.potential)
+        delta = np.maximum(sigma - r, 0.0)
+        eng = pair_energy(delta, sigma, packing.potential)
+        eng_slope = float(np.max(delta / np.where(packing.potential == "soft-sphere", sigma * sigma, 1.0),
+                                 initial=0.0))  # |dV/dr|
     for c, v in vals.items():
-        if "dist" not in col and "dist" not in out and np.all(np.abs(v - r) <= 1e-6 * r):
+        if "dist" not in col and "dist" not in out and np.all(np.abs(v - r) <= tol[0] * r + 2.0 * tol[1]):
             out["dist"] = c
         elif (eng is not None and "eng" not in col and "eng" not in out and np.any(eng > 0)
-              and np.all(np.abs(v - eng) <= 1e-6 * np.max(eng))):
+              and np.all(np.abs(v - eng) <= tol[0] * np.max(eng) + 2.0 * tol[1] * eng_slope)):
             out["eng"] = c
     return out
