@@ -46,14 +46,14 @@ def pair_forces(pos, radii, start, nbr, offx, offy, potential, out):
             r = np.sqrt(dx * dx + dy * dy)
             # branch-free: pairs of the skin shell get delta = 0 and no force
             delta = max(sig - r, 0.0)
+            # one division a pair: s = |f| / r
             if soft:
-                q = delta / sig
-                fm = q / sig
-                energy += 0.5 * q * q
+                s = delta / (sig * sig * r)
+                fm = s * r
             else:
+                s = delta / r
                 fm = delta
-                energy += 0.5 * delta * delta
-            s = fm / r
+            energy += 0.5 * fm * delta
             fx = s * dx
             fy = s * dy
             fxi -= fx
