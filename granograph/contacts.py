@@ -17,7 +17,7 @@ from typing import Any, Mapping
 
 import numpy as np
 
-from ._kernels.cells import pair_geometry, pairs_within
+from ._kernels.cells import cell_pairs, pair_geometry, wrap_positions
 from ._kernels.rattlers import remove_rattlers
 from .errors import ValidationError
 from .packing import Packing, _freeze_json, _thaw_json
@@ -43,9 +43,14 @@ def _frozen_already(a, dtype) -> bool:
 
 
 def _frozen(*arrays):
-    """Mark freshly built arrays read-only (so value types share them instead of copying)."""
+    """Mark freshly built arrays read-only, with the arrays they view, so value types share them.
+
+    Only for arrays nobody else holds (results of a kernel, slices of them).
+    """
     for a in arrays:
-        a.setflags(write=False)
+        while isinstance(a, np.ndarray):
+            a.setflags(write=False)
+            a = a.base
     return arrays[0] if len(arrays) == 1 else arrays
 
 
@@ -56,7 +61,8 @@ def _ro(a, dtype, name, shape):
     are shared, anything else is copied, so a value type never aliases memory
     its caller can still write.
     """
-    if _frozen_already(a, dtype):
+    shared = _frozen_already(a, dtype)
+    if shared:
         arr = a
     else:
         try:
@@ -67,7 +73,8 @@ def _ro(a, dtype, name, shape):
         arr = arr.reshape(shape)
     if arr.shape != shape:
         raise ValidationError(f"{name} must have shape {shape}, got {arr.shape}")
-    if arr.dtype.kind == "f" and not np.all(np.isfinite(arr)):
+    # shared arrays were computed from validated values: no second finiteness scan
+    if not shared and arr.dtype.kind == "f" and not np.all(np.isfinite(arr)):
         bad = int(np.flatnonzero(~np.isfinite(arr).reshape(arr.shape[0], -1).all(axis=1))[0])
         raise ValidationError(f"{name} must be finite; row {bad} is {arr[bad].tolist()}")
     arr = np.ascontiguousarray(arr)
@@ -78,23 +85,19 @@ def _ro(a, dtype, name, shape):
 def _grain_frame(packing: Packing):
     """Positions shifted into the kernel frame and the integer wrap per grain.
 
-    Periodic: wrapped = positions + wrap * L with wrapped in [0, L).
-    Open: positions shifted so the minimum is 0 (wrap = 0).
+    Periodic: wrapped = positions + wrap * L with wrapped in [0, L) (wrap is
+    None when no grain moved). Open: positions shifted so the minimum is 0
+    (wrap None).
     """
     box = packing.box
     pos = packing.positions
     if box.periodic:
-        o = np.asarray(box.origin)
-        L = box.lengths
-        wrap = -np.floor((pos - o) / L)
-        frame = pos - o + wrap * L
-        frame = np.where(frame >= L, frame - L, frame)
-        frame = np.where(frame < 0.0, 0.0, frame)
-        return np.ascontiguousarray(frame), wrap.astype(np.int64), float(box.lx), float(box.ly)
+        frame, wrap, moved = wrap_positions(pos, box.origin[0], box.origin[1], box.lx, box.ly)
+        return frame, (wrap if moved else None), float(box.lx), float(box.ly)
     lo = pos.min(axis=0)
     frame = np.ascontiguousarray(pos - lo)
     ext = frame.max(axis=0) + 1e-12
-    return frame, np.zeros(pos.shape, np.int64), float(max(ext[0], 1e-12)), float(max(ext[1], 1e-12))
+    return frame, None, float(max(ext[0], 1e-12)), float(max(ext[1], 1e-12))
 
 
 def find_pairs(packing: Packing, extra: float = 0.0):
@@ -125,12 +128,11 @@ def find_pairs(packing: Packing, extra: float = 0.0):
             f"box {box.lx:g} x {box.ly:g} is smaller than twice the interaction range {cutoff:g}: "
             "pairs would touch through more than one image")
     frame, wrap, lx, ly = _grain_frame(packing)
-    ci, cj, sx, sy = pairs_within(frame, np.ascontiguousarray(packing.radii), lx, ly, box.periodic, float(extra))
-    shifts = np.stack([sx, sy], axis=1)
-    if box.periodic and wrap.any():
+    edges, shifts = cell_pairs(frame, packing.radii, lx, ly, box.periodic, float(extra))
+    if wrap is not None:
         # convert the shift between wrapped images to one between stored positions
-        shifts += wrap[cj] - wrap[ci]
-    return np.stack([ci, cj], axis=1), shifts
+        shifts += wrap[edges[:, 1]] - wrap[edges[:, 0]]
+    return edges, shifts
 
 
 @dataclass(frozen=True, eq=False)

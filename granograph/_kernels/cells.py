@@ -47,13 +47,15 @@ def bin_particles(pos, lx, ly, nx, ny):
 
 
 @njit(cache=True)
-def _visit_pairs(pos, radii, lx, ly, periodic, extra, nx, ny, cell_start, order, out_i, out_j, out_sx, out_sy, fill):
+def _visit_pairs(ps, rs, lx, ly, periodic, extra, nx, ny, cell_start, order, out_i, out_j, out_sx, out_sy, fill):
     """Count (fill=False) or write (fill=True) pairs with r < R_i + R_j + extra.
 
-    Uses the half stencil when the grid has >= 3 cells in each periodic
-    direction; otherwise every pair is tested against the minimum image.
+    ``ps``, ``rs``: positions and radii in cell order (row a is grain
+    ``order[a]``), so the stencil reads contiguous memory. Uses the half
+    stencil when the grid has >= 3 cells in each periodic direction;
+    otherwise every pair is tested against the minimum image.
     """
-    n = pos.shape[0]
+    n = ps.shape[0]
     m = 0
     use_cells = (nx >= 3 and ny >= 3) or (not periodic)
     if use_cells:
@@ -61,8 +63,10 @@ def _visit_pairs(pos, radii, lx, ly, periodic, extra, nx, ny, cell_start, order,
             for cx in range(nx):
                 c = cx + nx * cy
                 for a in range(cell_start[c], cell_start[c + 1]):
-                    i = order[a]
-                    # half stencil: same cell (j after i), then 4 of the 8 neighbours
+                    xa = ps[a, 0]
+                    ya = ps[a, 1]
+                    ra = rs[a]
+                    # half stencil: same cell (b after a), then 4 of the 8 neighbours
                     for nb in range(5):
                         if nb == 0:
                             dx, dy = 0, 0
@@ -96,12 +100,13 @@ def _visit_pairs(pos, radii, lx, ly, periodic, extra, nx, ny, cell_start, order,
                         if nb == 0:
                             b0 = a + 1
                         for b in range(b0, cell_start[c2 + 1]):
-                            j = order[b]
-                            rx = pos[j, 0] + sx * lx - pos[i, 0]
-                            ry = pos[j, 1] + sy * ly - pos[i, 1]
-                            cut = radii[i] + radii[j] + extra
+                            rx = ps[b, 0] + sx * lx - xa
+                            ry = ps[b, 1] + sy * ly - ya
+                            cut = ra + rs[b] + extra
                             if rx * rx + ry * ry < cut * cut:
                                 if fill:
+                                    i = order[a]
+                                    j = order[b]
                                     if i < j:
                                         out_i[m] = i
                                         out_j[m] = j
@@ -114,51 +119,77 @@ def _visit_pairs(pos, radii, lx, ly, periodic, extra, nx, ny, cell_start, order,
                                         out_sy[m] = -sy
                                 m += 1
     else:
-        for i in range(n):
-            for j in range(i + 1, n):
-                rx = pos[j, 0] - pos[i, 0]
-                ry = pos[j, 1] - pos[i, 1]
+        for a in range(n):
+            for b in range(a + 1, n):
+                rx = ps[b, 0] - ps[a, 0]
+                ry = ps[b, 1] - ps[a, 1]
                 sx = -int(np.rint(rx / lx))
                 sy = -int(np.rint(ry / ly))
                 rx += sx * lx
                 ry += sy * ly
-                cut = radii[i] + radii[j] + extra
+                cut = rs[a] + rs[b] + extra
                 if rx * rx + ry * ry < cut * cut:
                     if fill:
-                        out_i[m] = i
-                        out_j[m] = j
-                        out_sx[m] = sx
-                        out_sy[m] = sy
+                        i = order[a]
+                        j = order[b]
+                        if i < j:
+                            out_i[m] = i
+                            out_j[m] = j
+                            out_sx[m] = sx
+                            out_sy[m] = sy
+                        else:
+                            out_i[m] = j
+                            out_j[m] = i
+                            out_sx[m] = -sx
+                            out_sy[m] = -sy
                     m += 1
     return m
 
 
 @njit(cache=True)
-def pairs_within(pos, radii, lx, ly, periodic, extra):
-    """All pairs (i < j) with |x_j + s L - x_i| < R_i + R_j + extra.
+def cell_pairs(pos, radii, lx, ly, periodic, extra):
+    """All pairs (i < j) with |x_j + s L - x_i| < R_i + R_j + extra, by cell lists.
 
     ``pos`` must be wrapped into [0, lx) x [0, ly) for periodic boxes (for
     open boxes: shifted so that the minimum is >= 0; lx, ly then bound it).
-    Returns (i, j, sx, sy) int64 arrays, sorted by (i, j) (then by shift).
+    Returns ``(edges (M, 2), shifts (M, 2))`` int64, sorted by (i, j), then shift.
     """
     cutoff = 2.0 * np.max(radii) + extra
     nx, ny = _cell_grid(lx, ly, cutoff)
     cell_start, order = bin_particles(pos, lx, ly, nx, ny)
+    n = pos.shape[0]
+    ps = np.empty((n, 2), np.float64)
+    rs = np.empty(n, np.float64)
+    for a in range(n):
+        g = order[a]
+        ps[a, 0] = pos[g, 0]
+        ps[a, 1] = pos[g, 1]
+        rs[a] = radii[g]
     dummy = np.empty(0, np.int64)
-    m = _visit_pairs(pos, radii, lx, ly, periodic, extra, nx, ny, cell_start, order,
+    m = _visit_pairs(ps, rs, lx, ly, periodic, extra, nx, ny, cell_start, order,
                      dummy, dummy, dummy, dummy, False)
     out_i = np.empty(m, np.int64)
     out_j = np.empty(m, np.int64)
     out_sx = np.empty(m, np.int64)
     out_sy = np.empty(m, np.int64)
-    _visit_pairs(pos, radii, lx, ly, periodic, extra, nx, ny, cell_start, order,
+    _visit_pairs(ps, rs, lx, ly, periodic, extra, nx, ny, cell_start, order,
                  out_i, out_j, out_sx, out_sy, True)
-    return sort_pairs(pos.shape[0], out_i, out_j, out_sx, out_sy)
+    return sort_pairs(n, out_i, out_j, out_sx, out_sy)
+
+
+@njit(cache=True)
+def pairs_within(pos, radii, lx, ly, periodic, extra):
+    """:func:`cell_pairs` as four (M,) int64 arrays ``(i, j, sx, sy)``."""
+    edges, shifts = cell_pairs(pos, radii, lx, ly, periodic, extra)
+    return edges[:, 0].copy(), edges[:, 1].copy(), shifts[:, 0].copy(), shifts[:, 1].copy()
 
 
 @njit(cache=True)
 def sort_pairs(n, ci, cj, sx, sy):
-    """Pairs sorted by (i, j), then shift: a counting sort by i, then insertion sort of each i's few pairs."""
+    """Pairs as ``(edges (M, 2), shifts (M, 2))`` sorted by (i, j), then shift.
+
+    A counting sort by i, then an insertion sort of each grain's few pairs.
+    """
     m = ci.shape[0]
     start = np.zeros(n + 1, np.int64)
     for c in range(m):
@@ -166,30 +197,31 @@ def sort_pairs(n, ci, cj, sx, sy):
     for g in range(n):
         start[g + 1] += start[g]
     fill = start[:n].copy()
-    oi = np.empty(m, np.int64)
-    oj = np.empty(m, np.int64)
-    ox = np.empty(m, np.int64)
-    oy = np.empty(m, np.int64)
+    edges = np.empty((m, 2), np.int64)
+    shifts = np.empty((m, 2), np.int64)
     for c in range(m):
         q = fill[ci[c]]
         fill[ci[c]] += 1
-        oi[q] = ci[c]
-        oj[q] = cj[c]
-        ox[q] = sx[c]
-        oy[q] = sy[c]
+        edges[q, 0] = ci[c]
+        edges[q, 1] = cj[c]
+        shifts[q, 0] = sx[c]
+        shifts[q, 1] = sy[c]
     for g in range(n):
         for k in range(start[g] + 1, start[g + 1]):
-            j, x, y = oj[k], ox[k], oy[k]
+            j = edges[k, 1]
+            x = shifts[k, 0]
+            y = shifts[k, 1]
             q = k - 1
-            while q >= start[g] and (oj[q] > j or (oj[q] == j and (ox[q] > x or (ox[q] == x and oy[q] > y)))):
-                oj[q + 1] = oj[q]
-                ox[q + 1] = ox[q]
-                oy[q + 1] = oy[q]
+            while q >= start[g] and (edges[q, 1] > j or (edges[q, 1] == j and (
+                    shifts[q, 0] > x or (shifts[q, 0] == x and shifts[q, 1] > y)))):
+                edges[q + 1, 1] = edges[q, 1]
+                shifts[q + 1, 0] = shifts[q, 0]
+                shifts[q + 1, 1] = shifts[q, 1]
                 q -= 1
-            oj[q + 1] = j
-            ox[q + 1] = x
-            oy[q + 1] = y
-    return oi, oj, ox, oy
+            edges[q + 1, 1] = j
+            shifts[q + 1, 0] = x
+            shifts[q + 1, 1] = y
+    return edges, shifts
 
 
 @njit(cache=True)
@@ -230,3 +262,33 @@ def pair_geometry(pos, radii, edges, shifts, lx, ly):
         point[c, 0] = pos[i, 0] + a * nx
         point[c, 1] = pos[i, 1] + a * ny
     return r, normal, delta, point, bad
+
+
+@njit(cache=True)
+def wrap_positions(pos, ox, oy, lx, ly):
+    """Positions moved into [0, lx) x [0, ly) relative to the origin, and the image moved by.
+
+    Returns ``(frame (N, 2), wrap (N, 2) int64, moved)``: ``frame = pos - origin
+    + wrap * L`` (up to the rounding that puts a point a hair below 0 at 0),
+    ``moved`` whether any ``wrap`` is non-zero.
+    """
+    n = pos.shape[0]
+    frame = np.empty((n, 2), np.float64)
+    wrap = np.empty((n, 2), np.int64)
+    moved = False
+    for g in range(n):
+        for d in range(2):
+            length = lx if d == 0 else ly
+            x = pos[g, d] - (ox if d == 0 else oy)
+            w = -np.floor(x / length)
+            f = x + w * length
+            if f >= length:  # x a hair below a multiple of L: it rounds onto the far edge
+                f -= length
+                w -= 1.0
+            if f < 0.0:
+                f = 0.0
+            frame[g, d] = f
+            wrap[g, d] = np.int64(w)
+            if w != 0.0:
+                moved = True
+    return frame, wrap, moved

@@ -97,9 +97,10 @@ def trace_faces(nxt, half_shift, half_point, lx, ly):
     nh = nxt.shape[0]
     face_of = np.full(nh, -1, np.int64)
     corners = np.empty(nh, np.int64)
-    ptr = np.zeros(nh + 1, np.int64)
-    image = np.zeros((nh, 2), np.int64)
-    csum = np.zeros((nh, 2), np.float64)
+    ptr = np.empty(nh + 1, np.int64)
+    ptr[0] = 0
+    image = np.empty((nh, 2), np.int64)
+    csum = np.empty((nh, 2), np.float64)
     nf = 0
     pos = 0
     status = OK
@@ -135,7 +136,7 @@ def trace_faces(nxt, half_shift, half_point, lx, ly):
         csum[nf, 1] = sy / cnt
         nf += 1
         ptr[nf] = pos
-    return face_of, ptr[: nf + 1].copy(), corners, image, csum[:nf].copy(), status, bad
+    return face_of, ptr[: nf + 1], corners, image, csum[:nf], status, bad
 
 
 @njit(cache=True)
