@@ -152,3 +152,30 @@ def test_from_forces_flips_reversed_pairs():
         gg.ContactNetwork.from_forces(pk, [(0, 5)], [(0.1, 0.0)])
     with pytest.raises(gg.ValidationError):
         gg.ContactNetwork.from_forces(pk, [(0, 1)], [(np.nan, 0.0)])
+
+
+def test_grain_a_hair_below_the_box_edge_keeps_its_image():
+    # -1e-17 wraps to L - 1e-17, which rounds to L: the grain must be put at 0 in image 0, not image 1
+    box = gg.Box(6.0, 6.0)
+    pk = gg.Packing([[-1e-17, 3.0], [0.9, 3.0], [-0.9, 3.0]], [0.5, 0.5, 0.5], box)
+    net = gg.contacts(pk)
+    assert net.edges.tolist() == [[0, 1], [0, 2]]
+    np.testing.assert_allclose(net.branches, [[0.9, 0.0], [-0.9, 0.0]], atol=1e-12)
+    assert not net.shifts.any()
+
+
+def test_graph_view_attributes_match_the_arrays():
+    x = np.array([[i + 0.5 * (j % 2), j * 3 ** 0.5 / 2] for j in range(4) for i in range(4)])
+    pk = gg.Packing(x, [0.505] * 16, gg.Box(4.0, 2 * 3 ** 0.5))
+    net = gg.contacts(pk, "linear-spring")
+    g = net.graph()
+    assert g.number_of_nodes() == 16 and g.number_of_edges() == net.n_contacts == 48
+    assert all(d == 6 for _, d in g.degree())
+    for u, v, d in g.edges(data=True):
+        c = d["contact"]
+        assert (u, v) == tuple(net.edges[c].tolist())
+        np.testing.assert_allclose(d["force"], net.forces[c])
+        np.testing.assert_allclose(d["normal_force"], 0.01, rtol=1e-9)  # overlap 0.01 on every contact
+        assert d["shift"] == tuple(net.shifts[c].tolist())
+    assert g.nodes[5]["position"] == tuple(x[5]) and g.nodes[5]["radius"] == 0.505
+    assert net.z == 6.0 and net.jammed
