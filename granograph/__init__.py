@@ -19,6 +19,7 @@ from .clusters import Cluster, cluster_gamma, cluster_stresses, sample_clusters
 from .summary import summarize
 from .generate import FireParams, fixed_phi, jam, relax
 from .generate import make_ensemble
+from . import io  # readers and writers, as gg.io (docs/io.md)
 
 try:
     __version__ = _version("granograph")
