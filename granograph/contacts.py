@@ -428,7 +428,7 @@ class ContactNetwork:
         if not np.any(self.active):
             return 0.0
         f = self.forces if self.active.all() else self.forces[self.active]
-        return float(np.mean(np.hypot(f[:, 0], f[:, 1])))
+        return float(np.mean(np.sqrt(np.einsum("ij,ij->i", f, f))))
 
     @property
     def residual(self) -> float:

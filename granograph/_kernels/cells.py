@@ -2,6 +2,8 @@
 import numpy as np
 from numba import njit
 
+from .csr import group_by
+
 
 @njit(cache=True)
 def _cell_grid(lx, ly, cutoff):
@@ -20,7 +22,6 @@ def bin_particles(pos, lx, ly, nx, ny):
     n = pos.shape[0]
     ncell = nx * ny
     cell_of = np.empty(n, np.int64)
-    counts = np.zeros(ncell + 1, np.int64)
     for k in range(n):
         cx = int(pos[k, 0] / lx * nx)
         cy = int(pos[k, 1] / ly * ny)
@@ -32,18 +33,17 @@ def bin_particles(pos, lx, ly, nx, ny):
             cx = 0
         if cy < 0:
             cy = 0
-        c = cx + nx * cy
-        cell_of[k] = c
-        counts[c + 1] += 1
-    for c in range(ncell):
-        counts[c + 1] += counts[c]
-    fill = counts[:ncell].copy()
-    order = np.empty(n, np.int64)
-    for k in range(n):
-        c = cell_of[k]
-        order[fill[c]] = k
-        fill[c] += 1
-    return counts, order
+        cell_of[k] = cx + nx * cy
+    return group_by(ncell, cell_of)
+
+
+@njit(cache=True)
+def _emit(out_i, out_j, out_sx, out_sy, m, i, j, sx, sy):
+    """Write pair m as (min, max) with the shift of the larger index relative to the smaller."""
+    if i < j:
+        out_i[m], out_j[m], out_sx[m], out_sy[m] = i, j, sx, sy
+    else:
+        out_i[m], out_j[m], out_sx[m], out_sy[m] = j, i, -sx, -sy
 
 
 @njit(cache=True)
@@ -105,18 +105,7 @@ def _visit_pairs(ps, rs, lx, ly, periodic, extra, nx, ny, cell_start, order, out
                             cut = ra + rs[b] + extra
                             if rx * rx + ry * ry < cut * cut:
                                 if fill:
-                                    i = order[a]
-                                    j = order[b]
-                                    if i < j:
-                                        out_i[m] = i
-                                        out_j[m] = j
-                                        out_sx[m] = sx
-                                        out_sy[m] = sy
-                                    else:
-                                        out_i[m] = j
-                                        out_j[m] = i
-                                        out_sx[m] = -sx
-                                        out_sy[m] = -sy
+                                    _emit(out_i, out_j, out_sx, out_sy, m, order[a], order[b], sx, sy)
                                 m += 1
     else:
         for a in range(n):
@@ -130,18 +119,7 @@ def _visit_pairs(ps, rs, lx, ly, periodic, extra, nx, ny, cell_start, order, out
                 cut = rs[a] + rs[b] + extra
                 if rx * rx + ry * ry < cut * cut:
                     if fill:
-                        i = order[a]
-                        j = order[b]
-                        if i < j:
-                            out_i[m] = i
-                            out_j[m] = j
-                            out_sx[m] = sx
-                            out_sy[m] = sy
-                        else:
-                            out_i[m] = j
-                            out_j[m] = i
-                            out_sx[m] = -sx
-                            out_sy[m] = -sy
+                        _emit(out_i, out_j, out_sx, out_sy, m, order[a], order[b], sx, sy)
                     m += 1
     return m
 
@@ -191,17 +169,11 @@ def sort_pairs(n, ci, cj, sx, sy):
     A counting sort by i, then an insertion sort of each grain's few pairs.
     """
     m = ci.shape[0]
-    start = np.zeros(n + 1, np.int64)
-    for c in range(m):
-        start[ci[c] + 1] += 1
-    for g in range(n):
-        start[g + 1] += start[g]
-    fill = start[:n].copy()
+    start, order = group_by(n, ci)
     edges = np.empty((m, 2), np.int64)
     shifts = np.empty((m, 2), np.int64)
-    for c in range(m):
-        q = fill[ci[c]]
-        fill[ci[c]] += 1
+    for q in range(m):
+        c = order[q]
         edges[q, 0] = ci[c]
         edges[q, 1] = cj[c]
         shifts[q, 0] = sx[c]

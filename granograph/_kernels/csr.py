@@ -1,35 +1,6 @@
-"""Reductions over CSR segments (rows grouped by ``ptr``)."""
+"""Polygon areas over CSR segments (rows grouped by ``ptr``)."""
 import numpy as np
 from numba import njit
-
-
-@njit(cache=True)
-def segment_sum(ptr, values):
-    """Row sums of ``values`` (R, K) over the segments ``ptr`` (S+1,): (S, K).
-
-    Empty segments give zero rows.
-    """
-    ns = ptr.shape[0] - 1
-    k = values.shape[1]
-    out = np.zeros((ns, k), np.float64)
-    for s in range(ns):
-        for r in range(ptr[s], ptr[s + 1]):
-            for q in range(k):
-                out[s, q] += values[r, q]
-    return out
-
-
-@njit(cache=True)
-def cyclic_next(ptr):
-    """Index of the next row within its segment, cyclically: (R,) int64."""
-    ns = ptr.shape[0] - 1
-    out = np.empty(ptr[ns], np.int64)
-    for s in range(ns):
-        a = ptr[s]
-        b = ptr[s + 1]
-        for r in range(a, b):
-            out[r] = r + 1 if r + 1 < b else a
-    return out
 
 
 @njit(cache=True)
@@ -54,3 +25,23 @@ def shoelace(ptr, xy):
             acc += (xy[r, 0] - x0) * (xy[q, 1] - y0) - (xy[q, 0] - x0) * (xy[r, 1] - y0)
         out[s] = 0.5 * acc
     return out
+
+
+@njit(cache=True)
+def group_by(n_groups, key):
+    """Stable counting sort of the rows by ``key`` (values in ``0 .. n_groups - 1``).
+
+    Returns ``(start (n_groups + 1,), order (R,))``: the rows of group g are
+    ``order[start[g]:start[g + 1]]``, in their original order.
+    """
+    start = np.zeros(n_groups + 1, np.int64)
+    for r in range(key.shape[0]):
+        start[key[r] + 1] += 1
+    for g in range(n_groups):
+        start[g + 1] += start[g]
+    fill = start[:n_groups].copy()
+    order = np.empty(key.shape[0], np.int64)
+    for r in range(key.shape[0]):
+        order[fill[key[r]]] = r
+        fill[key[r]] += 1
+    return start, order

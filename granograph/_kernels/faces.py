@@ -10,6 +10,8 @@ on the right of the walk).
 import numpy as np
 from numba import njit
 
+from .csr import group_by
+
 #: status codes
 OK = 0
 DUPLICATE_ANGLE = 1
@@ -26,17 +28,7 @@ def rotation_system(n_vert, half_vertex, angle):
     two half-edges of one vertex point the same way (``bad`` = that vertex).
     """
     nh = half_vertex.shape[0]
-    ptr = np.zeros(n_vert + 1, np.int64)
-    for h in range(nh):
-        ptr[half_vertex[h] + 1] += 1
-    for v in range(n_vert):
-        ptr[v + 1] += ptr[v]
-    fill = ptr[:n_vert].copy()
-    rot = np.empty(nh, np.int64)
-    for h in range(nh):
-        v = half_vertex[h]
-        rot[fill[v]] = h
-        fill[v] += 1
+    ptr, rot = group_by(n_vert, half_vertex)
     status = OK
     bad = -1
     for v in range(n_vert):
