@@ -15,7 +15,7 @@ from .potentials import DEFAULT_POTENTIAL, POTENTIALS
 from .voids import VoidGraph, void_graph
 from .heights import HeightField, expected_jumps, height_field
 from .stress import GrainCells, grain_cells, grain_stresses, stress_invariants, total_stress
-from .clusters import Cluster, cluster_gamma, cluster_stresses, sample_clusters
+from .clusters import Cluster, cluster_areas, cluster_gamma, cluster_stresses, sample_clusters
 from .summary import summarize
 from .generate import FireParams, fixed_phi, jam, relax
 from .generate import make_ensemble
@@ -34,7 +34,7 @@ __all__ = [
     "PrecisionWarning", "ClosureWarning", "POTENTIALS", "DEFAULT_POTENTIAL", "__version__",
     "VoidGraph", "void_graph", "HeightField", "height_field", "expected_jumps",
     "GrainCells", "grain_cells", "grain_stresses", "total_stress", "stress_invariants",
-    "Cluster", "sample_clusters", "cluster_stresses", "cluster_gamma",
+    "Cluster", "sample_clusters", "cluster_stresses", "cluster_gamma", "cluster_areas",
     "summarize", "fixed_phi", "jam", "relax", "FireParams",
     "make_ensemble",
 ]

@@ -21,10 +21,10 @@ from ._kernels.clusters import IMAGE_RANGE, boundary_groups, boundary_stresses, 
 from .contacts import ContactNetwork, _ro
 from .errors import ValidationError
 from .heights import HeightField
-from .stress import grain_cells, grain_stresses
+from .stress import GrainCells, grain_cells, grain_stresses
 from .voids import VoidGraph
 
-__all__ = ["Cluster", "sample_clusters", "cluster_stresses", "cluster_gamma", "BOUNDARY_RULES"]
+__all__ = ["Cluster", "sample_clusters", "cluster_stresses", "cluster_gamma", "cluster_areas", "BOUNDARY_RULES"]
 
 #: How a contact crossing the cluster boundary counts in Gamma_m.
 BOUNDARY_RULES = ("half", "full", "drop")
@@ -104,6 +104,37 @@ class Cluster:
             raise ValidationError(f"cluster grains are not connected by contacts: {missing[:10]} cut off")
         return cls(network, g, np.array([img[int(k)] for k in g], np.int64))
 
+    @classmethod
+    def from_window(cls, network: ContactNetwork, window) -> "Cluster":
+        """The non-rattler grains whose centres lie in a shapely geometry (a window on experimental data).
+
+        Centres are taken as stored (wrapped into the box first when it is
+        periodic). The grains must form one contact-connected set
+        (:meth:`from_grains` raises otherwise).
+
+        Parameters
+        ----------
+        network : ContactNetwork
+        window : shapely geometry
+            A Polygon, MultiPolygon, ... in the packing's coordinates.
+
+        Raises
+        ------
+        ValidationError
+            Not a shapely geometry, no grain inside, or the grains inside are
+            not connected.
+        """
+        import shapely
+
+        if not isinstance(window, shapely.Geometry):
+            raise ValidationError(f"window must be a shapely geometry, got {type(window).__name__}")
+        pk = network.packing
+        x = pk.wrapped() if pk.box.periodic else pk.positions
+        inside = shapely.contains_xy(window, x[:, 0], x[:, 1]) & ~network.rattlers
+        if not inside.any():
+            raise ValidationError("no non-rattler grain has its centre in the window")
+        return cls.from_grains(network, np.flatnonzero(inside))
+
     @property
     def m(self) -> int:
         """Number of grains."""
@@ -127,9 +158,9 @@ class Cluster:
         """``Gamma_A`` (see :func:`cluster_gamma`)."""
         return float(cluster_gamma(heights, [self], boundary)[0])
 
-    def area(self, voids: VoidGraph) -> float:
-        """Sum of the members' grain-cell areas."""
-        return float(np.sum(grain_cells(voids).areas[self.grains]))
+    def area(self, cells) -> float:
+        """Sum of the members' grain-cell areas (``cells``: a VoidGraph, or its GrainCells to reuse them)."""
+        return float(cluster_areas(cells, [self])[0])
 
     def boundary_voids(self, heights: HeightField):
         """The boundary voids of the cluster.
@@ -157,17 +188,61 @@ class Cluster:
             raise ValidationError("cluster images too large (|image| >= 2048)")
         return out[:-1]
 
-    def to_shapely(self, voids: VoidGraph):
-        """The region of the cluster: the union of its members' grain cells (shapely geometry)."""
+    def to_shapely(self, cells):
+        """The region of the cluster: the union of its members' grain cells (shapely geometry).
+
+        ``cells``: a VoidGraph, or its GrainCells to reuse them. Coordinates
+        are unwrapped (the members' images).
+        """
         import shapely
 
-        cells = grain_cells(voids)
+        cells = _cells(cells)
         L = self.network.packing.box.lengths
         polys = [shapely.Polygon(cells.polygon(int(g)) + t * L) for g, t in zip(self.grains, self.images)]
         return shapely.union_all(polys)
 
     def __repr__(self):
         return f"Cluster(m={self.m}, seed={int(self.grains[0])})"
+
+
+def _cells(cells) -> GrainCells:
+    if isinstance(cells, VoidGraph):
+        return grain_cells(cells)
+    if isinstance(cells, GrainCells):
+        return cells
+    raise ValidationError(f"expected a VoidGraph or GrainCells, got {type(cells).__name__}")
+
+
+def cluster_areas(cells, clusters) -> np.ndarray:
+    """Area of every cluster, the sum of its members' grain-cell areas, (K,).
+
+    Parameters
+    ----------
+    cells : VoidGraph or GrainCells
+        Pass the GrainCells (``grain_cells(voids)``) to reuse them over many calls.
+    clusters : sequence of Cluster
+
+    Examples
+    --------
+    >>> import granograph as gg, numpy as np
+    >>> x = np.array([[i + 0.5 * (j % 2), j * 3 ** 0.5 / 2] for j in range(4) for i in range(4)])
+    >>> net = gg.contacts(gg.Packing(x, [0.505] * 16, gg.Box(4.0, 2 * 3 ** 0.5)))
+    >>> cells = gg.grain_cells(gg.void_graph(net))
+    >>> parts = gg.sample_clusters(net, 4, seeds=[0, 5])
+    >>> np.round(gg.cluster_areas(cells, parts) / (3 ** 0.5 / 2), 9).tolist()
+    [4.0, 4.0]
+    """
+    cells = _cells(cells)
+    clusters = list(clusters)
+    for c in clusters:
+        if not isinstance(c, Cluster):
+            raise ValidationError(f"expected Cluster objects, got {type(c).__name__}")
+        if c.network is not cells.voids.network:
+            raise ValidationError("clusters and cells belong to different contact networks")
+    if not clusters:
+        return np.zeros(0)
+    cptr, members, _ = _pack(clusters)
+    return np.add.reduceat(cells.areas[members], cptr[:-1])
 
 
 def _check_same(heights: HeightField, clusters):

@@ -210,3 +210,31 @@ def test_wheel_move_changes_no_enclosing_cluster(centre, amplitude, m, seed):
     s0 = gg.cluster_stresses(h0, [gg.Cluster.from_grains(net, [centre])])[0]
     s1 = gg.cluster_stresses(h1, [gg.Cluster.from_grains(moved, [centre])])[0]
     np.testing.assert_allclose(s1 - s0, 1.5 * amplitude * np.eye(2), atol=1e-11)
+
+
+def test_cluster_areas_and_windows():
+    import shapely
+
+    net = generated(0.96)
+    v, h = _chain(net)
+    cells = gg.grain_cells(v)
+    parts = gg.sample_clusters(net, 10, rng=2, method="disjoint")
+    areas = gg.cluster_areas(cells, parts)
+    np.testing.assert_allclose(areas, [cells.areas[c.grains].sum() for c in parts], rtol=1e-14)
+    assert areas.sum() <= net.packing.box.area * (1 + 1e-12)
+    assert parts[0].area(cells) == parts[0].area(v) == areas[0]
+    # a window in the middle of the box: the grains whose centres lie in it
+    box = net.packing.box
+    win = shapely.box(0.3 * box.lx, 0.3 * box.ly, 0.7 * box.lx, 0.7 * box.ly)
+    c = gg.Cluster.from_window(net, win)
+    x = net.packing.wrapped()
+    want = np.flatnonzero((x[:, 0] > 0.3 * box.lx) & (x[:, 0] < 0.7 * box.lx) & (x[:, 1] > 0.3 * box.ly)
+                          & (x[:, 1] < 0.7 * box.ly) & ~net.rattlers)
+    assert sorted(c.grains.tolist()) == want.tolist()
+    _assert_bulk_equals_boundary(h, [c], 1e-9 * np.abs(c.stress(h, "bulk")).max())
+    # its region (the union of its cells) roughly covers the window
+    assert abs(c.to_shapely(cells).area - win.area) < 0.25 * win.area
+    with pytest.raises(gg.ValidationError, match="no non-rattler"):
+        gg.Cluster.from_window(net, shapely.box(-5.0, -5.0, -4.0, -4.0))
+    with pytest.raises(gg.ValidationError, match="shapely"):
+        gg.Cluster.from_window(net, [(0, 0), (1, 0), (1, 1)])

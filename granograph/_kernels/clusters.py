@@ -187,7 +187,12 @@ def boundary_groups(members, images, rot_ptr, rotation, rot_next, void_of, corne
 @njit(cache=True)
 def boundary_stresses(cptr, members, images, rot_ptr, rotation, rot_next, void_of, corner_image, void_size,
                       half_points, corner_height, jx, jy):
-    """Sigma_A of every cluster by the sum over its boundary voids, (K, 2, 2); status."""
+    """Sigma_A of every cluster by the sum over its boundary voids, (K, 2, 2); status.
+
+    ``Sigma_A = sum over boundary copies mu of dp_mu (x) h_mu`` (see
+    :func:`boundary_groups`); copies whose grains all lie in the cluster have
+    ``dp = 0`` and are skipped.
+    """
     nk = cptr.shape[0] - 1
     out = np.zeros((nk, 2, 2), np.float64)
     status = OK
@@ -198,11 +203,13 @@ def boundary_stresses(cptr, members, images, rot_ptr, rotation, rot_next, void_o
             members[a:b], images[a:b], rot_ptr, rotation, rot_next, void_of, corner_image, half_points, corner_height, jx, jy)
         if st != OK:
             status = st
+        # the dp of all copies add up to zero (each grain's contact points close a loop), so the
+        # height of one copy can be taken off all of them: same sum, smaller products
         for gi in range(void.shape[0]):
             if count[gi] < void_size[void[gi]]:
                 for p in range(2):
                     for q in range(2):
-                        out[k, p, q] += dp[gi, p] * height[gi, q]
+                        out[k, p, q] += dp[gi, p] * (height[gi, q] - height[0, q])
     return out, status
 
 
