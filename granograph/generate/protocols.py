@@ -20,6 +20,9 @@ from .minimize import FireParams, check_settings, minimize_run
 
 __all__ = ["fixed_phi", "jam", "bidisperse", "resolve_rng"]
 
+#: Stall limit of the trial minimizations of :func:`jam` (at most its ``stall_steps``).
+SEARCH_STALL_STEPS = 20_000
+
 
 def resolve_rng(rng):
     """``(Generator, seed)`` from ``int | Generator | None``.
@@ -188,7 +191,11 @@ def jam(n, target_gamma=None, target_pressure=None, rng=None, *, window=0.1, pot
     bracket. Trial minimizations use the looser ``search_tol`` and stop
     early once the energy proves that Gamma_N must end below the window
     (Cauchy-Schwarz: Gamma_N <= c sqrt(2 N_c E)); the accepted packing is
-    minimized to ``tol``.
+    minimized to ``tol``. A trial that stalls (at most 20 000 steps without
+    progress) or reaches ``max_steps`` counts as not jammed at that phi
+    unless it is jammed above the window: near phi_J such a packing is
+    unjamming slowly along a floppy mode. Only a converged, jammed packing
+    inside the window is returned.
 
     Parameters
     ----------
@@ -277,13 +284,14 @@ def jam(n, target_gamma=None, target_pressure=None, rng=None, *, window=0.1, pot
         net = contacts(pk, potential)
         return net, (net.pressure if use_p else net.gamma)
 
-    def minimize(pk, tol_now):
+    def minimize(pk, tol_now, stall):
+        # a run that stalls or hits max_steps is not raised: near phi_J it is a packing that unjams
+        # slowly along a floppy mode, and the search treats it as not jammed
         gamma_lo = lo_t * 2.0 * pk.box.area if use_p else lo_t
         e_stop = (gamma_lo / c) ** 2 / (6.0 * n)
-        run = minimize_run(pk, potential, tol_now, atol_v, max_steps, stall_steps, skin, e_stop, fire)
-        if run.status in ("max_steps", "stalled"):
-            raise run.error()
-        return run
+        return minimize_run(pk, potential, tol_now, atol_v, max_steps, stall, skin, e_stop, fire)
+
+    search_stall = min(stall_steps, SEARCH_STALL_STEPS)
 
     steps = evals = 0
     hi = lo = None          # (phi, value, Packing); lo's value is 0 when it is not jammed
@@ -292,14 +300,14 @@ def jam(n, target_gamma=None, target_pressure=None, rng=None, *, window=0.1, pot
     moves_hi = moves_lo = 0
     last = None
     for iteration in range(1, int(max_iterations) + 1):
-        run = minimize(current, search_tol)
+        run = minimize(current, search_tol, search_stall)
         steps += run.steps
         evals += run.force_evaluations
         pk = current.replace(positions=run.positions)
         net, value = measure(pk)
         jammed = net.jammed and run.status == "converged"
         if jammed and lo_t <= value <= hi_t:
-            final = minimize(pk, tol)
+            final = minimize(pk, tol, stall_steps)
             steps += final.steps
             evals += final.force_evaluations
             pk_f = pk.replace(positions=final.positions)
@@ -320,7 +328,8 @@ def jam(n, target_gamma=None, target_pressure=None, rng=None, *, window=0.1, pot
         last = (phi, value, jammed)
         if jammed:
             jammed_points.append((phi, value))
-        if jammed and value > hi_t:
+        if net.jammed and value > hi_t:
+            # above the window (also when not converged: the search only needs the side)
             hi = (phi, value, pk)
             moves_hi += 1
             moves_lo = 0
@@ -340,10 +349,9 @@ def jam(n, target_gamma=None, target_pressure=None, rng=None, *, window=0.1, pot
                 f"jam: the bracket on phi shrank to round-off at phi = {phi:.16g} without a jammed packing with "
                 f"{what} in {lo_t:.3g} .. {hi_t:.3g} (last {what} = {value:.3g}, jammed = {jammed}); "
                 "widen the window")
-        # start from the jammed end of the bracket closest to phi_next
-        ends = [e for e in (hi, lo) if e is not None and e[2] is not None]
-        base = min(ends, key=lambda e: abs(e[0] - phi_next))[2] if ends else pk
-        current = _scaled(base, phi_next)
+        # go on from the last minimized state, jammed or not (the classic protocol): a packing that
+        # unjammed on decompression is compressed again from where it went, and finds its own phi_J
+        current = _scaled(pk, phi_next)
     what = "pressure" if use_p else "Gamma_N"
     raise ConvergenceError(
         f"jam: {what} = {target:g} ± {100 * window:g}% not reached in {max_iterations} minimizations "
