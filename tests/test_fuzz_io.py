@@ -367,6 +367,8 @@ def test_fuzz_gsd_content():
             a = chunks[name]
             if how == "drop":
                 del chunks[name]
+            elif how == "value" and not a.size:
+                continue
             elif how == "value":
                 flat = a.reshape(-1)
                 whole = min(int(abs(value)), 2**62) if math.isfinite(value) else 7

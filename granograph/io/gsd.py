@@ -244,7 +244,8 @@ def _from_log(log, n, box, pos32):
         return None
     d = _hoomd_positions(pos, gbox)[:, :2] - pos32[:, :2]
     d -= np.rint(d / gbox.lengths) * gbox.lengths
-    if np.max(np.abs(d), initial=0.0) > 1e-5 * max(gbox.lx, gbox.ly):
+    # float32 keeps about 7 digits of each coordinate (open boxes can hold grains far outside the frame)
+    if np.any(np.abs(d) > 1e-6 * (np.abs(pos32[:, :2]) + gbox.lengths)):
         return None
     return pos, radii, gbox, meta
 

@@ -243,11 +243,12 @@ def _tolerances(rows, packing):
     Full-precision files: 1e-6 relative. Files written with ``%g`` (LAMMPS's default, 6 digits):
     the rounding of the dump local values (relative) and of the per-atom coordinates (absolute).
     """
-    digits_file = significant_digits(t for row in rows[:200] for t in row) or 17
+    # %g strips trailing zeros, so a few short values can show fewer digits than the writer used: at least 6
+    digits_file = max(significant_digits(t for row in rows[:200] for t in row), 6)
     rel = max(1e-6, 4.0 * 10.0 ** (1 - digits_file))
-    digits_pos = (packing.metadata.get("source") or {}).get("significant_digits") or 17
-    scale = float(np.max(np.abs(packing.positions))) + max(packing.box.lx, packing.box.ly)
-    return rel, 4.0 * 10.0 ** (1 - min(int(digits_pos), 17)) * scale
+    digits_pos = max(int((packing.metadata.get("source") or {}).get("significant_digits") or 17), 6)
+    scale = float(np.max(np.abs(packing.positions)))
+    return rel, 10.0 ** (1 - min(digits_pos, 17)) * scale
 
 
 def _force_columns(f, fr, names, rows, col, b, r, tol):
