@@ -178,3 +178,23 @@ def test_gsd_layout_check_rejects_damaged_index(tmp_path):
     with pytest.raises(gg.FormatError, match="damaged GSD") as e:
         io.read(tmp_path / "b.gsd")
     assert e.value.path == str(tmp_path / "b.gsd")
+
+
+def test_a_contacts_file_given_as_the_grains_says_so(tmp_path):
+    (tmp_path / "c.csv").write_text("i,j,fx,fy\n1,2,0.1,0.0\n")
+    with pytest.raises(gg.FormatError, match="contacts table") as e:
+        io.read(tmp_path / "c.csv")
+    assert e.value.line == 1
+    (tmp_path / "a.txt").write_text("frame,id1,id2,tangential,normal\n1,1,2,0,1\n")
+    with pytest.raises(gg.FormatError, match="adjacency list"):
+        io.read(tmp_path / "a.txt")
+
+
+@pytest.mark.parametrize("bad", ["1", 1.5, True])
+def test_frame_options_must_be_integers(tmp_path, bad):
+    pk = gg.Packing([[0.5, 0.5]], [0.5], gg.Box(4.0, 4.0))
+    io.write(pk, tmp_path / "a.dump")
+    with pytest.raises(gg.ValidationError, match="frame"):
+        io.read(tmp_path / "a.dump", frame=bad)
+    with pytest.raises(gg.ValidationError, match="timestep"):
+        io.read_lammps_dump(tmp_path / "a.dump", timestep=bad)

@@ -15,7 +15,7 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 
 from ..box import Box
-from ._text import TextFile
+from ._text import TextFile, integer_option
 
 __all__ = ["DumpFrame", "scan_frames", "choose_frame", "frame_box"]
 
@@ -113,6 +113,7 @@ def scan_frames(f: TextFile, kind: str) -> list[DumpFrame]:
 def choose_frame(f: TextFile, frames: list[DumpFrame], frame: int | None = None,
                  timestep: int | None = None) -> DumpFrame:
     """Frame number ``frame`` (Python index, default -1: the last) or the one at ``timestep``."""
+    frame, timestep = integer_option(frame, "frame"), integer_option(timestep, "timestep")
     if timestep is not None:
         hits = [fr for fr in frames if fr.timestep == timestep]
         if not hits:
@@ -121,7 +122,7 @@ def choose_frame(f: TextFile, frames: list[DumpFrame], frame: int | None = None,
         if len(hits) > 1:
             raise f.error(f"two frames at timestep {timestep}", hits[1].start)
         return hits[0]
-    idx = -1 if frame is None else int(frame)
+    idx = -1 if frame is None else frame
     if not -len(frames) <= idx < len(frames):
         raise f.error(f"frame {idx} asked for, the file has {len(frames)} frame(s)", len(f))
     return frames[idx]

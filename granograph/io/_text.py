@@ -16,9 +16,10 @@ from typing import Iterable, Mapping, Sequence
 
 import numpy as np
 
-from ..errors import FormatError, PrecisionWarning
+from ..errors import FormatError, PrecisionWarning, ValidationError
 
-__all__ = ["TextFile", "read_bytes", "read_lines", "write_lines", "is_number", "significant_digits", "warn_precision", "FULL_PRECISION_DIGITS"]
+__all__ = ["TextFile", "read_bytes", "read_lines", "write_lines", "is_number", "significant_digits", "warn_precision",
+           "integer_option", "FULL_PRECISION_DIGITS"]
 
 #: Coordinates with fewer significant digits than this trigger a PrecisionWarning.
 FULL_PRECISION_DIGITS = 10
@@ -44,6 +45,21 @@ def read_bytes(path, limit: int = -1) -> bytes:
         raise FormatError("is a directory, not a file", path) from None
     except OSError as exc:
         raise FormatError(f"cannot read: {exc.strerror or exc}", path) from None
+
+
+def integer_option(value, name: str) -> int | None:
+    """A reader option that must be an integer (``frame``, ``timestep``), or None.
+
+    Raises
+    ------
+    ValidationError
+        For anything that is not an integer (``True`` and ``2.5`` included).
+    """
+    if value is None:
+        return None
+    if isinstance(value, (bool, np.bool_)) or not isinstance(value, (int, np.integer)):
+        raise ValidationError(f"{name} must be an integer, got {value!r}")
+    return int(value)
 
 
 def is_number(token: str) -> bool:

@@ -134,6 +134,9 @@ def read_csv(path, contacts=None, box=None, potential: str | None = None):
     f = TextFile(path)
     d, header_line = _directives(f)
     names, rows, first = _rows(f, header_line, "grain")
+    if {"i", "j", "fx", "fy"} <= {n.lower() for n in names} and "x" not in {n.lower() for n in names}:
+        raise f.error("this is a contacts table (i, j, fx, fy): read the grains table and give this file as its "
+                      "contacts (contacts=, --contacts)", header_line)
     col = f.pick_columns(names, _GRAIN_ROLES, header_line, required=("x", "y"))
     if "radius" not in col and "diameter" not in col:
         raise f.error(f"no radius (or diameter) column in the header {names}", header_line)

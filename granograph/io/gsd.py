@@ -29,7 +29,7 @@ from ..box import Box
 from ..errors import FormatError, PrecisionWarning, ValidationError
 from ..packing import Packing
 from ..potentials import potential_code
-from ._text import read_bytes
+from ._text import integer_option, read_bytes
 
 __all__ = ["read_gsd", "write_gsd", "check_layout", "GSD_MAGIC"]
 
@@ -150,7 +150,8 @@ def read_gsd(path, frame: int | None = None, potential: str | None = None) -> Pa
         potential_code(potential)
     fl_mod = _gsd_fl(path)
     check_layout(path)
-    idx = -1 if frame is None else int(frame)
+    frame = integer_option(frame, "frame")
+    idx = -1 if frame is None else frame
     try:
         with fl_mod.open(path, mode="r") as fl:
             nfr = int(fl.nframes)

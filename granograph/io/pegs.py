@@ -45,7 +45,7 @@ from ..contacts import ContactNetwork
 from ..errors import ValidationError
 from ..packing import Packing
 from ._ids import ids_metadata, indices_of
-from ._text import TextFile, is_number
+from ._text import TextFile, integer_option, is_number
 
 __all__ = ["read_pegs", "WALL"]
 
@@ -60,8 +60,11 @@ _P_LAYOUT = {4: ["x", "y", "r", "edge"], 6: ["frame", "id", "x", "y", "r", "edge
 _A_LAYOUT = {5: ["frame", "id1", "id2", "ft", "fn"], 6: ["frame", "id1", "id2", "ft", "fn", "beta"]}
 
 
-def _table(f: TextFile, roles, layouts, required, what):
-    """(column roles, token rows, first row line) of a headerless or headed table."""
+def _table(f: TextFile, roles, layouts, required, what, other_roles=None):
+    """(column roles, token rows, first row line) of a headerless or headed table.
+
+    ``other_roles``: the columns of the other table, to say so when it was given instead.
+    """
     body = [k for k in range(1, len(f) + 1) if f.lines[k - 1].strip()]
     if not body:
         raise f.error(f"empty {what} table", 1)
@@ -84,6 +87,9 @@ def _table(f: TextFile, roles, layouts, required, what):
     if rows_at[-1] - rows_at[0] + 1 != len(rows_at):
         gap = next(k for a, k in zip(rows_at, rows_at[1:]) if k != a + 1)
         raise f.error(f"blank line inside the {what} table", gap - 1)
+    if other_roles is not None and first > k0 and {"id1", "id2"} <= {n.lower() for n in names}:
+        raise f.error("this is an adjacency list (id1, id2): read the particle table and give this file as its "
+                      "contacts (contacts=, --contacts)", k0)
     col = f.pick_columns(names, roles, max(first - 1, 1), required=required)
     rows = f.split_rows(rows_at[0], len(rows_at), len(names), what, sep)
     return col, names, rows, rows_at[0]
@@ -121,8 +127,9 @@ def read_pegs(path, contacts=None, scale: float = 1.0, frame: int | None = None,
         raise ValidationError(f"scale must be a finite number > 0, got {scale!r}")
     if not (isinstance(rtol, (int, float)) and rtol >= 0):
         raise ValidationError(f"rtol must be >= 0, got {rtol!r}")
+    frame = integer_option(frame, "frame")
     f = TextFile(path)
-    col, names, rows, first = _table(f, _P_ROLES, _P_LAYOUT, ("x", "y", "r"), "particle")
+    col, names, rows, first = _table(f, _P_ROLES, _P_LAYOUT, ("x", "y", "r"), "particle", _A_ROLES)
     roles = [r for r in ("x", "y", "r", "edge", "id", "frame") if r in col]
     a = dict(zip(roles, f.table(rows, first, [col[r] for r in roles], roles,
                                 [r in ("edge", "id", "frame") for r in roles])))
