@@ -73,7 +73,9 @@ def test_lammps_data_atomic_round_trip(tmp_path):
     io.write(pk, tmp_path / "a.data", atom_style="atomic")
     text = (tmp_path / "a.data").read_text()
     assert "Atoms # atomic" in text and "Masses" in text
-    _same_grains(io.read(tmp_path / "a.data"), pk)
+    with warnings.catch_warnings():
+        warnings.simplefilter("error", gg.PrecisionWarning)  # granograph wrote it: exact, no warning
+        _same_grains(io.read(tmp_path / "a.data"), pk)
     with pytest.raises(gg.ValidationError, match="several radii"):
         io.write(pk.replace(radii=[0.3, 0.4], species=[0, 0]), tmp_path / "b.data", atom_style="atomic")
 

@@ -153,7 +153,8 @@ def read_lammps_data(path, atom_style: str | None = None, type_radius=None, peri
     if bad.size:
         raise f.error(f"diameter must be > 0, got {2 * radii[bad[0]]!r}", first + int(bad[0]))
     digits = significant_digits(t for r in rows[:2000] for t in (r[xcol], r[xcol + 1]))
-    warn_precision(digits, f.path)
+    if "written by granograph" not in (f.lines[0] if len(f) else ""):  # granograph writes repr: exact
+        warn_precision(digits, f.path)
     order = np.argsort(ids, kind="stable")
     if periodic is None:
         periodic = _TITLE_OPEN.search(f.lines[0] if len(f) else "") is None
