@@ -86,10 +86,10 @@ def mutate(data: bytes, muts) -> bytes:
 
 
 class Scratch:
-    """One temporary folder per test (hypothesis examples overwrite the same files)."""
+    """A folder for one test's files (hypothesis examples overwrite the same files)."""
 
-    def __init__(self):
-        self.dir = tempfile.mkdtemp(prefix="gg-fuzz-")
+    def __init__(self, folder):
+        self.dir = str(folder)
 
     def write(self, name, data: bytes) -> str:
         p = os.path.join(self.dir, name)
@@ -201,10 +201,11 @@ LOCALS = [_local_text(NET), _local_text(NET, named=True)]
 
 
 def _data_text(style):
-    s = Scratch()
-    p = s.write("seed.data", b"")
-    io.write_lammps_data(PK.replace(radii=np.where(PK.species == 1, 0.5, 0.45)), p, atom_style=style)
-    return open(p, "rb").read().decode()
+    with tempfile.TemporaryDirectory() as folder:
+        p = os.path.join(folder, "seed.data")
+        io.write_lammps_data(PK.replace(radii=np.where(PK.species == 1, 0.5, 0.45)), p, atom_style=style)
+        with open(p) as fh:
+            return fh.read()
 
 
 DATAS = [_data_text("sphere"), _data_text("atomic"),
@@ -230,8 +231,8 @@ PEGS_ADJ = ["1,1,2,0,0.5\n1,2,1,0,0.5\n1,2,3,0,0.5\n1,3,2,0,0.5\n1,1,-1,0,0.5\n1
 
 # ---- the fuzz tests -----------------------------------------------------------------------------------
 
-def _fuzz_text(seeds, name, read_with):
-    s = Scratch()
+def _fuzz_text(folder, seeds, name, read_with):
+    s = Scratch(folder)
 
     @FUZZ
     @given(st.sampled_from(range(len(seeds))), mutations)
@@ -242,37 +243,37 @@ def _fuzz_text(seeds, name, read_with):
     run()
 
 
-def test_fuzz_lammps_dump():
-    _fuzz_text(DUMPS, "a.dump", lambda p: io.read_lammps_dump(p, type_radius="1:0.45,2:0.5"))
+def test_fuzz_lammps_dump(tmp_path):
+    _fuzz_text(tmp_path, DUMPS, "a.dump", lambda p: io.read_lammps_dump(p, type_radius="1:0.45,2:0.5"))
 
 
-def test_fuzz_lammps_dump_by_detection():
-    _fuzz_text(DUMPS, "a.dump", io.read)
+def test_fuzz_lammps_dump_by_detection(tmp_path):
+    _fuzz_text(tmp_path, DUMPS, "a.dump", io.read)
 
 
-def test_fuzz_lammps_local():
-    pk_path = Scratch().write("atoms.dump", DUMPS[0].encode())
+def test_fuzz_lammps_local(tmp_path):
+    pk_path = Scratch(tmp_path).write("atoms.dump", DUMPS[0].encode())
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", gg.PrecisionWarning)
         pk = io.read_lammps_dump(pk_path, potential="linear-spring")
     # the seeds themselves are valid and give the network of the packing
     for text in LOCALS:
-        p = Scratch().write("c.dump", text.encode())
+        p = Scratch(tmp_path).write("c.dump", text.encode())
         got = io.read_lammps_local(p, pk)
         np.testing.assert_allclose(got.forces, NET.forces, rtol=1e-15, atol=1e-17)
-    _fuzz_text(LOCALS, "c.dump", lambda p: io.read_lammps_local(p, pk))
+    _fuzz_text(tmp_path, LOCALS, "c.dump", lambda p: io.read_lammps_local(p, pk))
 
 
-def test_fuzz_lammps_data():
-    _fuzz_text(DATAS, "a.data", lambda p: io.read_lammps_data(p))
+def test_fuzz_lammps_data(tmp_path):
+    _fuzz_text(tmp_path, DATAS, "a.data", lambda p: io.read_lammps_data(p))
 
 
-def test_fuzz_csv_grains():
-    _fuzz_text(GRAINS_CSV, "a.csv", lambda p: io.read_csv(p))
+def test_fuzz_csv_grains(tmp_path):
+    _fuzz_text(tmp_path, GRAINS_CSV, "a.csv", lambda p: io.read_csv(p))
 
 
-def test_fuzz_csv_contacts():
-    s = Scratch()
+def test_fuzz_csv_contacts(tmp_path):
+    s = Scratch(tmp_path)
     grains = s.write("g.csv", GRAINS_CSV[0].encode())
 
     @FUZZ
@@ -284,12 +285,12 @@ def test_fuzz_csv_contacts():
     run()
 
 
-def test_fuzz_pegs_particles():
-    _fuzz_text(PEGS_PARTICLES, "centers.txt", lambda p: io.read_pegs(p, scale=0.01))
+def test_fuzz_pegs_particles(tmp_path):
+    _fuzz_text(tmp_path, PEGS_PARTICLES, "centers.txt", lambda p: io.read_pegs(p, scale=0.01))
 
 
-def test_fuzz_pegs_adjacency():
-    s = Scratch()
+def test_fuzz_pegs_adjacency(tmp_path):
+    s = Scratch(tmp_path)
     parts = [s.write(f"centers{k}.txt", t.encode()) for k, t in enumerate(PEGS_PARTICLES)]
     for k in range(2):  # the seeds are valid, balanced networks
         net = io.read_pegs(parts[k], contacts=s.write("adj.txt", PEGS_ADJ[k].encode()))
@@ -304,25 +305,25 @@ def test_fuzz_pegs_adjacency():
     run()
 
 
-def test_fuzz_detect_and_read_any_text():
+def test_fuzz_detect_and_read_any_text(tmp_path):
     """Format detection on mutated files of every text format: a FormatError or a valid value."""
     seeds = DUMPS + DATAS + GRAINS_CSV + PEGS_PARTICLES
-    _fuzz_text(seeds, "any.txt", io.read)
+    _fuzz_text(tmp_path, seeds, "any.txt", io.read)
 
 
 
 
-def _gsd_seed():
+def _gsd_seed(folder):
     pytest.importorskip("gsd")
-    s = Scratch()
+    s = Scratch(folder)
     p = s.write("seed.gsd", b"")
     io.write_gsd(PK, p)
     return s, open(p, "rb").read()
 
 
-def test_fuzz_gsd_bytes():
+def test_fuzz_gsd_bytes(tmp_path):
     """Byte-level damage (truncation, flipped bytes): the layout check keeps gsd from huge allocations."""
-    s, raw = _gsd_seed()
+    s, raw = _gsd_seed(tmp_path)
     byte_mut = st.lists(st.tuples(st.sampled_from(["truncate", "flip_byte"]), st.integers(0, 2**31),
                                   st.integers(0, 2**31), st.just("")), min_size=1, max_size=6)
 
@@ -335,12 +336,12 @@ def test_fuzz_gsd_bytes():
     run()
 
 
-def test_fuzz_gsd_content():
+def test_fuzz_gsd_content(tmp_path):
     """Well-formed GSD files with bad content: wrong N, wrong shapes, NaN, tilted or bad boxes, bad logs."""
     pytest.importorskip("gsd")
     import gsd.fl
 
-    s = Scratch()
+    s = Scratch(tmp_path)
     n = PK.n
     good = {
         "particles/N": np.array([n], np.uint32),
