@@ -185,15 +185,12 @@ def height_field(voids: VoidGraph, origin: int = 0, *, tol: float = CLOSURE_TOLE
                                         v.half_forces, origin)
     if not reached.all():
         raise ValidationError("the void graph is disconnected; build it with void_graph()")
-    wrap, resid = loose_edges(v.void_of, v.corner_images, v.half_shifts, v.half_forces, img, hp, tree)
+    wrap, resid, worst = loose_edges(v.void_of, v.corner_images, v.half_shifts, v.half_forces, img, hp, tree)
     jumps = np.zeros((2, 2))
-    box = v.network.packing.box
-    if box.periodic:
-        rows = np.any(wrap != 0, axis=1)
-        if np.any(rows):
-            jumps, *_ = np.linalg.lstsq(wrap[rows].astype(np.float64), resid[rows], rcond=None)
-    left = resid - wrap[:, :1] * jumps[0] - wrap[:, 1:] * jumps[1]
-    worst = float(np.sqrt(np.max(np.einsum("ij,ij->i", left, left)))) if left.size else 0.0
+    if wrap.shape[0]:  # only on the torus
+        jumps, *_ = np.linalg.lstsq(wrap.astype(np.float64), resid, rcond=None)
+        left = resid - wrap @ jumps
+        worst = max(worst, float(np.sqrt(np.max(np.einsum("ij,ij->i", left, left)))))
     net = v.network
     mf = net.mean_force
     closure = worst / mf if mf > 0 else (0.0 if worst == 0.0 else float("inf"))

@@ -207,9 +207,12 @@ def _half_edges(net: ContactNetwork):
         e, s, f, cp = net.edges, net.shifts, net.forces, net.contact_points
     else:
         e, s, f, cp = net.edges[act], net.shifts[act], net.forces[act], net.contact_points[act]
-    hv, hp, hs, hf, angle = half_edges(e, s, f, cp, pk.positions, pk.box.lx, pk.box.ly,
-                                       net.external_grains[ext], np.ascontiguousarray(net.external_points[ext]),
-                                       np.ascontiguousarray(net.external_forces[ext]), pk.n)
+    nh = 2 * (act.size + ext.size)
+    hv, hs = np.empty(nh, np.int64), np.empty((nh, 2), np.int64)
+    hp, hf, angle = np.empty((nh, 2)), np.empty((nh, 2)), np.empty(nh)
+    half_edges(e, s, f, cp, pk.positions, pk.box.lx, pk.box.ly, net.external_grains[ext],
+               np.ascontiguousarray(net.external_points[ext]), np.ascontiguousarray(net.external_forces[ext]), pk.n,
+               hv, hp, hs, hf, angle)
     return act, ext, hv, hp, hs, hf, angle
 
 
@@ -313,8 +316,10 @@ def void_graph(net: ContactNetwork) -> VoidGraph:
     _check_connected(net, hv, n_vert)
     # pass 1: every load goes to its own leaf vertex, so the walk of the outer face
     # visits the loads in boundary order
-    hv1 = hv.copy()
-    hv1[2 * m + 1::2] = n + np.arange(k)
+    hv1 = hv
+    if k:
+        hv1 = hv.copy()
+        hv1[2 * m + 1::2] = n + np.arange(k)
     ptr, rot, nxt, status, badv = rotation_system(n + k, hv1, angle)
     if status == DUPLICATE_ANGLE:
         raise TopologyError(f"two contacts of grain {badv} point in the same direction", [badv])

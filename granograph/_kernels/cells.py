@@ -38,25 +38,31 @@ def bin_particles(pos, lx, ly, nx, ny):
 
 
 @njit(cache=True)
-def _emit(out_i, out_j, out_sx, out_sy, m, i, j, sx, sy):
-    """Write pair m as (min, max) with the shift of the larger index relative to the smaller."""
-    if i < j:
-        out_i[m], out_j[m], out_sx[m], out_sy[m] = i, j, sx, sy
-    else:
-        out_i[m], out_j[m], out_sx[m], out_sy[m] = j, i, -sx, -sy
+def _emit(count, edges, shifts, fill, i, j, sx, sy):
+    """Count pair (i, j, shift) at its smaller grain, or write it into that grain's next slot."""
+    if j < i:
+        i, j, sx, sy = j, i, -sx, -sy
+    if fill:
+        q = count[i]
+        edges[q, 0] = i
+        edges[q, 1] = j
+        shifts[q, 0] = sx
+        shifts[q, 1] = sy
+    count[i] += 1
 
 
 @njit(cache=True)
-def _visit_pairs(ps, rs, lx, ly, periodic, extra, nx, ny, cell_start, order, out_i, out_j, out_sx, out_sy, fill):
-    """Count (fill=False) or write (fill=True) pairs with r < R_i + R_j + extra.
+def _visit_pairs(ps, rs, lx, ly, periodic, extra, nx, ny, cell_start, order, count, edges, shifts, fill):
+    """Count (fill=False) or write (fill=True) the pairs with r < R_i + R_j + extra.
 
     ``ps``, ``rs``: positions and radii in cell order (row a is grain
-    ``order[a]``), so the stencil reads contiguous memory. Uses the half
-    stencil when the grid has >= 3 cells in each periodic direction;
-    otherwise every pair is tested against the minimum image.
+    ``order[a]``), so the stencil reads contiguous memory. Counting adds one
+    to ``count[i]`` per pair at its smaller grain i; filling writes the pair to
+    row ``count[i]`` (start offsets) and advances it. Uses the half stencil
+    when the grid has >= 3 cells in each periodic direction; otherwise every
+    pair is tested against the minimum image.
     """
     n = ps.shape[0]
-    m = 0
     use_cells = (nx >= 3 and ny >= 3) or (not periodic)
     if use_cells:
         for cy in range(ny):
@@ -104,9 +110,7 @@ def _visit_pairs(ps, rs, lx, ly, periodic, extra, nx, ny, cell_start, order, out
                             ry = ps[b, 1] + sy * ly - ya
                             cut = ra + rs[b] + extra
                             if rx * rx + ry * ry < cut * cut:
-                                if fill:
-                                    _emit(out_i, out_j, out_sx, out_sy, m, order[a], order[b], sx, sy)
-                                m += 1
+                                _emit(count, edges, shifts, fill, order[a], order[b], sx, sy)
     else:
         for a in range(n):
             for b in range(a + 1, n):
@@ -118,20 +122,12 @@ def _visit_pairs(ps, rs, lx, ly, periodic, extra, nx, ny, cell_start, order, out
                 ry += sy * ly
                 cut = rs[a] + rs[b] + extra
                 if rx * rx + ry * ry < cut * cut:
-                    if fill:
-                        _emit(out_i, out_j, out_sx, out_sy, m, order[a], order[b], sx, sy)
-                    m += 1
-    return m
+                    _emit(count, edges, shifts, fill, order[a], order[b], sx, sy)
 
 
 @njit(cache=True)
-def cell_pairs(pos, radii, lx, ly, periodic, extra):
-    """All pairs (i < j) with |x_j + s L - x_i| < R_i + R_j + extra, by cell lists.
-
-    ``pos`` must be wrapped into [0, lx) x [0, ly) for periodic boxes (for
-    open boxes: shifted so that the minimum is >= 0; lx, ly then bound it).
-    Returns ``(edges (M, 2), shifts (M, 2))`` int64, sorted by (i, j), then shift.
-    """
+def _cell_order(pos, radii, lx, ly, extra):
+    """Cell grid, cell start offsets, the grains in cell order and their positions and radii in that order."""
     cutoff = 2.0 * np.max(radii) + extra
     nx, ny = _cell_grid(lx, ly, cutoff)
     cell_start, order = bin_particles(pos, lx, ly, nx, ny)
@@ -143,42 +139,26 @@ def cell_pairs(pos, radii, lx, ly, periodic, extra):
         ps[a, 0] = pos[g, 0]
         ps[a, 1] = pos[g, 1]
         rs[a] = radii[g]
-    dummy = np.empty(0, np.int64)
-    m = _visit_pairs(ps, rs, lx, ly, periodic, extra, nx, ny, cell_start, order,
-                     dummy, dummy, dummy, dummy, False)
-    out_i = np.empty(m, np.int64)
-    out_j = np.empty(m, np.int64)
-    out_sx = np.empty(m, np.int64)
-    out_sy = np.empty(m, np.int64)
-    _visit_pairs(ps, rs, lx, ly, periodic, extra, nx, ny, cell_start, order,
-                 out_i, out_j, out_sx, out_sy, True)
-    return sort_pairs(n, out_i, out_j, out_sx, out_sy)
+    return nx, ny, cell_start, order, ps, rs
 
 
 @njit(cache=True)
-def pairs_within(pos, radii, lx, ly, periodic, extra):
-    """:func:`cell_pairs` as four (M,) int64 arrays ``(i, j, sx, sy)``."""
-    edges, shifts = cell_pairs(pos, radii, lx, ly, periodic, extra)
-    return edges[:, 0].copy(), edges[:, 1].copy(), shifts[:, 0].copy(), shifts[:, 1].copy()
+def _count_pairs(pos, radii, lx, ly, periodic, extra, start):
+    """First pass: pairs per smaller grain into ``start[1:]`` (zeroed), then start offsets."""
+    nx, ny, cell_start, order, ps, rs = _cell_order(pos, radii, lx, ly, extra)
+    dummy = np.empty((0, 2), np.int64)
+    _visit_pairs(ps, rs, lx, ly, periodic, extra, nx, ny, cell_start, order, start[1:], dummy, dummy, False)
+    for g in range(pos.shape[0]):
+        start[g + 1] += start[g]
+    return nx, ny, cell_start, order, ps, rs
 
 
 @njit(cache=True)
-def sort_pairs(n, ci, cj, sx, sy):
-    """Pairs as ``(edges (M, 2), shifts (M, 2))`` sorted by (i, j), then shift.
-
-    A counting sort by i, then an insertion sort of each grain's few pairs.
-    """
-    m = ci.shape[0]
-    start, order = group_by(n, ci)
-    edges = np.empty((m, 2), np.int64)
-    shifts = np.empty((m, 2), np.int64)
-    for q in range(m):
-        c = order[q]
-        edges[q, 0] = ci[c]
-        edges[q, 1] = cj[c]
-        shifts[q, 0] = sx[c]
-        shifts[q, 1] = sy[c]
-    for g in range(n):
+def _fill_pairs(lx, ly, periodic, extra, nx, ny, cell_start, order, ps, rs, start, edges, shifts):
+    """Second pass: write the pairs grouped by smaller grain, then sort each group by (j, shift)."""
+    fill = start[:-1].copy()
+    _visit_pairs(ps, rs, lx, ly, periodic, extra, nx, ny, cell_start, order, fill, edges, shifts, True)
+    for g in range(start.shape[0] - 1):
         for k in range(start[g] + 1, start[g + 1]):
             j = edges[k, 1]
             x = shifts[k, 0]
@@ -193,10 +173,37 @@ def sort_pairs(n, ci, cj, sx, sy):
             edges[q + 1, 1] = j
             shifts[q + 1, 0] = x
             shifts[q + 1, 1] = y
+
+
+def cell_pairs(pos, radii, lx, ly, periodic, extra):
+    """All pairs (i < j) with |x_j + s L - x_i| < R_i + R_j + extra, by cell lists.
+
+    ``pos`` must be wrapped into [0, lx) x [0, ly) for periodic boxes (for
+    open boxes: shifted so that the minimum is >= 0; lx, ly then bound it).
+    Returns ``(edges (M, 2), shifts (M, 2))`` int64, sorted by (i, j), then
+    shift; the outputs are allocated by numpy (huge pages for large arrays).
+    """
+    start = np.zeros(pos.shape[0] + 1, np.int64)
+    grid = _count_pairs(pos, radii, lx, ly, periodic, extra, start)
+    m = int(start[-1])
+    edges = np.empty((m, 2), np.int64)
+    shifts = np.empty((m, 2), np.int64)
+    _fill_pairs(lx, ly, periodic, extra, *grid, start, edges, shifts)
     return edges, shifts
 
 
 @njit(cache=True)
+def pairs_within(pos, radii, lx, ly, periodic, extra):
+    """:func:`cell_pairs` callable from kernels: four (M,) int64 arrays ``(i, j, sx, sy)``."""
+    start = np.zeros(pos.shape[0] + 1, np.int64)
+    nx, ny, cell_start, order, ps, rs = _count_pairs(pos, radii, lx, ly, periodic, extra, start)
+    m = start[-1]
+    edges = np.empty((m, 2), np.int64)
+    shifts = np.empty((m, 2), np.int64)
+    _fill_pairs(lx, ly, periodic, extra, nx, ny, cell_start, order, ps, rs, start, edges, shifts)
+    return edges[:, 0].copy(), edges[:, 1].copy(), shifts[:, 0].copy(), shifts[:, 1].copy()
+
+
 def pair_geometry(pos, radii, edges, shifts, lx, ly):
     """Branch geometry of contacts: ``b_ij = x_j + shift L - x_i``.
 
@@ -204,13 +211,18 @@ def pair_geometry(pos, radii, edges, shifts, lx, ly):
     distance, unit normal ``b / r``, overlap ``R_i + R_j - r``, contact point
     ``x_i + (R_i - delta / 2) n`` (the middle of the overlap lens, in i's
     frame); ``bad`` is the first contact with ``r = 0`` (-1 if none; its
-    normal is left zero).
+    normal is zero). Outputs allocated by numpy (huge pages for large arrays).
     """
     m = edges.shape[0]
-    r = np.empty(m, np.float64)
-    normal = np.zeros((m, 2), np.float64)
-    delta = np.empty(m, np.float64)
-    point = np.empty((m, 2), np.float64)
+    r, delta = np.empty(m), np.empty(m)
+    normal, point = np.empty((m, 2)), np.empty((m, 2))
+    bad = _pair_geometry_into(pos, radii, edges, shifts, lx, ly, r, normal, delta, point)
+    return r, normal, delta, point, bad
+
+
+@njit(cache=True)
+def _pair_geometry_into(pos, radii, edges, shifts, lx, ly, r, normal, delta, point):
+    m = edges.shape[0]
     bad = -1
     for c in range(m):
         i = edges[c, 0]
@@ -223,6 +235,8 @@ def pair_geometry(pos, radii, edges, shifts, lx, ly):
         if d == 0.0:
             if bad < 0:
                 bad = c
+            normal[c, 0] = 0.0
+            normal[c, 1] = 0.0
             point[c, 0] = pos[i, 0]
             point[c, 1] = pos[i, 1]
             continue
@@ -233,7 +247,7 @@ def pair_geometry(pos, radii, edges, shifts, lx, ly):
         a = radii[i] - 0.5 * delta[c]
         point[c, 0] = pos[i, 0] + a * nx
         point[c, 1] = pos[i, 1] + a * ny
-    return r, normal, delta, point, bad
+    return bad
 
 
 @njit(cache=True)

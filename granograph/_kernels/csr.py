@@ -35,13 +35,19 @@ def group_by(n_groups, key):
     ``order[start[g]:start[g + 1]]``, in their original order.
     """
     start = np.zeros(n_groups + 1, np.int64)
+    order = np.empty(key.shape[0], np.int64)
+    group_by_into(n_groups, key, start, order)
+    return start, order
+
+
+@njit(cache=True)
+def group_by_into(n_groups, key, start, order):
+    """:func:`group_by` into given arrays (``start`` zeroed, ``order`` of R rows)."""
     for r in range(key.shape[0]):
         start[key[r] + 1] += 1
     for g in range(n_groups):
         start[g + 1] += start[g]
     fill = start[:n_groups].copy()
-    order = np.empty(key.shape[0], np.int64)
     for r in range(key.shape[0]):
         order[fill[key[r]]] = r
         fill[key[r]] += 1
-    return start, order

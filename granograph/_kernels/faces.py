@@ -10,7 +10,7 @@ on the right of the walk).
 import numpy as np
 from numba import njit
 
-from .csr import group_by
+from .csr import group_by_into
 
 #: status codes
 OK = 0
@@ -18,9 +18,8 @@ DUPLICATE_ANGLE = 1
 OPEN_FACE = 2
 
 
-@njit(cache=True)
 def rotation_system(n_vert, half_vertex, angle):
-    """Sort each vertex's half-edges by angle, counterclockwise.
+    """Sort each vertex's half-edges by angle, counterclockwise (outputs allocated by numpy).
 
     Returns ``(ptr, rot, nxt, status, bad)``: half-edges of vertex v in
     counterclockwise order are ``rot[ptr[v]:ptr[v+1]]``; ``nxt[h]`` is the next
@@ -28,7 +27,17 @@ def rotation_system(n_vert, half_vertex, angle):
     two half-edges of one vertex point the same way (``bad`` = that vertex).
     """
     nh = half_vertex.shape[0]
-    ptr, rot = group_by(n_vert, half_vertex)
+    ptr = np.zeros(n_vert + 1, np.int64)
+    rot = np.empty(nh, np.int64)
+    nxt = np.empty(nh, np.int64)
+    status, bad = _rotation_system_into(n_vert, half_vertex, angle, ptr, rot, nxt)
+    return ptr, rot, nxt, status, bad
+
+
+@njit(cache=True)
+def _rotation_system_into(n_vert, half_vertex, angle, ptr, rot, nxt):
+    """The work of :func:`rotation_system` (``ptr`` zeroed); returns ``(status, bad)``."""
+    group_by_into(n_vert, half_vertex, ptr, rot)
     status = OK
     bad = -1
     for v in range(n_vert):
@@ -47,18 +56,16 @@ def rotation_system(n_vert, half_vertex, angle):
             if angle[rot[k]] == angle[rot[k - 1]] and status == OK:
                 status = DUPLICATE_ANGLE
                 bad = v
-    nxt = np.empty(nh, np.int64)
     for v in range(n_vert):
         a = ptr[v]
         b = ptr[v + 1]
         for k in range(a, b):
             nxt[rot[k]] = rot[k + 1] if k + 1 < b else rot[a]
-    return ptr, rot, nxt, status, bad
+    return status, bad
 
 
-@njit(cache=True)
 def trace_faces(nxt, half_shift, half_point, lx, ly):
-    """Faces of the rotation system ``nxt``, with images and centres.
+    """Faces of the rotation system ``nxt``, with images and centres (outputs allocated by numpy).
 
     Parameters
     ----------
@@ -90,9 +97,20 @@ def trace_faces(nxt, half_shift, half_point, lx, ly):
     face_of = np.full(nh, -1, np.int64)
     corners = np.empty(nh, np.int64)
     ptr = np.empty(nh + 1, np.int64)
-    ptr[0] = 0
     image = np.empty((nh, 2), np.int64)
-    csum = np.empty((nh, 2), np.float64)
+    centre = np.empty((nh, 2), np.float64)
+    nf, status, bad = _trace_faces_into(nxt, half_shift, half_point, lx, ly, face_of, corners, ptr, image, centre)
+    return face_of, ptr[: nf + 1], corners, image, centre[:nf], status, bad
+
+
+@njit(cache=True)
+def _trace_faces_into(nxt, half_shift, half_point, lx, ly, face_of, corners, ptr, image, csum):
+    """The work of :func:`trace_faces`: fills ``face_of`` (preset to -1), ``corners``,
+    ``ptr`` (F + 1 used), ``image`` and ``csum`` (the centres, F used); returns
+    ``(F, status, bad)``.
+    """
+    nh = nxt.shape[0]
+    ptr[0] = 0
     nf = 0
     pos = 0
     status = OK
@@ -128,7 +146,7 @@ def trace_faces(nxt, half_shift, half_point, lx, ly):
         csum[nf, 1] = sy / cnt
         nf += 1
         ptr[nf] = pos
-    return face_of, ptr[: nf + 1], corners, image, csum[:nf], status, bad
+    return nf, status, bad
 
 
 @njit(cache=True)
@@ -197,14 +215,17 @@ def pseudo_angle(dx, dy):
 
 
 @njit(cache=True)
-def half_edges(edges, shifts, forces, points, pos, lx, ly, ext_grain, ext_point, ext_force, n):
-    """Half-edge arrays of the embedded contacts and external loads.
+def half_edges(edges, shifts, forces, points, pos, lx, ly, ext_grain, ext_point, ext_force, n,
+               grain, point, shift, force, angle):
+    """Fill the half-edge arrays of the embedded contacts and external loads.
 
     Contact c (grain i = ``edges[c, 0]`` to j) gives half-edges ``2c`` at i and
     ``2c + 1`` at j; external load k gives ``2(M + k)`` at its grain and
-    ``2(M + k) + 1`` at the outside (vertex ``n``).
+    ``2(M + k) + 1`` at the outside (vertex ``n``). The outputs (H = 2 (M + K)
+    rows) are allocated by the caller (numpy asks the system for huge pages
+    for large arrays, numba's runtime does not: fewer page faults).
 
-    Returns
+    Outputs
     -------
     grain : (H,) int64
     point : (H, 2) float64
@@ -219,12 +240,6 @@ def half_edges(edges, shifts, forces, points, pos, lx, ly, ext_grain, ext_point,
     """
     m = edges.shape[0]
     k = ext_grain.shape[0]
-    nh = 2 * (m + k)
-    grain = np.empty(nh, np.int64)
-    point = np.empty((nh, 2), np.float64)
-    shift = np.zeros((nh, 2), np.int64)
-    force = np.empty((nh, 2), np.float64)
-    angle = np.empty(nh, np.float64)
     for c in range(m):
         i = edges[c, 0]
         j = edges[c, 1]
@@ -257,16 +272,16 @@ def half_edges(edges, shifts, forces, points, pos, lx, ly, ext_grain, ext_point,
         grain[a] = g
         grain[a + 1] = n
         for d in range(2):
+            shift[a, d] = 0
+            shift[a + 1, d] = 0
             point[a, d] = ext_point[q, d]
             point[a + 1, d] = ext_point[q, d]
             force[a, d] = -ext_force[q, d]
             force[a + 1, d] = ext_force[q, d]
         angle[a] = pseudo_angle(ext_point[q, 0] - pos[g, 0], ext_point[q, 1] - pos[g, 1])
         angle[a + 1] = 0.0
-    return grain, point, shift, force, angle
 
 
-@njit(cache=True)
 def cell_polygons(n, rot_ptr, rotation, half_point, void_of, corner_image, centre, lx, ly):
     """Grain cells: contact points and void centres in turn, counterclockwise.
 
@@ -276,11 +291,16 @@ def cell_polygons(n, rot_ptr, rotation, half_point, void_of, corner_image, centr
 
     Returns ``(xy (2 H_g, 2) float64, area (n,) float64)``, areas signed
     (counterclockwise positive), coordinates taken relative to the grain's
-    first contact point for precision.
+    first contact point for precision. Outputs allocated by numpy.
     """
-    total = rot_ptr[n]
-    xy = np.empty((2 * total, 2), np.float64)
-    area = np.zeros(n, np.float64)
+    xy = np.empty((2 * int(rot_ptr[n]), 2))
+    area = np.zeros(n)
+    _cell_polygons_into(n, rot_ptr, rotation, half_point, void_of, corner_image, centre, lx, ly, xy, area)
+    return xy, area
+
+
+@njit(cache=True)
+def _cell_polygons_into(n, rot_ptr, rotation, half_point, void_of, corner_image, centre, lx, ly, xy, area):
     for g in range(n):
         a = rot_ptr[g]
         b = rot_ptr[g + 1]
@@ -300,7 +320,6 @@ def cell_polygons(n, rot_ptr, rotation, half_point, void_of, corner_image, centr
             p = q + 1 if q + 1 < 2 * b else 2 * a
             acc += (xy[q, 0] - x0) * (xy[p, 1] - y0) - (xy[p, 0] - x0) * (xy[q, 1] - y0)
         area[g] = 0.5 * acc
-    return xy, area
 
 
 @njit(cache=True)

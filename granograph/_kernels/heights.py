@@ -3,7 +3,6 @@ import numpy as np
 from numba import njit
 
 
-@njit(cache=True)
 def height_bfs(void_ptr, void_corners, void_of, corner_image, half_shift, half_force, origin):
     """Heights of the voids placed by a BFS spanning tree of the dual.
 
@@ -22,12 +21,23 @@ def height_bfs(void_ptr, void_corners, void_of, corner_image, half_shift, half_f
     reached : (F,) bool
     tree : (E,) bool
         Edges of the spanning tree.
+
+    Outputs allocated by numpy (huge pages for large arrays).
     """
     nf = void_ptr.shape[0] - 1
-    height = np.zeros((nf, 2), np.float64)
+    height = np.zeros((nf, 2))
     image = np.zeros((nf, 2), np.int64)
     reached = np.zeros(nf, np.bool_)
     tree = np.zeros(void_of.shape[0] // 2, np.bool_)
+    _height_bfs_into(void_ptr, void_corners, void_of, corner_image, half_shift, half_force, origin,
+                     height, image, reached, tree)
+    return height, image, reached, tree
+
+
+@njit(cache=True)
+def _height_bfs_into(void_ptr, void_corners, void_of, corner_image, half_shift, half_force, origin,
+                     height, image, reached, tree):
+    nf = void_ptr.shape[0] - 1
     queue = np.empty(nf, np.int64)
     queue[0] = origin
     reached[origin] = True
@@ -52,42 +62,60 @@ def height_bfs(void_ptr, void_corners, void_of, corner_image, half_shift, half_f
             height[b, 1] = height[a, 1] - half_force[h, 1]
             queue[tail] = b
             tail += 1
-    return height, image, reached, tree
 
 
-@njit(cache=True)
 def corner_heights(void_of, corner_image, height, jx, jy):
     """Height of each corner's void, for the copy next to the corner's grain at its stored position.
 
-    ``height[void_of[h]] - corner_image[h] . (H_x, H_y)``, (H, 2).
+    ``height[void_of[h]] - corner_image[h] . (H_x, H_y)``, (H, 2), allocated by numpy.
     """
-    nh = void_of.shape[0]
-    out = np.empty((nh, 2), np.float64)
-    for h in range(nh):
+    out = np.empty((void_of.shape[0], 2))
+    _corner_heights_into(void_of, corner_image, height, jx, jy, out)
+    return out
+
+
+@njit(cache=True)
+def _corner_heights_into(void_of, corner_image, height, jx, jy, out):
+    for h in range(void_of.shape[0]):
         mu = void_of[h]
         ix = corner_image[h, 0]
         iy = corner_image[h, 1]
         out[h, 0] = height[mu, 0] - ix * jx[0] - iy * jy[0]
         out[h, 1] = height[mu, 1] - ix * jx[1] - iy * jy[1]
-    return out
 
 
 @njit(cache=True)
 def loose_edges(void_of, corner_image, half_shift, half_force, image, height, tree):
     """Mismatch of the non-tree edges of the BFS.
 
-    For every edge ``e`` not in the spanning tree: ``wrap[e]``, the box
-    vectors between the placed copies of its two voids, and ``resid[e]``, the
-    height difference across it minus the force (for a single-valued field
-    ``resid = wrap . (H_x, H_y)``).
+    For an edge ``e`` not in the spanning tree, ``wrap[e]`` is the number of
+    box vectors between the placed copies of its two voids and ``resid[e]``
+    the height difference across it minus the force; a single-valued field
+    has ``resid = wrap . (H_x, H_y)``.
 
-    Returns ``(wrap (K, 2) int64, resid (K, 2) float64)``.
+    Returns ``(wrap (K, 2) int64, resid (K, 2) float64, worst)``: the rows of
+    the loose edges that wrap the box (they fix the jump vectors), and the
+    largest ``|resid|`` over the loose edges that do not wrap.
     """
     ne = tree.shape[0]
     k = 0
+    worst2 = 0.0
     for e in range(ne):
-        if not tree[e]:
+        if tree[e]:
+            continue
+        h = 2 * e
+        t = h + 1
+        a = void_of[h]
+        b = void_of[t]
+        wx = image[a, 0] + corner_image[h, 0] + half_shift[h, 0] - corner_image[t, 0] - image[b, 0]
+        wy = image[a, 1] + corner_image[h, 1] + half_shift[h, 1] - corner_image[t, 1] - image[b, 1]
+        if wx != 0 or wy != 0:
             k += 1
+            continue
+        rx = height[a, 0] - height[b, 0] - half_force[h, 0]
+        ry = height[a, 1] - height[b, 1] - half_force[h, 1]
+        if rx * rx + ry * ry > worst2:
+            worst2 = rx * rx + ry * ry
     wrap = np.empty((k, 2), np.int64)
     resid = np.empty((k, 2), np.float64)
     q = 0
@@ -98,11 +126,16 @@ def loose_edges(void_of, corner_image, half_shift, half_force, image, height, tr
         t = h + 1
         a = void_of[h]
         b = void_of[t]
-        for c in range(2):
-            wrap[q, c] = image[a, c] + corner_image[h, c] + half_shift[h, c] - corner_image[t, c] - image[b, c]
-            resid[q, c] = height[a, c] - height[b, c] - half_force[h, c]
+        wx = image[a, 0] + corner_image[h, 0] + half_shift[h, 0] - corner_image[t, 0] - image[b, 0]
+        wy = image[a, 1] + corner_image[h, 1] + half_shift[h, 1] - corner_image[t, 1] - image[b, 1]
+        if wx == 0 and wy == 0:
+            continue
+        wrap[q, 0] = wx
+        wrap[q, 1] = wy
+        resid[q, 0] = height[a, 0] - height[b, 0] - half_force[h, 0]
+        resid[q, 1] = height[a, 1] - height[b, 1] - half_force[h, 1]
         q += 1
-    return wrap, resid
+    return wrap, resid, np.sqrt(worst2)
 
 
 @njit(cache=True)
@@ -135,7 +168,6 @@ def half_edge_torques(n, half_grain, half_point, half_force, pos):
     return out
 
 
-@njit(cache=True)
 def height_stresses(n, rot_ptr, rotation, rot_next, half_point, void_of, corner_image, height, jx, jy):
     """Grain stresses by summation by parts, (n, 2, 2).
 
@@ -146,7 +178,13 @@ def height_stresses(n, rot_ptr, rotation, rot_next, half_point, void_of, corner_
     subtracted from all of them first: the same sum, with smaller products
     (heights grow with the box size, the grain stress does not).
     """
-    out = np.zeros((n, 2, 2), np.float64)
+    out = np.zeros((n, 2, 2))
+    _height_stresses_into(n, rot_ptr, rotation, rot_next, half_point, void_of, corner_image, height, jx, jy, out)
+    return out
+
+
+@njit(cache=True)
+def _height_stresses_into(n, rot_ptr, rotation, rot_next, half_point, void_of, corner_image, height, jx, jy, out):
     for g in range(n):
         a = rot_ptr[g]
         if a == rot_ptr[g + 1]:
@@ -175,4 +213,3 @@ def height_stresses(n, rot_ptr, rotation, rot_next, half_point, void_of, corner_
         out[g, 0, 1] = s01
         out[g, 1, 0] = s10
         out[g, 1, 1] = s11
-    return out
