@@ -322,7 +322,12 @@ def void_graph(net: ContactNetwork) -> VoidGraph:
         hv1[2 * m + 1::2] = n + np.arange(k)
     ptr, rot, nxt, status, badv = rotation_system(n + k, hv1, angle)
     if status == DUPLICATE_ANGLE:
-        raise TopologyError(f"two contacts of grain {badv} point in the same direction", [badv])
+        around = rot[ptr[badv]:ptr[badv + 1]]
+        same = np.flatnonzero(angle[around][1:] == angle[around][:-1])[0]
+        far = [int(hv[around[same] ^ 1]), int(hv[around[same + 1] ^ 1])]
+        names = ["outside" if g == n else str(g) for g in far]
+        raise TopologyError(f"contacts {badv}-{names[0]} and {badv}-{names[1]} of grain {badv} point in the same "
+                            "direction (they overlap)", [badv] + [g for g in far if g < n])
     face_of, fptr, corners, image, centre, status, wrap_face = trace_faces(nxt, hs, hp, lx, ly)
     boundary = np.zeros(0, np.int64)
     if k:

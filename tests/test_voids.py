@@ -2,6 +2,7 @@
 import networkx as nx
 import numpy as np
 import pytest
+from hypothesis import given, settings, strategies as st
 
 import granograph as gg
 from conftest import lammps_reference
@@ -202,3 +203,39 @@ def test_moved_images_give_the_same_faces():
     ga = sorted(tuple(sorted(a.void_grains(mu).tolist())) for mu in range(a.n_voids))
     gb = sorted(tuple(sorted(b.void_grains(mu).tolist())) for mu in range(b.n_voids))
     assert ga == gb
+
+
+# ---- fuzzing: damaged lattices either embed correctly or raise a TopologyError -------------------
+
+_POS, _BOX, _EDGES, _SHIFTS = triangular_lattice(6, 6)
+
+
+@settings(max_examples=40, deadline=None)
+@given(st.lists(st.booleans(), min_size=len(_EDGES), max_size=len(_EDGES)))
+def test_lattice_with_contacts_removed(keep):
+    keep = np.array(keep)
+    pk = gg.Packing(_POS, np.full(len(_POS), 0.5), _BOX)
+    e, s = _EDGES[keep], _SHIFTS[keep]
+    net = gg.ContactNetwork.from_forces(pk, e, np.zeros((len(e), 2)), s, rattler_threshold=2)
+    try:
+        v = gg.void_graph(net)
+    except gg.TopologyError as err:
+        assert str(err)
+        return
+    assert v.euler == 0
+    _check_faces(v)
+
+
+@settings(max_examples=30, deadline=None)
+@given(st.integers(0, 35), st.integers(0, 35))
+def test_any_extra_long_contact_is_caught(i, j):
+    d = np.hypot(*(_POS[j] - _POS[i]))
+    if i == j or not 1.2 < d < 3.2:
+        return  # only non-neighbours that do not need a periodic image
+    pk = gg.Packing(_POS, np.full(len(_POS), 0.5), _BOX)
+    e = np.concatenate([_EDGES, [[min(i, j), max(i, j)]]])
+    s = np.concatenate([_SHIFTS, [[0, 0]]])
+    net = gg.ContactNetwork.from_forces(pk, e, np.zeros((len(e), 2)), s)
+    with pytest.raises(gg.TopologyError) as err:
+        gg.void_graph(net)
+    assert {i, j} <= set(err.value.grains)
