@@ -322,6 +322,7 @@ class ContactNetwork:
 
     @property
     def n_rattlers(self) -> int:
+        """Number of rattlers."""
         return int(np.count_nonzero(self.rattlers))
 
     @property

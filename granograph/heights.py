@@ -71,6 +71,7 @@ class HeightField:
 
     @property
     def network(self):
+        """The ContactNetwork the heights belong to."""
         return self.voids.network
 
     def height_at(self, void: int, image=(0, 0)) -> np.ndarray:

@@ -130,6 +130,7 @@ class VoidGraph:
 
     @property
     def n_contacts(self) -> int:
+        """Embedded contacts (the network's active contacts), external loads not counted."""
         return int(self.contacts.shape[0])
 
     @property
