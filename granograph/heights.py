@@ -123,8 +123,10 @@ class HeightField:
 def expected_jumps(stress, box) -> np.ndarray:
     """Jump vectors fixed by the total stress on the torus.
 
-    ``H_x`` is the total force transmitted across a horizontal line through
-    the box, ``H_y`` the one across a vertical line:
+    ``H_x = -T_x``, with ``T_x`` the total force that the grains below a
+    horizontal line through the box exert on those above it; ``H_y = T_y``,
+    the total force the grains left of a vertical line exert on those right
+    of it:
 
         H_x = -(Sigma_yx, Sigma_yy) / Ly,    H_y = (Sigma_xx, Sigma_xy) / Lx
 
