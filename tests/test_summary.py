@@ -88,3 +88,17 @@ def test_graphs_doc_examples_run():
     assert len(blocks) >= 4
     for k, code in enumerate(blocks):
         exec(compile(code, f"docs/graphs.md[{k}]", "exec"), {})
+
+
+def test_open_packing_without_loads_and_frictional_network():
+    pk = gg.Packing([[0.0, 0.0], [0.95, 0.0], [0.475, 0.82]], [0.5] * 3, gg.Box(9.0, 9.0, periodic=False))
+    net = gg.ContactNetwork.from_forces(pk, [[0, 1], [1, 2], [0, 2]], np.zeros((3, 2)), rattler_threshold=0)
+    info = gg.summarize(net)
+    json.dumps(info, allow_nan=False)
+    assert info["euler"] == 2 and info["n_voids"] == 2
+    assert info["cell_area_error"] is None and info["jump_vectors"] is None
+    from force_networks import frictional_lattice
+
+    info = gg.summarize(frictional_lattice())
+    assert info["torque_residual"] < 1e-12 and info["closure_error"] < 1e-12
+    assert info["stress_identity_error"] < 1e-12 and info["jump_error"] < 1e-12
