@@ -12,6 +12,8 @@ Sign conventions (DESIGN §3, stated once in ``docs/conventions.md``):
 """
 from __future__ import annotations
 
+import gc
+from contextlib import contextmanager
 from dataclasses import dataclass, field
 from typing import Any, Mapping
 
@@ -29,6 +31,22 @@ __all__ = ["ContactNetwork", "contacts", "find_pairs", "FRICTIONLESS_THRESHOLD",
 FRICTIONLESS_THRESHOLD = 3
 #: Rattler threshold for frictional disks (two opposite collinear forces balance).
 FRICTIONAL_THRESHOLD = 2
+
+
+@contextmanager
+def _no_gc():
+    """Pause the cyclic garbage collector while a view builds many small objects (networkx graphs).
+
+    The objects are not garbage; letting the collector rescan the growing
+    heap again and again makes building a 10^4-edge graph several times slower.
+    """
+    was = gc.isenabled()
+    gc.disable()
+    try:
+        yield
+    finally:
+        if was:
+            gc.enable()
 
 
 def _frozen_already(a, dtype) -> bool:
@@ -496,6 +514,10 @@ class ContactNetwork:
         """
         import networkx as nx
 
+        with _no_gc():
+            return self._graph(nx)
+
+    def _graph(self, nx):
         g = nx.Graph()
         nonr = np.flatnonzero(~self.rattlers)
         pos = self.packing.positions[nonr].tolist()

@@ -17,7 +17,7 @@ import numpy as np
 
 from ._kernels.csr import shoelace
 from ._kernels.faces import DUPLICATE_ANGLE, OPEN_FACE, components, half_edges, local_crossings, rotation_system, trace_faces
-from .contacts import ContactNetwork, _frozen, _ro
+from .contacts import ContactNetwork, _frozen, _no_gc, _ro
 from .errors import TopologyError, ValidationError
 
 __all__ = ["VoidGraph", "void_graph"]
@@ -176,6 +176,10 @@ class VoidGraph:
         """
         import networkx as nx
 
+        with _no_gc():
+            return self._graph(nx)
+
+    def _graph(self, nx):
         g = nx.MultiGraph()
         bnd = np.zeros(self.n_voids, bool)
         bnd[self.boundary] = True
