@@ -3,7 +3,6 @@ import numpy as np
 from numba import njit
 
 
-@njit(cache=True)
 def remove_rattlers(n, ci, cj, threshold):
     """Mark grains with fewer than ``threshold`` live contacts, iteratively.
 
@@ -20,7 +19,20 @@ def remove_rattlers(n, ci, cj, threshold):
     -------
     rattler : bool array (N,)
     live : bool array (M,)   contacts whose both grains are non-rattlers
+
+    Outputs allocated by numpy (huge pages for large arrays).
     """
+    m = ci.shape[0]
+    rattler = np.zeros(n, np.bool_)
+    live = np.ones(m, np.bool_)
+    inc = np.empty(2 * m, np.int64)
+    _remove_rattlers_into(n, ci, cj, threshold, rattler, live, inc)
+    return rattler, live
+
+
+@njit(cache=True)
+def _remove_rattlers_into(n, ci, cj, threshold, rattler, live, inc):
+    """The work of :func:`remove_rattlers`; ``inc`` (2M,) is scratch space for the incidence lists."""
     m = ci.shape[0]
     deg = np.zeros(n, np.int64)
     for c in range(m):
@@ -31,14 +43,11 @@ def remove_rattlers(n, ci, cj, threshold):
     for g in range(n):
         start[g + 1] = start[g] + deg[g]
     fill = start[:n].copy()
-    inc = np.empty(2 * m, np.int64)
     for c in range(m):
         inc[fill[ci[c]]] = c
         fill[ci[c]] += 1
         inc[fill[cj[c]]] = c
         fill[cj[c]] += 1
-    rattler = np.zeros(n, np.bool_)
-    live = np.ones(m, np.bool_)
     stack = np.empty(n, np.int64)
     top = 0
     for g in range(n):
@@ -59,4 +68,3 @@ def remove_rattlers(n, ci, cj, threshold):
                     rattler[other] = True
                     stack[top] = other
                     top += 1
-    return rattler, live
