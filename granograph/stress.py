@@ -19,29 +19,13 @@ import numpy as np
 
 from ._kernels.csr import shoelace
 from ._kernels.faces import cell_polygons
-from ._kernels.heights import height_stresses
+from ._kernels.heights import force_stresses, height_stresses
 from .contacts import ContactNetwork, _frozen, _ro
 from .errors import ValidationError
 from .heights import HeightField
 from .voids import VoidGraph
 
 __all__ = ["grain_stresses", "total_stress", "stress_invariants", "GrainCells", "grain_cells"]
-
-
-def _force_terms(net: ContactNetwork):
-    """(grain, lever arm, force exerted) rows of every active contact end and external load."""
-    pos = net.packing.positions
-    act = net.active
-    e = net.edges[act]
-    f = net.forces[act]
-    d_ij = net.contact_points[act] - pos[e[:, 0]]
-    d_ji = d_ij - net.branches[act]
-    keep = ~net.rattlers[net.external_grains]
-    eg = net.external_grains[keep]
-    grain = np.concatenate([e[:, 0], e[:, 1], eg])
-    arm = np.concatenate([d_ij, d_ji, net.external_points[keep] - pos[eg]])
-    force = np.concatenate([f, -f, -net.external_forces[keep]])
-    return grain, arm, force
 
 
 def grain_stresses(source) -> np.ndarray:
@@ -73,13 +57,13 @@ def grain_stresses(source) -> np.ndarray:
         return height_stresses(v.network.n_grains, v.rotation_ptr, v.rotation, v.rotation_next, v.half_points,
                                v.void_of, v.corner_images, source.heights, j[0].copy(), j[1].copy())
     if isinstance(source, ContactNetwork):
-        n = source.n_grains
-        grain, arm, force = _force_terms(source)
-        out = np.empty((n, 2, 2))
-        for a in range(2):
-            for b in range(2):
-                out[:, a, b] = np.bincount(grain, weights=arm[:, a] * force[:, b], minlength=n)
-        return out
+        net = source
+        pk = net.packing
+        keep = ~net.rattlers[net.external_grains]
+        return force_stresses(net.n_grains, net.edges, net.shifts, net.forces, net.contact_points, net.active,
+                              pk.positions, pk.box.lx, pk.box.ly, net.external_grains[keep],
+                              np.ascontiguousarray(net.external_points[keep]),
+                              np.ascontiguousarray(net.external_forces[keep]))
     raise ValidationError(f"grain_stresses needs a ContactNetwork or a HeightField, got {type(source).__name__}")
 
 

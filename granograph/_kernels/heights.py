@@ -1,4 +1,4 @@
-"""Breadth-first search for the height field over the void graph."""
+"""Height field (BFS over the void graph), its closure and torque checks, and grain stresses from heights and from forces."""
 import numpy as np
 from numba import njit
 
@@ -213,3 +213,47 @@ def _height_stresses_into(n, rot_ptr, rotation, rot_next, half_point, void_of, c
         out[g, 0, 1] = s01
         out[g, 1, 0] = s10
         out[g, 1, 1] = s11
+
+
+def force_stresses(n, edges, shifts, forces, points, active, pos, lx, ly, ext_grain, ext_point, ext_force):
+    """Grain stresses from forces, (n, 2, 2): ``sigma_g = sum d (x) f`` over the forces g exerts.
+
+    Active contact c (i, j): i exerts ``f`` at lever arm ``d_ij = p - x_i``, j
+    exerts ``-f`` at ``d_ji = p - (x_j + shift L)`` (the point is in i's frame).
+    External load k on grain g: g exerts ``-F`` at ``p_k - x_g``. Output
+    allocated by numpy.
+    """
+    out = np.zeros((n, 2, 2))
+    _force_stresses_into(edges, shifts, forces, points, active, pos, lx, ly, ext_grain, ext_point, ext_force, out)
+    return out
+
+
+@njit(cache=True)
+def _force_stresses_into(edges, shifts, forces, points, active, pos, lx, ly, ext_grain, ext_point, ext_force, out):
+    for c in range(edges.shape[0]):
+        if not active[c]:
+            continue
+        i = edges[c, 0]
+        j = edges[c, 1]
+        fx = forces[c, 0]
+        fy = forces[c, 1]
+        ax = points[c, 0] - pos[i, 0]
+        ay = points[c, 1] - pos[i, 1]
+        bx = points[c, 0] - (pos[j, 0] + shifts[c, 0] * lx)
+        by = points[c, 1] - (pos[j, 1] + shifts[c, 1] * ly)
+        out[i, 0, 0] += ax * fx
+        out[i, 0, 1] += ax * fy
+        out[i, 1, 0] += ay * fx
+        out[i, 1, 1] += ay * fy
+        out[j, 0, 0] -= bx * fx
+        out[j, 0, 1] -= bx * fy
+        out[j, 1, 0] -= by * fx
+        out[j, 1, 1] -= by * fy
+    for k in range(ext_grain.shape[0]):
+        g = ext_grain[k]
+        ax = ext_point[k, 0] - pos[g, 0]
+        ay = ext_point[k, 1] - pos[g, 1]
+        out[g, 0, 0] -= ax * ext_force[k, 0]
+        out[g, 0, 1] -= ax * ext_force[k, 1]
+        out[g, 1, 0] -= ay * ext_force[k, 0]
+        out[g, 1, 1] -= ay * ext_force[k, 1]
