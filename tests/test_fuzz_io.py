@@ -380,7 +380,7 @@ def test_fuzz_gsd_content(tmp_path):
                 chunks[name] = np.concatenate([a, a[:1]])
             else:
                 chunks[name] = (a.astype(np.float64) if a.dtype.kind != "f"
-                                else np.nan_to_num(a, posinf=7, neginf=-7).astype(np.int64))
+                                else np.clip(np.nan_to_num(a, posinf=7, neginf=-7), -2**62, 2**62).astype(np.int64))
         p = os.path.join(s.dir, "c.gsd")
         with gsd.fl.open(p, mode="w", application="fuzz", schema="hoomd", schema_version=[1, 4]) as fl:
             for _ in range(n_frames):

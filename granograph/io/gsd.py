@@ -225,9 +225,9 @@ def read_gsd(path, frame: int | None = None, potential: str | None = None) -> Pa
 
 def _from_log(log, n, box, pos32):
     """Float64 data from granograph's log chunks, when present and consistent with the float32 frame."""
-    need = ("positions", "radii", "box", "metadata")
-    if not all(log.get(k) is not None for k in need):
-        return None
+    kinds = {"positions": np.float64, "radii": np.float64, "box": np.float64, "metadata": np.uint8}
+    if not all(log.get(k) is not None and log[k].dtype == t for k, t in kinds.items()):
+        return None  # not what granograph writes: damaged, or another program's chunks
     pos = np.asarray(log["positions"], dtype=np.float64)
     radii = np.asarray(log["radii"], dtype=np.float64)
     b = np.asarray(log["box"], dtype=np.float64).reshape(-1)
