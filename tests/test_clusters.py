@@ -1,4 +1,7 @@
 """Clusters: sampling, images, bulk sum = boundary sum, gauge and origin, Gamma_m rules, wheel moves."""
+import contextlib
+import warnings
+
 import numpy as np
 import pytest
 from hypothesis import given, settings, strategies as st
@@ -6,6 +9,13 @@ from hypothesis import given, settings, strategies as st
 import granograph as gg
 from force_networks import (PHIS, frictional_lattice, frictional_patch, generated, lattice_index, lattice_network,
                             loaded_patch, triangular_lattice, wheel_forces)
+
+
+@contextlib.contextmanager
+def _no_warning():
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        yield
 
 
 def _chain(net):
@@ -238,3 +248,35 @@ def test_cluster_areas_and_windows():
         gg.Cluster.from_window(net, shapely.box(-5.0, -5.0, -4.0, -4.0))
     with pytest.raises(gg.ValidationError, match="shapely"):
         gg.Cluster.from_window(net, [(0, 0), (1, 0), (1, 1)])
+
+
+@settings(max_examples=25, deadline=None)
+@given(void=st.integers(0, 2 * _NX * _NY - 1), dh=st.tuples(st.floats(-0.3, 0.3), st.floats(-0.3, 0.3)),
+       m=st.integers(7, 40), seed=st.integers(0, 2**16))
+def test_height_move_of_one_void_changes_no_enclosing_cluster(void, dh, m, seed):
+    """A self-stress around one void: raise that void's height by dh (the forces of its sides change by +-dh)."""
+    dh = np.array(dh)
+    net = lattice_network(_NX, _NY, rng=seed, wheels=2)
+    v = gg.void_graph(net)
+    a, b = v.edge_voids[: v.n_contacts].T
+    f = net.forces.copy()
+    f[v.contacts] += dh * (a == void)[:, None] - dh * (b == void)[:, None]
+    moved = gg.ContactNetwork.from_forces(net.packing, net.edges, f, net.shifts)
+    _, h0 = _chain(net)
+    with pytest.warns(gg.ClosureWarning, match="torque") if np.any(dh) else _no_warning():
+        _, h1 = _chain(moved)  # still force balanced, but the new forces are not central
+    assert h1.closure_error < 1e-12
+    grains = v.void_grains(void)
+    g = int(grains[0])
+    c0 = gg.sample_clusters(net, m, seeds=[g])[0]
+    c1 = gg.sample_clusters(moved, m, seeds=[g])[0]
+    assert set(grains.tolist()) <= set(c0.grains.tolist())
+    np.testing.assert_allclose(gg.cluster_stresses(h1, [c1]), gg.cluster_stresses(h0, [c0]), atol=1e-11)
+    np.testing.assert_allclose(gg.cluster_stresses(h1, [c1], "bulk"), gg.cluster_stresses(h0, [c0], "bulk"),
+                               atol=1e-11)
+    # the grain alone feels it: sigma_g changes by (p_a - p_b) (x) dh for its corner at the void
+    corner = [h for h in v.rotation[v.rotation_ptr[g]:v.rotation_ptr[g + 1]] if v.void_of[h] == void][0]
+    dp = v.half_points[corner] - v.half_points[v.rotation_next[corner]]
+    s0 = gg.grain_stresses(net)[g]
+    s1 = gg.grain_stresses(moved)[g]
+    np.testing.assert_allclose(s1 - s0, np.outer(dp, dh), atol=1e-11)
