@@ -112,7 +112,10 @@ def _graph_summary(net: ContactNetwork) -> dict:
     out["closure_error"] = _num(heights.closure_error)
     out["torque_residual"] = _num(heights.torque_residual)
     out["cell_area_error"] = _num(grain_cells(voids).area_error)
-    out["stress_identity_error"] = _num(_stress_identity_error(heights))
+    try:
+        out["stress_identity_error"] = _num(_stress_identity_error(heights))
+    except GranographError as exc:  # e.g. clusters too large for the image range: report, do not crash
+        out["graph_error"] = f"stress_identity_error: {exc}"
     out["kappa"] = _num(np.linalg.det(sigma))
     if box.periodic:
         want = expected_jumps(sigma, box)
