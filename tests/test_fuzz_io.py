@@ -23,7 +23,7 @@ FUZZ = settings(max_examples=EXAMPLES, deadline=None, suppress_health_check=list
 
 GARBAGE = ["nan", "NaN", "inf", "-inf", "1e999", "-1", "0", "-0.0", "2", "7", "999999999999999999999", "1e308",
            "x", "", "#", ",", "ITEM:", "ITEM: ATOMS", "ITEM: TIMESTEP", "Atoms", "atoms", "1.5", "0x10", "1_0",
-           "\u00e9", "1e-320", "-7", "3", "pp", "ff", "xy xz yz", "-1,-1", "periodic"]
+           "\u00e9", "\u0661", "1e-320", "-7", "3", "pp", "ff", "xy xz yz", "-1,-1", "periodic"]
 KINDS = ["del_line", "del_token", "dup_line", "swap_lines", "replace_token", "insert_line", "truncate",
          "flip_byte", "empty_line", "dup_token"]
 

@@ -200,3 +200,16 @@ def test_frame_options_must_be_integers(tmp_path, bad):
         io.read(tmp_path / "a.dump", frame=bad)
     with pytest.raises(gg.ValidationError, match="timestep"):
         io.read_lammps_dump(tmp_path / "a.dump", timestep=bad)
+
+
+@pytest.mark.parametrize("token", ["1_0", "\u0661", "0x10", "1.0.0", "--1", "1e", ""])
+def test_numbers_are_ascii_decimals(tmp_path, token):
+    """Python's float() takes '1_0' and non-ASCII digits; a number in a file must be plain ASCII decimal."""
+    (tmp_path / "a.csv").write_text(f"# box 4 4\nid,x,y,radius\n1,1.0,1.0,0.5\n2,{token},2.0,0.5\n")
+    with pytest.raises(gg.FormatError, match="expected a number") as e:
+        io.read(tmp_path / "a.csv")
+    assert e.value.line == 4
+    (tmp_path / "a.csv").write_text(f"# box 4 4\nid,x,y,radius\n{token},1.0,1.0,0.5\n")
+    with pytest.raises(gg.FormatError, match="expected an integer") as e:
+        io.read(tmp_path / "a.csv")
+    assert e.value.line == 3

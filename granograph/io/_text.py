@@ -25,6 +25,13 @@ __all__ = ["TextFile", "read_bytes", "read_lines", "write_lines", "is_number", "
 FULL_PRECISION_DIGITS = 10
 
 _MANTISSA = re.compile(r"^[+-]?(\d*)\.?(\d*)(?:[eE][+-]?\d+)?$")
+# ASCII number syntax (Python's float() and numpy also take "1_0" and non-ASCII digits: files do not)
+_INT_RE = r"[+-]?[0-9]+"
+_FLOAT_RE = r"[+-]?(?:[0-9]+\.?[0-9]*|\.[0-9]+)(?:[eE][+-]?[0-9]+)?|[+-]?(?:inf|infinity|nan)"
+_INT = re.compile(_INT_RE, re.ASCII)
+_INTS = re.compile(f"{_INT_RE}(?:\n{_INT_RE})*", re.ASCII)
+_FLOAT = re.compile(_FLOAT_RE, re.ASCII | re.IGNORECASE)
+_FLOATS = re.compile(f"(?:{_FLOAT_RE})(?:\n(?:{_FLOAT_RE}))*", re.ASCII | re.IGNORECASE)
 
 
 def read_bytes(path, limit: int = -1) -> bytes:
@@ -63,12 +70,8 @@ def integer_option(value, name: str) -> int | None:
 
 
 def is_number(token: str) -> bool:
-    """Whether ``token`` parses as a float."""
-    try:
-        float(token)
-        return True
-    except ValueError:
-        return False
+    """Whether ``token`` is a number (ASCII decimal syntax, ``inf`` and ``nan`` included)."""
+    return bool(_FLOAT.fullmatch(token.strip()))
 
 
 def read_lines(path) -> list[str]:
@@ -129,20 +132,18 @@ class TextFile:
     # ---- scalars -------------------------------------------------------------
     def float(self, token: str, k: int, what: str) -> float:
         """``token`` (at line ``k``) as a finite float."""
-        try:
-            v = float(token)
-        except (TypeError, ValueError):
-            raise self.error(f"{what}: expected a number, got {token!r}", k) from None
+        if not isinstance(token, str) or not _FLOAT.fullmatch(token.strip()):
+            raise self.error(f"{what}: expected a number, got {token!r}", k)
+        v = float(token)
         if not math.isfinite(v):
             raise self.error(f"{what}: expected a finite number, got {token!r}", k)
         return v
 
     def int(self, token: str, k: int, what: str) -> int:
         """``token`` (at line ``k``) as an integer (no fraction, no exponent)."""
-        try:
-            return int(token)
-        except (TypeError, ValueError):
-            raise self.error(f"{what}: expected an integer, got {token!r}", k) from None
+        if not isinstance(token, str) or not _INT.fullmatch(token.strip()):
+            raise self.error(f"{what}: expected an integer, got {token!r}", k)
+        return int(token)
 
     def count(self, token: str, k: int, what: str) -> int:
         """A non-negative integer count."""
@@ -186,18 +187,20 @@ class TextFile:
         out = []
         for c, name, is_int in zip(cols, names, integer):
             tokens = [r[c] for r in rows]
+            what = f"column {name!r}"
+            one, many = (_INT, _INTS) if is_int else (_FLOAT, _FLOATS)
+            if tokens and not many.fullmatch("\n".join(tokens)):
+                k = next(k for k, t in enumerate(tokens) if not one.fullmatch(t))
+                raise self.error(f"{what}: expected {'an integer' if is_int else 'a number'}, got {tokens[k]!r}",
+                                 first + k)
             try:
                 arr = np.array(tokens, dtype=np.int64 if is_int else np.float64)
-            except (ValueError, OverflowError):
-                arr = None
-            if arr is None or (is_int and any(not _is_int_token(t) for t in tokens)):
-                convert = self.int if is_int else self.float
-                for k, t in enumerate(tokens):
-                    convert(t, first + k, f"column {name!r}")
-                raise self.error(f"column {name!r}: unreadable values", first)  # pragma: no cover
+            except OverflowError:
+                k = next(k for k, t in enumerate(tokens) if abs(int(t)) >= 2**63)
+                raise self.error(f"{what}: integer {tokens[k]!r} is out of range", first + k) from None
             if not is_int and arr.size and not np.all(np.isfinite(arr)):
                 k = int(np.flatnonzero(~np.isfinite(arr))[0])
-                raise self.error(f"column {name!r}: expected a finite number, got {tokens[k]!r}", first + k)
+                raise self.error(f"{what}: expected a finite number, got {tokens[k]!r}", first + k)
             out.append(arr)
         return out
 
@@ -257,13 +260,6 @@ class TextFile:
         if missing:
             raise self.error(f"no column for {', '.join(missing)} in the header {list(names)}", k)
         return found
-
-
-def _is_int_token(t: str) -> bool:
-    t = t.strip()
-    if t[:1] in "+-":
-        t = t[1:]
-    return t.isdigit()
 
 
 def significant_digits(tokens: Iterable[str]) -> int:
