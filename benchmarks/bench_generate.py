@@ -1,7 +1,8 @@
 """Speed and memory of the packing generator, against LAMMPS ``min_style fire``.
 
-    python benchmarks/bench_generate.py            # full: 3 seeds, N = 1024 and 4096, N = 262144 to convergence
-    python benchmarks/bench_generate.py --quick    # 1 seed, shorter memory run
+    python benchmarks/bench_generate.py            # 3 seeds x best of 3 runs, N = 1024 and 4096
+    python benchmarks/bench_generate.py --quick    # 1 seed, 1 run, 300-step memory run
+    python benchmarks/bench_generate.py --memory-steps 0   # the N = 262144 run to convergence (minutes)
 
 Prints one table. Every row is a median over the seeds; both programs run on
 one core (numba single-threaded, LAMMPS one MPI rank, OMP_NUM_THREADS=1), one
@@ -20,7 +21,10 @@ Rows:
   time" over its iterations);
 - time to converge to relative residual 1e-12 at N = 4096 (same two clocks);
 - force evaluations per jammed packing, N = 1024, target Gamma_N = 1e-4;
-- peak resident memory of ``fixed_phi(262144, 0.95)`` in a fresh process;
+- peak resident memory of ``fixed_phi(262144, 0.95)`` in a fresh process
+  (3000 FIRE steps by default: the arrays, the neighbour list and the
+  compiled code are all in place after the first step, so the peak does not
+  grow with the step count; ``--memory-steps 0`` runs it to convergence);
 - wall time of a second ``granograph generate`` process (kernels cached).
 """
 from __future__ import annotations
@@ -63,19 +67,23 @@ def initial(n, phi, seed):
 
 
 def minimize_both(n, seed, workdir, use_lammps, repeats):
-    """One seed: both minimizers on the same start; times are the best of ``repeats`` runs (shared cores)."""
+    """One seed: both minimizers on the same start, interleaved; times are the best of ``repeats`` runs
+    (the cores are shared with other jobs, so the best run is the least disturbed one)."""
     start = initial(n, 0.95, seed)
-    times = []
+    times, runs = [], []
+    ftol = None
     for _ in range(repeats):
         t0 = time.perf_counter()
         pk = gg.relax(start, "linear-spring", tol=1e-12, atol=0.0)
         times.append(time.perf_counter() - t0)
-    net = gg.contacts(pk)
+        if ftol is None:
+            net = gg.contacts(pk)
+            ftol = 1e-12 * net.mean_force
+        if use_lammps:
+            runs.append(_lammps.minimize(os.path.join(workdir, f"N{n}_s{seed}"), start.positions, start.radii,
+                                         start.species, start.box.lx, start.box.ly, ftol=ftol))
     row = {"gg_time": min(times), "gg_steps": pk.metadata["steps"], "gg_residual": net.residual}
     if use_lammps:
-        runs = [_lammps.minimize(os.path.join(workdir, f"N{n}_s{seed}"), start.positions, start.radii,
-                                 start.species, start.box.lx, start.box.ly, ftol=1e-12 * net.mean_force)
-                for _ in range(repeats)]
         run = min(runs, key=lambda r: r["loop_time"])
         final = start.replace(positions=run["positions"])
         row.update(lmp_time=run["loop_time"], lmp_steps=run["steps"], lmp_stop=run["stop"],
@@ -110,10 +118,12 @@ def main():
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--quick", action="store_true", help="one seed, one run each, and a 300-step memory run")
     ap.add_argument("--no-lammps", action="store_true", help="granograph only")
-    ap.add_argument("--repeats", type=int, help="runs per seed and program, best time kept (default 2; --quick 1)")
+    ap.add_argument("--repeats", type=int, help="runs per seed and program, best time kept (default 3; --quick 1)")
+    ap.add_argument("--memory-steps", type=int, default=3000,
+                    help="FIRE steps of the N = 262144 memory run (default 3000; 0: to convergence, ~30000 steps)")
     a = ap.parse_args()
     seeds = [1] if a.quick else [1, 2, 3]
-    a.repeats = a.repeats or (1 if a.quick else 2)
+    a.repeats = a.repeats or (1 if a.quick else 3)
     use_lammps = not a.no_lammps and _lammps.available()
     gg.fixed_phi(64, 0.9, rng=0, potential="linear-spring")  # compile (or load cached kernels) first
     with tempfile.TemporaryDirectory() as tmp:
@@ -123,7 +133,7 @@ def main():
             t0 = time.perf_counter()
             pk = gg.jam(1024, target_gamma=1e-4, rng=s)
             jams.append((pk.metadata["force_evaluations"], time.perf_counter() - t0, pk.metadata["iterations"]))
-        mem_steps = 300 if a.quick else 10_000_000
+        mem_steps = 300 if a.quick else (a.memory_steps or 10_000_000)
         mem = memory(262144, mem_steps)
         boot = startup(tmp)
 

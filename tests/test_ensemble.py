@@ -113,7 +113,7 @@ def test_killed_run_resumes_to_the_uninterrupted_result(tmp_path):
     proc.kill()
     proc.wait()
     done = [p for p in os.listdir(tmp_path / "cli") if p.startswith("packing-")]
-    assert 1 <= len(done) <= count
+    assert 1 <= len(done) < count  # the kill really interrupted the run
     for name in done:
         gg.load(tmp_path / "cli" / name)  # what is there is complete
     assert subprocess.run(cmd, capture_output=True).returncode == 0

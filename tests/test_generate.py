@@ -1,5 +1,7 @@
 """Generators: FIRE kernels, relax, fixed_phi and jam (granograph.generate)."""
 import math
+import re
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -277,3 +279,20 @@ def test_jam_unreachable_targets():
 def test_jam_bad_input(kwargs, match):
     with pytest.raises(gg.ValidationError, match=match):
         gg.jam(64, rng=1, **kwargs)
+
+
+@pytest.mark.parametrize("seed", [1, 2, 3, 4])
+def test_jam_near_jamming_for_several_seeds(seed):
+    # Gamma_N = 1e-5 at N = 128: overlaps ~1e-8, where decompression makes packings unjam and rearrange
+    pk = gg.jam(128, target_gamma=1e-5, rng=seed)
+    net = gg.contacts(pk)
+    assert net.jammed and abs(net.gamma / 1e-5 - 1) <= 0.1 and pk.metadata["status"] == "converged"
+
+
+def test_docs_examples_run():
+    """Every python block of docs/generate.md runs as written (its assertions hold)."""
+    text = (Path(__file__).resolve().parents[1] / "docs" / "generate.md").read_text()
+    blocks = re.findall(r"```python\n(.*?)```", text, flags=re.S)
+    assert len(blocks) >= 4
+    for k, code in enumerate(blocks):
+        exec(compile(code, f"docs/generate.md[{k}]", "exec"), {})

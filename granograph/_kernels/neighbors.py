@@ -14,22 +14,15 @@ def wrap_in_place(pos, lx, ly):
     """Wrap positions into [0, lx) x [0, ly) in place (the same rule as Box.wrap)."""
     n = pos.shape[0]
     for i in range(n):
-        x = pos[i, 0]
-        if x < 0.0 or x >= lx:
-            x = x - np.floor(x / lx) * lx
-            if x >= lx:
-                x = 0.0
-            if x < 0.0:
-                x = 0.0
-            pos[i, 0] = x
-        y = pos[i, 1]
-        if y < 0.0 or y >= ly:
-            y = y - np.floor(y / ly) * ly
-            if y >= ly:
-                y = 0.0
-            if y < 0.0:
-                y = 0.0
-            pos[i, 1] = y
+        for a in range(2):
+            side = lx if a == 0 else ly
+            x = pos[i, a]
+            if x < 0.0 or x >= side:
+                x = x - np.floor(x / side) * side
+                # round-off can land exactly on the upper edge (or below 0): that is the origin
+                if x >= side or x < 0.0:
+                    x = 0.0
+                pos[i, a] = x
 
 
 @njit(cache=True)
@@ -165,16 +158,3 @@ def _cell_count(cell_start, cx, cy, h, nx, ny):
     ox, oy, _, _ = _half_stencil(cx, cy, h, nx, ny, 1.0, 1.0)
     c = ox + nx * oy
     return cell_start[c + 1] - cell_start[c]
-
-
-@njit(cache=True)
-def max_displacement2(pos, ref):
-    """Largest squared displacement of any grain since the last build."""
-    worst = 0.0
-    for i in range(pos.shape[0]):
-        dx = pos[i, 0] - ref[i, 0]
-        dy = pos[i, 1] - ref[i, 1]
-        d2 = dx * dx + dy * dy
-        if d2 > worst:
-            worst = d2
-    return worst

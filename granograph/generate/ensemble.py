@@ -231,15 +231,15 @@ def make_ensemble(protocol: str, count: int, out_dir, seed: int, *, workers: int
         raise ValidationError(f"cannot create out_dir {out_dir!r}: {exc.strerror or exc}") from None
     paths = [member_path(out_dir, k, count, prefix) for k in range(count)]
     records = [{"protocol": protocol, "seed": seed, "index": k, "params": recorded} for k in range(count)]
-    todo = [k for k in range(count) if not _finished(paths[k], records[k])]
-    bar = _Progress(count, count - len(todo), progress)
+    missing = [k for k in range(count) if not _finished(paths[k], records[k])]
+    bar = _Progress(count, count - len(missing), progress)
     failed = {}
     try:
-        if workers == 1 or len(todo) <= 1:
-            for k in todo:
+        if workers == 1 or len(missing) <= 1:
+            for k in missing:
                 _collect(_make_one(protocol, params, seed, k, paths[k], records[k]), bar, failed)
         else:
-            _run_pool(protocol, params, seed, todo, paths, records, workers, bar, failed)
+            _run_pool(protocol, params, seed, missing, paths, records, workers, bar, failed)
     finally:
         bar.close()
     if failed:
@@ -260,10 +260,10 @@ def _collect(result, bar, failed):
         bar.update()
 
 
-def _run_pool(protocol, params, seed, todo, paths, records, workers, bar, failed):
-    ex = ProcessPoolExecutor(max_workers=min(workers, len(todo)), mp_context=get_context("spawn"))
+def _run_pool(protocol, params, seed, missing, paths, records, workers, bar, failed):
+    ex = ProcessPoolExecutor(max_workers=min(workers, len(missing)), mp_context=get_context("spawn"))
     try:
-        pending = {ex.submit(_make_one, protocol, params, seed, k, paths[k], records[k]) for k in todo}
+        pending = {ex.submit(_make_one, protocol, params, seed, k, paths[k], records[k]) for k in missing}
         while pending:
             done, pending = wait(pending, return_when=FIRST_COMPLETED)
             for fut in done:
