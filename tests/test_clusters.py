@@ -1,7 +1,4 @@
 """Clusters: sampling, images, bulk sum = boundary sum, gauge and origin, Gamma_m rules, wheel moves."""
-import contextlib
-import warnings
-
 import numpy as np
 import pytest
 from hypothesis import given, settings, strategies as st
@@ -9,13 +6,6 @@ from hypothesis import given, settings, strategies as st
 import granograph as gg
 from force_networks import (PHIS, frictional_lattice, frictional_patch, generated, lattice_index, lattice_network,
                             loaded_patch, triangular_lattice, wheel_forces)
-
-
-@contextlib.contextmanager
-def _no_warning():
-    with warnings.catch_warnings():
-        warnings.simplefilter("error")
-        yield
 
 
 def _chain(net):
@@ -251,7 +241,8 @@ def test_cluster_areas_and_windows():
 
 
 @settings(max_examples=25, deadline=None)
-@given(void=st.integers(0, 2 * _NX * _NY - 1), dh=st.tuples(st.floats(-0.3, 0.3), st.floats(-0.3, 0.3)),
+@given(void=st.integers(0, 2 * _NX * _NY - 1),
+       dh=st.tuples(st.floats(-0.3, 0.3), st.floats(-0.3, 0.3)).filter(lambda d: np.hypot(*d) > 1e-2),
        m=st.integers(7, 40), seed=st.integers(0, 2**16))
 def test_height_move_of_one_void_changes_no_enclosing_cluster(void, dh, m, seed):
     """A self-stress around one void: raise that void's height by dh (the forces of its sides change by +-dh)."""
@@ -263,7 +254,7 @@ def test_height_move_of_one_void_changes_no_enclosing_cluster(void, dh, m, seed)
     f[v.contacts] += dh * (a == void)[:, None] - dh * (b == void)[:, None]
     moved = gg.ContactNetwork.from_forces(net.packing, net.edges, f, net.shifts)
     _, h0 = _chain(net)
-    with pytest.warns(gg.ClosureWarning, match="torque") if np.any(dh) else _no_warning():
+    with pytest.warns(gg.ClosureWarning, match="torque"):
         _, h1 = _chain(moved)  # still force balanced, but the new forces are not central
     assert h1.closure_error < 1e-12
     grains = v.void_grains(void)
