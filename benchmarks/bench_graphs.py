@@ -10,8 +10,6 @@ warm-up (median of repeats, wall clock):
 - ``chain``: ``contacts`` (rattlers included) -> ``void_graph`` -> ``height_field``
   -> ``grain_stresses(heights)`` -> ``grain_cells``;
 - each stage on its own;
-- the chain again in process CPU time (``time.process_time``), which leaves out
-  the time the process waited for a core on a shared machine;
 - the networkx views ``ContactNetwork.graph()`` and ``VoidGraph.graph()``.
 
 Goals (issue 3): chain(4096) <= 50 ms, chain(262144) / chain(4096) <= 80,
@@ -41,14 +39,14 @@ def tiled(pk: gg.Packing, k: int) -> gg.Packing:
     return gg.Packing(pos, radii, box, species, {"potential": pk.potential, "protocol": f"tiled {k}x{k}"})
 
 
-def median_time(fn, repeats: int, clock=time.perf_counter) -> float:
+def median_time(fn, repeats: int) -> float:
     """Median over ``repeats`` calls of ``fn`` after one warm-up call (numba compilation, caches)."""
     fn()
     times = []
     for _ in range(repeats):
-        t = clock()
+        t = time.perf_counter()
         fn()
-        times.append(clock() - t)
+        times.append(time.perf_counter() - t)
     return statistics.median(times)
 
 
@@ -66,7 +64,6 @@ def stages(pk: gg.Packing, repeats: int) -> dict:
 
     out = {
         "chain": median_time(chain, repeats),
-        "chain (CPU time)": median_time(chain, repeats, time.process_time),
         "contacts + rattlers": median_time(lambda: gg.contacts(pk), repeats),
         "void_graph (faces)": median_time(lambda: gg.void_graph(net), repeats),
         "height_field": median_time(lambda: gg.height_field(voids), repeats),
@@ -113,8 +110,7 @@ def main(argv=None):
     print("| goal | measured | target |")
     print("|---|---:|---:|")
     print(f"| chain N=4096 | {1e3 * rs['chain']:.1f} ms | <= 50 ms |")
-    print(f"| chain ratio N={nl}/N=4096 (N ratio {nl // ns}) | {rl['chain'] / rs['chain']:.1f} "
-          f"(CPU time: {rl['chain (CPU time)'] / rs['chain (CPU time)']:.1f}) | <= 80 |")
+    print(f"| chain ratio N={nl}/N=4096 (N ratio {nl // ns}) | {rl['chain'] / rs['chain']:.1f} | <= 80 |")
     print(f"| networkx views N=4096 (graph() + voids.graph()) | {t_nx_c + t_nx_v:.3f} s "
           f"({t_nx_c:.3f} + {t_nx_v:.3f}) | <= 0.5 s |")
 
