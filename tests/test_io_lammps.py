@@ -374,3 +374,26 @@ def test_dump_local_matches_reference_json(tag):
     assert net.n_nonrattlers == ref["ref"]["n_nonrattlers"]
     _close(net.packing.phi, ref["ref"]["phi"])
     _close(net.packing.box.lx, ref["ref"]["L"])
+
+
+def test_real_lammps_dump_layouts():
+    """The same packing as LAMMPS writes it in every layout: the same grains, to the layout's precision."""
+    d = DATA / "lammps_granular"
+    start = io.read(d / "init.data")
+    moved = start.positions + [3.25, -2.5]
+    unwrapped = io.read(d / "v_unwrapped.dump")
+    np.testing.assert_allclose(unwrapped.positions, moved, rtol=0, atol=1e-13)
+    np.testing.assert_array_equal(unwrapped.radii, start.radii)  # from the diameter column
+    np.testing.assert_array_equal(unwrapped.species, start.species)
+    assert unwrapped.box == start.box
+    for name in ("v_atom.dump", "v_image.dump"):  # scaled + image flags, and x y + image flags
+        pk = io.read(d / name, type_radius={1: 0.5 / 1.4, 2: 0.5})
+        np.testing.assert_allclose(pk.positions, moved, rtol=0, atol=1e-13, err_msg=name)
+        np.testing.assert_allclose(pk.radii, start.radii, rtol=1e-15)
+    tri = io.read(d / "v_triclinic.dump")
+    assert tri.box == start.box
+    np.testing.assert_allclose(tri.positions, start.box.wrap(moved), rtol=0, atol=1e-13)
+    with pytest.warns(gg.PrecisionWarning, match="6 significant digits"):
+        low = io.read(d / "v_default.dump")
+    np.testing.assert_allclose(low.positions, start.box.wrap(moved), rtol=1e-5)
+    assert low.metadata["source"]["significant_digits"] == 6
