@@ -397,3 +397,8 @@ def test_real_lammps_dump_layouts():
         low = io.read(d / "v_default.dump")
     np.testing.assert_allclose(low.positions, start.box.wrap(moved), rtol=1e-5)
     assert low.metadata["source"]["significant_digits"] == 6
+    # LAMMPS's write_data of the same state: sphere atoms, image flags, a zero "xy xz yz" line, Velocities
+    written = io.read(d / "v_written.data")
+    assert written.metadata["source"]["atom_style"] == "sphere" and written.box == start.box
+    np.testing.assert_allclose(written.positions, moved, rtol=0, atol=1e-13)
+    np.testing.assert_array_equal(written.radii, start.radii)
