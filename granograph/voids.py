@@ -165,8 +165,14 @@ class VoidGraph:
         return self.void_of.reshape(-1, 2)
 
     # ---- views ----------------------------------------------------------------
-    def graph(self):
+    def graph(self, heights=None):
         """The dual as a ``networkx.MultiGraph``: one node per void, one edge per contact.
+
+        Parameters
+        ----------
+        heights : HeightField, optional
+            A height field of this void graph: adds the node attribute
+            ``height`` (2-tuple, the height of the void's reference copy).
 
         Node attributes: ``center`` (2-tuple, void frame), ``n_sides``,
         ``boundary`` (bool). Edge key: the network contact index (``-1 - k``
@@ -176,8 +182,13 @@ class VoidGraph:
         """
         import networkx as nx
 
+        if heights is not None and getattr(heights, "voids", None) is not self:
+            raise ValidationError("graph(heights=...) needs a HeightField of this VoidGraph")
         with _no_gc():
-            return self._graph(nx)
+            g = self._graph(nx)
+            if heights is not None:
+                nx.set_node_attributes(g, dict(enumerate(map(tuple, heights.heights.tolist()))), "height")
+            return g
 
     def _graph(self, nx):
         g = nx.MultiGraph()

@@ -160,6 +160,11 @@ def test_void_graph_view_attributes():
     assert data["grains"] == tuple(net.edges[k].tolist())
     np.testing.assert_allclose(data["force"], net.forces[k])
     assert {a, b} == set(v.edge_voids[int(np.flatnonzero(v.contacts == k)[0])].tolist())
+    h = gg.height_field(v)
+    gh = v.graph(heights=h)
+    assert gh.nodes[a]["height"] == tuple(h.heights[a].tolist())
+    with pytest.raises(gg.ValidationError):
+        v.graph(heights=gg.height_field(gg.void_graph(net)))
 
 
 def test_contact_graph_view():
