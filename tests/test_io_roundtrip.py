@@ -213,3 +213,16 @@ def test_numbers_are_ascii_decimals(tmp_path, token):
     with pytest.raises(gg.FormatError, match="expected an integer") as e:
         io.read(tmp_path / "a.csv")
     assert e.value.line == 3
+
+
+def test_gsd_open_box_holds_every_grain(tmp_path):
+    """HOOMD has no open boxes: the HOOMD box written for an open packing contains all its grains."""
+    hoomd = pytest.importorskip("gsd.hoomd")
+    pk = gg.Packing([[0.5, 0.5], [9.0, -3.0], [2.0, 1.0]], [0.5, 0.4, 0.5], gg.Box(4.0, 4.0, False, (0.0, 0.0)))
+    io.write(pk, tmp_path / "o.gsd")
+    with hoomd.open(tmp_path / "o.gsd", mode="r") as traj:
+        fr = traj[0]
+    half = np.asarray(fr.configuration.box[:2]) / 2
+    assert np.all(np.abs(fr.particles.position[:, :2]) + fr.particles.diameter[:, None] / 2 <= half + 1e-6)
+    back = io.read(tmp_path / "o.gsd")
+    assert back == pk and not back.box.periodic

@@ -15,7 +15,8 @@ granograph -> GSD -> granograph round trip is exact:
 
 The HOOMD fields are ``particles/position`` (z = 0), ``particles/diameter``,
 ``particles/typeid`` (= species, type names ``"0"``, ``"1"``, ...),
-``configuration/box = [lx, ly, 1, 0, 0, 0]`` and ``dimensions = 2``.
+``configuration/box = [lx, ly, 1, 0, 0, 0]`` (an open packing: a box that holds every
+grain) and ``dimensions = 2``.
 """
 from __future__ import annotations
 
@@ -238,30 +239,51 @@ def _from_log(log, n, box, pos32):
         meta = json.loads(np.asarray(log["metadata"], dtype=np.uint8).tobytes().decode("utf-8"))
     except (ValueError, UnicodeDecodeError):
         return None
-    if not isinstance(meta, dict) or abs(gbox.lx - box[0]) > 1e-6 * gbox.lx or abs(gbox.ly - box[1]) > 1e-6 * gbox.ly:
+    if not isinstance(meta, dict) or not np.all(np.isfinite(pos)) or not np.all(np.isfinite(radii)):
         return None
     # the float64 copy must describe the same grains as the float32 frame (another tool may have moved them)
-    if not np.all(np.isfinite(pos)):
+    expect, lengths = _hoomd_frame(pos, radii, gbox)
+    if np.any(np.abs(lengths - box[:2]) > 1e-6 * lengths):
         return None
-    d = _hoomd_positions(pos, gbox)[:, :2] - pos32[:, :2]
-    d -= np.rint(d / gbox.lengths) * gbox.lengths
-    # float32 keeps about 7 digits of each coordinate (open boxes can hold grains far outside the frame)
-    if np.any(np.abs(d) > 1e-6 * (np.abs(pos32[:, :2]) + gbox.lengths)):
+    d = expect[:, :2] - pos32[:, :2]
+    d -= np.rint(d / lengths) * lengths
+    # float32 keeps about 7 digits of each coordinate
+    if np.any(np.abs(d) > 1e-6 * (np.abs(pos32[:, :2]) + lengths)):
         return None
     return pos, radii, gbox, meta
 
 
-def _hoomd_positions(pos, box: Box) -> np.ndarray:
-    """Positions in HOOMD's frame (box centred on 0), (N, 3)."""
-    c = box.wrap(pos) - np.asarray(box.origin) - box.lengths / 2
-    return np.concatenate([c, np.zeros((c.shape[0], 1))], axis=1)
+def _hoomd_frame(pos, radii, box: Box) -> tuple[np.ndarray, np.ndarray]:
+    """Positions in HOOMD's frame (N, 3) and HOOMD's box sides (2,).
+
+    Periodic: the box itself, centred on 0, positions wrapped into it. Open (HOOMD has no open
+    boxes): the smallest box centred on the frame's centre that holds the frame and every grain.
+    """
+    L = box.lengths
+    o = np.asarray(box.origin)
+    if box.periodic:
+        c = box.wrap(pos) - o - L / 2
+    else:
+        centre = o + L / 2
+        reach = np.max(np.abs(pos - centre) + radii[:, None], axis=0)
+        L = np.maximum(L, 2.0 * reach)
+        c = pos - centre
+    return np.concatenate([c, np.zeros((c.shape[0], 1))], axis=1), L
 
 
 def write_gsd(packing: Packing, path) -> None:
     """Write a packing as a one-frame HOOMD GSD file (with float64 log chunks, see the module notes).
 
-    An open box is written as HOOMD's periodic box of the same size (HOOMD
-    has no open boxes); the log chunk keeps ``periodic = 0``.
+    HOOMD has no open boxes: an open packing gets the smallest HOOMD box,
+    centred on the frame's centre, that holds the frame and every grain; the
+    log chunk keeps the frame and ``periodic = 0``.
+
+    Raises
+    ------
+    ValidationError
+        Negative species (GSD type ids are unsigned).
+    FormatError
+        No ``gsd`` package.
     """
     path = os.fspath(path)
     hoomd = _gsd_hoomd(path)
@@ -270,11 +292,12 @@ def write_gsd(packing: Packing, path) -> None:
         raise ValidationError("GSD type ids are the species: species must be >= 0")
     fr = hoomd.Frame()
     fr.particles.N = pk.n
-    fr.particles.position = _hoomd_positions(pk.positions, pk.box).astype(np.float32)
+    hpos, hbox = _hoomd_frame(pk.positions, pk.radii, pk.box)
+    fr.particles.position = hpos.astype(np.float32)
     fr.particles.diameter = (2.0 * pk.radii).astype(np.float32)
     fr.particles.typeid = pk.species.astype(np.uint32)
     fr.particles.types = [str(t) for t in range(int(pk.species.max()) + 1)]
-    fr.configuration.box = [pk.box.lx, pk.box.ly, 1.0, 0.0, 0.0, 0.0]
+    fr.configuration.box = [float(hbox[0]), float(hbox[1]), 1.0, 0.0, 0.0, 0.0]
     fr.configuration.dimensions = 2
     b = pk.box
     fr.log[_LOG + "positions"] = np.ascontiguousarray(pk.positions, dtype=np.float64)
