@@ -85,6 +85,18 @@ def _corner_heights_into(void_of, corner_image, height, jx, jy, out):
 
 
 @njit(cache=True)
+def _edge_wrap(e, void_of, corner_image, half_shift, image):
+    """Voids ``(a, b)`` on either side of edge e and the box vectors between their placed copies."""
+    h = 2 * e
+    t = h + 1
+    a = void_of[h]
+    b = void_of[t]
+    wx = image[a, 0] + corner_image[h, 0] + half_shift[h, 0] - corner_image[t, 0] - image[b, 0]
+    wy = image[a, 1] + corner_image[h, 1] + half_shift[h, 1] - corner_image[t, 1] - image[b, 1]
+    return a, b, wx, wy
+
+
+@njit(cache=True)
 def loose_edges(void_of, corner_image, half_shift, half_force, image, height, tree):
     """Mismatch of the non-tree edges of the BFS.
 
@@ -103,37 +115,26 @@ def loose_edges(void_of, corner_image, half_shift, half_force, image, height, tr
     for e in range(ne):
         if tree[e]:
             continue
-        h = 2 * e
-        t = h + 1
-        a = void_of[h]
-        b = void_of[t]
-        wx = image[a, 0] + corner_image[h, 0] + half_shift[h, 0] - corner_image[t, 0] - image[b, 0]
-        wy = image[a, 1] + corner_image[h, 1] + half_shift[h, 1] - corner_image[t, 1] - image[b, 1]
+        a, b, wx, wy = _edge_wrap(e, void_of, corner_image, half_shift, image)
         if wx != 0 or wy != 0:
             k += 1
             continue
-        rx = height[a, 0] - height[b, 0] - half_force[h, 0]
-        ry = height[a, 1] - height[b, 1] - half_force[h, 1]
-        if rx * rx + ry * ry > worst2:
-            worst2 = rx * rx + ry * ry
+        rx = height[a, 0] - height[b, 0] - half_force[2 * e, 0]
+        ry = height[a, 1] - height[b, 1] - half_force[2 * e, 1]
+        worst2 = max(worst2, rx * rx + ry * ry)
     wrap = np.empty((k, 2), np.int64)
     resid = np.empty((k, 2), np.float64)
     q = 0
     for e in range(ne):
         if tree[e]:
             continue
-        h = 2 * e
-        t = h + 1
-        a = void_of[h]
-        b = void_of[t]
-        wx = image[a, 0] + corner_image[h, 0] + half_shift[h, 0] - corner_image[t, 0] - image[b, 0]
-        wy = image[a, 1] + corner_image[h, 1] + half_shift[h, 1] - corner_image[t, 1] - image[b, 1]
+        a, b, wx, wy = _edge_wrap(e, void_of, corner_image, half_shift, image)
         if wx == 0 and wy == 0:
             continue
         wrap[q, 0] = wx
         wrap[q, 1] = wy
-        resid[q, 0] = height[a, 0] - height[b, 0] - half_force[h, 0]
-        resid[q, 1] = height[a, 1] - height[b, 1] - half_force[h, 1]
+        resid[q, 0] = height[a, 0] - height[b, 0] - half_force[2 * e, 0]
+        resid[q, 1] = height[a, 1] - height[b, 1] - half_force[2 * e, 1]
         q += 1
     return wrap, resid, np.sqrt(worst2)
 
