@@ -22,6 +22,8 @@ __all__ = ["fixed_phi", "jam", "bidisperse", "resolve_rng"]
 
 #: Stall limit of the trial minimizations of :func:`jam` (at most its ``stall_steps``).
 SEARCH_STALL_STEPS = 20_000
+#: Times the jam search may restart from the jammed side after its bracket shrank to round-off.
+MAX_COLLAPSES = 3
 
 
 def resolve_rng(rng):
@@ -191,11 +193,15 @@ def jam(n, target_gamma=None, target_pressure=None, rng=None, *, window=0.1, pot
     bracket. Trial minimizations use the looser ``search_tol`` and stop
     early once the energy proves that Gamma_N must end below the window
     (Cauchy-Schwarz: Gamma_N <= c sqrt(2 N_c E)); the accepted packing is
-    minimized to ``tol``. A trial that stalls (at most 20 000 steps without
-    progress) or reaches ``max_steps`` counts as not jammed at that phi
-    unless it is jammed above the window: near phi_J such a packing is
-    unjamming slowly along a floppy mode. Only a converged, jammed packing
-    inside the window is returned.
+    minimized to ``tol``. A trial that stalls (20 000 steps without
+    progress) or reaches ``max_steps`` is restarted once from where it
+    stopped; if it stalls again it counts as not jammed at that phi unless
+    it is jammed above the window (near phi_J such a packing is unjamming
+    slowly along a floppy mode). When the bracket shrinks to round-off
+    without a hit (Gamma_N jumps there: the packing rearranged), the search
+    forgets the lower end and decompresses again from the jammed one, at
+    most 3 times. Only a converged, jammed packing inside the window is
+    returned.
 
     Parameters
     ----------
@@ -299,11 +305,19 @@ def jam(n, target_gamma=None, target_pressure=None, rng=None, *, window=0.1, pot
     current = start
     moves_hi = moves_lo = 0
     last = None
+    collapses = 0
     for iteration in range(1, int(max_iterations) + 1):
         run = minimize(current, search_tol, search_stall)
         steps += run.steps
         evals += run.force_evaluations
         pk = current.replace(positions=run.positions)
+        if run.status in ("stalled", "max_steps"):
+            # FIRE crawls near phi_J: one restart (fresh dt and alpha) from where it stopped tells a slow
+            # minimization from a packing that is unjamming
+            run = minimize(pk, search_tol, search_stall)
+            steps += run.steps
+            evals += run.force_evaluations
+            pk = current.replace(positions=run.positions)
         net, value = measure(pk)
         jammed = net.jammed and run.status == "converged"
         if jammed and lo_t <= value <= hi_t:
@@ -343,12 +357,20 @@ def jam(n, target_gamma=None, target_pressure=None, rng=None, *, window=0.1, pot
                 f"jam: target {what} = {target:g} is out of reach: at phi = {phi:.6g} (phi_max) the minimized "
                 f"packing has {what} = {value:.3g}")
         phi_next = min(_next_phi(hi, lo, jammed_points, target, moves_hi, moves_lo), phi_cap)
-        if hi is not None and lo is not None and abs(hi[0] - lo[0]) <= 4e-16 * hi[0]:
-            what = "pressure" if use_p else "Gamma_N"
-            raise ConvergenceError(
-                f"jam: the bracket on phi shrank to round-off at phi = {phi:.16g} without a jammed packing with "
-                f"{what} in {lo_t:.3g} .. {hi_t:.3g} (last {what} = {value:.3g}, jammed = {jammed}); "
-                "widen the window")
+        if hi is not None and lo is not None and abs(hi[0] - lo[0]) <= 1e-12 * hi[0]:
+            # Gamma_N jumps across the bracket: the packing rearranged (or lo was a slow minimization that
+            # looked unjammed). Forget lo and decompress again from the jammed side, a few times at most.
+            collapses += 1
+            if collapses > MAX_COLLAPSES:
+                what = "pressure" if use_p else "Gamma_N"
+                raise ConvergenceError(
+                    f"jam: the bracket on phi shrank to round-off {collapses} times (last at phi = {phi:.16g}) "
+                    f"without a jammed packing with {what} in {lo_t:.3g} .. {hi_t:.3g} (last {what} = "
+                    f"{value:.3g}, jammed = {jammed}); widen the window")
+            lo = None
+            moves_hi = moves_lo = 0
+            phi_next = _next_phi(hi, lo, jammed_points, target, moves_hi, moves_lo)
+            pk = hi[2]
         # go on from the last minimized state, jammed or not (the classic protocol): a packing that
         # unjammed on decompression is compressed again from where it went, and finds its own phi_J
         current = _scaled(pk, phi_next)
@@ -366,10 +388,14 @@ def _next_phi(hi, lo, jammed_points, target, moves_hi, moves_lo):
         return lo[0] + 0.01 * 2.0 ** min(moves_lo - 1, 5)
     phi_hi, v_hi, _ = hi
     slope = None
-    if len(jammed_points) >= 2:
-        (p1, v1), (p2, v2) = jammed_points[-2], jammed_points[-1]
-        if p1 != p2 and (v2 - v1) / (p2 - p1) > 0:
-            slope = (v2 - v1) / (p2 - p1)
+    if jammed_points:
+        # secant through the last jammed point and the latest one at a clearly different phi
+        p2, v2 = jammed_points[-1]
+        for p1, v1 in reversed(jammed_points[:-1]):
+            if abs(p2 - p1) > 1e-9 * p2:
+                if (v2 - v1) / (p2 - p1) > 0:
+                    slope = (v2 - v1) / (p2 - p1)
+                break
     if lo is None:
         if slope is None:
             # one jammed point: assume Gamma ~ (phi - phi_J) with phi_J 0.02 below, then aim
