@@ -120,6 +120,7 @@ def test_csv_network_of_a_packing_round_trip(tmp_path):
     assert back.energy == net.energy
 
 
+@pytest.mark.filterwarnings("ignore::granograph.errors.PrecisionWarning")  # short coordinates like 0.5
 def test_writers_warn_when_forces_are_dropped(tmp_path):
     net = _frictional_network()
     with pytest.warns(UserWarning, match="no contact forces"):
