@@ -9,7 +9,6 @@ from __future__ import annotations
 
 import json
 import os
-import tempfile
 import zipfile
 from dataclasses import dataclass, field
 from types import MappingProxyType
@@ -17,6 +16,7 @@ from typing import Any, Mapping
 
 import numpy as np
 
+from ._atomic import atomic_open
 from .box import Box
 from .errors import FormatError, ValidationError
 
@@ -216,22 +216,14 @@ class Packing:
             "box": self.box.to_dict(),
             "metadata": self.metadata_dict(),
         }
-        folder = os.path.dirname(os.path.abspath(path))
-        fd, tmp = tempfile.mkstemp(prefix=".tmp-", suffix=".npz", dir=folder)
-        try:
-            with os.fdopen(fd, "wb") as fh:
-                np.savez_compressed(
-                    fh,
-                    positions=self.positions,
-                    radii=self.radii,
-                    species=self.species,
-                    header=np.array(json.dumps(header, allow_nan=True)),
-                )
-            os.replace(tmp, path)
-        except BaseException:
-            if os.path.exists(tmp):
-                os.unlink(tmp)
-            raise
+        with atomic_open(path, "wb", suffix=".npz") as fh:
+            np.savez_compressed(
+                fh,
+                positions=self.positions,
+                radii=self.radii,
+                species=self.species,
+                header=np.array(json.dumps(header, allow_nan=True)),
+            )
 
     @classmethod
     def load(cls, path) -> "Packing":

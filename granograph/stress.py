@@ -119,7 +119,9 @@ class GrainCells:
 
     @property
     def area_error(self) -> float:
-        """``|sum of cell areas - region_area| / region_area`` (nan when there is no region)."""
+        """``|sum of cell areas - region_area| / region_area`` (nan when there is no region or it has no area)."""
+        if not self.region_area > 0.0:  # open packing without loads, or loads enclosing no area (a chain)
+            return float("nan")
         return abs(float(np.sum(self.areas)) - self.region_area) / self.region_area
 
     def polygon(self, grain: int) -> np.ndarray:

@@ -224,3 +224,16 @@ def test_frames_and_headers(tmp_path):
     np.testing.assert_allclose(net.forces, [[2.0, 0.0]])
     with pytest.raises(gg.ValidationError, match="scale"):
         io.read_pegs(tmp_path / "c.txt", scale=-1.0)
+
+
+def test_chain_between_walls_summarizes_without_a_cell_region(tmp_path):
+    # Three disks in a row pressed by two walls: the loads enclose no area, so the
+    # cell-area check has no region; the summary says null instead of failing.
+    (tmp_path / "c.txt").write_text("100,200,50,-1\n199,200,50,0\n298,200,50,1\n")
+    (tmp_path / "a.txt").write_text("1,1,2,0,0.5\n1,2,1,0,0.5\n1,2,3,0,0.5\n1,3,2,0,0.5\n"
+                                    "1,1,-1,0,0.5\n1,3,-1,0,0.5\n")
+    net = io.read(tmp_path / "c.txt", contacts=tmp_path / "a.txt")
+    info = gg.summarize(net)
+    assert info["euler"] == 2 and info["graph_error"] is None
+    assert info["cell_area_error"] is None
+    assert info["gamma"] == pytest.approx(99.0)

@@ -16,6 +16,7 @@ from typing import Iterable, Mapping, Sequence
 
 import numpy as np
 
+from .._atomic import atomic_open
 from ..errors import FormatError, PrecisionWarning, ValidationError
 
 __all__ = ["TextFile", "read_bytes", "read_lines", "write_lines", "is_number", "significant_digits", "warn_precision",
@@ -287,31 +288,13 @@ def warn_precision(digits: int, path: str, what: str = "coordinates") -> None:
             PrecisionWarning, stacklevel=4)
 
 
-def _umask() -> int:
-    mask = os.umask(0)
-    os.umask(mask)
-    return mask
-
-
 def write_lines(path, lines: Iterable[str]) -> None:
     """Write text lines (each ended by a newline) to ``path``, atomically.
 
     The text goes to a temporary file in the same folder that is then
     renamed, so a failed writer never leaves a truncated file behind.
     """
-    import tempfile
-
-    path = os.fspath(path)
-    folder = os.path.dirname(os.path.abspath(path))
-    fd, tmp = tempfile.mkstemp(prefix=".tmp-", dir=folder)
-    try:
-        with os.fdopen(fd, "w", encoding="utf-8") as fh:
-            for line in lines:
-                fh.write(line)
-                fh.write("\n")
-        os.chmod(tmp, 0o666 & ~_umask())  # mkstemp makes 0600 files; give the usual permissions
-        os.replace(tmp, path)
-    except BaseException:
-        if os.path.exists(tmp):
-            os.unlink(tmp)
-        raise
+    with atomic_open(path, "w") as fh:
+        for line in lines:
+            fh.write(line)
+            fh.write("\n")
