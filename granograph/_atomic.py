@@ -22,7 +22,10 @@ def atomic_open(path, mode: str = "wb", suffix: str = ""):
     """
     path = os.fspath(path)
     folder = os.path.dirname(os.path.abspath(path))
-    fd, tmp = tempfile.mkstemp(prefix=".tmp-", suffix=suffix, dir=folder)
+    try:
+        fd, tmp = tempfile.mkstemp(prefix=".tmp-", suffix=suffix, dir=folder)
+    except OSError as err:  # name the file asked for, not the temporary one
+        raise type(err)(err.errno, err.strerror, path) from None
     try:
         kw = {} if "b" in mode else {"encoding": "utf-8"}
         with os.fdopen(fd, mode, **kw) as fh:

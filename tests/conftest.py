@@ -40,3 +40,11 @@ def lammps_reference(tag: str):
     pk = gg.Packing(a[:, 2:4], a[:, 4], gg.Box(L, L), (a[:, 1] - 1).astype(int), {"potential": "linear-spring"})
     ref = json.loads((d / "reference.json").read_text())
     return pk, ref
+
+
+def python_blocks(path):
+    """The ```python blocks of a markdown file, dedented (blocks inside lists are indented)."""
+    import re
+    import textwrap
+
+    return [textwrap.dedent(b) for b in re.findall(r"```python\n(.*?)```", Path(path).read_text(), flags=re.S)]

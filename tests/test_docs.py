@@ -1,16 +1,18 @@
-"""The README's library example runs as written and its assertion holds."""
-import re
+"""The python examples of the README and the docs run as written, and their assertions hold."""
 from pathlib import Path
+
+import pytest
+from conftest import python_blocks
 
 ROOT = Path(__file__).resolve().parents[1]
 
 
-def test_readme_python_example_runs():
-    text = (ROOT / "README.md").read_text()
-    blocks = re.findall(r"```python\n(.*?)```", text, flags=re.S)
-    assert blocks, "README has no python example"
-    for code in blocks:
-        exec(compile(code, "README.md", "exec"), {})
+@pytest.mark.parametrize("page, at_least", [("README.md", 1), ("docs/generate.md", 4), ("docs/graphs.md", 4)])
+def test_python_examples_run(page, at_least):
+    blocks = python_blocks(ROOT / page)
+    assert len(blocks) >= at_least, f"{page} lost its examples"
+    for k, code in enumerate(blocks):
+        exec(compile(code, f"{page}[{k}]", "exec"), {})
 
 
 def test_readme_setup_commands_are_what_ci_runs():

@@ -1,7 +1,5 @@
 """Generators: FIRE kernels, relax, fixed_phi and jam (granograph.generate)."""
 import math
-import re
-from pathlib import Path
 
 import numpy as np
 import pytest
@@ -287,12 +285,3 @@ def test_jam_near_jamming_for_several_seeds(seed):
     pk = gg.jam(128, target_gamma=1e-5, rng=seed)
     net = gg.contacts(pk)
     assert net.jammed and abs(net.gamma / 1e-5 - 1) <= 0.1 and pk.metadata["status"] == "converged"
-
-
-def test_docs_examples_run():
-    """Every python block of docs/generate.md runs as written (its assertions hold)."""
-    text = (Path(__file__).resolve().parents[1] / "docs" / "generate.md").read_text()
-    blocks = re.findall(r"```python\n(.*?)```", text, flags=re.S)
-    assert len(blocks) >= 4
-    for k, code in enumerate(blocks):
-        exec(compile(code, f"docs/generate.md[{k}]", "exec"), {})

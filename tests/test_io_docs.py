@@ -9,17 +9,12 @@ from pathlib import Path
 
 import pytest
 
+from conftest import python_blocks
+
 from granograph.cli import main
 
 ROOT = Path(__file__).resolve().parents[1]
 DOC = ROOT / "docs" / "io.md"
-
-
-def _python_blocks(text):
-    for block in re.findall(r"```python\n(.*?)```", text, flags=re.S):
-        lines = block.splitlines()
-        indent = min(len(ln) - len(ln.lstrip()) for ln in lines if ln.strip())
-        yield "\n".join(ln[indent:] for ln in lines)
 
 
 def _expected(code):
@@ -39,7 +34,7 @@ def in_root(monkeypatch):
 
 
 def test_python_examples(in_root):
-    blocks = list(_python_blocks(DOC.read_text()))
+    blocks = python_blocks(DOC)
     assert len(blocks) >= 5
     for code in blocks:
         buf = stdio.StringIO()

@@ -78,18 +78,6 @@ def test_cli_info_json(tmp_path):
     assert info["euler"] == 0 and len(info["jump_vectors"]) == 2 and info["n_voids"] > 0
 
 
-def test_graphs_doc_examples_run():
-    """Every python block of docs/graphs.md runs as written (its assertions hold)."""
-    import re
-    from pathlib import Path
-
-    text = (Path(__file__).resolve().parents[1] / "docs" / "graphs.md").read_text()
-    blocks = re.findall(r"```python\n(.*?)```", text, flags=re.S)
-    assert len(blocks) >= 4
-    for k, code in enumerate(blocks):
-        exec(compile(code, f"docs/graphs.md[{k}]", "exec"), {})
-
-
 def test_open_packing_without_loads_and_frictional_network():
     pk = gg.Packing([[0.0, 0.0], [0.95, 0.0], [0.475, 0.82]], [0.5] * 3, gg.Box(9.0, 9.0, periodic=False))
     net = gg.ContactNetwork.from_forces(pk, [[0, 1], [1, 2], [0, 2]], np.zeros((3, 2)), rattler_threshold=0)
