@@ -219,14 +219,11 @@ def _half_edges(net: ContactNetwork):
     ext = np.flatnonzero(~net.rattlers[net.external_grains]) if net.external_grains.size else np.zeros(0, np.int64)
     if ext.size and pk.box.periodic:
         raise ValidationError("external loads need an open box (Box(..., periodic=False))")
-    if act.size == net.edges.shape[0]:
-        e, s, f, cp = net.edges, net.shifts, net.forces, net.contact_points
-    else:
-        e, s, f, cp = net.edges[act], net.shifts[act], net.forces[act], net.contact_points[act]
     nh = 2 * (act.size + ext.size)
     hv, hs = np.empty(nh, np.int64), np.empty((nh, 2), np.int64)
     hp, hf, angle = np.empty((nh, 2)), np.empty((nh, 2)), np.empty(nh)
-    half_edges(e, s, f, cp, pk.positions, pk.box.lx, pk.box.ly, net.external_grains[ext],
+    # the kernel reads the active contacts through ``act`` (no gathered copies of the contact arrays)
+    half_edges(act, net.edges, net.shifts, net.forces, net.contact_points, pk.positions, pk.box.lx, pk.box.ly, net.external_grains[ext],
                np.ascontiguousarray(net.external_points[ext]), np.ascontiguousarray(net.external_forces[ext]), pk.n,
                hv, hp, hs, hf, angle)
     return act, ext, hv, hp, hs, hf, angle

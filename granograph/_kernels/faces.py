@@ -215,12 +215,14 @@ def pseudo_angle(dx, dy):
 
 
 @njit(cache=True)
-def half_edges(edges, shifts, forces, points, pos, lx, ly, ext_grain, ext_point, ext_force, n,
+def half_edges(embed, edges, shifts, forces, points, pos, lx, ly, ext_grain, ext_point, ext_force, n,
                grain, point, shift, force, angle):
     """Fill the half-edge arrays of the embedded contacts and external loads.
 
-    Contact c (grain i = ``edges[c, 0]`` to j) gives half-edges ``2c`` at i and
-    ``2c + 1`` at j; external load k gives ``2(M + k)`` at its grain and
+    Edge c is contact ``embed[c]`` (``embed``: (M,) int64 rows of the contact
+    arrays, e.g. the active ones; read in place, no gathered copies). Its grain
+    i = ``edges[embed[c], 0]`` and j give half-edges ``2c`` at i and ``2c + 1``
+    at j; external load k gives ``2(M + k)`` at its grain and
     ``2(M + k) + 1`` at the outside (vertex ``n``). The outputs (H = 2 (M + K)
     rows) are allocated by the caller (numpy asks the system for huge pages
     for large arrays, numba's runtime does not: fewer page faults).
@@ -238,15 +240,16 @@ def half_edges(edges, shifts, forces, points, pos, lx, ly, ext_grain, ext_point,
     angle : (H,) float64
         Direction of the lever arm ``p - x`` as a :func:`pseudo_angle` (0 at the outside).
     """
-    m = edges.shape[0]
+    m = embed.shape[0]
     k = ext_grain.shape[0]
     for c in range(m):
-        i = edges[c, 0]
-        j = edges[c, 1]
-        sx = shifts[c, 0]
-        sy = shifts[c, 1]
-        px = points[c, 0]
-        py = points[c, 1]
+        e = embed[c]
+        i = edges[e, 0]
+        j = edges[e, 1]
+        sx = shifts[e, 0]
+        sy = shifts[e, 1]
+        px = points[e, 0]
+        py = points[e, 1]
         qx = px - sx * lx
         qy = py - sy * ly
         a = 2 * c
@@ -260,10 +263,10 @@ def half_edges(edges, shifts, forces, points, pos, lx, ly, ext_grain, ext_point,
         shift[a, 1] = sy
         shift[a + 1, 0] = -sx
         shift[a + 1, 1] = -sy
-        force[a, 0] = forces[c, 0]
-        force[a, 1] = forces[c, 1]
-        force[a + 1, 0] = -forces[c, 0]
-        force[a + 1, 1] = -forces[c, 1]
+        force[a, 0] = forces[e, 0]
+        force[a, 1] = forces[e, 1]
+        force[a + 1, 0] = -forces[e, 0]
+        force[a + 1, 1] = -forces[e, 1]
         angle[a] = pseudo_angle(px - pos[i, 0], py - pos[i, 1])
         angle[a + 1] = pseudo_angle(qx - pos[j, 0], qy - pos[j, 1])
     for q in range(k):
