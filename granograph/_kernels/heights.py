@@ -112,11 +112,15 @@ def loose_edges(void_of, corner_image, half_shift, half_force, image, height, tr
     ne = tree.shape[0]
     k = 0
     worst2 = 0.0
+    # one pass over the edges; the few that wrap the box (about the box perimeter
+    # in voids) are listed and read again
+    wrapping = np.empty(ne, np.int64)
     for e in range(ne):
         if tree[e]:
             continue
         a, b, wx, wy = _edge_wrap(e, void_of, corner_image, half_shift, image)
         if wx != 0 or wy != 0:
+            wrapping[k] = e
             k += 1
             continue
         rx = height[a, 0] - height[b, 0] - half_force[2 * e, 0]
@@ -124,18 +128,13 @@ def loose_edges(void_of, corner_image, half_shift, half_force, image, height, tr
         worst2 = max(worst2, rx * rx + ry * ry)
     wrap = np.empty((k, 2), np.int64)
     resid = np.empty((k, 2), np.float64)
-    q = 0
-    for e in range(ne):
-        if tree[e]:
-            continue
+    for q in range(k):
+        e = wrapping[q]
         a, b, wx, wy = _edge_wrap(e, void_of, corner_image, half_shift, image)
-        if wx == 0 and wy == 0:
-            continue
         wrap[q, 0] = wx
         wrap[q, 1] = wy
         resid[q, 0] = height[a, 0] - height[b, 0] - half_force[2 * e, 0]
         resid[q, 1] = height[a, 1] - height[b, 1] - half_force[2 * e, 1]
-        q += 1
     return wrap, resid, np.sqrt(worst2)
 
 
