@@ -541,16 +541,14 @@ class ContactNetwork:
 
 def _rattlers(n, edges, threshold, external_grains=()):
     """Rattler mask and live-contact mask. External loads count as contacts."""
-    ci = np.ascontiguousarray(edges[:, 0], dtype=np.int64)
-    cj = np.ascontiguousarray(edges[:, 1], dtype=np.int64)
     ext = np.asarray(external_grains, dtype=np.int64)
     if ext.size:
         # an external load is a contact with a grain that is never removed: index n
-        ci = np.concatenate([ci, ext])
-        cj = np.concatenate([cj, np.full(ext.size, n, np.int64)])
-        rat, live = remove_rattlers(n + 1, ci, cj, threshold)
+        loads = np.stack([ext, np.full(ext.size, n, np.int64)], axis=1)
+        rat, live = remove_rattlers(n + 1, np.concatenate([np.asarray(edges, np.int64).reshape(-1, 2), loads]),
+                                    threshold)
         return rat[:n], live[: edges.shape[0]]
-    return remove_rattlers(n, ci, cj, threshold)
+    return remove_rattlers(n, np.asarray(edges, np.int64).reshape(-1, 2), threshold)
 
 
 def contacts(packing: Packing, potential: str | None = None) -> ContactNetwork:

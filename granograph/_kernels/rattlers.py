@@ -3,15 +3,15 @@ import numpy as np
 from numba import njit
 
 
-def remove_rattlers(n, ci, cj, threshold):
+def remove_rattlers(n, edges, threshold):
     """Mark grains with fewer than ``threshold`` live contacts, iteratively.
 
     Parameters
     ----------
     n : int
         Number of grains.
-    ci, cj : int64 arrays (M,)
-        Contact end points.
+    edges : int64 array (M, 2)
+        Contact end points (read in place, any memory layout).
     threshold : int
         A grain with fewer live contacts than this is a rattler.
 
@@ -20,34 +20,38 @@ def remove_rattlers(n, ci, cj, threshold):
     rattler : bool array (N,)
     live : bool array (M,)   contacts whose both grains are non-rattlers
 
-    Outputs allocated by numpy (huge pages for large arrays).
+    Outputs allocated by numpy (huge pages for large arrays). The incidence
+    lists are scratch of 32-bit contact numbers when they fit (half the memory
+    traffic of their random writes).
     """
-    m = ci.shape[0]
+    m = edges.shape[0]
     rattler = np.zeros(n, np.bool_)
     live = np.ones(m, np.bool_)
-    inc = np.empty(2 * m, np.int64)
-    _remove_rattlers_into(n, ci, cj, threshold, rattler, live, inc)
+    inc = np.empty(2 * m, np.int32 if m < 2 ** 31 else np.int64)
+    _remove_rattlers_into(n, edges, threshold, rattler, live, inc)
     return rattler, live
 
 
 @njit(cache=True)
-def _remove_rattlers_into(n, ci, cj, threshold, rattler, live, inc):
+def _remove_rattlers_into(n, edges, threshold, rattler, live, inc):
     """The work of :func:`remove_rattlers`; ``inc`` (2M,) is scratch space for the incidence lists."""
-    m = ci.shape[0]
+    m = edges.shape[0]
     deg = np.zeros(n, np.int64)
     for c in range(m):
-        deg[ci[c]] += 1
-        deg[cj[c]] += 1
+        deg[edges[c, 0]] += 1
+        deg[edges[c, 1]] += 1
     # CSR of incident contacts
     start = np.zeros(n + 1, np.int64)
     for g in range(n):
         start[g + 1] = start[g] + deg[g]
     fill = start[:n].copy()
     for c in range(m):
-        inc[fill[ci[c]]] = c
-        fill[ci[c]] += 1
-        inc[fill[cj[c]]] = c
-        fill[cj[c]] += 1
+        i = edges[c, 0]
+        j = edges[c, 1]
+        inc[fill[i]] = c
+        fill[i] += 1
+        inc[fill[j]] = c
+        fill[j] += 1
     stack = np.empty(n, np.int64)
     top = 0
     for g in range(n):
@@ -62,7 +66,7 @@ def _remove_rattlers_into(n, ci, cj, threshold, rattler, live, inc):
             c = inc[a]
             if live[c]:
                 live[c] = False
-                other = cj[c] if ci[c] == g else ci[c]
+                other = edges[c, 1] if edges[c, 0] == g else edges[c, 0]
                 deg[other] -= 1
                 if not rattler[other] and deg[other] < threshold:
                     rattler[other] = True
