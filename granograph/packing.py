@@ -180,6 +180,50 @@ class Packing:
         fields.update(changes)
         return Packing(**fields)
 
+    def spatially_sorted(self) -> tuple["Packing", np.ndarray]:
+        """The same packing with its grains renumbered along a Hilbert curve, and the renumbering.
+
+        Grains close in space get close indices, so the graph chain
+        (:func:`granograph.contacts` ... :func:`granograph.grain_cells`) finds
+        its data in cache at large N (see ``docs/graphs.md``, Speed). The
+        physics is unchanged; only the numbering moves.
+
+        Returns
+        -------
+        packing : Packing
+            Grain k is grain ``order[k]`` of this packing (same positions,
+            radii, species, box and metadata).
+        order : ndarray (N,) int64, read-only
+            A permutation. Map results back with it: for a per-grain array
+            ``a`` of the sorted packing, ``b = np.empty_like(a); b[order] = a``
+            is the same array in this packing's numbering; a grain index ``k``
+            of the sorted packing is ``order[k]`` here.
+
+        Examples
+        --------
+        >>> import numpy as np, granograph as gg
+        >>> pk = gg.Packing([[3.0, 3.0], [0.5, 0.5], [3.0, 0.5], [0.5, 3.0]], [0.5] * 4, gg.Box(4.0, 4.0))
+        >>> sorted_pk, order = pk.spatially_sorted()
+        >>> order.tolist(), bool(np.array_equal(sorted_pk.positions, pk.positions[order]))
+        ([1, 3, 0, 2], True)
+        """
+        from ._kernels.cells import hilbert_keys
+
+        box = self.box
+        if box.periodic:
+            frame = box.wrap(self.positions) - np.asarray(box.origin, dtype=np.float64)
+            lx, ly = box.lx, box.ly
+        else:
+            frame = self.positions - self.positions.min(axis=0)
+            ext = frame.max(axis=0)
+            lx, ly = float(max(ext[0], 1e-300)) * (1 + 1e-12), float(max(ext[1], 1e-300)) * (1 + 1e-12)
+        # about one grain per cell of the curve's grid
+        bits = min(31, max(1, int(np.ceil(0.5 * np.log2(max(self.n, 2))))))
+        keys = hilbert_keys(np.ascontiguousarray(frame), float(lx), float(ly), bits)
+        order = np.argsort(keys, kind="stable")
+        order.setflags(write=False)
+        return Packing(self.positions[order], self.radii[order], box, self.species[order], self.metadata), order
+
     def metadata_dict(self) -> dict:
         """A plain, mutable deep copy of the metadata."""
         return _thaw_json(self.metadata)

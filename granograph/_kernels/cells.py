@@ -278,3 +278,35 @@ def wrap_positions(pos, ox, oy, lx, ly):
             if w != 0.0:
                 moved = True
     return frame, wrap, moved
+
+
+@njit(cache=True)
+def hilbert_keys(pos, lx, ly, bits):
+    """Position of each point along a Hilbert curve through a ``2^bits x 2^bits`` grid, (N,) int64.
+
+    ``pos`` (N, 2) in ``[0, lx) x [0, ly)`` (points outside are clamped to the
+    edge cells). Consecutive keys are edge-adjacent cells, so sorting points
+    by key keeps neighbours close in the order at every scale.
+    """
+    n = pos.shape[0]
+    side = np.int64(1) << bits
+    out = np.empty(n, np.int64)
+    for g in range(n):
+        x = np.int64(pos[g, 0] / lx * side)
+        y = np.int64(pos[g, 1] / ly * side)
+        x = min(max(x, 0), side - 1)
+        y = min(max(y, 0), side - 1)
+        d = np.int64(0)
+        s = side >> 1
+        while s > 0:
+            rx = 1 if (x & s) > 0 else 0
+            ry = 1 if (y & s) > 0 else 0
+            d += s * s * ((3 * rx) ^ ry)
+            if ry == 0:
+                if rx == 1:
+                    x = side - 1 - x
+                    y = side - 1 - y
+                x, y = y, x
+            s >>= 1
+        out[g] = d
+    return out
