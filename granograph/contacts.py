@@ -446,8 +446,9 @@ class ContactNetwork:
         """Mean contact force magnitude over active contacts (0 if none)."""
         if not np.any(self.active):
             return 0.0
-        f = self.forces if self.active.all() else self.forces[self.active]
-        return float(np.mean(np.sqrt(np.einsum("ij,ij->i", f, f))))
+        fm = np.einsum("ij,ij->i", self.forces, self.forces)
+        np.sqrt(fm, out=fm)
+        return float(np.mean(fm if self.active.all() else fm[self.active]))
 
     @property
     def residual(self) -> float:
@@ -580,10 +581,10 @@ def contacts(packing: Packing, potential: str | None = None) -> ContactNetwork:
     potential_code(potential)
     edges, shifts = find_pairs(packing, 0.0)
     pk = packing
-    r, n_hat, delta, cp, bad = pair_geometry(pk.positions, pk.radii, edges, shifts, pk.box.lx, pk.box.ly)
+    n_hat, delta, sigma, cp, bad = pair_geometry(pk.positions, pk.radii, edges, shifts, pk.box.lx, pk.box.ly)
     if bad >= 0:
         raise ValidationError(f"grains {edges[bad, 0]} and {edges[bad, 1]} sit at the same position")
-    fmag = pair_force(delta, pk.radii[edges[:, 0]] + pk.radii[edges[:, 1]], potential)
+    fmag = pair_force(delta, sigma, potential)
     forces = fmag[:, None] * n_hat
     rat, live = _rattlers(pk.n, edges, FRICTIONLESS_THRESHOLD)
     return ContactNetwork(pk, *_frozen(edges, shifts, forces, cp, rat, live), potential, False, FRICTIONLESS_THRESHOLD)

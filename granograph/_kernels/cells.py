@@ -207,21 +207,22 @@ def pairs_within(pos, radii, lx, ly, periodic, extra):
 def pair_geometry(pos, radii, edges, shifts, lx, ly):
     """Branch geometry of contacts: ``b_ij = x_j + shift L - x_i``.
 
-    Returns ``(r (M,), normal (M, 2), delta (M,), point (M, 2), bad)``: centre
-    distance, unit normal ``b / r``, overlap ``R_i + R_j - r``, contact point
-    ``x_i + (R_i - delta / 2) n`` (the middle of the overlap lens, in i's
-    frame); ``bad`` is the first contact with ``r = 0`` (-1 if none; its
-    normal is zero). Outputs allocated by numpy (huge pages for large arrays).
+    Returns ``(normal (M, 2), delta (M,), sigma (M,), point (M, 2), bad)``:
+    unit normal ``b / r`` (r the centre distance), overlap ``R_i + R_j - r``,
+    contact distance ``sigma = R_i + R_j``, contact point ``x_i + (R_i -
+    delta / 2) n`` (the middle of the overlap lens, in i's frame); ``bad`` is
+    the first contact with ``r = 0`` (-1 if none; its normal is zero).
+    Outputs allocated by numpy (huge pages for large arrays).
     """
     m = edges.shape[0]
-    r, delta = np.empty(m), np.empty(m)
+    delta, sigma = np.empty(m), np.empty(m)
     normal, point = np.empty((m, 2)), np.empty((m, 2))
-    bad = _pair_geometry_into(pos, radii, edges, shifts, lx, ly, r, normal, delta, point)
-    return r, normal, delta, point, bad
+    bad = _pair_geometry_into(pos, radii, edges, shifts, lx, ly, normal, delta, sigma, point)
+    return normal, delta, sigma, point, bad
 
 
 @njit(cache=True)
-def _pair_geometry_into(pos, radii, edges, shifts, lx, ly, r, normal, delta, point):
+def _pair_geometry_into(pos, radii, edges, shifts, lx, ly, normal, delta, sigma, point):
     m = edges.shape[0]
     bad = -1
     for c in range(m):
@@ -230,8 +231,8 @@ def _pair_geometry_into(pos, radii, edges, shifts, lx, ly, r, normal, delta, poi
         bx = pos[j, 0] + shifts[c, 0] * lx - pos[i, 0]
         by = pos[j, 1] + shifts[c, 1] * ly - pos[i, 1]
         d = np.sqrt(bx * bx + by * by)
-        r[c] = d
-        delta[c] = radii[i] + radii[j] - d
+        sigma[c] = radii[i] + radii[j]
+        delta[c] = sigma[c] - d
         if d == 0.0:
             if bad < 0:
                 bad = c
