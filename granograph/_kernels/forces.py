@@ -5,16 +5,34 @@ force delta / sigma^2 and V = (delta / sigma)^2 / 2; 1 = linear-spring,
 force delta and V = delta^2 / 2, with delta = sigma - r, sigma = R_i + R_j.
 """
 import numpy as np
-from numba import njit
+from numba import njit, uint64
 
 
 @njit(cache=True, error_model="numpy")
-def pair_forces(pos, radii, start, nbr, offx, offy, potential, out):
-    """Net force on every grain (written to ``out``, (N, 2)) and contact sums.
+def list_forces(pos, radii, first, second, offx, offy, potential, out):
+    """Net force on every grain (written to ``out``) and contact sums, over a flat pair list.
+
+    One loop over the pairs, without inner loops per grain (their exits
+    mispredict: rows hold about three pairs), with the indices read as
+    unsigned so that no negative-index wrap is evaluated per access.
 
     The branch vector is b_ij = (x_j + shift L) - x_i, evaluated in that
     order (as :func:`granograph.contacts` does); the force grain i exerts on
     j is +|f| b_ij / r_ij.
+
+    Parameters
+    ----------
+    pos : float64 (N, 2)
+        Positions (length units).
+    radii : float64 (N,)
+    first, second : int64 (M,)
+        The two grains i and j of every listed pair.
+    offx, offy : float64 (M,)
+        Image offset of j relative to i (shift times L).
+    potential : int
+        0 soft-sphere, 1 linear-spring.
+    out : float64 (N, 2)
+        Overwritten with the net force on every grain.
 
     Returns
     -------
@@ -32,37 +50,51 @@ def pair_forces(pos, radii, start, nbr, offx, offy, potential, out):
     gamma = 0.0
     nc = 0
     soft = potential == 0
-    for i in range(n):
-        xi = pos[i, 0]
-        yi = pos[i, 1]
-        ri = radii[i]
-        fxi = 0.0
-        fyi = 0.0
-        for k in range(start[i], start[i + 1]):
-            j = nbr[k]
-            dx = (pos[j, 0] + offx[k]) - xi
-            dy = (pos[j, 1] + offy[k]) - yi
-            sig = ri + radii[j]
-            r = np.sqrt(dx * dx + dy * dy)
-            # branch-free: pairs of the skin shell get delta = 0 and no force
-            delta = max(sig - r, 0.0)
-            # one division a pair: s = |f| / r
-            if soft:
-                s = delta / (sig * sig * r)
-                fm = s * r
-            else:
-                s = delta / r
-                fm = delta
-            energy += 0.5 * fm * delta
-            fx = s * dx
-            fy = s * dy
-            fxi -= fx
-            fyi -= fy
-            out[j, 0] += fx
-            out[j, 1] += fy
-            sum_f += fm
-            gamma += r * fm
-            nc += np.int64(delta > 0.0)
-        out[i, 0] += fxi
-        out[i, 1] += fyi
+    for k in range(second.shape[0]):
+        i = uint64(first[k])
+        j = uint64(second[k])
+        dx = (pos[j, 0] + offx[k]) - pos[i, 0]
+        dy = (pos[j, 1] + offy[k]) - pos[i, 1]
+        sig = radii[i] + radii[j]
+        r = np.sqrt(dx * dx + dy * dy)
+        # branch-free: pairs of the skin shell get delta = 0 and no force
+        delta = max(sig - r, 0.0)
+        # one division a pair: s = |f| / r
+        if soft:
+            s = delta / (sig * sig * r)
+            fm = s * r
+        else:
+            s = delta / r
+            fm = delta
+        energy += 0.5 * fm * delta
+        fx = s * dx
+        fy = s * dy
+        out[i, 0] -= fx
+        out[i, 1] -= fy
+        out[j, 0] += fx
+        out[j, 1] += fy
+        sum_f += fm
+        gamma += r * fm
+        nc += np.int64(delta > 0.0)
     return energy, sum_f, nc, gamma
+
+
+@njit(cache=True)
+def row_of_pairs(start):
+    """The row (first grain) of every pair of a CSR list: int64 (start[-1],)."""
+    first = np.empty(start[-1], np.int64)
+    for i in range(start.shape[0] - 1):
+        for k in range(start[i], start[i + 1]):
+            first[k] = i
+    return first
+
+
+@njit(cache=True)
+def pair_forces(pos, radii, start, nbr, offx, offy, potential, out):
+    """:func:`list_forces` over a CSR list (pairs of grain i at ``start[i]:start[i+1]``).
+
+    Returns
+    -------
+    energy, sum_f, n_contacts, gamma : as :func:`list_forces`
+    """
+    return list_forces(pos, radii, row_of_pairs(start), nbr, offx, offy, potential, out)

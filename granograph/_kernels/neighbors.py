@@ -4,7 +4,7 @@ Built from the cell-list pair search of :mod:`cells` with a skin; a list stays
 valid while no grain has moved more than half the skin since the build.
 """
 import numpy as np
-from numba import njit
+from numba import njit, uint64
 
 from .cells import bin_particles, pairs_within
 
@@ -39,11 +39,24 @@ def _csr_from_pairs(n, ci, cj, sx, sy, lx, ly):
     for k in range(m):
         offx[k] = sx[k] * lx
         offy[k] = sy[k] * ly
-    return start, cj.copy(), offx, offy
+    return start, ci.copy(), cj.copy(), offx, offy
 
 
 @njit(cache=True)
 def build_neighbors(pos, radii, lx, ly, skin, ref):
+    """:func:`build_pair_list` as a CSR list.
+
+    Returns
+    -------
+    start : int64 (N + 1,)  pairs of grain i are start[i]:start[i+1]
+    nbr, offx, offy : as ``second``, ``offx``, ``offy`` of :func:`build_pair_list`
+    """
+    start, _, nbr, offx, offy = build_pair_list(pos, radii, lx, ly, skin, ref)
+    return start, nbr, offx, offy
+
+
+@njit(cache=True)
+def build_pair_list(pos, radii, lx, ly, skin, ref):
     """Wrap ``pos`` in place and list every pair closer than R_i + R_j + skin.
 
     One pass over the grains, visiting the half stencil of their cell in the
@@ -63,9 +76,11 @@ def build_neighbors(pos, radii, lx, ly, skin, ref):
 
     Returns
     -------
-    start : int64 (N + 1,)  pairs of grain i are start[i]:start[i+1]
-    nbr : int64 (M,)        the second grain of each pair
-    offx, offy : float64 (M,)  image offset of j relative to i (shift * L)
+    start : int64 (N + 1,)  the pairs are grouped by first grain: those of grain i
+        are start[i]:start[i+1]
+    first, second : int64 (M,)  the two grains of each pair
+    offx, offy : float64 (M,)  image offset of the second grain relative to the
+        first (shift * L)
     """
     wrap_in_place(pos, lx, ly)
     n = pos.shape[0]
@@ -93,6 +108,7 @@ def build_neighbors(pos, radii, lx, ly, skin, ref):
             for h in range(1, 5):
                 others += _cell_count(cell_start, cx, cy, h, nx, ny)
             cap += own * (own + others)
+    first = np.empty(cap, np.int64)
     nbr = np.empty(cap, np.int64)
     offx = np.empty(cap, np.float64)
     offy = np.empty(cap, np.float64)
@@ -110,17 +126,19 @@ def build_neighbors(pos, radii, lx, ly, skin, ref):
             c = ox + nx * oy
             for b in range(cell_start[c], cell_start[c + 1]):
                 j = order[b]
-                dx = (pos[j, 0] + shx) - xi
-                dy = (pos[j, 1] + shy) - yi
-                cut = ri + radii[j]
+                u = uint64(j)  # unsigned: no negative-index wrap per access
+                dx = (pos[u, 0] + shx) - xi
+                dy = (pos[u, 1] + shy) - yi
+                cut = ri + radii[u]
                 # branch-free append: write always, advance only for a real pair
+                first[m] = i
                 nbr[m] = j
                 offx[m] = shx
                 offy[m] = shy
                 keep = (dx * dx + dy * dy < cut * cut) & ((h > 0) | (j > i))
                 m += np.int64(keep)
     start[n] = m
-    return start, nbr[:m].copy(), offx[:m].copy(), offy[:m].copy()
+    return start, first[:m].copy(), nbr[:m].copy(), offx[:m].copy(), offy[:m].copy()
 
 
 @njit(cache=True, inline="always")
