@@ -10,6 +10,9 @@ warm-up (median of repeats, wall clock):
 - ``chain``: ``contacts`` (rattlers included) -> ``void_graph`` -> ``height_field``
   -> ``grain_stresses(heights)`` -> ``grain_cells``;
 - each stage on its own;
+- the chain on both packings renumbered by :meth:`granograph.Packing.spatially_sorted`
+  (an extra row; the headline numbers are for the packings as generated, whose
+  grains are numbered in random order within each 4096-grain tile);
 - the networkx views ``ContactNetwork.graph()`` and ``VoidGraph.graph()``.
 
 Goals (issue 3): chain(4096) <= 50 ms, chain(262144) / chain(4096) <= 80,
@@ -18,6 +21,7 @@ networkx views (4096) <= 0.5 s. Prints a markdown table.
 from __future__ import annotations
 
 import argparse
+import resource
 import statistics
 import time
 
@@ -50,11 +54,8 @@ def median_time(fn, repeats: int) -> float:
     return statistics.median(times)
 
 
-def stages(pk: gg.Packing, repeats: int) -> dict:
-    net = gg.contacts(pk)
-    voids = gg.void_graph(net)
-    heights = gg.height_field(voids)
-
+def chain_time(pk: gg.Packing, repeats: int) -> float:
+    """Median time of the full chain on ``pk``; records the page faults per call in ``FAULTS``."""
     def chain():
         n = gg.contacts(pk)
         v = gg.void_graph(n)
@@ -62,8 +63,24 @@ def stages(pk: gg.Packing, repeats: int) -> dict:
         gg.grain_stresses(h)
         gg.grain_cells(v)
 
+    before = resource.getrusage(resource.RUSAGE_SELF).ru_minflt
+    t = median_time(chain, repeats)
+    FAULTS.append((resource.getrusage(resource.RUSAGE_SELF).ru_minflt - before) / (repeats + 1))
+    return t
+
+
+#: Minor page faults per chain call, in the order chain_time ran (first touches of memory
+#: the allocator gave back to the system: they make the timings depend on its state).
+FAULTS: list = []
+
+
+def stages(pk: gg.Packing, repeats: int) -> dict:
+    net = gg.contacts(pk)
+    voids = gg.void_graph(net)
+    heights = gg.height_field(voids)
+
     out = {
-        "chain": median_time(chain, repeats),
+        "chain": chain_time(pk, repeats),
         "contacts + rattlers": median_time(lambda: gg.contacts(pk), repeats),
         "void_graph (faces)": median_time(lambda: gg.void_graph(net), repeats),
         "height_field": median_time(lambda: gg.height_field(voids), repeats),
@@ -88,6 +105,9 @@ def main(argv=None):
     large = tiled(small, args.tile)
     rs = stages(small, args.repeats)
     rl = stages(large, max(3, args.repeats // 2))
+    t_sort = median_time(large.spatially_sorted, 3)
+    rs["chain, spatially sorted packing"] = chain_time(small.spatially_sorted()[0], args.repeats)
+    rl["chain, spatially sorted packing"] = chain_time(large.spatially_sorted()[0], max(3, args.repeats // 2))
     net = gg.contacts(small)
     voids = gg.void_graph(net)
     t_nx_c = median_time(net.graph, 3)
@@ -113,6 +133,10 @@ def main(argv=None):
     print(f"| chain ratio N={nl}/N=4096 (N ratio {nl // ns}) | {rl['chain'] / rs['chain']:.1f} | <= 80 |")
     print(f"| networkx views N=4096 (graph() + voids.graph()) | {t_nx_c + t_nx_v:.3f} s "
           f"({t_nx_c:.3f} + {t_nx_v:.3f}) | <= 0.5 s |")
+    print()
+    print(f"Packing.spatially_sorted() of the N={nl} packing: {1e3 * t_sort:.1f} ms")
+    fs = " / ".join(f"{f:.0f}" for f in FAULTS)
+    print(f"minor page faults per chain call (N={ns}, N={nl}, sorted N={ns}, sorted N={nl}): {fs}")
 
 
 if __name__ == "__main__":
