@@ -94,20 +94,22 @@ def trace_faces(nxt, half_shift, half_point, lx, ly):
         wraps the box: the embedding is not cellular); ``bad`` is that face.
     """
     nh = nxt.shape[0]
-    face_of = np.full(nh, -1, np.int64)
+    face_of = np.empty(nh, np.int64)
+    seen = np.zeros(nh, np.bool_)
     corners = np.empty(nh, np.int64)
     ptr = np.empty(nh + 1, np.int64)
     image = np.empty((nh, 2), np.int64)
     centre = np.empty((nh, 2), np.float64)
-    nf, status, bad = _trace_faces_into(nxt, half_shift, half_point, lx, ly, face_of, corners, ptr, image, centre)
+    nf, status, bad = _trace_faces_into(nxt, half_shift, half_point, lx, ly, seen, face_of, corners, ptr, image, centre)
     return face_of, ptr[: nf + 1], corners, image, centre[:nf], status, bad
 
 
 @njit(cache=True)
-def _trace_faces_into(nxt, half_shift, half_point, lx, ly, face_of, corners, ptr, image, csum):
-    """The work of :func:`trace_faces`: fills ``face_of`` (preset to -1), ``corners``,
+def _trace_faces_into(nxt, half_shift, half_point, lx, ly, seen, face_of, corners, ptr, image, csum):
+    """The work of :func:`trace_faces`: fills ``face_of``, ``corners``,
     ``ptr`` (F + 1 used), ``image`` and ``csum`` (the centres, F used); returns
-    ``(F, status, bad)``.
+    ``(F, status, bad)``. ``seen`` (H,) bool, preset to False, marks the
+    walked half-edges (a small array the sweep can keep in cache).
     """
     nh = nxt.shape[0]
     ptr[0] = 0
@@ -116,7 +118,7 @@ def _trace_faces_into(nxt, half_shift, half_point, lx, ly, face_of, corners, ptr
     status = OK
     bad = -1
     for h0 in range(nh):
-        if face_of[h0] >= 0:
+        if seen[h0]:
             continue
         h = h0
         ox = 0
@@ -125,6 +127,7 @@ def _trace_faces_into(nxt, half_shift, half_point, lx, ly, face_of, corners, ptr
         sy = 0.0
         cnt = 0
         while True:
+            seen[h] = True
             face_of[h] = nf
             corners[pos] = h
             pos += 1
