@@ -15,11 +15,20 @@ criterion in absolute form, ``ftol = 1e-12 <|f|>`` with ``<|f|>`` the mean
 contact force of granograph's minimum, and the relative residual of its
 final state is recomputed with :func:`granograph.contacts`.
 
+Clocks (like with like): LAMMPS reports "Loop time", the minimizer loop
+(force evaluations, neighbour rebuilds, FIRE updates) without its set-up
+(reading the data file, the first neighbour list); granograph's clock is the
+compiled FIRE loop, every call of the ``fire_minimize`` kernel inside
+:func:`granograph.relax` (which includes its first neighbour list and force
+evaluation), without the Python around it (validation, the spatial sort,
+the final :func:`granograph.contacts` of the result). The whole
+``relax()`` call is reported in its own row.
+
 Rows:
-- time per minimizer step at N = 1024 and 4096, phi = 0.95 (granograph: the
-  whole :func:`granograph.relax` call over its FIRE steps; LAMMPS: its "Loop
-  time" over its iterations);
-- time to converge to relative residual 1e-12 at N = 4096 (same two clocks);
+- time per minimizer step at N = 1024 and 4096, phi = 0.95 (loop time over
+  the FIRE steps);
+- time to converge to relative residual 1e-12 at N = 4096 (loop time), and
+  granograph's whole ``relax()`` call;
 - force evaluations per jammed packing, N = 1024, target Gamma_N = 1e-4;
 - peak resident memory of ``fixed_phi(262144, 0.95)`` in a fresh process
   (3000 FIRE steps by default: the arrays, the neighbour list and the
@@ -43,6 +52,7 @@ os.environ.setdefault("OMP_NUM_THREADS", "1")
 import numpy as np  # noqa: E402
 
 import granograph as gg  # noqa: E402
+from granograph.generate import minimize as _minimize  # noqa: E402
 from granograph.generate.protocols import bidisperse  # noqa: E402
 
 sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
@@ -58,6 +68,27 @@ print(resource.getrusage(resource.RUSAGE_SELF).ru_maxrss, pk.metadata["steps"], 
 """
 
 
+class KernelClock:
+    """Seconds spent inside the compiled FIRE loop (``fire_minimize``) while the context is open."""
+
+    def __init__(self):
+        self.seconds = 0.0
+        self._kernel = _minimize.fire_minimize
+
+    def _timed(self, *args):
+        t0 = time.perf_counter()
+        out = self._kernel(*args)
+        self.seconds += time.perf_counter() - t0
+        return out
+
+    def __enter__(self):
+        _minimize.fire_minimize = self._timed
+        return self
+
+    def __exit__(self, *exc):
+        _minimize.fire_minimize = self._kernel
+
+
 def initial(n, phi, seed):
     """The peer convention's initial state (first the small grains, then the large)."""
     radii, species = bidisperse(n)
@@ -70,19 +101,21 @@ def minimize_both(n, seed, workdir, use_lammps, repeats):
     """One seed: both minimizers on the same start, interleaved; times are the best of ``repeats`` runs
     (the cores are shared with other jobs, so the best run is the least disturbed one)."""
     start = initial(n, 0.95, seed)
-    times, runs = [], []
+    times, walls, runs = [], [], []
     ftol = None
     for _ in range(repeats):
         t0 = time.perf_counter()
-        pk = gg.relax(start, "linear-spring", tol=1e-12, atol=0.0)
-        times.append(time.perf_counter() - t0)
+        with KernelClock() as clock:
+            pk = gg.relax(start, "linear-spring", tol=1e-12, atol=0.0)
+        walls.append(time.perf_counter() - t0)
+        times.append(clock.seconds)
         if ftol is None:
             net = gg.contacts(pk)
             ftol = 1e-12 * net.mean_force
         if use_lammps:
             runs.append(_lammps.minimize(os.path.join(workdir, f"N{n}_s{seed}"), start.positions, start.radii,
                                          start.species, start.box.lx, start.box.ly, ftol=ftol))
-    row = {"gg_time": min(times), "gg_steps": pk.metadata["steps"], "gg_residual": net.residual}
+    row = {"gg_time": min(times), "gg_wall": min(walls), "gg_steps": pk.metadata["steps"], "gg_residual": net.residual}
     if use_lammps:
         run = min(runs, key=lambda r: r["loop_time"])
         final = start.replace(positions=run["positions"])
@@ -141,7 +174,8 @@ def main():
         return 1e6 * median([{"v": r[f"{who}_time"] / r[f"{who}_steps"]} for r in rows], "v")
 
     print(f"granograph {gg.__version__} vs {'LAMMPS 29Sep2021 (lmp, 1 rank)' if use_lammps else 'no LAMMPS'}; "
-          f"seeds {seeds}; medians; phi = 0.95, linear-spring, tol = 1e-12 relative")
+          f"seeds {seeds}; medians of the best of {a.repeats} interleaved runs; phi = 0.95, linear-spring, "
+          "tol = 1e-12 relative; times are loop times (see the docstring)")
     print()
     W = 58
     print(f"| {'measure':<{W}} | {'granograph':>12} | {'LAMMPS':>12} | {'speed-up':>8} | {'goal':>8} |")
@@ -166,6 +200,7 @@ def main():
     rows = res[4096]
     line("time to converge to residual 1e-12, N = 4096 (s)", median(rows, "gg_time"),
          median(rows, "lmp_time") if use_lammps else nan, ">= 5x", "{:.3f}")
+    note("  the whole relax() call, N = 4096 (s)", f"{median(rows, 'gg_wall'):.3f}")
     for n in (1024, 4096):
         rows = res[n]
         line(f"final relative residual, N = {n}", median(rows, "gg_residual"),
