@@ -8,7 +8,9 @@ periodic packing repeated, still a force-balanced minimum), and times after
 warm-up (median of repeats, wall clock):
 
 - ``chain``: ``contacts`` (rattlers included) -> ``void_graph`` -> ``height_field``
-  -> ``grain_stresses(heights)`` -> ``grain_cells``;
+  -> ``grain_stresses(heights)`` -> ``grain_cells``, in three rounds of
+  warm blocks per size (so both sizes see the same load from other jobs),
+  median and min;
 - each stage on its own;
 - the chain on both packings renumbered by :meth:`granograph.Packing.spatially_sorted`
   (an extra row; the headline numbers are for the packings as generated, whose
@@ -54,24 +56,37 @@ def median_time(fn, repeats: int) -> float:
     return statistics.median(times)
 
 
-def chain_time(pk: gg.Packing, repeats: int) -> float:
-    """Median time of the full chain on ``pk``; records the page faults per call in ``FAULTS``."""
-    def chain():
-        n = gg.contacts(pk)
-        v = gg.void_graph(n)
-        h = gg.height_field(v)
-        gg.grain_stresses(h)
-        gg.grain_cells(v)
-
-    before = resource.getrusage(resource.RUSAGE_SELF).ru_minflt
-    t = median_time(chain, repeats)
-    FAULTS.append((resource.getrusage(resource.RUSAGE_SELF).ru_minflt - before) / (repeats + 1))
-    return t
+def chain(pk: gg.Packing) -> None:
+    """The full chain on ``pk``."""
+    n = gg.contacts(pk)
+    v = gg.void_graph(n)
+    h = gg.height_field(v)
+    gg.grain_stresses(h)
+    gg.grain_cells(v)
 
 
-#: Minor page faults per chain call, in the order chain_time ran (first touches of memory
-#: the allocator gave back to the system: they make the timings depend on its state).
-FAULTS: list = []
+def chain_blocks(packings, repeats, rounds: int = 3) -> list:
+    """Chain times of several packings, in ``rounds`` rounds of blocks.
+
+    In each round every packing gets one untimed warm-up call (caches and
+    allocator back to its own size) and then ``repeats[k]`` timed calls, so
+    all sizes see the same spells of load from other jobs while each block is
+    measured warm. Returns per packing ``(times (s), minor page faults per
+    timed call)``; the faults are first touches of memory the allocator had
+    given back to the system.
+    """
+    times = [[] for _ in packings]
+    faults = [0] * len(packings)
+    for _ in range(rounds):
+        for k, pk in enumerate(packings):
+            chain(pk)
+            f0 = resource.getrusage(resource.RUSAGE_SELF).ru_minflt
+            for _ in range(repeats[k]):
+                t = time.perf_counter()
+                chain(pk)
+                times[k].append(time.perf_counter() - t)
+            faults[k] += resource.getrusage(resource.RUSAGE_SELF).ru_minflt - f0
+    return [(ts, f / len(ts)) for ts, f in zip(times, faults)]
 
 
 def stages(pk: gg.Packing, repeats: int) -> dict:
@@ -80,7 +95,7 @@ def stages(pk: gg.Packing, repeats: int) -> dict:
     heights = gg.height_field(voids)
 
     out = {
-        "chain": chain_time(pk, repeats),
+        "chain": median_time(lambda: chain(pk), repeats),
         "contacts + rattlers": median_time(lambda: gg.contacts(pk), repeats),
         "void_graph (faces)": median_time(lambda: gg.void_graph(net), repeats),
         "height_field": median_time(lambda: gg.height_field(voids), repeats),
@@ -106,8 +121,10 @@ def main(argv=None):
     rs = stages(small, args.repeats)
     rl = stages(large, max(3, args.repeats // 2))
     t_sort = median_time(large.spatially_sorted, 3)
-    rs["chain, spatially sorted packing"] = chain_time(small.spatially_sorted()[0], args.repeats)
-    rl["chain, spatially sorted packing"] = chain_time(large.spatially_sorted()[0], max(3, args.repeats // 2))
+    names = ("given", "given", "spatially sorted", "spatially sorted")
+    rep_l = max(3, args.repeats // 2)
+    runs = chain_blocks([small, large, small.spatially_sorted()[0], large.spatially_sorted()[0]],
+                        [args.repeats, rep_l, args.repeats, rep_l])
     net = gg.contacts(small)
     voids = gg.void_graph(net)
     t_nx_c = median_time(net.graph, 3)
@@ -120,6 +137,8 @@ def main(argv=None):
         nn, nc, nv, ce = r["_info"]
         print(f"{name}: N' = {nn}, contacts = {nc}, voids = {nv}, closure error = {ce:.2g}")
     print()
+    print("Each stage on its own (median of repeats, the sizes one after the other):")
+    print()
     print(f"| stage | N={ns} (ms) | N={nl} (ms) | ratio |")
     print("|---|---:|---:|---:|")
     for key in rs:
@@ -127,16 +146,27 @@ def main(argv=None):
             continue
         print(f"| {key} | {1e3 * rs[key]:.2f} | {1e3 * rl[key]:.1f} | {rl[key] / rs[key]:.1f} |")
     print()
+    print(f"The chain in 3 rounds of blocks ({args.repeats} / {rep_l} timed calls a block after a warm-up; "
+          "median and min over the rounds; page faults per call):")
+    print()
+    print(f"| numbering | N={ns} median / min (ms) | N={nl} median / min (ms) | ratio median / min | faults |")
+    print("|---|---:|---:|---:|---:|")
+    for k in (0, 2):
+        (ts, fs), (tl, fl) = runs[k], runs[k + 1]
+        ms, ml = statistics.median(ts), statistics.median(tl)
+        print(f"| {names[k]} | {1e3 * ms:.2f} / {1e3 * min(ts):.2f} | {1e3 * ml:.1f} / {1e3 * min(tl):.1f} | "
+              f"{ml / ms:.1f} / {min(tl) / min(ts):.1f} | {fs:.0f} / {fl:.0f} |")
+    (ts, _), (tl, _) = runs[0], runs[1]
+    print()
     print("| goal | measured | target |")
     print("|---|---:|---:|")
-    print(f"| chain N=4096 | {1e3 * rs['chain']:.1f} ms | <= 50 ms |")
-    print(f"| chain ratio N={nl}/N=4096 (N ratio {nl // ns}) | {rl['chain'] / rs['chain']:.1f} | <= 80 |")
+    print(f"| chain N=4096 (median) | {1e3 * statistics.median(ts):.1f} ms | <= 50 ms |")
+    print(f"| chain ratio N={nl}/N=4096 (N ratio {nl // ns}), median / min | "
+          f"{statistics.median(tl) / statistics.median(ts):.1f} / {min(tl) / min(ts):.1f} | <= 80 |")
     print(f"| networkx views N=4096 (graph() + voids.graph()) | {t_nx_c + t_nx_v:.3f} s "
           f"({t_nx_c:.3f} + {t_nx_v:.3f}) | <= 0.5 s |")
     print()
     print(f"Packing.spatially_sorted() of the N={nl} packing: {1e3 * t_sort:.1f} ms")
-    fs = " / ".join(f"{f:.0f}" for f in FAULTS)
-    print(f"minor page faults per chain call (N={ns}, N={nl}, sorted N={ns}, sorted N={nl}): {fs}")
 
 
 if __name__ == "__main__":
