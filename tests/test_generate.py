@@ -7,8 +7,8 @@ from hypothesis import given, settings, strategies as st
 
 import granograph as gg
 from granograph._kernels.cells import pairs_within
-from granograph._kernels.forces import pair_forces
-from granograph._kernels.neighbors import build_neighbors
+from granograph._kernels.forces import list_forces, pair_forces
+from granograph._kernels.neighbors import build_neighbors, build_pair_list
 from granograph.generate.protocols import bidisperse
 
 POTENTIALS = ("soft-sphere", "linear-spring")
@@ -66,6 +66,21 @@ def test_neighbor_list_holds_every_pair_within_skin(n, aspect):
             got.add((min(i, nbr[k]), max(i, nbr[k])))
     assert len(got) == start[n]  # no pair listed twice
     assert got == set(zip(ci.tolist(), cj.tolist()))
+
+
+@pytest.mark.parametrize("n", [300, 10])
+def test_flat_pair_list_is_the_csr_list(n):
+    # the FIRE loop runs over (first, second) pairs: first must be the CSR row of each pair
+    pk = _random_packing(n, 0.9, 4)
+    pos = pk.positions.copy()
+    ref = np.empty_like(pos)
+    start, first, second, offx, offy = build_pair_list(pos, pk.radii, pk.box.lx, pk.box.ly, 0.3, ref)
+    assert np.array_equal(first, np.repeat(np.arange(n), np.diff(start)))
+    out = np.empty_like(pos)
+    energy, _, nc, _ = list_forces(pos, pk.radii, first, second, offx, offy, 0, out)
+    net = gg.contacts(pk, "soft-sphere")
+    np.testing.assert_allclose(out, net.net_forces(), rtol=0, atol=1e-13)
+    assert nc == net.edges.shape[0] and energy == pytest.approx(net.energy, rel=1e-12)
 
 
 # ---- fixed_phi / relax -------------------------------------------------------------------------
