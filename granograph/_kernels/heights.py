@@ -37,8 +37,19 @@ def height_bfs(void_ptr, void_corners, void_of, corner_image, half_shift, half_f
 @njit(cache=True)
 def _height_bfs_into(void_ptr, void_corners, void_of, corner_image, half_shift, half_force, origin,
                      height, image, reached, tree):
+    """The work of :func:`height_bfs`, in two passes.
+
+    The BFS proper reads only the void adjacency and the ``reached`` mask and
+    lists the voids in BFS order with the void and the half-edge each was
+    reached from. It has no branch on ``reached`` (a coin toss the processor
+    would mispredict half the time, throwing away the loads it had started):
+    every side writes the next queue slot and only a new void moves the tail
+    on. The heights and images are then placed in BFS order.
+    """
     nf = void_ptr.shape[0] - 1
-    queue = np.empty(nf, np.int64)
+    queue = np.empty(nf + 1, np.int64)
+    parent = np.empty(nf + 1, np.int64)
+    across = np.empty(nf + 1, np.int64)
     queue[0] = origin
     reached[origin] = True
     head = 0
@@ -48,20 +59,25 @@ def _height_bfs_into(void_ptr, void_corners, void_of, corner_image, half_shift, 
         head += 1
         for k in range(void_ptr[a], void_ptr[a + 1]):
             h = void_corners[k]
-            t = h ^ 1
-            b = void_of[t]
-            if reached[b]:
-                continue
+            b = void_of[h ^ 1]
+            new = not reached[b]
             reached[b] = True
-            tree[h >> 1] = True
-            # h's grain sits at corner_image[h] in a's frame; the far grain one shift on;
-            # b's copy next to it is offset by minus that grain's image in b's frame
-            image[b, 0] = image[a, 0] + corner_image[h, 0] + half_shift[h, 0] - corner_image[t, 0]
-            image[b, 1] = image[a, 1] + corner_image[h, 1] + half_shift[h, 1] - corner_image[t, 1]
-            height[b, 0] = height[a, 0] - half_force[h, 0]
-            height[b, 1] = height[a, 1] - half_force[h, 1]
             queue[tail] = b
-            tail += 1
+            parent[tail] = a
+            across[tail] = h
+            tail += np.int64(new)
+    for q in range(1, tail):
+        b = queue[q]
+        a = parent[q]
+        h = across[q]
+        t = h ^ 1
+        tree[h >> 1] = True
+        # h's grain sits at corner_image[h] in a's frame; the far grain one shift on;
+        # b's copy next to it is offset by minus that grain's image in b's frame
+        image[b, 0] = image[a, 0] + corner_image[h, 0] + half_shift[h, 0] - corner_image[t, 0]
+        image[b, 1] = image[a, 1] + corner_image[h, 1] + half_shift[h, 1] - corner_image[t, 1]
+        height[b, 0] = height[a, 0] - half_force[h, 0]
+        height[b, 1] = height[a, 1] - half_force[h, 1]
 
 
 def corner_heights(void_of, corner_image, height, jx, jy):
