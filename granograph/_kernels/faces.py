@@ -36,29 +36,40 @@ def rotation_system(n_vert, half_vertex, angle):
 
 @njit(cache=True)
 def _rotation_system_into(n_vert, half_vertex, angle, ptr, rot, nxt):
-    """The work of :func:`rotation_system` (``ptr`` zeroed); returns ``(status, bad)``."""
+    """The work of :func:`rotation_system` (``ptr`` zeroed); returns ``(status, bad)``.
+
+    Degrees are small (about 3 to 7). Each half-edge's place among its
+    vertex's is its rank: the number of smaller angles, plus the equal ones
+    before it (a stable sort, the order insertion sort gives), counted
+    without branches, so the processor does not mispredict and lose the
+    random angle reads it has in flight. The work per vertex grows as the
+    degree squared, which stays small for disks.
+    """
     group_by_into(n_vert, half_vertex, ptr, rot)
     status = OK
     bad = -1
+    dmax = 0
+    for v in range(n_vert):
+        dmax = max(dmax, ptr[v + 1] - ptr[v])
+    key = np.empty(dmax, np.float64)
+    item = np.empty(dmax, np.int64)
     for v in range(n_vert):
         a = ptr[v]
         b = ptr[v + 1]
-        # degrees are small (about 4 to 8): insertion sort is fastest
-        for k in range(a + 1, b):
-            x = rot[k]
-            ax = angle[x]
-            q = k - 1
-            while q >= a and angle[rot[q]] > ax:
-                rot[q + 1] = rot[q]
-                q -= 1
-            rot[q + 1] = x
+        d = b - a
+        for i in range(d):
+            item[i] = rot[a + i]
+            key[i] = angle[item[i]]
+        for i in range(d):
+            ki = key[i]
+            r = 0
+            for j in range(d):
+                r += np.int64(key[j] < ki) + np.int64((key[j] == ki) & (j < i))
+            rot[a + r] = item[i]
         for k in range(a + 1, b):
             if angle[rot[k]] == angle[rot[k - 1]] and status == OK:
                 status = DUPLICATE_ANGLE
                 bad = v
-    for v in range(n_vert):
-        a = ptr[v]
-        b = ptr[v + 1]
         for k in range(a, b):
             nxt[rot[k]] = rot[k + 1] if k + 1 < b else rot[a]
     return status, bad
