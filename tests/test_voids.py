@@ -96,6 +96,17 @@ def test_crossing_contacts_raise_naming_the_grains():
     assert "cross" in str(err.value)
 
 
+def test_two_contacts_in_one_direction_raise_naming_the_grains():
+    # grain 0 touches 1 and, through it, 2: both lever arms of 0 point along +x
+    pos = np.array([[0.0, 0.0], [0.9, 0.0], [1.8, 0.0], [0.9, 0.9]])
+    pk = gg.Packing(pos, np.full(4, 0.5), gg.Box(10.0, 10.0, periodic=False))
+    e = [[0, 1], [0, 2], [1, 2], [0, 3], [1, 3], [2, 3]]
+    net = gg.ContactNetwork.from_forces(pk, e, np.zeros((6, 2)), rattler_threshold=0)
+    with pytest.raises(gg.TopologyError, match="same direction") as err:
+        gg.void_graph(net)
+    assert set(err.value.grains) == {0, 1, 2}
+
+
 def test_disconnected_network_raises():
     pos = np.array([[0.0, 0.0], [1.0, 0.0], [0.5, 0.866], [5.0, 0.0], [6.0, 0.0], [5.5, 0.866]])
     pk = gg.Packing(pos, np.full(6, 0.5), gg.Box(10.0, 10.0, periodic=False))
