@@ -7,6 +7,8 @@ force delta and V = delta^2 / 2, with delta = sigma - r, sigma = R_i + R_j.
 import numpy as np
 from numba import njit, uint64
 
+from .neighbors import row_of_pairs
+
 
 @njit(cache=True, error_model="numpy")
 def list_forces(pos, radii, first, second, offx, offy, potential, out):
@@ -77,16 +79,6 @@ def list_forces(pos, radii, first, second, offx, offy, potential, out):
         gamma += r * fm
         nc += np.int64(delta > 0.0)
     return energy, sum_f, nc, gamma
-
-
-@njit(cache=True)
-def row_of_pairs(start):
-    """The row (first grain) of every pair of a CSR list: int64 (start[-1],)."""
-    first = np.empty(start[-1], np.int64)
-    for i in range(start.shape[0] - 1):
-        for k in range(start[i], start[i + 1]):
-            first[k] = i
-    return first
 
 
 @njit(cache=True)

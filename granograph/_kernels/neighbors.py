@@ -43,6 +43,16 @@ def _csr_from_pairs(n, ci, cj, sx, sy, lx, ly):
 
 
 @njit(cache=True)
+def row_of_pairs(start):
+    """The row (first grain) of every pair of a CSR list: int64 (start[-1],)."""
+    first = np.empty(start[-1], np.int64)
+    for i in range(start.shape[0] - 1):
+        for k in range(start[i], start[i + 1]):
+            first[k] = i
+    return first
+
+
+@njit(cache=True)
 def build_neighbors(pos, radii, lx, ly, skin, ref):
     """:func:`build_pair_list` as a CSR list.
 
@@ -108,7 +118,6 @@ def build_pair_list(pos, radii, lx, ly, skin, ref):
             for h in range(1, 5):
                 others += _cell_count(cell_start, cx, cy, h, nx, ny)
             cap += own * (own + others)
-    first = np.empty(cap, np.int64)
     nbr = np.empty(cap, np.int64)
     offx = np.empty(cap, np.float64)
     offy = np.empty(cap, np.float64)
@@ -131,14 +140,13 @@ def build_pair_list(pos, radii, lx, ly, skin, ref):
                 dy = (pos[u, 1] + shy) - yi
                 cut = ri + radii[u]
                 # branch-free append: write always, advance only for a real pair
-                first[m] = i
                 nbr[m] = j
                 offx[m] = shx
                 offy[m] = shy
                 keep = (dx * dx + dy * dy < cut * cut) & ((h > 0) | (j > i))
                 m += np.int64(keep)
     start[n] = m
-    return start, first[:m].copy(), nbr[:m].copy(), offx[:m].copy(), offy[:m].copy()
+    return start, row_of_pairs(start), nbr[:m].copy(), offx[:m].copy(), offy[:m].copy()
 
 
 @njit(cache=True, inline="always")
