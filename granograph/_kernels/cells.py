@@ -39,16 +39,21 @@ def bin_particles(pos, lx, ly, nx, ny):
 
 @njit(cache=True)
 def _emit(count, edges, shifts, fill, i, j, sx, sy):
-    """Count pair (i, j, shift) at its smaller grain, or write it into that grain's next slot."""
-    if j < i:
-        i, j, sx, sy = j, i, -sx, -sy
+    """Count pair (i, j, shift) at its smaller grain, or write it into that grain's next slot.
+
+    The swap to ``i < j`` is arithmetic (min, max and a sign), not a branch:
+    which of the two is smaller is a coin toss.
+    """
+    lo = min(i, j)
+    hi = max(i, j)
+    sign = 2 * np.int64(j > i) - 1
     if fill:
-        q = count[i]
-        edges[q, 0] = i
-        edges[q, 1] = j
-        shifts[q, 0] = sx
-        shifts[q, 1] = sy
-    count[i] += 1
+        q = count[lo]
+        edges[q, 0] = lo
+        edges[q, 1] = hi
+        shifts[q, 0] = sign * sx
+        shifts[q, 1] = sign * sy
+    count[lo] += 1
 
 
 @njit(cache=True)
@@ -109,7 +114,12 @@ def _visit_pairs(ps, rs, lx, ly, periodic, extra, nx, ny, cell_start, order, cou
                             rx = ps[b, 0] + sx * lx - xa
                             ry = ps[b, 1] + sy * ly - ya
                             cut = ra + rs[b] + extra
-                            if rx * rx + ry * ry < cut * cut:
+                            hit = rx * rx + ry * ry < cut * cut
+                            if not fill:
+                                # counting: no branch on the distance test (about one candidate in
+                                # three touches), which the processor would mispredict
+                                count[min(order[a], order[b])] += np.int64(hit)
+                            elif hit:
                                 _emit(count, edges, shifts, fill, order[a], order[b], sx, sy)
     else:
         for a in range(n):
