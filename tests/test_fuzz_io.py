@@ -18,7 +18,7 @@ from hypothesis import strategies as st
 import granograph as gg
 from granograph import io
 
-EXAMPLES = int(os.environ.get("GRANOGRAPH_FUZZ_EXAMPLES", "1000"))
+EXAMPLES = int(os.environ.get("GRANOGRAPH_FUZZ_EXAMPLES", "2000"))
 FUZZ = settings(max_examples=EXAMPLES, deadline=None, suppress_health_check=list(HealthCheck))
 
 GARBAGE = ["nan", "NaN", "inf", "-inf", "1e999", "-1", "0", "-0.0", "2", "7", "999999999999999999999", "1e308",
