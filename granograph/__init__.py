@@ -19,7 +19,7 @@ from .clusters import Cluster, cluster_areas, cluster_gamma, cluster_stresses, s
 from .summary import summarize
 from .generate import FireParams, fixed_phi, jam, relax
 from .generate import make_ensemble
-from . import io  # readers and writers, as gg.io (docs/io.md)
+from . import io, plot  # readers and writers (gg.io, docs/io.md); figures (gg.plot)
 
 try:
     __version__ = _version("granograph")
