@@ -107,12 +107,27 @@ def stages(pk: gg.Packing, repeats: int) -> dict:
     return out
 
 
+def sweep(tiles, seed, repeats):
+    """Print the chain's median time and time per grain for the N = 4096 packing tiled k x k."""
+    small = fixed_phi(n=4096, phi=0.9, rng=seed)
+    print("| N | chain (ms) | ns per grain |")
+    print("|---:|---:|---:|")
+    for k in tiles:
+        pk = tiled(small, k)
+        t = median_time(lambda: chain(pk), repeats if pk.n <= 65536 else max(3, repeats // 2))
+        print(f"| {pk.n} | {1e3 * t:.2f} | {1e9 * t / pk.n:.0f} |")
+
+
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--repeats", type=int, default=7)
     ap.add_argument("--seed", type=int, default=1)
     ap.add_argument("--tile", type=int, default=8, help="tiling factor k of the large packing (k^2 * 4096 grains)")
+    ap.add_argument("--sweep", type=int, nargs="*", metavar="K",
+                    help="instead: the chain's time per grain for the 4096 packing tiled K x K (e.g. 1 2 4 6 8 11)")
     args = ap.parse_args(argv)
+    if args.sweep:
+        return sweep(args.sweep, args.seed, args.repeats)
 
     t = time.perf_counter()
     small = fixed_phi(n=4096, phi=0.9, rng=args.seed)
