@@ -26,7 +26,7 @@ FORMAT_NAME = "granograph-packing"
 FORMAT_VERSION = 1
 
 
-def _frozen_array(a, dtype, name, shape_tail=()):
+def _frozen_array(a, dtype, name):
     try:
         arr = np.array(a, dtype=dtype, copy=True)
     except (TypeError, ValueError) as exc:
