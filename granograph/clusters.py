@@ -184,8 +184,7 @@ class Cluster:
                               v.corner_images, v.half_points,
                               np.ascontiguousarray(heights.corner_heights), heights.jumps[0].copy(),
                               heights.jumps[1].copy())
-        if out[-1] == IMAGE_RANGE:
-            raise ValidationError("cluster images too large (|image| >= 2048)")
+        _check_images(out[-1])
         return out[:-1]
 
     def to_shapely(self, cells):
@@ -234,26 +233,32 @@ def cluster_areas(cells, clusters) -> np.ndarray:
     """
     cells = _cells(cells)
     clusters = list(clusters)
-    for c in clusters:
-        if not isinstance(c, Cluster):
-            raise ValidationError(f"expected Cluster objects, got {type(c).__name__}")
-        if c.network is not cells.voids.network:
-            raise ValidationError("clusters and cells belong to different contact networks")
+    _check_members(clusters, cells.voids.network, "cells")
     if not clusters:
         return np.zeros(0)
     cptr, members, _ = _pack(clusters)
     return np.add.reduceat(cells.areas[members], cptr[:-1])
 
 
-def _check_same(heights: HeightField, clusters):
-    if not isinstance(heights, HeightField):
-        raise ValidationError(f"expected a HeightField, got {type(heights).__name__}")
-    net = heights.voids.network
+def _check_members(clusters, net: ContactNetwork, what: str):
+    """Raise unless every item is a Cluster of ``net`` (``what`` names the object ``net`` came from)."""
     for c in clusters:
         if not isinstance(c, Cluster):
             raise ValidationError(f"expected Cluster objects, got {type(c).__name__}")
         if c.network is not net:
-            raise ValidationError("clusters and height field belong to different contact networks")
+            raise ValidationError(f"clusters and {what} belong to different contact networks")
+
+
+def _check_same(heights: HeightField, clusters):
+    if not isinstance(heights, HeightField):
+        raise ValidationError(f"expected a HeightField, got {type(heights).__name__}")
+    _check_members(clusters, heights.voids.network, "height field")
+
+
+def _check_images(status):
+    """Raise when a cluster kernel stopped on an image index out of its range."""
+    if status == IMAGE_RANGE:
+        raise ValidationError("cluster images too large (|image| >= 2048)")
 
 
 def _pack(clusters):
@@ -291,8 +296,7 @@ def cluster_stresses(heights: HeightField, clusters, method: str = "boundary") -
                                     v.corner_images, v.void_sizes, v.half_points,
                                     np.ascontiguousarray(heights.corner_heights), heights.jumps[0].copy(),
                                     heights.jumps[1].copy())
-    if status == IMAGE_RANGE:
-        raise ValidationError("cluster images too large (|image| >= 2048)")
+    _check_images(status)
     return out
 
 
