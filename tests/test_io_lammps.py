@@ -147,6 +147,9 @@ def test_dump_type_radius_units_time_and_frames(tmp_path):
         io.read_lammps_dump(p, frame=5, type_radius="1:0.35,2:0.5")
     with pytest.raises(gg.FormatError, match="no radius"):
         io.read_lammps_dump(p, type_radius="1:0.35")
+    with pytest.raises(gg.FormatError, match="atom type 1 has no radius") as e:
+        io.read_lammps_dump(p, type_radius="2:0.5")
+    assert e.value.line == 27  # the second row of the last frame, the first of type 1
 
 
 def test_dump_triclinic(tmp_path):
@@ -218,6 +221,9 @@ def test_data_variants(tmp_path):
     pk = io.read_lammps_data(p, type_radius="1:0.3,2:0.4", periodic=False)
     np.testing.assert_array_equal(pk.positions, [[11.0, 2.0], [3.0, -6.0]])
     assert not pk.box.periodic and pk.radii.tolist() == [0.3, 0.4]
+    with pytest.raises(gg.FormatError, match="atom type 2 has no radius") as e:
+        io.read_lammps_data(p, type_radius="1:0.3,3:0.4")
+    assert e.value.line == 12
     _write(p, head + "0.5 0.0 0.0 xy xz yz\n\nAtoms # sphere\n\n1 1 0.6 1 1.0 2.0 0.0\n2 2 0.8 1 3.0 4.0 0.0\n")
     with pytest.raises(gg.FormatError, match="tilted") as e:
         io.read_lammps_data(p)

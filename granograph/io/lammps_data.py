@@ -26,7 +26,7 @@ from ..packing import Packing
 from ..potentials import potential_code
 from ._ids import ids_metadata
 from ._text import TextFile, significant_digits, warn_precision, write_lines
-from .lammps_dump import parse_type_radius
+from .lammps_dump import parse_type_radius, radii_of_types
 
 __all__ = ["read_lammps_data", "write_lammps_data", "ATOM_STYLES"]
 
@@ -144,11 +144,7 @@ def read_lammps_data(path, atom_style: str | None = None, type_radius=None, peri
             tmap = parse_type_radius(tmap)
         except ValidationError as exc:
             raise f.error(str(exc), 1) from None
-        radii = np.empty(n)
-        for k, t in enumerate(types):
-            if int(t) not in tmap:
-                raise f.error(f"atom type {int(t)} has no radius in the type -> radius map {tmap}", first + k)
-            radii[k] = tmap[int(t)]
+        radii = radii_of_types(f, types, tmap, first)
     bad = np.flatnonzero(~(radii > 0))
     if bad.size:
         raise f.error(f"diameter must be > 0, got {2 * radii[bad[0]]!r}", first + int(bad[0]))

@@ -17,6 +17,7 @@ import os
 
 import numpy as np
 
+from ..errors import ValidationError
 from ..packing import Packing
 from ..potentials import potential_code
 from ._ids import ids_metadata
@@ -45,8 +46,6 @@ def parse_type_radius(text) -> dict[int, float]:
         Unparseable text, a type that is not an integer, a radius that is not
         a finite number > 0.
     """
-    from ..errors import ValidationError
-
     if isinstance(text, dict):
         items = list(text.items())
     else:
@@ -204,14 +203,27 @@ def _radii_from_types(f: TextFile, fr, types, type_radius) -> np.ndarray:
                       fr.header_line)
     if types is None:
         raise f.error("no radius, diameter or type column: cannot give the grains a size", fr.header_line)
-    tmap = parse_type_radius(type_radius)
-    radii = np.empty(types.shape[0])
-    for k, t in enumerate(types):
-        r = tmap.get(int(t))
-        if r is None:
-            raise f.error(f"atom type {int(t)} has no radius in the type -> radius map {tmap}", fr.first + k)
-        radii[k] = r
-    return radii
+    return radii_of_types(f, types, parse_type_radius(type_radius), fr.first)
+
+
+def radii_of_types(f: TextFile, types: np.ndarray, tmap: dict[int, float], first: int) -> np.ndarray:
+    """Radius of each atom from its type, (N,) float64 (the unit of the map).
+
+    ``types`` (N,) int64 are the atom types of rows ``first, first + 1, ...``;
+    ``tmap`` is a checked map from :func:`parse_type_radius`.
+
+    Raises
+    ------
+    FormatError
+        At the row of the first type the map does not hold.
+    """
+    known = np.array(sorted(tmap), dtype=np.int64)
+    pos = np.clip(np.searchsorted(known, types), 0, known.size - 1)
+    bad = np.flatnonzero(known[pos] != types)
+    if bad.size:
+        k = int(bad[0])
+        raise f.error(f"atom type {int(types[k])} has no radius in the type -> radius map {tmap}", first + k)
+    return np.array([tmap[int(t)] for t in known], dtype=np.float64)[pos]
 
 
 def write_lammps_dump(packing: Packing, path, timestep: int = 0) -> None:
