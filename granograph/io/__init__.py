@@ -21,7 +21,6 @@ low-precision coordinates.
 from __future__ import annotations
 
 import os
-import re
 import warnings
 
 from ..contacts import ContactNetwork
@@ -30,7 +29,7 @@ from ..packing import Packing
 from ..potentials import potential_code
 from .csv import contacts_path_for, parse_box, read_csv, write_csv
 from .gsd import GSD_MAGIC, read_gsd, write_gsd
-from .lammps_data import read_lammps_data, write_lammps_data
+from .lammps_data import looks_like_data, read_lammps_data, write_lammps_data
 from .lammps_dump import parse_type_radius, read_lammps_dump, write_lammps_dump
 from .lammps_local import parse_columns, read_lammps_local
 from .pegs import read_pegs
@@ -61,7 +60,6 @@ _WRITE_OPTIONS = {"npz": (), "lammps-dump": ("timestep",), "lammps-data": ("atom
                   "csv": ("contacts_path",), "gsd": ()}
 _ALIASES = {"lammps": "lammps-dump", "dump": "lammps-dump", "data": "lammps-data", "hoomd": "gsd",
             "photoelastic": "pegs", "peg": "pegs"}
-_DATA_HEADER = re.compile(r"^[-+0-9.eE]+(\s+[-+0-9.eE]+)*\s+([a-z][a-z ]*[a-z])$")
 
 
 def _canonical(fmt: str) -> str:
@@ -95,7 +93,7 @@ def detect_format(path) -> str:
         if "ENTRIES" in items:
             return "lammps-local"
         return "lammps-dump"
-    if _is_lammps_data(lines):
+    if looks_like_data(lines):
         return "lammps-data"
     body = [ln for ln in text if not ln.startswith("#")]
     if body:
@@ -114,20 +112,6 @@ def detect_format(path) -> str:
     first_line = next(k for k, ln in enumerate(lines, 1) if ln)
     raise FormatError("unrecognised file format (name one with --format: " + ", ".join(FORMATS) + ")", path,
                       first_line)
-
-
-def _is_lammps_data(lines) -> bool:
-    """Title line, then header lines (numbers and a keyword) up to ``N atoms``."""
-    for ln in lines[1:]:
-        text = ln.split("#")[0].strip()
-        if not text:
-            continue
-        m = _DATA_HEADER.match(text)
-        if not m:
-            return False
-        if m.group(2) == "atoms":
-            return True
-    return False
 
 
 def _options(fmt: str, table, options) -> dict:

@@ -165,6 +165,20 @@ def read_lammps_data(path, atom_style: str | None = None, type_radius=None, peri
         raise f.error(f"invalid packing: {exc}", first) from None
 
 
+def looks_like_data(lines) -> bool:
+    """Whether text ``lines`` open a data file: a title, then header lines up to ``N atoms``."""
+    for ln in lines[1:]:
+        text = ln.split("#")[0].strip()
+        if not text:
+            continue
+        m = _HEADER.match(text)
+        if not m:
+            return False
+        if m.group(2) == "atoms":
+            return True
+    return False
+
+
 def _header_numbers(f: TextFile, head, key) -> list[float]:
     """The finite numbers of header line ``key`` (as many as the keyword has words)."""
     tokens, k = head[key]
