@@ -304,17 +304,12 @@ class ContactNetwork:
         e, f, s = e[order], f[order], s[order]
         if cp is not None:
             cp = cp[order]
-        b = pk.positions[e[:, 1]] + s * pk.box.lengths - pk.positions[e[:, 0]]
-        r = np.hypot(b[:, 0], b[:, 1])
-        if m and np.any(r == 0):
-            raise ValidationError(f"contact {int(np.flatnonzero(r == 0)[0])} joins two grains at the same position")
+        n_hat, _, _, lens_points, bad = pair_geometry(pk.positions, pk.radii, e, s, pk.box.lx, pk.box.ly)
+        if bad >= 0:
+            raise ValidationError(f"contact {bad} joins two grains at the same position")
         if cp is None:
-            ri = pk.radii[e[:, 0]]
-            rj = pk.radii[e[:, 1]]
-            delta = ri + rj - r
-            cp = pk.positions[e[:, 0]] + ((ri - 0.5 * delta) / np.where(r > 0, r, 1.0))[:, None] * b
+            cp = lens_points
         if frictional is None:
-            n_hat = b / np.where(r > 0, r, 1.0)[:, None]
             ft = f[:, 1] * n_hat[:, 0] - f[:, 0] * n_hat[:, 1]
             fmag = np.hypot(f[:, 0], f[:, 1])
             frictional = bool(m and np.any(np.abs(ft) > 1e-12 * np.maximum(fmag, 1e-300)))
