@@ -9,7 +9,7 @@ from __future__ import annotations
 import numpy as np
 
 from ..packing import Packing
-from ._text import TextFile
+from ._text import TextFile, row_line
 
 __all__ = ["ids_metadata", "packing_ids", "indices_of"]
 
@@ -42,7 +42,6 @@ def indices_of(f: TextFile, packing: Packing, ids: np.ndarray, lines, what: str)
     bad = np.flatnonzero(known[pos] != ids)
     if bad.size:
         k = int(bad[0])
-        line = int(lines[k]) if np.ndim(lines) else int(lines) + k
         raise f.error(f"{what} {int(ids[k])} is not a grain of the packing (ids {int(known[0])}..{int(known[-1])})",
-                      line)
+                      row_line(lines, k))
     return pos.astype(np.int64)

@@ -19,8 +19,8 @@ import numpy as np
 from .._atomic import atomic_open
 from ..errors import FormatError, PrecisionWarning, ValidationError
 
-__all__ = ["TextFile", "read_bytes", "read_lines", "write_lines", "is_number", "significant_digits", "warn_precision",
-           "integer_option", "FULL_PRECISION_DIGITS"]
+__all__ = ["TextFile", "read_bytes", "read_lines", "write_lines", "is_number", "significant_digits", "coordinate_digits",
+           "warn_precision", "integer_option", "row_line", "FULL_PRECISION_DIGITS"]
 
 #: Coordinates with fewer significant digits than this trigger a PrecisionWarning.
 FULL_PRECISION_DIGITS = 10
@@ -217,8 +217,8 @@ class TextFile:
         if dup.size:
             k = int(order[dup[0] + 1])
             k0 = int(order[dup[0]])
-            at = (lambda q: int(lines[q])) if np.ndim(lines) else (lambda q: int(lines) + q)
-            raise self.error(f"{what} {int(ids[k])} appears twice (also at line {at(k0)})", at(k))
+            raise self.error(f"{what} {int(ids[k])} appears twice (also at line {row_line(lines, k0)})",
+                             row_line(lines, k))
 
     # ---- columns -------------------------------------------------------------
     def pick_columns(self, names: Sequence[str], roles: Mapping[str, Iterable[str]], k: int,
@@ -261,6 +261,16 @@ class TextFile:
         if missing:
             raise self.error(f"no column for {', '.join(missing)} in the header {list(names)}", k)
         return found
+
+
+def row_line(lines, k: int) -> int:
+    """File line of row ``k``: ``lines[k]`` for one line per row, ``lines + k`` for the first line of contiguous rows."""
+    return int(lines[k]) if np.ndim(lines) else int(lines) + k
+
+
+def coordinate_digits(rows: Sequence[Sequence[str]], cx: int, cy: int) -> int:
+    """:func:`significant_digits` of the coordinate tokens (columns ``cx``, ``cy``) of the first 2000 rows."""
+    return significant_digits(t for r in rows[:2000] for t in (r[cx], r[cy]))
 
 
 def significant_digits(tokens: Iterable[str]) -> int:

@@ -35,7 +35,7 @@ from ..errors import ValidationError
 from ..packing import Packing
 from ..potentials import potential_code
 from ._ids import ids_metadata, indices_of, packing_ids
-from ._text import TextFile, significant_digits, warn_precision, write_lines
+from ._text import TextFile, coordinate_digits, warn_precision, write_lines
 
 __all__ = ["read_csv", "write_csv", "parse_box", "contacts_path_for"]
 
@@ -159,7 +159,7 @@ def read_csv(path, contacts=None, box=None, potential: str | None = None):
         except ValueError as exc:
             raise f.error(f"# metadata: expected a JSON object ({exc})", d["metadata"][1]) from None
     else:
-        digits = significant_digits(t for r in rows[:2000] for t in (r[col["x"]], r[col["y"]]))
+        digits = coordinate_digits(rows, col["x"], col["y"])
         warn_precision(digits, f.path)
         meta = {"source": {"format": "csv", "file": os.path.abspath(f.path), "significant_digits": digits}}
     order = np.argsort(ids, kind="stable")

@@ -25,7 +25,7 @@ from ..errors import ValidationError
 from ..packing import Packing
 from ..potentials import potential_code
 from ._ids import ids_metadata
-from ._text import TextFile, significant_digits, warn_precision, write_lines
+from ._text import TextFile, coordinate_digits, warn_precision, write_lines
 from .lammps_dump import parse_type_radius, radii_of_types
 
 __all__ = ["read_lammps_data", "write_lammps_data", "ATOM_STYLES"]
@@ -148,7 +148,7 @@ def read_lammps_data(path, atom_style: str | None = None, type_radius=None, peri
     bad = np.flatnonzero(~(radii > 0))
     if bad.size:
         raise f.error(f"diameter must be > 0, got {2 * radii[bad[0]]!r}", first + int(bad[0]))
-    digits = significant_digits(t for r in rows[:2000] for t in (r[xcol], r[xcol + 1]))
+    digits = coordinate_digits(rows, xcol, xcol + 1)
     if "written by granograph" not in (f.lines[0] if len(f) else ""):  # granograph writes repr: exact
         warn_precision(digits, f.path)
     order = np.argsort(ids, kind="stable")

@@ -22,7 +22,7 @@ from ..packing import Packing
 from ..potentials import potential_code
 from ._ids import ids_metadata
 from ._lammps import choose_frame, frame_box, scan_frames
-from ._text import TextFile, significant_digits, warn_precision, write_lines
+from ._text import TextFile, coordinate_digits, warn_precision, write_lines
 
 __all__ = ["read_lammps_dump", "write_lammps_dump", "parse_type_radius"]
 
@@ -173,7 +173,7 @@ def read_lammps_dump(path, frame: int | None = None, timestep: int | None = None
         if bad.size:
             raise f.error(f"atom type must be >= 1, got {int(types[bad[0]])}", fr.first + int(bad[0]))
     order = np.argsort(ids, kind="stable")
-    digits = significant_digits(t for r in rows[:2000] for t in (r[cx], r[cy]))
+    digits = coordinate_digits(rows, cx, cy)
     warn_precision(digits, f.path)
     source = {
         "program": "LAMMPS", "format": "lammps-dump", "file": os.path.abspath(f.path),
