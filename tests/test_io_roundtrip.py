@@ -227,3 +227,28 @@ def test_gsd_open_box_holds_every_grain(tmp_path):
     assert np.all(np.abs(fr.particles.position[:, :2]) + fr.particles.diameter[:, None] / 2 <= half + 1e-6)
     back = io.read(tmp_path / "o.gsd")
     assert back == pk and not back.box.periodic
+
+
+def test_a_gap_inside_a_table_is_named_at_its_line(tmp_path):
+    """Row k of a table is line first + k: a blank or comment line between rows is an error at that line."""
+    (tmp_path / "a.csv").write_text("# box 4 4\nid,x,y,radius\n1,1.0,1.0,0.5\n# note\n2,2.0,2.0,0.5\n")
+    with pytest.raises(gg.FormatError, match="blank or comment line inside the grain table") as e:
+        io.read(tmp_path / "a.csv")
+    assert e.value.line == 4
+    (tmp_path / "c.txt").write_text("1.0,1.0,0.5,0\n\n\n2.0,1.0,0.5,0\n")
+    with pytest.raises(gg.FormatError, match="blank line inside the particle table") as e:
+        io.read_pegs(tmp_path / "c.txt")
+    assert e.value.line == 3  # the last line of the gap
+    (tmp_path / "c.txt").write_text("1.0,1.0,0.5,0\n2.0,1.0,0.5,0\n\n")  # trailing blank lines are no gap
+    assert io.read_pegs(tmp_path / "c.txt").n == 2
+
+
+@pytest.mark.filterwarnings("ignore::granograph.errors.PrecisionWarning")
+def test_csv_contacts_of_external_loads_only(tmp_path):
+    """A contacts table with no grain-grain rows: every row an external load on the grain it names."""
+    (tmp_path / "a.csv").write_text("# box 4 4 open\nid,x,y,radius\n7,1.0,1.0,0.5\n9,3.0,1.0,0.5\n")
+    (tmp_path / "c.csv").write_text("i,j,fx,fy\n-1,9,-0.5,0.0\n7,-1,-0.5,0.0\n")
+    net = io.read(tmp_path / "a.csv", contacts=tmp_path / "c.csv")
+    assert net.n_contacts == 0
+    assert net.external_grains.tolist() == [1, 0]
+    np.testing.assert_array_equal(net.external_forces, [[-0.5, 0.0], [0.5, 0.0]])

@@ -177,6 +177,16 @@ class TextFile:
             rows.append(fields)
         return rows
 
+    def check_contiguous(self, rows_at: Sequence[int], message: str) -> None:
+        """FormatError ``message`` at a gap in a table: the line before the rows resume.
+
+        ``rows_at`` are the (sorted, 1-based) lines of the table's rows; they
+        must follow one another so that row ``k`` is line ``rows_at[0] + k``.
+        """
+        if rows_at and rows_at[-1] - rows_at[0] + 1 != len(rows_at):
+            gap = next(k for a, k in zip(rows_at, rows_at[1:]) if k != a + 1)
+            raise self.error(message, gap - 1)
+
     def table(self, rows: Sequence[Sequence[str]], first: int, cols: Sequence[int], names: Sequence[str],
               integer: Sequence[bool] | None = None) -> list[np.ndarray]:
         """Columns ``cols`` of token ``rows`` (file lines ``first``, ``first + 1``, ...) as arrays.

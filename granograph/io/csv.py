@@ -100,10 +100,7 @@ def _rows(f: TextFile, header_line: int, what: str):
             if f.lines[k - 1].strip() and not f.lines[k - 1].lstrip().startswith("#")]
     if not body:
         raise f.error(f"no {what} rows after the header", header_line)
-    # rows must be contiguous so that line numbers stay exact
-    if body[-1] - body[0] + 1 != len(body):
-        gap = next(k for a, k in zip(body, body[1:]) if k != a + 1)
-        raise f.error(f"blank or comment line inside the {what} table", gap - 1)
+    f.check_contiguous(body, f"blank or comment line inside the {what} table")
     return names, f.split_rows(body[0], len(body), len(names), what, sep), body[0]
 
 
@@ -211,8 +208,8 @@ def read_csv_contacts(path, packing: Packing) -> ContactNetwork:
         raise f.error("a row joins the outside (-1) to itself", first + int(both_out[0]))
     ext = (i == OUTSIDE) | (j == OUTSIDE)
     inner = np.flatnonzero(~ext)
-    gi = indices_of(f, packing, i[inner], first + inner, "grain id") if inner.size else np.zeros(0, np.int64)
-    gj = indices_of(f, packing, j[inner], first + inner, "grain id") if inner.size else np.zeros(0, np.int64)
+    gi = indices_of(f, packing, i[inner], first + inner, "grain id")
+    gj = indices_of(f, packing, j[inner], first + inner, "grain id")
     same = np.flatnonzero(gi == gj)
     if same.size:
         raise f.error(f"grain {int(i[inner[same[0]]])} is in contact with itself", first + int(inner[same[0]]))
@@ -221,7 +218,7 @@ def read_csv_contacts(path, packing: Packing) -> ContactNetwork:
     shifts = np.stack([a["sx"], a["sy"]], axis=1)[inner] if "sx" in a else None
     eidx = np.flatnonzero(ext)
     eg_ids = np.where(i[eidx] == OUTSIDE, j[eidx], i[eidx])
-    eg = indices_of(f, packing, eg_ids, first + eidx, "grain id") if eidx.size else np.zeros(0, np.int64)
+    eg = indices_of(f, packing, eg_ids, first + eidx, "grain id")
     # the outside's force ON the grain: +f when the outside is i, -f when it is j
     ef = np.where((i[eidx] == OUTSIDE)[:, None], force[eidx], -force[eidx])
     if cp is not None:

@@ -84,9 +84,7 @@ def _table(f: TextFile, roles, layouts, required, what, other_roles=None):
         if first > len(f) or not any(f.lines[k - 1].strip() for k in range(first, len(f) + 1)):
             raise f.error(f"no {what} rows after the header", k0)
     rows_at = [k for k in range(first, len(f) + 1) if f.lines[k - 1].strip()]
-    if rows_at[-1] - rows_at[0] + 1 != len(rows_at):
-        gap = next(k for a, k in zip(rows_at, rows_at[1:]) if k != a + 1)
-        raise f.error(f"blank line inside the {what} table", gap - 1)
+    f.check_contiguous(rows_at, f"blank line inside the {what} table")
     if other_roles is not None and first > k0 and {"id1", "id2"} <= {n.lower() for n in names}:
         raise f.error("this is an adjacency list (id1, id2): read the particle table and give this file as its "
                       "contacts (contacts=, --contacts)", k0)
@@ -190,8 +188,7 @@ def _read_adjacency(path, pk: Packing, edge, frame, rtol) -> ContactNetwork:
     ga = indices_of(f, pk, i1, lines, "particle id")
     wall = i2 == WALL
     gb = np.full(i2.shape, -1, np.int64)
-    if np.any(~wall):
-        gb[~wall] = indices_of(f, pk, i2[~wall], lines[~wall], "particle id")
+    gb[~wall] = indices_of(f, pk, i2[~wall], lines[~wall], "particle id")
     same = np.flatnonzero(ga == gb)
     if same.size:
         raise f.error(f"particle {int(i1[same[0]])} is in contact with itself", int(lines[same[0]]))
