@@ -16,7 +16,7 @@ from ..box import Box
 from ..contacts import contacts
 from ..errors import ConvergenceError, ValidationError
 from ..packing import Packing
-from .minimize import FireParams, check_settings, minimize_run
+from .minimize import FireParams, _check_positive, check_settings, minimize_run
 
 __all__ = ["fixed_phi", "jam", "bidisperse", "resolve_rng"]
 
@@ -74,8 +74,7 @@ def bidisperse(n, size_ratio=1.4, fraction_small=0.5):
     radii : ndarray (n,) float64
     species : ndarray (n,) int64, 0 = small, 1 = large
     """
-    if isinstance(n, bool) or not isinstance(n, (int, np.integer)) or n <= 0:
-        raise ValidationError(f"n must be a positive integer, got {n!r}")
+    n = _check_positive("n", n, integer=True)
     size_ratio = _positive_number("size_ratio", size_ratio)
     if size_ratio < 1.0:
         raise ValidationError(f"size_ratio is large over small diameter and must be >= 1, got {size_ratio!r}")
@@ -85,7 +84,6 @@ def bidisperse(n, size_ratio=1.4, fraction_small=0.5):
         raise ValidationError(f"fraction_small must be a number, got {fraction_small!r}") from None
     if not (0.0 <= fs <= 1.0):
         raise ValidationError(f"fraction_small must be in [0, 1], got {fraction_small!r}")
-    n = int(n)
     n_small = int(round(n * fs))
     species = np.ones(n, dtype=np.int64)
     species[:n_small] = 0
@@ -155,9 +153,7 @@ def fixed_phi(n, phi, rng=None, *, potential="soft-sphere", size_ratio=1.4, frac
     start, seed = _initial(n, phi, rng, size_ratio, fraction_small, aspect)
     potential, tol, atol_v, max_steps, stall_steps, skin = check_settings(
         start.box, start.radii, potential, tol, atol, max_steps, stall_steps, skin)
-    energy_floor = float(energy_floor)
-    if not (math.isfinite(energy_floor) and energy_floor >= 0):
-        raise ValidationError(f"energy_floor must be finite and >= 0, got {energy_floor!r}")
+    energy_floor = _check_positive("energy_floor", energy_floor)
     run = minimize_run(start, potential, tol, atol_v, max_steps, stall_steps, skin, energy_floor * start.n, fire)
     params = {"n": int(n), "phi": float(phi), "potential": potential, "size_ratio": float(size_ratio),
               "fraction_small": float(fraction_small), "aspect": float(aspect), "tol": tol,
@@ -262,8 +258,7 @@ def jam(n, target_gamma=None, target_pressure=None, rng=None, *, window=0.1, pot
     window = _positive_number("window", window)
     if window >= 1.0:
         raise ValidationError(f"window is relative and must be in (0, 1), got {window!r}")
-    if isinstance(max_iterations, bool) or not isinstance(max_iterations, (int, np.integer)) or max_iterations <= 0:
-        raise ValidationError(f"max_iterations must be a positive integer, got {max_iterations!r}")
+    max_iterations = _check_positive("max_iterations", max_iterations, integer=True)
     search_tol = _positive_number("search_tol", search_tol)
     phi_max = _positive_number("phi_max", phi_max)
     start, seed = _initial(n, phi_start, rng, size_ratio, fraction_small, aspect)
