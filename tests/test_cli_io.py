@@ -101,6 +101,10 @@ def test_errors_exit_codes_and_one_line(tmp_path, capsys):
     assert "frame 5" in fails(capsys, 1, "info", DUMP, "--frame", "5")
     assert "cannot tell the output format" in fails(capsys, 2, "convert", DUMP, tmp_path / "out.xyz")
     assert "does not write" in fails(capsys, 2, "convert", DUMP, tmp_path / "out.txt", "--to", "pegs")
+    pk = io.read(DUMP)
+    for ext in (".npz", ".data"):
+        io.write(pk, tmp_path / ("p" + ext))
+        assert "take no contacts" in fails(capsys, 2, "info", tmp_path / ("p" + ext), "--contacts", LOCAL)
     with pytest.raises(SystemExit) as e:  # argparse usage error
         main(["info"])
     assert e.value.code == 2 and "required: file" in capsys.readouterr().err

@@ -123,7 +123,7 @@ def _options(fmt: str, table, options) -> dict:
 
 
 def read(path, contacts=None, format=None, **options):
-    """Read a packing, or a contact network when ``contacts`` is given or the file has forces.
+    """Read a packing, or a contact network when ``contacts`` (the file of its forces) is given.
 
     Parameters
     ----------
@@ -166,11 +166,11 @@ def read(path, contacts=None, format=None, **options):
     if "potential" in opts:
         potential_code(opts["potential"])
     if fmt == "npz":
+        if contacts is not None:
+            raise ValidationError("npz packings take no contacts file")
         obj = Packing.load(path)
         if "potential" in opts:
             obj = obj.replace(metadata={"potential": opts["potential"]})
-        if contacts is not None:
-            raise ValidationError("npz packings take no contacts file")
         return obj
     if fmt == "lammps-dump":
         columns = opts.pop("columns", None)
