@@ -45,14 +45,13 @@ def resolve_rng(rng):
     raise ValidationError(f"rng must be an int seed, a numpy.random.Generator or None, got {type(rng).__name__}")
 
 
-def _positive_number(name, value, upper=None):
+def _positive_number(name, value):
     try:
         v = float(value)
     except (TypeError, ValueError):
         raise ValidationError(f"{name} must be a number, got {value!r}") from None
-    if isinstance(value, bool) or not math.isfinite(v) or v <= 0 or (upper is not None and v > upper):
-        rng = f"in (0, {upper}]" if upper is not None else "finite and > 0"
-        raise ValidationError(f"{name} must be {rng}, got {value!r}")
+    if isinstance(value, bool) or not math.isfinite(v) or v <= 0:
+        raise ValidationError(f"{name} must be finite and > 0, got {value!r}")
     return v
 
 
@@ -93,9 +92,6 @@ def bidisperse(n, size_ratio=1.4, fraction_small=0.5):
 
 def _box_for(radii, phi, aspect):
     area = float(np.sum(np.pi * radii * radii) / phi)
-    if aspect == 1.0:
-        side = float(np.sqrt(area))
-        return Box(side, side)
     ly = float(np.sqrt(area / aspect))
     return Box(aspect * ly, ly)
 
@@ -106,10 +102,7 @@ def _initial(n, phi, rng, size_ratio, fraction_small, aspect):
     aspect = _positive_number("aspect", aspect)
     box = _box_for(radii, phi, aspect)
     gen, seed = resolve_rng(rng)
-    if box.lx == box.ly:
-        pos = gen.uniform(0.0, box.lx, size=(n, 2))
-    else:
-        pos = gen.uniform(0.0, [box.lx, box.ly], size=(n, 2))
+    pos = gen.uniform(0.0, [box.lx, box.ly], size=(n, 2))
     return Packing(pos, radii, box, species), seed
 
 
