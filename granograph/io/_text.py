@@ -19,8 +19,8 @@ import numpy as np
 from .._atomic import atomic_open
 from ..errors import FormatError, PrecisionWarning, ValidationError
 
-__all__ = ["TextFile", "read_bytes", "read_lines", "write_lines", "is_number", "significant_digits", "coordinate_digits",
-           "warn_precision", "integer_option", "row_line", "FULL_PRECISION_DIGITS"]
+__all__ = ["TextFile", "read_bytes", "read_lines", "write_lines", "is_number", "is_integer", "significant_digits",
+           "coordinate_digits", "warn_precision", "integer_option", "row_line", "FULL_PRECISION_DIGITS"]
 
 #: Coordinates with fewer significant digits than this trigger a PrecisionWarning.
 FULL_PRECISION_DIGITS = 10
@@ -73,6 +73,11 @@ def integer_option(value, name: str) -> int | None:
 def is_number(token: str) -> bool:
     """Whether ``token`` is a number (ASCII decimal syntax, ``inf`` and ``nan`` included)."""
     return bool(_FLOAT.fullmatch(token.strip()))
+
+
+def is_integer(token: str) -> bool:
+    """Whether ``token`` is an integer (ASCII digits with an optional sign, no fraction or exponent)."""
+    return bool(_INT.fullmatch(token.strip()))
 
 
 def read_lines(path) -> list[str]:
@@ -274,7 +279,7 @@ class TextFile:
 
 
 def row_line(lines, k: int) -> int:
-    """File line of row ``k``: ``lines[k]`` for one line per row, ``lines + k`` for the first line of contiguous rows."""
+    """File line of row ``k``: ``lines[k]`` (one line per row), or ``lines + k`` (the first of contiguous rows)."""
     return int(lines[k]) if np.ndim(lines) else int(lines) + k
 
 

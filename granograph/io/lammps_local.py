@@ -49,7 +49,7 @@ from ..packing import Packing
 from ..potentials import pair_energy
 from ._ids import indices_of
 from ._lammps import choose_frame, frame_box, scan_frames
-from ._text import TextFile, significant_digits
+from ._text import TextFile, is_integer, significant_digits
 
 __all__ = ["read_lammps_local", "parse_columns"]
 
@@ -212,17 +212,12 @@ def _id_columns(f, fr, names, rows, col):
     """The first two integer-valued columns (patom1 patom2 of property/local)."""
     picked = []
     for c in _anonymous(names, col):
-        if all(_intlike(r[c]) for r in rows[:200]):
+        if all(is_integer(r[c]) for r in rows[:200]):
             picked.append(c)
         if len(picked) == 2:
             return {"i": picked[0], "j": picked[1]}
     raise f.error(f"cannot tell which columns hold the atom ids in {names}: name them "
                   "(columns i=NAME,j=NAME) or use patom1/patom2 headers", fr.header_line)
-
-
-def _intlike(t):
-    s = t[1:] if t[:1] in "+-" else t
-    return s.isdigit()
 
 
 def _float_columns(rows, cands):
