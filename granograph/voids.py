@@ -236,15 +236,15 @@ def _check_connected(net, hv, n_vert):
     count, lab = components(n_vert, hv, node)
     if count <= 1:
         return
+    # count > 1: the nodes fall into several components (np.unique finds the same count)
     nodes = np.flatnonzero(node)
     comp = lab[nodes]
     labels, counts = np.unique(comp, return_counts=True)
-    if labels.size > 1:
-        big = labels[np.argmax(counts)]
-        stray = nodes[(comp != big) & (nodes < net.n_grains)]
-        raise TopologyError(
-            f"the non-rattler contact network is disconnected: {labels.size} components of sizes "
-            f"{sorted(counts.tolist(), reverse=True)[:10]}; grains outside the largest one are listed", stray)
+    big = labels[np.argmax(counts)]
+    stray = nodes[(comp != big) & (nodes < net.n_grains)]
+    raise TopologyError(
+        f"the non-rattler contact network is disconnected: {labels.size} components of sizes "
+        f"{sorted(counts.tolist(), reverse=True)[:10]}; grains outside the largest one are listed", stray)
 
 
 def _face_polygon_areas(hv, hp, image, ptr, corners, pos, L, n):
