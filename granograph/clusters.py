@@ -18,6 +18,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from ._kernels.clusters import IMAGE_RANGE, boundary_groups, boundary_stresses, contact_virials, grow_clusters
+from ._kernels.csr import group_by
 from .contacts import ContactNetwork, _ro
 from .errors import ValidationError
 from .heights import HeightField
@@ -429,6 +430,5 @@ def _adjacency(net: ContactNetwork, voids):
     hg[0::2], hg[1::2] = e[:, 0], e[:, 1]
     hs = np.empty((2 * act.size, 2), np.int64)
     hs[0::2], hs[1::2] = s, -s
-    rot = np.argsort(hg, kind="stable")
-    ptr = np.concatenate([[0], np.cumsum(np.bincount(hg, minlength=net.n_grains + 1))]).astype(np.int64)
-    return ptr, rot.astype(np.int64), hg, hs
+    ptr, rot = group_by(net.n_grains + 1, hg)
+    return ptr, rot, hg, hs
