@@ -7,8 +7,8 @@ from hypothesis import given, settings, strategies as st
 
 import granograph as gg
 from granograph._kernels.cells import pairs_within
-from granograph._kernels.forces import list_forces, pair_forces
-from granograph._kernels.neighbors import build_neighbors, build_pair_list
+from granograph._kernels.forces import list_forces
+from granograph._kernels.neighbors import build_pair_list
 from granograph.generate.protocols import bidisperse
 
 POTENTIALS = ("soft-sphere", "linear-spring")
@@ -40,10 +40,10 @@ def test_kernel_forces_match_contacts(potential, n, aspect):
     pk = _random_packing(n, 0.9, 5, aspect, potential)
     pos = pk.positions.copy()
     ref = np.empty_like(pos)
-    start, nbr, offx, offy = build_neighbors(pos, pk.radii, pk.box.lx, pk.box.ly, 0.3, ref)
+    _, first, second, offx, offy = build_pair_list(pos, pk.radii, pk.box.lx, pk.box.ly, 0.3, ref)
     out = np.empty_like(pos)
     code = gg.POTENTIALS[potential]
-    energy, sum_f, nc, gamma = pair_forces(pos, pk.radii, start, nbr, offx, offy, code, out)
+    energy, sum_f, nc, gamma = list_forces(pos, pk.radii, first, second, offx, offy, code, out)
     net = gg.contacts(pk, potential)
     np.testing.assert_allclose(out, net.net_forces(), rtol=0, atol=1e-13)
     assert nc == net.edges.shape[0]
@@ -58,7 +58,7 @@ def test_neighbor_list_holds_every_pair_within_skin(n, aspect):
     pos = pk.positions.copy()
     ref = np.empty_like(pos)
     skin = 0.3
-    start, nbr, offx, offy = build_neighbors(pos, pk.radii, pk.box.lx, pk.box.ly, skin, ref)
+    start, _, nbr, _, _ = build_pair_list(pos, pk.radii, pk.box.lx, pk.box.ly, skin, ref)
     ci, cj, _, _ = pairs_within(pos, pk.radii, pk.box.lx, pk.box.ly, True, skin)
     got = set()
     for i in range(n):

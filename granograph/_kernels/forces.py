@@ -7,8 +7,6 @@ force delta and V = delta^2 / 2, with delta = sigma - r, sigma = R_i + R_j.
 import numpy as np
 from numba import njit, uint64
 
-from .neighbors import row_of_pairs
-
 
 @njit(cache=True, error_model="numpy")
 def list_forces(pos, radii, first, second, offx, offy, potential, out):
@@ -79,14 +77,3 @@ def list_forces(pos, radii, first, second, offx, offy, potential, out):
         gamma += r * fm
         nc += np.int64(delta > 0.0)
     return energy, sum_f, nc, gamma
-
-
-@njit(cache=True)
-def pair_forces(pos, radii, start, nbr, offx, offy, potential, out):
-    """:func:`list_forces` over a CSR list (pairs of grain i at ``start[i]:start[i+1]``).
-
-    Returns
-    -------
-    energy, sum_f, n_contacts, gamma : as :func:`list_forces`
-    """
-    return list_forces(pos, radii, row_of_pairs(start), nbr, offx, offy, potential, out)

@@ -53,19 +53,6 @@ def row_of_pairs(start):
 
 
 @njit(cache=True)
-def build_neighbors(pos, radii, lx, ly, skin, ref):
-    """:func:`build_pair_list` as a CSR list.
-
-    Returns
-    -------
-    start : int64 (N + 1,)  pairs of grain i are start[i]:start[i+1]
-    nbr, offx, offy : as ``second``, ``offx``, ``offy`` of :func:`build_pair_list`
-    """
-    start, _, nbr, offx, offy = build_pair_list(pos, radii, lx, ly, skin, ref)
-    return start, nbr, offx, offy
-
-
-@njit(cache=True)
 def build_pair_list(pos, radii, lx, ly, skin, ref):
     """Wrap ``pos`` in place and list every pair closer than R_i + R_j + skin.
 
