@@ -228,6 +228,10 @@ def test_data_variants(tmp_path):
     with pytest.raises(gg.FormatError, match="tilted") as e:
         io.read_lammps_data(p)
     assert e.value.line == 8
+    _write(p, head.replace("0 10 xlo", "10 10 xlo") + "\nAtoms # sphere\n\n1 1 0.6 1 1.0 2.0 0.0\n")
+    with pytest.raises(gg.FormatError, match="empty box") as e:
+        io.read_lammps_data(p)
+    assert e.value.line == 5
     _write(p, head + "\nAtoms # molecular\n\n1 1 1 1.0 2.0 0.0\n")
     with pytest.raises(gg.FormatError, match="molecular"):
         io.read_lammps_data(p)

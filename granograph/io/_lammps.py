@@ -17,7 +17,7 @@ from dataclasses import dataclass, field
 from ..box import Box
 from ._text import TextFile, integer_option
 
-__all__ = ["DumpFrame", "scan_frames", "choose_frame", "frame_box"]
+__all__ = ["DumpFrame", "scan_frames", "choose_frame", "frame_box", "orthogonal_box"]
 
 
 @dataclass
@@ -137,13 +137,7 @@ def frame_box(f: TextFile, fr: DumpFrame) -> Box:
     words = list(fr.box_words)
     tilted = words[:3] == ["xy", "xz", "yz"]
     flags = words[3:] if tilted else words
-    bounds = fr.bounds
-    if tilted:
-        tilt = [row[2] for row in bounds]
-        if any(t != 0.0 for t in tilt):
-            raise f.error(f"tilted (triclinic) box, tilts xy xz yz = {tilt}: only orthogonal boxes are supported",
-                          fr.box_line)
-    elif words and len(words) != 3:
+    if not tilted and words and len(words) != 3:
         raise f.error(f"box bounds: expected three boundary flags, got {words}", fr.box_line)
     if flags and len(flags) != 3:
         raise f.error(f"box bounds: expected three boundary flags, got {flags}", fr.box_line)
@@ -152,10 +146,37 @@ def frame_box(f: TextFile, fr: DumpFrame) -> Box:
     if px != py:
         raise f.error(f"mixed boundaries {flags[:2]} in x and y: granograph boxes are periodic in both or neither",
                       fr.box_line)
-    (xlo, xhi), (ylo, yhi) = bounds[0][:2], bounds[1][:2]
+    tilt = [row[2] for row in fr.bounds] if tilted else []
+    return orthogonal_box(f, (fr.bounds[0][:2], fr.bounds[1][:2]), tilt, px, fr.box_line)
+
+
+def orthogonal_box(f: TextFile, bounds, tilt, periodic: bool, line: int, tilt_line: int | None = None) -> Box:
+    """The Box of LAMMPS bounds (dump frames and data files): origin ``(xlo, ylo)``, sides ``hi - lo``.
+
+    Parameters
+    ----------
+    f : TextFile
+        The file, for errors.
+    bounds : ((xlo, xhi), (ylo, yhi))
+        Box bounds, in the file's length unit.
+    tilt : sequence of float
+        The ``xy xz yz`` tilt factors (empty when the file has none); all must be zero.
+    periodic : bool
+    line : int
+        Line of the bounds; ``tilt_line`` that of the tilts (default ``line``).
+
+    Raises
+    ------
+    FormatError
+        A tilted box, an empty box (``hi <= lo``), or bounds no Box takes.
+    """
+    if any(t != 0.0 for t in tilt):
+        raise f.error(f"tilted (triclinic) box, tilts xy xz yz = {list(tilt)}: only orthogonal boxes are supported",
+                      line if tilt_line is None else tilt_line)
+    (xlo, xhi), (ylo, yhi) = bounds
     if not (xhi > xlo and yhi > ylo):
-        raise f.error(f"empty box: x {xlo}..{xhi}, y {ylo}..{yhi}", fr.box_line)
+        raise f.error(f"empty box: x {xlo}..{xhi}, y {ylo}..{yhi}", line)
     try:
-        return Box(xhi - xlo, yhi - ylo, px, (xlo, ylo))
+        return Box(xhi - xlo, yhi - ylo, periodic, (xlo, ylo))
     except ValueError as exc:
-        raise f.error(str(exc), fr.box_line) from None
+        raise f.error(str(exc), line) from None

@@ -20,11 +20,11 @@ import re
 
 import numpy as np
 
-from ..box import Box
 from ..errors import ValidationError
 from ..packing import Packing
 from ..potentials import potential_code
 from ._ids import ids_metadata
+from ._lammps import orthogonal_box
 from ._text import TextFile, coordinate_digits, warn_precision, write_lines
 from .lammps_dump import parse_type_radius, radii_of_types
 
@@ -81,15 +81,13 @@ def read_lammps_data(path, atom_style: str | None = None, type_radius=None, peri
     for key in ("xlo xhi", "ylo yhi"):
         if key not in head:
             raise f.error(f"no '{key}' line in the header", 2)
-    (xlo, xhi), xl = _header_numbers(f, head, "xlo xhi"), head["xlo xhi"][1]
-    (ylo, yhi) = _header_numbers(f, head, "ylo yhi")
+    bounds = (_header_numbers(f, head, "xlo xhi"), _header_numbers(f, head, "ylo yhi"))
+    tilt, tilt_line = [], None
     if "xy xz yz" in head:
-        k = head["xy xz yz"][1]
-        tilt = _header_numbers(f, head, "xy xz yz")
-        if any(t != 0.0 for t in tilt):
-            raise f.error(f"tilted (triclinic) box, tilts {tilt}: only orthogonal boxes are supported", k)
-    if not (xhi > xlo and yhi > ylo):
-        raise f.error(f"empty box: x {xlo}..{xhi}, y {ylo}..{yhi}", xl)
+        tilt, tilt_line = _header_numbers(f, head, "xy xz yz"), head["xy xz yz"][1]
+    if periodic is None:
+        periodic = _TITLE_OPEN.search(f.lines[0] if len(f) else "") is None
+    box = orthogonal_box(f, bounds, tilt, bool(periodic), head["xlo xhi"][1], tilt_line)
     if "Atoms" not in sections:
         raise f.error("no Atoms section", len(f))
     k0, comment = sections["Atoms"]
@@ -127,10 +125,9 @@ def read_lammps_data(path, atom_style: str | None = None, type_radius=None, peri
     bad = np.flatnonzero(types < 1)
     if bad.size:
         raise f.error(f"atom type must be >= 1, got {int(types[bad[0]])}", first + int(bad[0]))
-    L = np.array([xhi - xlo, yhi - ylo])
     pos = np.stack([a["x"], a["y"]], axis=1)
     if "ix" in a:
-        pos = pos + np.stack([a["ix"], a["iy"]], axis=1) * L
+        pos = pos + np.stack([a["ix"], a["iy"]], axis=1) * box.lengths
     if style == "sphere":
         radii = 0.5 * a["diameter"]
     else:
@@ -152,15 +149,13 @@ def read_lammps_data(path, atom_style: str | None = None, type_radius=None, peri
     if "written by granograph" not in (f.lines[0] if len(f) else ""):  # granograph writes repr: exact
         warn_precision(digits, f.path)
     order = np.argsort(ids, kind="stable")
-    if periodic is None:
-        periodic = _TITLE_OPEN.search(f.lines[0] if len(f) else "") is None
     meta = {"source": {"program": "LAMMPS", "format": "lammps-data", "file": os.path.abspath(f.path),
                        "atom_style": style, "title": f.lines[0][:200] if len(f) else "",
                        "significant_digits": digits}, **ids_metadata(ids[order])}
     if potential is not None:
         meta["potential"] = potential
     try:
-        return Packing(pos[order], radii[order], Box(L[0], L[1], bool(periodic), (xlo, ylo)), types[order] - 1, meta)
+        return Packing(pos[order], radii[order], box, types[order] - 1, meta)
     except ValueError as exc:
         raise f.error(f"invalid packing: {exc}", first) from None
 
