@@ -124,6 +124,6 @@ class Box:
     def from_dict(cls, d) -> "Box":
         """Inverse of :meth:`to_dict`."""
         try:
-            return cls(d["lx"], d["ly"], bool(d.get("periodic", True)), tuple(d.get("origin", (0.0, 0.0))))
+            return cls(d["lx"], d["ly"], d.get("periodic", True), tuple(d.get("origin", (0.0, 0.0))))
         except (KeyError, TypeError) as exc:
             raise ValidationError(f"bad box description {d!r}: {exc}") from None

@@ -59,3 +59,17 @@ def test_load_bad_files(tmp_path):
     trunc.write_bytes(raw[: len(raw) // 2])
     with pytest.raises(gg.FormatError, match="trunc.npz"):
         gg.load(trunc)
+
+
+def test_load_rejects_a_box_header_with_a_non_boolean_periodic(tmp_path):
+    # a header saying "periodic": "false" must not silently give a periodic box
+    import json
+
+    path = tmp_path / "bad-box.npz"
+    header = {"format": "granograph-packing", "format_version": 1,
+              "box": {"lx": 4.0, "ly": 4.0, "periodic": "false", "origin": [0.0, 0.0]}, "metadata": {}}
+    np.savez_compressed(path, positions=np.zeros((1, 2)), radii=np.full(1, 0.5), species=np.zeros(1, np.int64),
+                        header=np.array(json.dumps(header)))
+    with pytest.raises(gg.FormatError, match="periodic"):
+        gg.load(path)
+    assert gg.Box.from_dict(gg.Box(4.0, 3.0, periodic=False).to_dict()) == gg.Box(4.0, 3.0, periodic=False)
