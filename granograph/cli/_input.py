@@ -1,6 +1,8 @@
 """Input flags shared by ``info`` and ``convert``: one place that maps them to :func:`granograph.io.read`."""
 from __future__ import annotations
 
+from ..io.lammps_data import ATOM_STYLES
+
 
 def add_input_arguments(p) -> None:
     """Add the input file's flags (contacts, format, and the readers' options) to parser ``p``."""
@@ -18,7 +20,7 @@ def add_input_arguments(p) -> None:
                    help="pair potential of the data (soft-sphere, linear-spring): sets forces and energy")
     g.add_argument("--columns", metavar="MAP",
                    help="LAMMPS dump local: column roles, e.g. i=c_pa[1],j=c_pa[2],fx=c_pl[4],fy=c_pl[5]")
-    g.add_argument("--atom-style", choices=("atomic", "sphere"), help="LAMMPS data: atom style of the input")
+    g.add_argument("--atom-style", choices=ATOM_STYLES, help="LAMMPS data: atom style of the input")
     g.add_argument("--open", dest="periodic", action="store_const", const=False,
                    help="LAMMPS data: the box is open, not periodic")
     g.add_argument("--box", metavar="'LX LY [periodic|open] [X0 Y0]'", help="CSV: the box, when the file has none")

@@ -1,6 +1,8 @@
 """``granograph convert IN [--contacts FILE] OUT`` (and the input flags of ``_input``)."""
 from __future__ import annotations
 
+from ..io import WRITERS
+from ..io.lammps_data import ATOM_STYLES
 from ._input import add_input_arguments, read_input
 
 
@@ -11,8 +13,8 @@ def register(sub):
     add_input_arguments(p)
     g = p.add_argument_group("output")
     g.add_argument("--to", dest="to_format", metavar="NAME",
-                   help="output format: npz, lammps-dump, lammps-data, csv, gsd (default: from the extension)")
-    g.add_argument("--out-atom-style", choices=("atomic", "sphere"), help="LAMMPS data output style (default sphere)")
+                   help=f"output format: {', '.join(WRITERS)} (default: from the extension)")
+    g.add_argument("--out-atom-style", choices=ATOM_STYLES, help="LAMMPS data output style (default sphere)")
     g.add_argument("--density", type=float, help="LAMMPS data output (sphere): density column (default 1)")
     g.add_argument("--contacts-out", metavar="FILE",
                    help="CSV output of a network: the contacts table (default OUT with .contacts.csv)")

@@ -7,6 +7,8 @@ from __future__ import annotations
 
 import sys
 
+from ..potentials import DEFAULT_POTENTIAL, POTENTIALS
+
 
 def _common(p):
     p.add_argument("--n", type=int, required=True, help="number of grains")
@@ -19,8 +21,8 @@ def _common(p):
     out.add_argument("--workers", type=int, default=1, metavar="W", help="ensemble worker processes (default 1)")
     out.add_argument("--quiet", action="store_true", help="no progress bar or summary line")
     g = p.add_argument_group("system")
-    g.add_argument("--potential", default="soft-sphere", choices=("soft-sphere", "linear-spring"),
-                   help="pair potential (default soft-sphere)")
+    g.add_argument("--potential", default=DEFAULT_POTENTIAL, choices=tuple(POTENTIALS),
+                   help=f"pair potential (default {DEFAULT_POTENTIAL})")
     g.add_argument("--size-ratio", type=float, default=1.4, help="large over small diameter (default 1.4)")
     g.add_argument("--fraction-small", type=float, default=0.5, help="number fraction of small grains (default 0.5)")
     g.add_argument("--aspect", type=float, default=1.0, help="box aspect ratio lx/ly (default 1)")
