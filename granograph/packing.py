@@ -124,8 +124,14 @@ class Packing:
             raw = np.asarray(self.species)
             if raw.shape != (n,):
                 raise ValidationError(f"species must have shape ({n},), got {raw.shape}")
-            if raw.size and not np.all(np.asarray(raw, dtype=np.float64) == np.rint(np.asarray(raw, dtype=np.float64))):
-                raise ValidationError("species must be integers")
+            if raw.dtype.kind not in "bi":  # booleans and signed integers convert to int64 exactly
+                try:
+                    as_float = np.asarray(raw, dtype=np.float64)
+                except (TypeError, ValueError, OverflowError):
+                    raise ValidationError(f"species must be integers, got {raw.dtype} values") from None
+                # below 2**63 in size, or the int64 conversion would wrap silently
+                if not np.all((as_float == np.rint(as_float)) & (np.abs(as_float) < 2.0**63)):
+                    raise ValidationError("species must be integers")
             spc = _frozen_array(raw, np.int64, "species")
         try:
             meta = json.loads(json.dumps(_thaw_json(dict(self.metadata or {})), default=_json_default, allow_nan=True))

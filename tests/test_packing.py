@@ -29,6 +29,12 @@ def test_packing_is_frozen_and_validated():
         gg.Packing(np.zeros((0, 2)), [], gg.Box(4.0, 4.0))
     with pytest.raises(gg.ValidationError):
         gg.Packing([[0.0, 0.0]], [0.5, 0.2], gg.Box(4.0, 4.0))
+    # species: integers that fit int64, else one ValidationError (no bare numpy error, no wrapped value)
+    for bad in (["small"], [None], [1.5], [float("nan")], [2**70], [1e21], [10**400]):
+        with pytest.raises(gg.ValidationError, match="species"):
+            gg.Packing([[0.0, 0.0]], [0.5], gg.Box(4.0, 4.0), bad)
+    for good, want in (([True], 1), ([3.0], 3), (np.array([7], np.uint32), 7), ([-(2**62)], -(2**62))):
+        assert gg.Packing([[0.0, 0.0]], [0.5], gg.Box(4.0, 4.0), good).species.tolist() == [want]
 
 
 @given(st.integers(1, 30), st.integers(0, 2**32 - 1))
