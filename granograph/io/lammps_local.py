@@ -143,10 +143,13 @@ def read_lammps_local(path, packing: Packing, columns=None, frame: int | None = 
     b, _ = packing.box.minimum_image(packing.positions[gj] - packing.positions[gi])
     r = np.hypot(b[:, 0], b[:, 1])
     tol = _tolerances(rows, packing)
+    by_value = {}  # the unnamed columns as floats, converted once for the searches below
+    if not {"fx", "fy", "dist", "eng"} <= set(col):
+        by_value = _float_columns(rows, _anonymous(names, col))
     if "fx" not in col or "fy" not in col:
-        col.update(_force_columns(f, fr, names, rows, col, b, r, tol))
+        col.update(_force_columns(f, fr, by_value, b, r, tol))
     if "dist" not in col or "eng" not in col:
-        col.update(_scalar_columns(f, fr, names, rows, col, packing, gi, gj, r, tol))
+        col.update(_scalar_columns(_unclaimed(by_value, col), col, packing, gi, gj, r, tol))
     if how == "values":
         # found by value: a leftover column pair could be a tangential force we would silently drop
         left = [names[c] for c in _anonymous(names, col)]
@@ -246,9 +249,14 @@ def _tolerances(rows, packing):
     return rel, 10.0 ** (1 - min(digits_pos, 17)) * scale
 
 
-def _force_columns(f, fr, names, rows, col, b, r, tol):
-    """The one adjacent column pair parallel to the branch vectors and not of length r."""
-    vals = _float_columns(rows, _anonymous(names, col))
+def _unclaimed(vals, col):
+    """The columns of ``vals`` (column -> values) that play no role in ``col`` yet."""
+    taken = set(col.values())
+    return {c: v for c, v in vals.items() if c not in taken}
+
+
+def _force_columns(f, fr, vals, b, r, tol):
+    """The one adjacent column pair (of ``vals``: column -> values) parallel to the branch vectors, not of length r."""
     keys = sorted(vals)
     hits = []
     for a, c in zip(keys, keys[1:]):
@@ -274,10 +282,9 @@ def _force_columns(f, fr, names, rows, col, b, r, tol):
     return out
 
 
-def _scalar_columns(f, fr, names, rows, col, packing, gi, gj, r, tol):
-    """``dist`` and ``eng`` recognised by value among the remaining columns."""
+def _scalar_columns(vals, col, packing, gi, gj, r, tol):
+    """``dist`` and ``eng`` recognised by value among the remaining columns ``vals`` (column -> values)."""
     out = {}
-    vals = _float_columns(rows, _anonymous(names, col))
     sigma = packing.radii[gi] + packing.radii[gj]
     eng = None
     if packing.potential is not None:
