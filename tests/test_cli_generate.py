@@ -53,10 +53,6 @@ def test_ensemble_round_trip_and_resume(tmp_path, capsys):
     assert "3/3" in capsys.readouterr().err
 
 
-def _cli(*args):
-    return subprocess.run([sys.executable, "-m", "granograph", *args], capture_output=True, text=True)
-
-
 @pytest.mark.parametrize("args, code, match", [
     (["generate", "fixed-phi", "--n", "0", "--phi", "0.9", "-o", "x.npz"], 2, "n must be"),
     (["generate", "fixed-phi", "--n", "64", "--phi", "-1", "-o", "x.npz"], 2, "phi must be"),

@@ -105,7 +105,7 @@ def n_lines(path):
 
 def check_error(exc, paths, text=True):
     """The exception is a FormatError naming one of the files (and a line inside it for text formats)."""
-    assert type(exc) is gg.FormatError or isinstance(exc, gg.FormatError), repr(exc)
+    assert isinstance(exc, gg.FormatError), repr(exc)
     assert exc.path in paths, (exc.path, paths, str(exc))
     assert str(exc).startswith(exc.path)
     if text:
@@ -309,8 +309,6 @@ def test_fuzz_detect_and_read_any_text(tmp_path):
     """Format detection on mutated files of every text format: a FormatError or a valid value."""
     seeds = DUMPS + DATAS + GRAINS_CSV + PEGS_PARTICLES
     _fuzz_text(tmp_path, seeds, "any.txt", io.read)
-
-
 
 
 def _gsd_seed(folder):
