@@ -136,17 +136,10 @@ def read_lammps_dump(path, frame: int | None = None, timestep: int | None = None
     if fr.n == 0:
         raise f.error("empty frame (0 atoms)", fr.header_line)
     rows = f.split_rows(fr.first, fr.n, len(names), "atom")
-    want = [cx, cy]
-    labels = [names[cx], names[cy]]
-    ints = [False, False]
-    for role in ("id", "type", "ix", "iy"):
-        if role in col:
-            want.append(col[role]); labels.append(role); ints.append(True)
     size_role = "radius" if "radius" in col else ("diameter" if "diameter" in col else None)
-    if size_role:
-        want.append(col[size_role]); labels.append(size_role); ints.append(False)
-    arrays = dict(zip(labels[2:], f.table(rows, fr.first, want[2:], labels[2:], ints[2:])))
-    x, y = f.table(rows, fr.first, want[:2], labels[:2])
+    roles = [r for r in ("id", "type", "ix", "iy", size_role) if r in col]
+    arrays = dict(zip(roles, f.table(rows, fr.first, [col[r] for r in roles], roles, [r != size_role for r in roles])))
+    x, y = f.table(rows, fr.first, [cx, cy], [names[cx], names[cy]])
     lo = np.asarray(box.origin)
     L = box.lengths
     pos = np.stack([x, y], axis=1)
