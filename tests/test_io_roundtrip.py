@@ -4,6 +4,7 @@ Text formats write 17 significant digits (``repr``), so they are exact; npz is e
 through granograph's float64 log chunks and float32-accurate without them.
 """
 import os
+import re
 import warnings
 
 import numpy as np
@@ -252,3 +253,22 @@ def test_csv_contacts_of_external_loads_only(tmp_path):
     assert net.n_contacts == 0
     assert net.external_grains.tolist() == [1, 0]
     np.testing.assert_array_equal(net.external_forces, [[-0.5, 0.0], [0.5, 0.0]])
+
+
+@pytest.mark.filterwarnings("ignore::granograph.errors.PrecisionWarning")
+def test_a_size_that_is_not_positive_is_named_with_its_value_and_line(tmp_path):
+    cases = [
+        ("a.csv", "# box 4 4\nid,x,y,radius\n1,1.0,1.0,0.5\n2,2.0,2.0,-0.5\n", "radius must be > 0, got -0.5", 4),
+        ("a.dump", "ITEM: TIMESTEP\n0\nITEM: NUMBER OF ATOMS\n2\nITEM: BOX BOUNDS pp pp pp\n0 4\n0 4\n-0.5 0.5\n"
+                   "ITEM: ATOMS id type x y diameter\n1 1 1.0 1.0 1.0\n2 1 2.0 2.0 -0\n",
+         "radius must be > 0, got -0.0", 11),
+        ("a.data", "t\n\n2 atoms\n1 atom types\n0 4 xlo xhi\n0 4 ylo yhi\n-0.5 0.5 zlo zhi\n\nAtoms # sphere\n\n"
+                   "1 1 0.0 1 1.0 1.0 0.0\n2 1 1.0 1 2.0 2.0 0.0\n", "diameter must be > 0, got 0.0", 11),
+        ("c.txt", "frame,id,x,y,r,edge\n1,1,1.0,1.0,0.5,0\n2,1,1.0,1.0,0.5,0\n1,2,2.0,2.0,-1e-3,0\n",
+         "radius must be > 0, got -0.001", 4),
+    ]
+    for name, text, message, line in cases:
+        (tmp_path / name).write_text(text)
+        with pytest.raises(gg.FormatError, match=re.escape(message) + "$") as e:
+            io.read(tmp_path / name, frame=1 if name == "c.txt" else None)
+        assert e.value.line == line, name

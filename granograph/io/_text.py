@@ -220,6 +220,17 @@ class TextFile:
             out.append(arr)
         return out
 
+    def check_positive(self, values: np.ndarray, lines, what: str) -> None:
+        """FormatError at the first of ``values`` (N,) that is not > 0 (NaN included).
+
+        ``lines`` is the line of each value, or that of the first when the
+        rows are contiguous.
+        """
+        bad = np.flatnonzero(~(values > 0))
+        if bad.size:
+            k = int(bad[0])
+            raise self.error(f"{what} must be > 0, got {float(values[k])!r}", row_line(lines, k))
+
     def unique_ids(self, ids: np.ndarray, lines, what: str = "id") -> None:
         """FormatError at the first repeated id.
 

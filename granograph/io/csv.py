@@ -144,10 +144,8 @@ def read_csv(path, contacts=None, box=None, potential: str | None = None):
     n = len(rows)
     ids = a.get("id", np.arange(1, n + 1, dtype=np.int64))
     f.unique_ids(ids, first, "grain id")
+    f.check_positive(a[size], first, size)
     radii = a[size] * (0.5 if size == "diameter" else 1.0)
-    bad = np.flatnonzero(~(radii > 0))
-    if bad.size:
-        raise f.error(f"{size} must be > 0, got {a[size][bad[0]]!r}", first + int(bad[0]))
     if "metadata" in d:
         try:
             meta = json.loads(d["metadata"][0])

@@ -142,9 +142,7 @@ def read_lammps_data(path, atom_style: str | None = None, type_radius=None, peri
         except ValidationError as exc:
             raise f.error(str(exc), 1) from None
         radii = radii_of_types(f, types, tmap, first)
-    bad = np.flatnonzero(~(radii > 0))
-    if bad.size:
-        raise f.error(f"diameter must be > 0, got {2 * radii[bad[0]]!r}", first + int(bad[0]))
+    f.check_positive(2.0 * radii, first, "diameter")
     digits = coordinate_digits(rows, xcol, xcol + 1)
     if "written by granograph" not in (f.lines[0] if len(f) else ""):  # granograph writes repr: exact
         warn_precision(digits, f.path)

@@ -158,9 +158,7 @@ def read_lammps_dump(path, frame: int | None = None, timestep: int | None = None
         radii = 0.5 * arrays["diameter"]
     else:
         radii = _radii_from_types(f, fr, types, type_radius)
-    bad = np.flatnonzero(~(radii > 0))
-    if bad.size:
-        raise f.error(f"radius must be > 0, got {radii[bad[0]]!r}", fr.first + int(bad[0]))
+    f.check_positive(radii, fr.first, "radius")
     if types is not None:
         bad = np.flatnonzero(types < 1)
         if bad.size:

@@ -165,8 +165,8 @@ def read_lammps_local(path, packing: Packing, columns=None, frame: int | None = 
         bad = np.flatnonzero(np.abs(vals["dist"] - r) > tol[0] * r + 2.0 * tol[1])
         if bad.size:
             k = int(bad[0])
-            raise f.error(f"dist {vals['dist'][k]!r} of atoms {int(ai[k])}, {int(aj[k])} differs from their "
-                          f"minimum-image distance {r[k]!r} in the per-atom dump (wrong dump or timestep?)",
+            raise f.error(f"dist {float(vals['dist'][k])!r} of atoms {int(ai[k])}, {int(aj[k])} differs from their "
+                          f"minimum-image distance {float(r[k])!r} in the per-atom dump (wrong dump or timestep?)",
                           fr.first + k)
     keep = np.flatnonzero(np.any(f_on_i != 0.0, axis=1))
     lines = fr.first + keep

@@ -135,9 +135,7 @@ def read_pegs(path, contacts=None, scale: float = 1.0, frame: int | None = None,
     n = a["x"].shape[0]
     ids = a.get("id", np.arange(1, n + 1, dtype=np.int64))
     f.unique_ids(ids, lines, "particle id")
-    bad = np.flatnonzero(~(a["r"] > 0))
-    if bad.size:
-        raise f.error(f"radius must be > 0, got {a['r'][bad[0]]!r}", int(lines[bad[0]]))
+    f.check_positive(a["r"], lines, "radius")
     if "edge" in a:
         bad = np.flatnonzero(~np.isin(a["edge"], [0, 1, -1, 2, -2]))
         if bad.size:
