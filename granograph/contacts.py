@@ -22,7 +22,7 @@ import numpy as np
 from ._kernels.cells import cell_pairs, pair_geometry, wrap_positions
 from ._kernels.rattlers import remove_rattlers
 from .errors import ValidationError
-from .packing import Packing, _freeze_json, _thaw_json
+from .packing import Packing, _freeze_json, _int_array, _thaw_json
 from .potentials import DEFAULT_POTENTIAL, pair_energy, pair_force, potential_code
 
 __all__ = ["ContactNetwork", "contacts", "find_pairs", "FRICTIONLESS_THRESHOLD", "FRICTIONAL_THRESHOLD"]
@@ -98,6 +98,20 @@ def _ro(a, dtype, name, shape):
     arr = np.ascontiguousarray(arr)
     arr.setflags(write=False)
     return arr
+
+
+def _rows(a, name, integer=False):
+    """``a`` as an (M, 2) int64 (``integer``) or float64 array, or a ValidationError naming ``name``."""
+    if integer:
+        arr = _int_array(a, name)
+    else:
+        try:
+            arr = np.array(a, dtype=np.float64)
+        except (TypeError, ValueError):
+            raise ValidationError(f"{name} must be numbers") from None
+    if arr.size % 2:
+        raise ValidationError(f"{name} must have shape (M, 2), got {arr.shape}")
+    return arr.reshape(-1, 2)
 
 
 def _grain_frame(packing: Packing):
@@ -265,8 +279,8 @@ class ContactNetwork:
             Default 2 if frictional else 3.
         """
         pk = packing
-        e = np.array(edges, dtype=np.int64).reshape(-1, 2)
-        f = np.array(forces, dtype=np.float64).reshape(-1, 2)
+        e = _rows(edges, "edges", integer=True)
+        f = _rows(forces, "forces")
         m = e.shape[0]
         if f.shape[0] != m:
             raise ValidationError(f"forces has {f.shape[0]} rows but edges has {m}")
@@ -279,10 +293,10 @@ class ContactNetwork:
             raw = pk.positions[e[:, 1]] - pk.positions[e[:, 0]]
             _, s = pk.box.minimum_image(raw)
         else:
-            s = np.array(shifts, dtype=np.int64).reshape(-1, 2)
+            s = _rows(shifts, "shifts", integer=True)
             if s.shape[0] != m:
                 raise ValidationError(f"shifts has {s.shape[0]} rows but edges has {m}")
-        cp = None if contact_points is None else np.array(contact_points, dtype=np.float64).reshape(-1, 2)
+        cp = None if contact_points is None else _rows(contact_points, "contact_points")
         if cp is not None and cp.shape[0] != m:
             raise ValidationError(f"contact_points has {cp.shape[0]} rows but edges has {m}")
         flip = e[:, 0] > e[:, 1]
@@ -315,16 +329,18 @@ class ContactNetwork:
             frictional = bool(m and np.any(np.abs(ft) > 1e-12 * np.maximum(fmag, 1e-300)))
         if rattler_threshold is None:
             rattler_threshold = FRICTIONAL_THRESHOLD if frictional else FRICTIONLESS_THRESHOLD
-        if int(rattler_threshold) < 0:
-            raise ValidationError(f"rattler_threshold must be >= 0, got {rattler_threshold}")
-        ext_g = np.zeros(0, np.int64) if external_grains is None else np.array(external_grains, dtype=np.int64).reshape(-1)
+        threshold = _int_array(rattler_threshold, "rattler_threshold")
+        if threshold.ndim != 0 or threshold < 0:
+            raise ValidationError(f"rattler_threshold must be an integer >= 0, got {rattler_threshold!r}")
+        rattler_threshold = int(threshold)
+        ext_g = np.zeros(0, np.int64) if external_grains is None else _int_array(external_grains, "external_grains").reshape(-1)
         k = ext_g.shape[0]
-        ext_f = np.zeros((0, 2)) if external_forces is None else np.array(external_forces, dtype=np.float64).reshape(-1, 2)
-        ext_p = np.zeros((0, 2)) if external_points is None else np.array(external_points, dtype=np.float64).reshape(-1, 2)
+        ext_f = np.zeros((0, 2)) if external_forces is None else _rows(external_forces, "external_forces")
+        ext_p = np.zeros((0, 2)) if external_points is None else _rows(external_points, "external_points")
         if ext_f.shape[0] != k or ext_p.shape[0] != k:
             raise ValidationError("external_grains, external_points and external_forces must have the same length")
-        rat, live = _rattlers(pk.n, e, int(rattler_threshold), ext_g)
-        return cls(pk, e, s, f, cp, rat, live, potential, bool(frictional), int(rattler_threshold),
+        rat, live = _rattlers(pk.n, e, rattler_threshold, ext_g)
+        return cls(pk, e, s, f, cp, rat, live, potential, bool(frictional), rattler_threshold,
                    ext_g, ext_p, ext_f, metadata or {})
 
     # ---- derived geometry ---------------------------------------------------

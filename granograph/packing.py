@@ -36,6 +36,24 @@ def _frozen_array(a, dtype, name):
     return arr
 
 
+def _int_array(a, name):
+    """``a`` as an int64 array, or a ValidationError naming ``name``.
+
+    Every value must be an integer (``3.0`` is, ``1.5`` is not) of size below
+    2**63, so that nothing is truncated or wrapped on the way to int64.
+    """
+    try:
+        raw = np.asarray(a)
+        if raw.dtype.kind in "bi":  # booleans and signed integers convert exactly
+            return raw.astype(np.int64)
+        as_float = np.asarray(raw, dtype=np.float64)
+    except (TypeError, ValueError, OverflowError):
+        raise ValidationError(f"{name} must be integers") from None
+    if not np.all((as_float == np.rint(as_float)) & (np.abs(as_float) < 2.0**63)):
+        raise ValidationError(f"{name} must be integers")
+    return raw.astype(np.int64)
+
+
 def _freeze_json(obj: Any):
     """Deep-freeze a JSON-able object (dicts become read-only mappings)."""
     if isinstance(obj, dict):
@@ -121,17 +139,9 @@ class Packing:
             spc = np.zeros(n, dtype=np.int64)
             spc.setflags(write=False)
         else:
-            raw = np.asarray(self.species)
+            raw = _int_array(self.species, "species")
             if raw.shape != (n,):
                 raise ValidationError(f"species must have shape ({n},), got {raw.shape}")
-            if raw.dtype.kind not in "bi":  # booleans and signed integers convert to int64 exactly
-                try:
-                    as_float = np.asarray(raw, dtype=np.float64)
-                except (TypeError, ValueError, OverflowError):
-                    raise ValidationError(f"species must be integers, got {raw.dtype} values") from None
-                # below 2**63 in size, or the int64 conversion would wrap silently
-                if not np.all((as_float == np.rint(as_float)) & (np.abs(as_float) < 2.0**63)):
-                    raise ValidationError("species must be integers")
             spc = _frozen_array(raw, np.int64, "species")
         try:
             meta = json.loads(json.dumps(_thaw_json(dict(self.metadata or {})), default=_json_default, allow_nan=True))

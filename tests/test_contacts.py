@@ -154,6 +154,29 @@ def test_from_forces_flips_reversed_pairs():
         gg.ContactNetwork.from_forces(pk, [(0, 1)], [(np.nan, 0.0)])
 
 
+@pytest.mark.parametrize("kwargs, match", [
+    (dict(edges=[(0, 1.5)]), "edges"),                       # not truncated to grain 1
+    (dict(edges=[("a", "b")]), "edges"),
+    (dict(edges=[0, 1, 2]), "edges"),
+    (dict(forces=[("x", 0.0)]), "forces"),
+    (dict(shifts=[(0.5, 0.0)]), "shifts"),
+    (dict(contact_points=[("q", 1.0)]), "contact_points"),
+    (dict(external_grains=[0.5], external_points=[(0.0, 0.0)], external_forces=[(1.0, 0.0)]), "external_grains"),
+    (dict(external_grains=[0], external_points=[(0.0, 0.0)], external_forces=[("f", 0.0)]), "external_forces"),
+    (dict(rattler_threshold="x"), "rattler_threshold"),
+    (dict(rattler_threshold=1.5), "rattler_threshold"),
+    (dict(rattler_threshold=-1), "rattler_threshold"),
+])
+def test_from_forces_bad_input_names_the_parameter(kwargs, match):
+    pk = gg.Packing([[1.0, 1.0], [1.9, 1.0]], [0.5, 0.5], gg.Box(10.0, 10.0, periodic=False))
+    args = {"edges": [(0, 1)], "forces": [(0.1, 0.0)], **kwargs}
+    with pytest.raises(gg.ValidationError, match=match):
+        gg.ContactNetwork.from_forces(pk, args.pop("edges"), args.pop("forces"), **args)
+    # whole-number floats are integers
+    net = gg.ContactNetwork.from_forces(pk, [(0.0, 1.0)], [(0.1, 0.0)], shifts=[(0.0, 0.0)], rattler_threshold=0.0)
+    assert net.edges.dtype == np.int64 and net.edges.tolist() == [[0, 1]] and net.rattler_threshold == 0
+
+
 def test_grain_a_hair_below_the_box_edge_keeps_its_image():
     # -1e-17 wraps to L - 1e-17, which rounds to L: the grain must be put at 0 in image 0, not image 1
     box = gg.Box(6.0, 6.0)
