@@ -224,6 +224,12 @@ def test_data_variants(tmp_path):
     with pytest.raises(gg.FormatError, match="atom type 2 has no radius") as e:
         io.read_lammps_data(p, type_radius="1:0.3,3:0.4")
     assert e.value.line == 12
+    with pytest.raises(gg.ValidationError, match="type radius map"):  # the caller's map, not the file
+        io.read_lammps_data(p, type_radius="1:-0.3,2:0.4")
+    _write(p, p.read_text().replace("title", "written by granograph type_radius 1:0.3,2:zero", 1))
+    with pytest.raises(gg.FormatError, match="type radius map") as e:  # the file's own map
+        io.read_lammps_data(p)
+    assert e.value.line == 1
     _write(p, head + "0.5 0.0 0.0 xy xz yz\n\nAtoms # sphere\n\n1 1 0.6 1 1.0 2.0 0.0\n2 2 0.8 1 3.0 4.0 0.0\n")
     with pytest.raises(gg.FormatError, match="tilted") as e:
         io.read_lammps_data(p)

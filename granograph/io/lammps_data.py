@@ -131,16 +131,16 @@ def read_lammps_data(path, atom_style: str | None = None, type_radius=None, peri
     if style == "sphere":
         radii = 0.5 * a["diameter"]
     else:
-        tmap = type_radius
-        if tmap is None:
+        if type_radius is not None:
+            tmap = parse_type_radius(type_radius)  # the caller's map: a bad one is a ValidationError
+        else:
             m = _TITLE_MAP.search(f.lines[0] if len(f) else "")
-            tmap = m.group(1) if m else None
-        if tmap is None:
-            raise f.error("atomic style has no sizes: give a type -> radius map (type_radius, --type-radius)", k0)
-        try:
-            tmap = parse_type_radius(tmap)
-        except ValidationError as exc:
-            raise f.error(str(exc), 1) from None
+            if m is None:
+                raise f.error("atomic style has no sizes: give a type -> radius map (type_radius, --type-radius)", k0)
+            try:
+                tmap = parse_type_radius(m.group(1))
+            except ValidationError as exc:
+                raise f.error(str(exc), 1) from None
         radii = radii_of_types(f, types, tmap, first)
     f.check_positive(2.0 * radii, first, "diameter")
     digits = coordinate_digits(rows, xcol, xcol + 1)
