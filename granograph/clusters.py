@@ -22,6 +22,7 @@ from ._kernels.csr import group_by
 from .contacts import ContactNetwork, _ro
 from .errors import ValidationError
 from .heights import HeightField
+from .packing import _int_array, _int_value
 from .stress import GrainCells, grain_cells, grain_stresses
 from .voids import VoidGraph
 
@@ -77,7 +78,7 @@ class Cluster:
             If the grains are not connected by active contacts, or if the
             cluster wraps the periodic box (a grain reached in two images).
         """
-        g = np.unique(np.asarray(grains, dtype=np.int64).reshape(-1))
+        g = np.unique(_int_array(grains, "grains").reshape(-1))
         if g.size == 0 or g.min() < 0 or g.max() >= network.n_grains:
             raise ValidationError("cluster grains must be valid grain indices")
         inside = np.zeros(network.n_grains, bool)
@@ -389,22 +390,19 @@ def sample_clusters(net, m: int, rng=None, seeds=None, method: str = "grow") -> 
     if method not in ("grow", "disjoint"):
         raise ValidationError(f"method must be 'grow' or 'disjoint', got {method!r}")
     nonr = np.flatnonzero(~net.rattlers)
-    try:
-        m = int(m)
-    except (TypeError, ValueError):
-        raise ValidationError(f"m must be an integer, got {m!r}") from None
+    m = _int_value(m, "m")
     if not 1 <= m <= nonr.size:
         raise ValidationError(f"m must be between 1 and N' = {nonr.size}, got {m}")
     gen = _rng(rng)
     if seeds is None:
         s = nonr
     elif np.ndim(seeds) == 0:
-        k = int(seeds)
+        k = _int_value(seeds, "seeds")
         if not 1 <= k <= nonr.size:
             raise ValidationError(f"seeds = {k} must be between 1 and N' = {nonr.size}")
         s = np.sort(gen.choice(nonr, size=k, replace=False))
     else:
-        s = np.asarray(seeds, dtype=np.int64).reshape(-1)
+        s = _int_array(seeds, "seeds").reshape(-1)
         if s.size and (s.min() < 0 or s.max() >= net.n_grains or np.any(net.rattlers[s])):
             raise ValidationError("seeds must be non-rattler grain indices")
     if method == "disjoint":

@@ -22,7 +22,7 @@ import numpy as np
 from ._kernels.cells import cell_pairs, pair_geometry, wrap_positions
 from ._kernels.rattlers import remove_rattlers
 from .errors import ValidationError
-from .packing import Packing, _freeze_json, _int_array, _thaw_json
+from .packing import Packing, _freeze_json, _int_array, _int_value, _thaw_json
 from .potentials import DEFAULT_POTENTIAL, pair_energy, pair_force, potential_code
 
 __all__ = ["ContactNetwork", "contacts", "find_pairs", "FRICTIONLESS_THRESHOLD", "FRICTIONAL_THRESHOLD"]
@@ -83,10 +83,13 @@ def _ro(a, dtype, name, shape):
     if shared:
         arr = a
     else:
-        try:
-            arr = np.array(a, dtype=dtype, copy=True)
-        except (TypeError, ValueError) as exc:
-            raise ValidationError(f"{name} must be numeric: {exc}") from None
+        if np.dtype(dtype) == np.int64:  # whole numbers only: nothing truncated on the way
+            arr = _int_array(a, name)
+        else:
+            try:
+                arr = np.array(a, dtype=dtype, copy=True)
+            except (TypeError, ValueError) as exc:
+                raise ValidationError(f"{name} must be numeric: {exc}") from None
     if arr.size == 0:
         arr = arr.reshape(shape)
     if arr.shape != shape:
@@ -329,10 +332,10 @@ class ContactNetwork:
             frictional = bool(m and np.any(np.abs(ft) > 1e-12 * np.maximum(fmag, 1e-300)))
         if rattler_threshold is None:
             rattler_threshold = FRICTIONAL_THRESHOLD if frictional else FRICTIONLESS_THRESHOLD
-        threshold = _int_array(rattler_threshold, "rattler_threshold")
-        if threshold.ndim != 0 or threshold < 0:
+        threshold = _int_value(rattler_threshold, "rattler_threshold", "an integer >= 0")
+        if threshold < 0:
             raise ValidationError(f"rattler_threshold must be an integer >= 0, got {rattler_threshold!r}")
-        rattler_threshold = int(threshold)
+        rattler_threshold = threshold
         ext_g = np.zeros(0, np.int64) if external_grains is None else _int_array(external_grains, "external_grains").reshape(-1)
         k = ext_g.shape[0]
         ext_f = np.zeros((0, 2)) if external_forces is None else _rows(external_forces, "external_forces")

@@ -19,6 +19,7 @@ from ._kernels.csr import shoelace
 from ._kernels.heights import corner_heights, half_edge_torques, height_bfs, loose_edges, unwrap_heights
 from .contacts import _frozen, _ro
 from .errors import ClosureWarning, ValidationError
+from .packing import _int_array, _int_value
 from .voids import VoidGraph
 
 __all__ = ["HeightField", "height_field", "expected_jumps", "CLOSURE_TOLERANCE"]
@@ -76,7 +77,7 @@ class HeightField:
 
     def height_at(self, void: int, image=(0, 0)) -> np.ndarray:
         """Height of the copy of ``void`` moved by ``image`` box vectors, (2,)."""
-        n = np.asarray(image, dtype=np.int64)
+        n = _int_array(image, "image")
         return self.heights[void] + n @ self.jumps
 
     @property
@@ -177,10 +178,7 @@ def height_field(voids: VoidGraph, origin: int = 0, *, tol: float = CLOSURE_TOLE
     if not isinstance(voids, VoidGraph):
         raise ValidationError(f"height_field needs a VoidGraph, got {type(voids).__name__}")
     nf = voids.n_voids
-    try:
-        origin = int(origin)
-    except (TypeError, ValueError):
-        raise ValidationError(f"origin must be a void index, got {origin!r}") from None
+    origin = _int_value(origin, "origin", "a void index")
     if not 0 <= origin < nf:
         raise ValidationError(f"origin void {origin} out of range 0..{nf - 1}")
     v = voids

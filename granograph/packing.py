@@ -54,6 +54,17 @@ def _int_array(a, name):
     return raw.astype(np.int64)
 
 
+def _int_value(value, name, what="an integer"):
+    """One integer (``3.0`` counts, ``1.5`` does not), or a ValidationError naming ``name``."""
+    try:
+        a = _int_array(value, name)
+    except ValidationError:
+        a = None
+    if a is None or a.ndim != 0:
+        raise ValidationError(f"{name} must be {what}, got {value!r}")
+    return int(a)
+
+
 def _freeze_json(obj: Any):
     """Deep-freeze a JSON-able object (dicts become read-only mappings)."""
     if isinstance(obj, dict):

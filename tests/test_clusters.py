@@ -170,6 +170,17 @@ def test_cluster_validation():
         gg.cluster_stresses(h, [gg.Cluster.from_grains(net, [0, 1])], "sideways")
     with pytest.raises(gg.ValidationError, match="boundary"):
         gg.cluster_gamma(h, [gg.Cluster.from_grains(net, [0, 1])], "twice")
+    # grain indices, images, m and seeds are whole numbers: 1.5 is refused, not truncated
+    for call, match in ((lambda: gg.Cluster.from_grains(net, [0, 1.5]), "grains"),
+                        (lambda: gg.Cluster(net, [0], [[0.5, 0]]), "images"),
+                        (lambda: gg.sample_clusters(net, 2.5), "m must be an integer"),
+                        (lambda: gg.sample_clusters(net, 3, seeds=2.5), "seeds"),
+                        (lambda: gg.sample_clusters(net, 3, seeds=[0.5]), "seeds"),
+                        (lambda: gg.sample_clusters(net, 3, seeds=["a"]), "seeds")):
+        with pytest.raises(gg.ValidationError, match=match):
+            call()
+    assert [c.grains.tolist() for c in gg.sample_clusters(net, 3.0, seeds=[0.0])] == \
+        [c.grains.tolist() for c in gg.sample_clusters(net, 3, seeds=[0])]
 
 
 def test_unbalanced_network_reports_the_mismatch():

@@ -61,6 +61,11 @@ def test_origin_and_gauge():
     np.testing.assert_allclose(hs.heights - h0.heights, np.broadcast_to([1.0, -2.0], d.shape))
     with pytest.raises(gg.ValidationError):
         gg.height_field(v, origin=v.n_voids)
+    with pytest.raises(gg.ValidationError, match="origin"):
+        gg.height_field(v, origin=1.5)  # not truncated to void 1
+    with pytest.raises(gg.ValidationError, match="image"):
+        h0.height_at(0, (0.5, 0))
+    np.testing.assert_array_equal(h0.height_at(0, (1.0, 0)), h0.heights[0] + h0.jumps[0])
 
 
 def test_unbalanced_grain_gives_a_reported_closure_error():
