@@ -60,10 +60,10 @@ _P_LAYOUT = {4: ["x", "y", "r", "edge"], 6: ["frame", "id", "x", "y", "r", "edge
 _A_LAYOUT = {5: ["frame", "id1", "id2", "ft", "fn"], 6: ["frame", "id1", "id2", "ft", "fn", "beta"]}
 
 
-def _table(f: TextFile, roles, layouts, required, what, other_roles=None):
+def _table(f: TextFile, roles, layouts, required, what, particles=False):
     """(column roles, token rows, first row line) of a headerless or headed table.
 
-    ``other_roles``: the columns of the other table, to say so when it was given instead.
+    ``particles``: this is the particle table, so a headed adjacency list given instead is named as such.
     """
     body = [k for k in range(1, len(f) + 1) if f.lines[k - 1].strip()]
     if not body:
@@ -85,7 +85,7 @@ def _table(f: TextFile, roles, layouts, required, what, other_roles=None):
             raise f.error(f"no {what} rows after the header", k0)
     rows_at = [k for k in range(first, len(f) + 1) if f.lines[k - 1].strip()]
     f.check_contiguous(rows_at, f"blank line inside the {what} table")
-    if other_roles is not None and first > k0 and {"id1", "id2"} <= {n.lower() for n in names}:
+    if particles and first > k0 and {"id1", "id2"} <= {n.lower() for n in names}:
         raise f.error("this is an adjacency list (id1, id2): read the particle table and give this file as its "
                       "contacts (contacts=, --contacts)", k0)
     col = f.pick_columns(names, roles, max(first - 1, 1), required=required)
@@ -127,7 +127,7 @@ def read_pegs(path, contacts=None, scale: float = 1.0, frame: int | None = None,
         raise ValidationError(f"rtol must be >= 0, got {rtol!r}")
     frame = integer_option(frame, "frame")
     f = TextFile(path)
-    col, names, rows, first = _table(f, _P_ROLES, _P_LAYOUT, ("x", "y", "r"), "particle", _A_ROLES)
+    col, names, rows, first = _table(f, _P_ROLES, _P_LAYOUT, ("x", "y", "r"), "particle", particles=True)
     roles = [r for r in ("x", "y", "r", "edge", "id", "frame") if r in col]
     a = dict(zip(roles, f.table(rows, first, [col[r] for r in roles], roles,
                                 [r in ("edge", "id", "frame") for r in roles])))
