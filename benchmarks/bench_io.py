@@ -22,8 +22,6 @@ import tempfile
 import warnings
 from pathlib import Path
 
-import numpy as np
-
 import granograph as gg
 from granograph import io
 
