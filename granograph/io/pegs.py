@@ -144,13 +144,17 @@ def read_pegs(path, contacts=None, scale: float = 1.0, frame: int | None = None,
     pos = np.stack([a["x"], a["y"]], axis=1)[order] * scale
     radii = a["r"][order] * scale
     edge = a["edge"][order] if "edge" in a else np.zeros(n, np.int64)
-    lo = np.min(pos - radii[:, None], axis=0)
-    hi = np.max(pos + radii[:, None], axis=0)
+    with np.errstate(over="ignore", invalid="ignore"):  # huge values: reported below, not as numpy warnings
+        lo = np.min(pos - radii[:, None], axis=0)
+        hi = np.max(pos + radii[:, None], axis=0)
+        size = hi - lo
+    if not np.all(np.isfinite(size)):
+        raise f.error("the grains' extent overflows float64 (coordinates or radii too large)", first)
     meta = {"source": {"program": "PeGS", "format": "pegs", "file": os.path.abspath(f.path), "frame": frame,
                        "scale": float(scale), "length_unit": "pixel" if scale == 1.0 else "pixel * scale"},
             **ids_metadata(ids[order])}
     try:
-        pk = Packing(pos, radii, Box(hi[0] - lo[0], hi[1] - lo[1], False, (lo[0], lo[1])), None, meta)
+        pk = Packing(pos, radii, Box(size[0], size[1], False, (lo[0], lo[1])), None, meta)
     except ValueError as exc:
         raise f.error(f"invalid packing: {exc}", first) from None
     if contacts is None:
