@@ -33,13 +33,23 @@ def _matrix(a):
     return [[_num(v) for v in row] for row in a.tolist()]
 
 
+def _energy_per_grain(net: ContactNetwork):
+    """Potential energy per grain; for forces without a potential, the energy the file recorded (or None)."""
+    e = _num(net.energy / net.packing.n)
+    if e is None and net.metadata.get("energy") is not None:
+        e = _num(float(net.metadata["energy"]) / net.packing.n)
+    return e
+
+
 def summarize(obj: Packing | ContactNetwork) -> dict:
     """JSON-able summary of a packing (its contact network is built) or a network.
 
     Packing and network keys: ``n``, ``n_rattlers``, ``n_contacts``, ``z``
     (mean contacts per non-rattler), ``phi``, ``gamma`` (Gamma_N),
     ``pressure``, ``energy_per_grain``, ``residual`` (relative), ``jammed``,
-    ``potential``, ``protocol``, ``seed``, ``box``.
+    ``potential``, ``protocol``, ``seed``, ``box``. ``energy_per_grain`` of
+    imported forces without a potential is the file's own energy (the LAMMPS
+    ``eng`` column, ``net.metadata["energy"]``) when it had one, else null.
 
     Graph keys (void graph, heights, stresses of the non-rattlers):
 
@@ -78,7 +88,7 @@ def summarize(obj: Packing | ContactNetwork) -> dict:
         "phi": pk.phi,
         "gamma": net.gamma,
         "pressure": net.pressure,
-        "energy_per_grain": _num(net.energy / pk.n),
+        "energy_per_grain": _energy_per_grain(net),
         "residual": _num(net.residual),
         "jammed": net.jammed,
         "potential": net.potential,

@@ -90,3 +90,13 @@ def test_open_packing_without_loads_and_frictional_network():
     info = gg.summarize(frictional_lattice())
     assert info["torque_residual"] < 1e-12 and info["closure_error"] < 1e-12
     assert info["stress_identity_error"] < 1e-12 and info["jump_error"] < 1e-12
+
+
+def test_energy_of_forces_without_a_potential_comes_from_the_file():
+    net = generated(0.9)
+    imported = gg.ContactNetwork.from_forces(net.packing.replace(metadata={}), net.edges, net.forces, net.shifts,
+                                             metadata={"energy": 2.5})
+    assert imported.potential is None
+    assert gg.summarize(imported)["energy_per_grain"] == pytest.approx(2.5 / net.packing.n)
+    bare = gg.ContactNetwork.from_forces(net.packing.replace(metadata={}), net.edges, net.forces, net.shifts)
+    assert gg.summarize(bare)["energy_per_grain"] is None

@@ -17,12 +17,7 @@ def register(sub):
 def run(args) -> int:
     from ..summary import summarize
 
-    obj = read_input(args, args.file)
-    info = summarize(obj)
-    # imported forces without a potential: the file's own energies (LAMMPS eng column), when it had them
-    energy = obj.metadata.get("energy") if info["energy_per_grain"] is None else None
-    if energy is not None:
-        info["energy_per_grain"] = float(energy) / info["n"]
+    info = summarize(read_input(args, args.file))
     if args.json:
         print(json.dumps(info, allow_nan=False))
     else:
