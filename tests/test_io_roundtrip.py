@@ -184,14 +184,20 @@ def test_gsd_layout_check_rejects_damaged_index(tmp_path):
     assert e.value.path == str(tmp_path / "b.gsd")
 
 
+
+def _format_error(path, text, match, line=None, read=io.read):
+    """Write ``text`` to ``path``; reading it must raise a FormatError matching ``match``, naming the file (and ``line``)."""
+    path.write_text(text)
+    with pytest.raises(gg.FormatError, match=match) as e:
+        read(path)
+    assert e.value.path == str(path)
+    if line is not None:
+        assert e.value.line == line
+
+
 def test_a_contacts_file_given_as_the_grains_says_so(tmp_path):
-    (tmp_path / "c.csv").write_text("i,j,fx,fy\n1,2,0.1,0.0\n")
-    with pytest.raises(gg.FormatError, match="contacts table") as e:
-        io.read(tmp_path / "c.csv")
-    assert e.value.line == 1
-    (tmp_path / "a.txt").write_text("frame,id1,id2,tangential,normal\n1,1,2,0,1\n")
-    with pytest.raises(gg.FormatError, match="adjacency list"):
-        io.read(tmp_path / "a.txt")
+    _format_error(tmp_path / "c.csv", "i,j,fx,fy\n1,2,0.1,0.0\n", "contacts table", line=1)
+    _format_error(tmp_path / "a.txt", "frame,id1,id2,tangential,normal\n1,1,2,0,1\n", "adjacency list")
 
 
 @pytest.mark.parametrize("bad", ["1", 1.5, True])
@@ -207,14 +213,10 @@ def test_frame_options_must_be_integers(tmp_path, bad):
 @pytest.mark.parametrize("token", ["1_0", "\u0661", "0x10", "1.0.0", "--1", "1e", ""])
 def test_numbers_are_ascii_decimals(tmp_path, token):
     """Python's float() takes '1_0' and non-ASCII digits; a number in a file must be plain ASCII decimal."""
-    (tmp_path / "a.csv").write_text(f"# box 4 4\nid,x,y,radius\n1,1.0,1.0,0.5\n2,{token},2.0,0.5\n")
-    with pytest.raises(gg.FormatError, match="expected a number") as e:
-        io.read(tmp_path / "a.csv")
-    assert e.value.line == 4
-    (tmp_path / "a.csv").write_text(f"# box 4 4\nid,x,y,radius\n{token},1.0,1.0,0.5\n")
-    with pytest.raises(gg.FormatError, match="expected an integer") as e:
-        io.read(tmp_path / "a.csv")
-    assert e.value.line == 3
+    _format_error(tmp_path / "a.csv", f"# box 4 4\nid,x,y,radius\n1,1.0,1.0,0.5\n2,{token},2.0,0.5\n",
+                  "expected a number", line=4)
+    _format_error(tmp_path / "a.csv", f"# box 4 4\nid,x,y,radius\n{token},1.0,1.0,0.5\n", "expected an integer",
+                  line=3)
 
 
 def test_gsd_open_box_holds_every_grain(tmp_path):
@@ -232,14 +234,10 @@ def test_gsd_open_box_holds_every_grain(tmp_path):
 
 def test_a_gap_inside_a_table_is_named_at_its_line(tmp_path):
     """Row k of a table is line first + k: a blank or comment line between rows is an error at that line."""
-    (tmp_path / "a.csv").write_text("# box 4 4\nid,x,y,radius\n1,1.0,1.0,0.5\n# note\n2,2.0,2.0,0.5\n")
-    with pytest.raises(gg.FormatError, match="blank or comment line inside the grain table") as e:
-        io.read(tmp_path / "a.csv")
-    assert e.value.line == 4
-    (tmp_path / "c.txt").write_text("1.0,1.0,0.5,0\n\n\n2.0,1.0,0.5,0\n")
-    with pytest.raises(gg.FormatError, match="blank line inside the particle table") as e:
-        io.read_pegs(tmp_path / "c.txt")
-    assert e.value.line == 3  # the last line of the gap
+    _format_error(tmp_path / "a.csv", "# box 4 4\nid,x,y,radius\n1,1.0,1.0,0.5\n# note\n2,2.0,2.0,0.5\n",
+                  "blank or comment line inside the grain table", line=4)
+    _format_error(tmp_path / "c.txt", "1.0,1.0,0.5,0\n\n\n2.0,1.0,0.5,0\n", "blank line inside the particle table",
+                  line=3, read=io.read_pegs)  # line 3: the last line of the gap
     (tmp_path / "c.txt").write_text("1.0,1.0,0.5,0\n2.0,1.0,0.5,0\n\n")  # trailing blank lines are no gap
     assert io.read_pegs(tmp_path / "c.txt").n == 2
 
