@@ -140,7 +140,7 @@ def test_same_seed_same_arrays_other_seed_other_arrays():
 
 def test_initial_state_is_the_peer_convention():
     # first the small grains, then the large; positions default_rng(seed).uniform(0, L, (n, 2))
-    pk = gg.fixed_phi(64, 0.5, rng=2, max_steps=1, strict=False)
+    pk = gg.fixed_phi(64, 0.5, rng=2, max_steps=1, strict=False, numbering="drawn")
     radii, species = bidisperse(64)
     assert species.tolist() == [0] * 32 + [1] * 32
     np.testing.assert_array_equal(pk.radii, radii)
@@ -148,6 +148,31 @@ def test_initial_state_is_the_peer_convention():
     start = np.random.default_rng(2).uniform(0.0, L, size=(64, 2))
     assert pk.box.lx == pytest.approx(L, rel=1e-15)
     assert np.max(np.abs(pk.positions - start)) < 0.2  # at most one FIRE step away
+
+
+@pytest.mark.parametrize("make", [lambda **k: gg.fixed_phi(96, 0.9, rng=4, **k),
+                                  lambda **k: gg.jam(64, target_gamma=1e-2, rng=5, **k)])
+def test_default_numbering_is_the_drawn_packing_along_a_hilbert_curve(make):
+    drawn = make(numbering="drawn")
+    pk = make()
+    assert pk.metadata["protocol_params"]["numbering"] == "hilbert"
+    assert drawn.metadata["protocol_params"]["numbering"] == "drawn"
+    resorted, order = drawn.spatially_sorted()
+    # the same minimization, rows permuted: positions, radii and species move together
+    np.testing.assert_array_equal(pk.positions, resorted.positions)
+    np.testing.assert_array_equal(pk.radii, drawn.radii[order])
+    np.testing.assert_array_equal(pk.species, drawn.species[order])
+    assert pk.box == drawn.box
+    assert gg.contacts(pk).gamma == pytest.approx(gg.contacts(drawn).gamma, rel=1e-12)
+    # neighbours are close in the numbering: contacts join grains much closer in index than at random
+    e = gg.contacts(pk).edges
+    assert np.median(e[:, 1] - e[:, 0]) < pk.n / 8
+    assert pk.spatially_sorted()[1].tolist() == list(range(pk.n))
+
+
+def test_bad_numbering_is_named():
+    with pytest.raises(gg.ValidationError, match="numbering"):
+        gg.fixed_phi(16, 0.5, rng=1, numbering="random")
 
 
 def test_below_jamming_is_kept_and_flagged():

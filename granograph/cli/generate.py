@@ -7,6 +7,7 @@ from __future__ import annotations
 
 import sys
 
+from ..generate.protocols import NUMBERINGS
 from ..potentials import DEFAULT_POTENTIAL, POTENTIALS
 
 
@@ -20,6 +21,9 @@ def _common(p):
     out.add_argument("--out-dir", metavar="DIR", help="ensemble folder: DIR/packing-00000.npz ...; rerun to resume")
     out.add_argument("--workers", type=int, default=1, metavar="W", help="ensemble worker processes (default 1)")
     out.add_argument("--quiet", action="store_true", help="no progress bar or summary line")
+    out.add_argument("--numbering", default=NUMBERINGS[0], choices=NUMBERINGS,
+                     help="grain order of the result: along a Hilbert curve (default; faster graph chain at "
+                          "large N) or as drawn (small grains first, like the LAMMPS peer scripts)")
     g = p.add_argument_group("system")
     g.add_argument("--potential", default=DEFAULT_POTENTIAL, choices=tuple(POTENTIALS),
                    help=f"pair potential (default {DEFAULT_POTENTIAL})")
@@ -58,7 +62,8 @@ def register(sub):
 def _params(args) -> dict:
     params = {"n": args.n, "potential": args.potential, "size_ratio": args.size_ratio,
               "fraction_small": args.fraction_small, "aspect": args.aspect, "tol": args.tol, "atol": args.atol,
-              "max_steps": args.max_steps, "stall_steps": args.stall_steps, "skin": args.skin}
+              "max_steps": args.max_steps, "stall_steps": args.stall_steps, "skin": args.skin,
+              "numbering": args.numbering}
     if args.protocol == "fixed-phi":
         params["phi"] = args.phi
     else:

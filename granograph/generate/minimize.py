@@ -14,7 +14,7 @@ the forces still carry the information.
 from __future__ import annotations
 
 import math
-from dataclasses import asdict, dataclass
+from dataclasses import asdict, dataclass, replace
 
 import numpy as np
 
@@ -261,6 +261,15 @@ class MinimizeRun:
             "granograph_version": __version__,
         }
 
+    def renumbered(self, packing: Packing) -> tuple[Packing, "MinimizeRun"]:
+        """``packing`` (the run's start) at the run's positions, renumbered along a Hilbert curve,
+        and this record with its network and largest force taken again in that numbering
+        (sums in another order differ in the last bits; the record matches the returned packing).
+        """
+        sorted_pk = packing.replace(positions=self.positions).spatially_sorted()[0]
+        net, fmax = _final_forces(sorted_pk, self.network.potential)
+        return sorted_pk, replace(self, positions=sorted_pk.positions, network=net, fmax=fmax)
+
     def error(self) -> ConvergenceError:
         net = self.network
         target = max(self.tol * net.mean_force, self.atol)
@@ -269,6 +278,13 @@ class MinimizeRun:
         return ConvergenceError(
             f"FIRE {what} with max |F| = {self.fmax:.3g} (target {target:.3g}, relative residual "
             f"{net.residual:.3g}) after {self.steps} steps", status=self.status)
+
+
+def _final_forces(packing, potential):
+    """The contact network of a minimized packing and its largest net force on a grain."""
+    net = contacts(packing, potential)
+    nf = net.net_forces()
+    return net, float(np.max(np.hypot(nf[:, 0], nf[:, 1])))
 
 
 def check_settings(box, radii, potential, tol, atol, max_steps, stall_steps, skin):
@@ -332,10 +348,7 @@ def minimize_run(packing, potential, tol, atol, max_steps, stall_steps, skin, en
         out = np.empty_like(pos)
         out[order] = pos
         out += np.asarray(box.origin)
-        trial = packing.replace(positions=out)
-        net = contacts(trial, potential)
-        nf = net.net_forces()
-        fmax_true = float(np.max(np.hypot(nf[:, 0], nf[:, 1])))
+        net, fmax_true = _final_forces(packing.replace(positions=out), potential)
         if status != CONVERGED or fmax_true <= max(tol * net.mean_force, atol):
             break
         # the kernel's mean force counts every overlap (rattlers too): tighten and go on

@@ -4,7 +4,8 @@ Both start from uniform random positions in a periodic box, drawn as
 ``rng.uniform(0, [lx, ly], (n, 2))`` after the mixture is laid out (first the
 small grains, species 0, then the large ones, species 1), so that with
 ``rng = numpy.random.default_rng(seed)`` the initial state is the one the
-LAMMPS peer scripts use for the same seed.
+LAMMPS peer scripts use for the same seed. The finished packing is then
+renumbered along a Hilbert curve unless ``numbering="drawn"``.
 """
 from __future__ import annotations
 
@@ -18,7 +19,11 @@ from ..errors import ConvergenceError, ValidationError
 from ..packing import Packing
 from .minimize import FireParams, _check_positive, check_settings, minimize_run
 
-__all__ = ["fixed_phi", "jam", "bidisperse", "resolve_rng"]
+__all__ = ["fixed_phi", "jam", "bidisperse", "resolve_rng", "NUMBERINGS"]
+
+#: Grain numberings of a generated packing: along a Hilbert curve through the
+#: final positions (the default), or in the order the start was drawn.
+NUMBERINGS = ("hilbert", "drawn")
 
 #: Stall limit of the trial minimizations of :func:`jam` (at most its ``stall_steps``).
 SEARCH_STALL_STEPS = 20_000
@@ -90,6 +95,26 @@ def bidisperse(n, size_ratio=1.4, fraction_small=0.5):
     return 0.5 * diameters, species
 
 
+def _check_numbering(numbering):
+    if numbering not in NUMBERINGS:
+        raise ValidationError(f"numbering must be one of {', '.join(NUMBERINGS)}; got {numbering!r}")
+    return numbering
+
+
+def _numbered(start: Packing, run, numbering: str):
+    """The finished packing in the asked grain order, and its minimizer record.
+
+    ``"hilbert"``: renumbered along a Hilbert curve
+    (:meth:`Packing.spatially_sorted`), so that grains close in space have
+    close indices and the graph chain finds its data in cache at large N.
+    Only the numbering moves: positions, radii and species are the same
+    rows, permuted.
+    """
+    if numbering == "hilbert":
+        return run.renumbered(start)
+    return start.replace(positions=run.positions), run
+
+
 def _box_for(radii, phi, aspect):
     area = float(np.sum(np.pi * radii * radii) / phi)
     ly = float(np.sqrt(area / aspect))
@@ -108,7 +133,7 @@ def _initial(n, phi, rng, size_ratio, fraction_small, aspect):
 
 def fixed_phi(n, phi, rng=None, *, potential="soft-sphere", size_ratio=1.4, fraction_small=0.5, aspect=1.0,
               tol=1e-12, atol=None, max_steps=1_000_000, stall_steps=50_000, skin=0.3,
-              energy_floor=1e-30, fire: FireParams = FireParams(), strict=True) -> Packing:
+              energy_floor=1e-30, fire: FireParams = FireParams(), strict=True, numbering="hilbert") -> Packing:
     """A packing at fixed packing fraction: uniform random start, then :func:`relax`.
 
     Parameters
@@ -127,6 +152,12 @@ def fixed_phi(n, phi, rng=None, *, potential="soft-sphere", size_ratio=1.4, frac
         Box aspect ratio ``lx / ly`` (1 = square).
     tol, atol, max_steps, stall_steps, skin, energy_floor, fire, strict
         Minimizer settings, see :func:`granograph.relax`.
+    numbering : {"hilbert", "drawn"}
+        Grain order of the result: ``"hilbert"`` (default) renumbers the
+        finished packing along a Hilbert curve (neighbours get close indices:
+        the graph chain runs faster at large N); ``"drawn"`` keeps the order
+        of the initial state (small grains first, as the LAMMPS peer scripts
+        number them). The physics is the same either way.
 
     Returns
     -------
@@ -147,16 +178,17 @@ def fixed_phi(n, phi, rng=None, *, potential="soft-sphere", size_ratio=1.4, frac
     potential, tol, atol_v, max_steps, stall_steps, skin = check_settings(
         start.box, start.radii, potential, tol, atol, max_steps, stall_steps, skin)
     energy_floor = _check_positive("energy_floor", energy_floor)
+    numbering = _check_numbering(numbering)
     run = minimize_run(start, potential, tol, atol_v, max_steps, stall_steps, skin, energy_floor * start.n, fire)
     params = {"n": int(n), "phi": float(phi), "potential": potential, "size_ratio": float(size_ratio),
               "fraction_small": float(fraction_small), "aspect": float(aspect), "tol": tol,
               "atol": atol, "max_steps": max_steps, "stall_steps": stall_steps, "skin": skin,
-              "energy_floor": energy_floor, "fire": fire.to_dict()}
-    meta = {"protocol": "fixed-phi", "protocol_params": params, "seed": seed, **run.metadata(start.n)}
-    result = start.replace(positions=run.positions, metadata=meta)
+              "energy_floor": energy_floor, "fire": fire.to_dict(), "numbering": numbering}
     if strict and run.status in ("max_steps", "stalled"):
         raise run.error()
-    return result
+    result, run = _numbered(start, run, numbering)
+    meta = {"protocol": "fixed-phi", "protocol_params": params, "seed": seed, **run.metadata(start.n)}
+    return result.replace(metadata=meta)
 
 
 def _scaled(packing: Packing, phi: float) -> Packing:
@@ -169,7 +201,7 @@ def _scaled(packing: Packing, phi: float) -> Packing:
 def jam(n, target_gamma=None, target_pressure=None, rng=None, *, window=0.1, potential="soft-sphere",
         size_ratio=1.4, fraction_small=0.5, aspect=1.0, phi_start=0.86, phi_max=1.5, max_iterations=60,
         search_tol=1e-6, tol=1e-12, atol=None, max_steps=1_000_000, stall_steps=50_000, skin=0.3,
-        fire: FireParams = FireParams()) -> Packing:
+        fire: FireParams = FireParams(), numbering="hilbert") -> Packing:
     """A packing just above jamming, at a target Gamma_N or pressure.
 
     From a uniform random start at ``phi_start`` the packing is minimized,
@@ -217,6 +249,8 @@ def jam(n, target_gamma=None, target_pressure=None, rng=None, *, window=0.1, pot
         Relative tolerance of the trial minimizations.
     tol, atol, max_steps, stall_steps, skin, fire
         Minimizer settings of every minimization, see :func:`granograph.relax`.
+    numbering : {"hilbert", "drawn"}
+        Grain order of the result, as in :func:`fixed_phi`.
 
     Returns
     -------
@@ -254,6 +288,7 @@ def jam(n, target_gamma=None, target_pressure=None, rng=None, *, window=0.1, pot
     max_iterations = _check_positive("max_iterations", max_iterations, integer=True)
     search_tol = _positive_number("search_tol", search_tol)
     phi_max = _positive_number("phi_max", phi_max)
+    numbering = _check_numbering(numbering)
     start, seed = _initial(n, phi_start, rng, size_ratio, fraction_small, aspect)
     if phi_max <= start.phi:
         raise ValidationError(f"phi_max must be above phi_start = {start.phi:g}, got {phi_max!r}")
@@ -320,10 +355,11 @@ def jam(n, target_gamma=None, target_pressure=None, rng=None, *, window=0.1, pot
                           "fraction_small": float(fraction_small), "aspect": float(aspect),
                           "phi_start": float(phi_start), "phi_max": phi_max, "max_iterations": int(max_iterations),
                           "search_tol": search_tol, "tol": tol, "atol": atol, "max_steps": max_steps,
-                          "stall_steps": stall_steps, "skin": skin, "fire": fire.to_dict()}
+                          "stall_steps": stall_steps, "skin": skin, "fire": fire.to_dict(), "numbering": numbering}
+                pk_f, final = _numbered(pk, final, numbering)
                 meta = {"protocol": "jam", "protocol_params": params, "seed": seed, **final.metadata(n),
                         "steps": steps, "force_evaluations": evals, "iterations": iteration,
-                        "phi_j": pk_f.phi, "pressure": net_f.pressure}
+                        "phi_j": pk_f.phi, "pressure": final.network.pressure}
                 return pk_f.replace(metadata=meta)
             pk, net, value, jammed = pk_f, net_f, value_f, net_f.jammed and final.status == "converged"
         phi = pk.phi
