@@ -14,11 +14,11 @@ exerts ``-F``. Conventions: ``docs/conventions.md``.
 from __future__ import annotations
 
 from dataclasses import dataclass
+from functools import cached_property
 
 import numpy as np
 
-from ._kernels.csr import shoelace
-from ._kernels.faces import cell_polygons
+from ._kernels.faces import cell_areas, cell_polygons
 from ._kernels.heights import force_stresses, height_stresses
 from .contacts import ContactNetwork, _frozen, _ro
 from .errors import ValidationError
@@ -92,30 +92,38 @@ class GrainCells:
     ----------
     voids : VoidGraph
     ptr : (N+1,) int64
-    vertices : (2 H_g, 2) float64
-        Cell of grain g: ``vertices[ptr[g]:ptr[g+1]]`` = ``p_{c_1}, v_{mu_1},
-        p_{c_2}, v_{mu_2}, ...`` counterclockwise, in g's image frame.
-        Rattlers have empty cells.
     areas : (N,) float64
         Signed areas (counterclockwise positive).
     region_area : float
         The area the cells tile: the box area on the torus; for an open
         packing with external loads the area inside the loop of load points
         and boundary-void centres; ``nan`` for an open packing without loads.
+    vertices : (2 H_g, 2) float64
+        Cell of grain g: ``vertices[ptr[g]:ptr[g+1]]`` = ``p_{c_1}, v_{mu_1},
+        p_{c_2}, v_{mu_2}, ...`` counterclockwise, in g's image frame.
+        Rattlers have empty cells. Built on first use (the areas do not need
+        it), then kept.
     """
 
     voids: VoidGraph
     ptr: np.ndarray
-    vertices: np.ndarray
     areas: np.ndarray
     region_area: float
 
     def __post_init__(self):
         n = self.voids.network.n_grains
         object.__setattr__(self, "ptr", _ro(self.ptr, np.int64, "ptr", (n + 1,)))
-        object.__setattr__(self, "vertices", _ro(self.vertices, np.float64, "vertices", (int(self.ptr[-1]), 2)))
         object.__setattr__(self, "areas", _ro(self.areas, np.float64, "areas", (n,)))
         object.__setattr__(self, "region_area", float(self.region_area))
+
+    @cached_property
+    def vertices(self) -> np.ndarray:
+        v = self.voids
+        n = v.network.n_grains
+        box = v.network.packing.box
+        xy = cell_polygons(n, v.rotation_ptr, v.rotation, v.half_points, v.void_of, v.corner_images, v.centers,
+                           box.lx, box.ly)
+        return _frozen(xy)
 
     @property
     def area_error(self) -> float:
@@ -155,17 +163,16 @@ def grain_cells(voids: VoidGraph) -> GrainCells:
     v = voids
     n = v.network.n_grains
     box = v.network.packing.box
-    xy, areas = cell_polygons(n, v.rotation_ptr, v.rotation, v.half_points, v.void_of, v.corner_images, v.centers,
-                              box.lx, box.ly)
+    areas = cell_areas(n, v.rotation_ptr, v.rotation, v.half_points, v.void_of, v.corner_images, v.centers,
+                       box.lx, box.ly)
     ptr = 2 * v.rotation_ptr[: n + 1]
     if box.periodic:
         region = box.area
     elif v.externals.size:
         # the outside's own "cell" runs around the region the other way
         outside = v.rotation_ptr[n:n + 2] - v.rotation_ptr[n]
-        loop, _ = cell_polygons(1, outside, v.rotation[v.rotation_ptr[n]:], v.half_points, v.void_of,
-                                v.corner_images, v.centers, box.lx, box.ly)
-        region = -float(shoelace(np.array([0, loop.shape[0]]), loop)[0])
+        region = -float(cell_areas(1, outside, v.rotation[v.rotation_ptr[n]:], v.half_points, v.void_of,
+                                   v.corner_images, v.centers, box.lx, box.ly)[0])
     else:
         region = float("nan")
-    return GrainCells(v, *_frozen(ptr, xy, areas), region)
+    return GrainCells(v, *_frozen(ptr, areas), region)

@@ -53,6 +53,13 @@ def test_generated_cells_tile_the_box(phi):
     poly = cells.polygon(g)
     np.testing.assert_allclose(poly[0::2], v.half_points[v.rotation[v.rotation_ptr[g]:v.rotation_ptr[g + 1]]])
     assert cells.to_shapely([g])[0].area == pytest.approx(cells.areas[g], rel=1e-12)
+    # the areas (computed without the vertices) are the areas of the vertex polygons, every cell
+    xy = cells.vertices
+    for g in np.flatnonzero(nonr)[:50]:
+        p = xy[cells.ptr[g]:cells.ptr[g + 1]] - xy[cells.ptr[g]]
+        shoelace = 0.5 * np.sum(p[:, 0] * np.roll(p[:, 1], -1) - np.roll(p[:, 0], -1) * p[:, 1])
+        assert shoelace == pytest.approx(cells.areas[g], rel=1e-12)
+    assert cells.vertices is xy and not xy.flags.writeable
 
 
 def test_lattice_cells_are_hexagons_and_stress_is_homogeneous():

@@ -306,36 +306,62 @@ def cell_polygons(n, rot_ptr, rotation, half_point, void_of, corner_image, centr
     half-edge h of g in counterclockwise order, its contact point, then the
     centre of the void after it (moved into g's frame by ``-corner_image[h]``).
 
-    Returns ``(xy (2 H_g, 2) float64, area (n,) float64)``, areas signed
-    (counterclockwise positive), coordinates taken relative to the grain's
-    first contact point for precision. Outputs allocated by numpy.
+    Returns ``xy (2 H_g, 2) float64``, allocated by numpy.
     """
     xy = np.empty((2 * int(rot_ptr[n]), 2))
+    _cell_polygons_into(n, rot_ptr, rotation, half_point, void_of, corner_image, centre, lx, ly, xy)
+    return xy
+
+
+def cell_areas(n, rot_ptr, rotation, half_point, void_of, corner_image, centre, lx, ly):
+    """Signed areas (counterclockwise positive) of the cells of :func:`cell_polygons`, (n,).
+
+    Computed on the fly, without the vertex array; coordinates are taken
+    relative to the grain's first contact point for precision.
+    """
     area = np.zeros(n)
-    _cell_polygons_into(n, rot_ptr, rotation, half_point, void_of, corner_image, centre, lx, ly, xy, area)
-    return xy, area
+    _cell_areas_into(n, rot_ptr, rotation, half_point, void_of, corner_image, centre, lx, ly, area)
+    return area
 
 
 @njit(cache=True)
-def _cell_polygons_into(n, rot_ptr, rotation, half_point, void_of, corner_image, centre, lx, ly, xy, area):
+def _cell_corner(h, half_point, void_of, corner_image, centre, lx, ly):
+    """The two cell vertices of corner h: its contact point and the centre of its void, in h's grain frame."""
+    mu = void_of[h]
+    return (half_point[h, 0], half_point[h, 1],
+            centre[mu, 0] - corner_image[h, 0] * lx, centre[mu, 1] - corner_image[h, 1] * ly)
+
+
+@njit(cache=True)
+def _cell_polygons_into(n, rot_ptr, rotation, half_point, void_of, corner_image, centre, lx, ly, xy):
+    for r in range(rot_ptr[n]):
+        xy[2 * r, 0], xy[2 * r, 1], xy[2 * r + 1, 0], xy[2 * r + 1, 1] = _cell_corner(
+            rotation[r], half_point, void_of, corner_image, centre, lx, ly)
+
+
+@njit(cache=True)
+def _cell_areas_into(n, rot_ptr, rotation, half_point, void_of, corner_image, centre, lx, ly, area):
     for g in range(n):
         a = rot_ptr[g]
         b = rot_ptr[g + 1]
-        for r in range(a, b):
-            h = rotation[r]
-            mu = void_of[h]
-            xy[2 * r, 0] = half_point[h, 0]
-            xy[2 * r, 1] = half_point[h, 1]
-            xy[2 * r + 1, 0] = centre[mu, 0] - corner_image[h, 0] * lx
-            xy[2 * r + 1, 1] = centre[mu, 1] - corner_image[h, 1] * ly
         if b - a < 1:
             continue
-        x0 = xy[2 * a, 0]
-        y0 = xy[2 * a, 1]
+        x0 = half_point[rotation[a], 0]
+        y0 = half_point[rotation[a], 1]
+        # shoelace over p_1, v_1, p_2, v_2, ... relative to p_1 (which is (0, 0) there)
         acc = 0.0
-        for q in range(2 * a, 2 * b):
-            p = q + 1 if q + 1 < 2 * b else 2 * a
-            acc += (xy[q, 0] - x0) * (xy[p, 1] - y0) - (xy[p, 0] - x0) * (xy[q, 1] - y0)
+        qx = 0.0
+        qy = 0.0
+        for r in range(a, b):
+            px, py, vx, vy = _cell_corner(rotation[r], half_point, void_of, corner_image, centre, lx, ly)
+            px -= x0
+            py -= y0
+            vx -= x0
+            vy -= y0
+            acc += qx * py - px * qy
+            acc += px * vy - vx * py
+            qx = vx
+            qy = vy
         area[g] = 0.5 * acc
 
 
