@@ -2,7 +2,8 @@
 import numpy as np
 from numba import njit
 
-from .csr import group_by
+from .csr import group_by_into
+from .scratch import scratch
 
 
 @njit(cache=True)
@@ -20,8 +21,17 @@ def bin_particles(pos, lx, ly, nx, ny):
     are order[cell_start[c]:cell_start[c+1]].
     """
     n = pos.shape[0]
+    cell_start = np.zeros(nx * ny + 1, np.int64)
+    order = np.empty(n, np.int64)
+    _bin_particles_into(pos, lx, ly, nx, ny, np.empty(n, np.int64), cell_start, order)
+    return cell_start, order
+
+
+@njit(cache=True)
+def _bin_particles_into(pos, lx, ly, nx, ny, cell_of, cell_start, order):
+    """:func:`bin_particles` into given arrays: ``cell_of`` (N,) scratch, ``cell_start`` zeroed."""
+    n = pos.shape[0]
     ncell = nx * ny
-    cell_of = np.empty(n, np.int64)
     for k in range(n):
         cx = int(pos[k, 0] / lx * nx)
         cy = int(pos[k, 1] / ly * ny)
@@ -34,7 +44,7 @@ def bin_particles(pos, lx, ly, nx, ny):
         if cy < 0:
             cy = 0
         cell_of[k] = cx + nx * cy
-    return group_by(ncell, cell_of)
+    group_by_into(ncell, cell_of, cell_start, order, np.empty(ncell, np.int64))
 
 
 @njit(cache=True)
@@ -136,37 +146,45 @@ def _visit_pairs(ps, rs, lx, ly, periodic, extra, nx, ny, cell_start, order, cou
 
 
 @njit(cache=True)
-def _cell_order(pos, radii, lx, ly, extra):
-    """Cell grid, cell start offsets, the grains in cell order and their positions and radii in that order."""
+def _cell_order(pos, radii, lx, ly, extra, cell_of, order, ps, rs):
+    """Cell grid and cell start offsets; fills the grains in cell order and their positions and radii in that order.
+
+    ``cell_of``, ``order``, ``rs`` (N,) and ``ps`` (N, 2) are given (scratch
+    and outputs). Returns ``(nx, ny, cell_start)``.
+    """
     cutoff = 2.0 * np.max(radii) + extra
     nx, ny = _cell_grid(lx, ly, cutoff)
-    cell_start, order = bin_particles(pos, lx, ly, nx, ny)
-    n = pos.shape[0]
-    ps = np.empty((n, 2), np.float64)
-    rs = np.empty(n, np.float64)
-    for a in range(n):
+    cell_start = np.zeros(nx * ny + 1, np.int64)
+    _bin_particles_into(pos, lx, ly, nx, ny, cell_of, cell_start, order)
+    for a in range(pos.shape[0]):
         g = order[a]
         ps[a, 0] = pos[g, 0]
         ps[a, 1] = pos[g, 1]
         rs[a] = radii[g]
-    return nx, ny, cell_start, order, ps, rs
+    return nx, ny, cell_start
 
 
 @njit(cache=True)
-def _count_pairs(pos, radii, lx, ly, periodic, extra, start):
-    """First pass: pairs per smaller grain into ``start[1:]`` (zeroed), then start offsets."""
-    nx, ny, cell_start, order, ps, rs = _cell_order(pos, radii, lx, ly, extra)
+def _count_pairs(pos, radii, lx, ly, periodic, extra, start, cell_of, order, ps, rs):
+    """First pass: pairs per smaller grain into ``start[1:]`` (zeroed), then start offsets.
+
+    Returns ``(nx, ny, cell_start)``; ``order``, ``ps``, ``rs`` are filled as by :func:`_cell_order`.
+    """
+    nx, ny, cell_start = _cell_order(pos, radii, lx, ly, extra, cell_of, order, ps, rs)
     dummy = np.empty((0, 2), np.int64)
     _visit_pairs(ps, rs, lx, ly, periodic, extra, nx, ny, cell_start, order, start[1:], dummy, dummy, False)
     for g in range(pos.shape[0]):
         start[g + 1] += start[g]
-    return nx, ny, cell_start, order, ps, rs
+    return nx, ny, cell_start
 
 
 @njit(cache=True)
-def _fill_pairs(lx, ly, periodic, extra, nx, ny, cell_start, order, ps, rs, start, edges, shifts):
-    """Second pass: write the pairs grouped by smaller grain, then sort each group by (j, shift)."""
-    fill = start[:-1].copy()
+def _fill_pairs(lx, ly, periodic, extra, nx, ny, cell_start, order, ps, rs, start, edges, shifts, fill):
+    """Second pass: write the pairs grouped by smaller grain, then sort each group by (j, shift).
+
+    ``fill`` (N,) is scratch.
+    """
+    fill[:] = start[:-1]
     _visit_pairs(ps, rs, lx, ly, periodic, extra, nx, ny, cell_start, order, fill, edges, shifts, True)
     for g in range(start.shape[0] - 1):
         for k in range(start[g] + 1, start[g + 1]):
@@ -191,26 +209,37 @@ def cell_pairs(pos, radii, lx, ly, periodic, extra):
     ``pos`` must be wrapped into [0, lx) x [0, ly) for periodic boxes (for
     open boxes: shifted so that the minimum is >= 0; lx, ly then bound it).
     Returns ``(edges (M, 2), shifts (M, 2))`` int64, sorted by (i, j), then
-    shift; the outputs are allocated by numpy (huge pages for large arrays).
+    shift; outputs and scratch are allocated by numpy (huge pages for large
+    arrays, which numba's runtime does not ask for: fewer page faults).
     """
-    start = np.zeros(pos.shape[0] + 1, np.int64)
-    grid = _count_pairs(pos, radii, lx, ly, periodic, extra, start)
+    n = pos.shape[0]
+    start, cell_of, order = scratch(np.int64, n + 1, n, n)
+    start[:] = 0
+    ps, rs = scratch(np.float64, 2 * n, n)
+    ps = ps.reshape(n, 2)
+    nx, ny, cell_start = _count_pairs(pos, radii, lx, ly, periodic, extra, start, cell_of, order, ps, rs)
     m = int(start[-1])
     edges = np.empty((m, 2), np.int64)
     shifts = np.empty((m, 2), np.int64)
-    _fill_pairs(lx, ly, periodic, extra, *grid, start, edges, shifts)
+    # cell_of is free again after the binning: it serves as the fill pointers
+    _fill_pairs(lx, ly, periodic, extra, nx, ny, cell_start, order, ps, rs, start, edges, shifts, cell_of)
     return edges, shifts
 
 
 @njit(cache=True)
 def pairs_within(pos, radii, lx, ly, periodic, extra):
     """:func:`cell_pairs` callable from kernels: four (M,) int64 arrays ``(i, j, sx, sy)``."""
-    start = np.zeros(pos.shape[0] + 1, np.int64)
-    nx, ny, cell_start, order, ps, rs = _count_pairs(pos, radii, lx, ly, periodic, extra, start)
+    n = pos.shape[0]
+    start = np.zeros(n + 1, np.int64)
+    cell_of = np.empty(n, np.int64)
+    order = np.empty(n, np.int64)
+    ps = np.empty((n, 2), np.float64)
+    rs = np.empty(n, np.float64)
+    nx, ny, cell_start = _count_pairs(pos, radii, lx, ly, periodic, extra, start, cell_of, order, ps, rs)
     m = start[-1]
     edges = np.empty((m, 2), np.int64)
     shifts = np.empty((m, 2), np.int64)
-    _fill_pairs(lx, ly, periodic, extra, nx, ny, cell_start, order, ps, rs, start, edges, shifts)
+    _fill_pairs(lx, ly, periodic, extra, nx, ny, cell_start, order, ps, rs, start, edges, shifts, cell_of)
     return edges[:, 0].copy(), edges[:, 1].copy(), shifts[:, 0].copy(), shifts[:, 1].copy()
 
 
@@ -261,17 +290,22 @@ def _pair_geometry_into(pos, radii, edges, shifts, lx, ly, normal, delta, sigma,
     return bad
 
 
-@njit(cache=True)
 def wrap_positions(pos, ox, oy, lx, ly):
     """Positions moved into [0, lx) x [0, ly) relative to the origin, and the image moved by.
 
     Returns ``(frame (N, 2), wrap (N, 2) int64, moved)``: ``frame = pos - origin
     + wrap * L`` (up to the rounding that puts a point a hair below 0 at 0),
-    ``moved`` whether any ``wrap`` is non-zero.
+    ``moved`` whether any ``wrap`` is non-zero. Outputs allocated by numpy.
     """
+    frame = np.empty((pos.shape[0], 2), np.float64)
+    wrap = np.empty((pos.shape[0], 2), np.int64)
+    moved = _wrap_positions_into(pos, ox, oy, lx, ly, frame, wrap)
+    return frame, wrap, moved
+
+
+@njit(cache=True)
+def _wrap_positions_into(pos, ox, oy, lx, ly, frame, wrap):
     n = pos.shape[0]
-    frame = np.empty((n, 2), np.float64)
-    wrap = np.empty((n, 2), np.int64)
     moved = False
     for g in range(n):
         for d in range(2):
@@ -288,7 +322,7 @@ def wrap_positions(pos, ox, oy, lx, ly):
             wrap[g, d] = np.int64(w)
             if w != 0.0:
                 moved = True
-    return frame, wrap, moved
+    return moved
 
 
 @njit(cache=True)

@@ -36,18 +36,22 @@ def group_by(n_groups, key):
     """
     start = np.zeros(n_groups + 1, np.int64)
     order = np.empty(key.shape[0], np.int64)
-    group_by_into(n_groups, key, start, order)
+    group_by_into(n_groups, key, start, order, np.empty(n_groups, np.int64))
     return start, order
 
 
 @njit(cache=True)
-def group_by_into(n_groups, key, start, order):
-    """:func:`group_by` into given arrays (``start`` zeroed, ``order`` of R rows)."""
+def group_by_into(n_groups, key, start, order, fill):
+    """:func:`group_by` into given arrays (``start`` zeroed, ``order`` of R rows, ``fill`` (n_groups,) scratch).
+
+    Callers on large inputs pass numpy-allocated scratch: numpy asks the
+    system for huge pages, numba's runtime does not (fewer page faults).
+    """
     for r in range(key.shape[0]):
         start[key[r] + 1] += 1
     for g in range(n_groups):
         start[g + 1] += start[g]
-    fill = start[:n_groups].copy()
+    fill[:] = start[:n_groups]
     for r in range(key.shape[0]):
         order[fill[key[r]]] = r
         fill[key[r]] += 1

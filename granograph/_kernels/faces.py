@@ -30,13 +30,13 @@ def rotation_system(n_vert, half_vertex, angle):
     ptr = np.zeros(n_vert + 1, np.int64)
     rot = np.empty(nh, np.int64)
     nxt = np.empty(nh, np.int64)
-    status, bad = _rotation_system_into(n_vert, half_vertex, angle, ptr, rot, nxt)
+    status, bad = _rotation_system_into(n_vert, half_vertex, angle, ptr, rot, nxt, np.empty(n_vert, np.int64))
     return ptr, rot, nxt, status, bad
 
 
 @njit(cache=True)
-def _rotation_system_into(n_vert, half_vertex, angle, ptr, rot, nxt):
-    """The work of :func:`rotation_system` (``ptr`` zeroed); returns ``(status, bad)``.
+def _rotation_system_into(n_vert, half_vertex, angle, ptr, rot, nxt, fill):
+    """The work of :func:`rotation_system` (``ptr`` zeroed, ``fill`` (n_vert,) scratch); returns ``(status, bad)``.
 
     Degrees are small (about 3 to 7). Each half-edge's place among its
     vertex's is its rank: the number of smaller angles, plus the equal ones
@@ -45,7 +45,7 @@ def _rotation_system_into(n_vert, half_vertex, angle, ptr, rot, nxt):
     random angle reads it has in flight. The work per vertex grows as the
     degree squared, which stays small for disks.
     """
-    group_by_into(n_vert, half_vertex, ptr, rot)
+    group_by_into(n_vert, half_vertex, ptr, rot, fill)
     status = OK
     bad = -1
     dmax = 0
@@ -365,15 +365,21 @@ def _cell_areas_into(n, rot_ptr, rotation, half_point, void_of, corner_image, ce
         area[g] = 0.5 * acc
 
 
-@njit(cache=True)
 def components(n_vert, half_vertex, node):
     """Connected components of the graph (edge e joins ``half_vertex[2e]`` and ``half_vertex[2e + 1]``).
 
     Union-find with path halving. Returns ``(count, label)``: the number of
     components among the vertices with ``node`` true, and a component label
-    (a root vertex) for every vertex.
+    (a root vertex) for every vertex. Arrays allocated by numpy.
     """
     parent = np.arange(n_vert)
+    count = _components_into(half_vertex, node, parent, np.zeros(n_vert, np.bool_))
+    return count, parent
+
+
+@njit(cache=True)
+def _components_into(half_vertex, node, parent, seen):
+    n_vert = parent.shape[0]
     for e in range(half_vertex.shape[0] // 2):
         a = half_vertex[2 * e]
         b = half_vertex[2 * e + 1]
@@ -393,10 +399,9 @@ def components(n_vert, half_vertex, node):
         while parent[r] != r:
             r = parent[r]
         parent[v] = r
-    seen = np.zeros(n_vert, np.bool_)
     count = 0
     for v in range(n_vert):
         if node[v] and not seen[parent[v]]:
             seen[parent[v]] = True
             count += 1
-    return count, parent
+    return count

@@ -2,6 +2,8 @@
 import numpy as np
 from numba import njit
 
+from .scratch import scratch
+
 
 def height_bfs(void_ptr, void_corners, void_of, corner_image, half_shift, half_force, origin):
     """Heights of the voids placed by a BFS spanning tree of the dual.
@@ -29,15 +31,16 @@ def height_bfs(void_ptr, void_corners, void_of, corner_image, half_shift, half_f
     image = np.zeros((nf, 2), np.int64)
     reached = np.zeros(nf, np.bool_)
     tree = np.zeros(void_of.shape[0] // 2, np.bool_)
+    queue, parent, across = scratch(np.int64, nf + 1, nf + 1, nf + 1)
     _height_bfs_into(void_ptr, void_corners, void_of, corner_image, half_shift, half_force, origin,
-                     height, image, reached, tree)
+                     height, image, reached, tree, queue, parent, across)
     return height, image, reached, tree
 
 
 @njit(cache=True)
 def _height_bfs_into(void_ptr, void_corners, void_of, corner_image, half_shift, half_force, origin,
-                     height, image, reached, tree):
-    """The work of :func:`height_bfs`, in two passes.
+                     height, image, reached, tree, queue, parent, across):
+    """The work of :func:`height_bfs`, in two passes (``queue``, ``parent``, ``across``: (F + 1,) scratch).
 
     The BFS proper reads only the void adjacency and the ``reached`` mask and
     lists the voids in BFS order with the void and the half-edge each was
@@ -46,10 +49,6 @@ def _height_bfs_into(void_ptr, void_corners, void_of, corner_image, half_shift, 
     every side writes the next queue slot and only a new void moves the tail
     on. The heights and images are then placed in BFS order.
     """
-    nf = void_ptr.shape[0] - 1
-    queue = np.empty(nf + 1, np.int64)
-    parent = np.empty(nf + 1, np.int64)
-    across = np.empty(nf + 1, np.int64)
     queue[0] = origin
     reached[origin] = True
     head = 0
@@ -154,26 +153,34 @@ def loose_edges(void_of, corner_image, half_shift, half_force, image, height, tr
     return wrap, resid, np.sqrt(worst2)
 
 
-@njit(cache=True)
 def unwrap_heights(height, image, jx, jy):
-    """Heights of the reference copies: ``height - image . (H_x, H_y)``, (F, 2)."""
-    nf = height.shape[0]
-    out = np.empty((nf, 2), np.float64)
-    for mu in range(nf):
-        for c in range(2):
-            out[mu, c] = height[mu, c] - image[mu, 0] * jx[c] - image[mu, 1] * jy[c]
+    """Heights of the reference copies: ``height - image . (H_x, H_y)``, (F, 2), allocated by numpy."""
+    out = np.empty((height.shape[0], 2), np.float64)
+    _unwrap_heights_into(height, image, jx, jy, out)
     return out
 
 
 @njit(cache=True)
+def _unwrap_heights_into(height, image, jx, jy, out):
+    for mu in range(height.shape[0]):
+        for c in range(2):
+            out[mu, c] = height[mu, c] - image[mu, 0] * jx[c] - image[mu, 1] * jy[c]
+
+
 def half_edge_torques(n, half_grain, half_point, half_force, pos):
-    """Net torque (z) on each of the ``n`` grains from its half-edges, (n,).
+    """Net torque (z) on each of the ``n`` grains from its half-edges, (n,), allocated by numpy.
 
     Half-edge h acts on grain ``half_grain[h]`` (skipped when ``>= n``, the
     outside) with ``-half_force[h]`` (it carries the force the grain exerts)
     at ``half_point[h]``.
     """
     out = np.zeros(n, np.float64)
+    _half_edge_torques_into(n, half_grain, half_point, half_force, pos, out)
+    return out
+
+
+@njit(cache=True)
+def _half_edge_torques_into(n, half_grain, half_point, half_force, pos, out):
     for h in range(half_grain.shape[0]):
         g = half_grain[h]
         if g >= n:
@@ -181,7 +188,6 @@ def half_edge_torques(n, half_grain, half_point, half_force, pos):
         dx = half_point[h, 0] - pos[g, 0]
         dy = half_point[h, 1] - pos[g, 1]
         out[g] -= dx * half_force[h, 1] - dy * half_force[h, 0]
-    return out
 
 
 def height_stresses(n, rot_ptr, rotation, rot_next, half_point, void_of, corner_image, height, jx, jy):

@@ -2,6 +2,8 @@
 import numpy as np
 from numba import njit
 
+from .scratch import scratch
+
 
 def remove_rattlers(n, edges, threshold):
     """Mark grains with fewer than ``threshold`` live contacts, iteratively.
@@ -28,23 +30,25 @@ def remove_rattlers(n, edges, threshold):
     rattler = np.zeros(n, np.bool_)
     live = np.ones(m, np.bool_)
     inc = np.empty(2 * m, np.int32 if m < 2 ** 31 else np.int64)
-    _remove_rattlers_into(n, edges, threshold, rattler, live, inc)
+    deg, start, fill, stack = scratch(np.int64, n, n + 1, n, n)
+    deg[:] = 0
+    start[:] = 0
+    _remove_rattlers_into(n, edges, threshold, rattler, live, inc, deg, start, fill, stack)
     return rattler, live
 
 
 @njit(cache=True)
-def _remove_rattlers_into(n, edges, threshold, rattler, live, inc):
-    """The work of :func:`remove_rattlers`; ``inc`` (2M,) is scratch space for the incidence lists."""
+def _remove_rattlers_into(n, edges, threshold, rattler, live, inc, deg, start, fill, stack):
+    """The work of :func:`remove_rattlers`; ``inc`` (2M,) is scratch space for the incidence lists,
+    ``deg`` and ``start`` zeroed (N,) and (N + 1,), ``fill`` and ``stack`` (N,) scratch."""
     m = edges.shape[0]
-    deg = np.zeros(n, np.int64)
     for c in range(m):
         deg[edges[c, 0]] += 1
         deg[edges[c, 1]] += 1
     # CSR of incident contacts
-    start = np.zeros(n + 1, np.int64)
     for g in range(n):
         start[g + 1] = start[g] + deg[g]
-    fill = start[:n].copy()
+    fill[:] = start[:n]
     for c in range(m):
         i = edges[c, 0]
         j = edges[c, 1]
@@ -52,7 +56,6 @@ def _remove_rattlers_into(n, edges, threshold, rattler, live, inc):
         fill[i] += 1
         inc[fill[j]] = c
         fill[j] += 1
-    stack = np.empty(n, np.int64)
     top = 0
     for g in range(n):
         if deg[g] < threshold:
