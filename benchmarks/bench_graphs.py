@@ -3,28 +3,35 @@
 Run: ``python benchmarks/bench_graphs.py [--repeats R] [--seed S]``.
 
 Makes one N = 4096 packing at phi = 0.9 with :func:`granograph.generate.fixed_phi`
-(soft-sphere, FIRE), then an N = 262144 packing by tiling it 8 x 8 (exact: the
-periodic packing repeated, still a force-balanced minimum), and times after
-warm-up (median of repeats, wall clock):
+(soft-sphere, FIRE; grains numbered along a Hilbert curve, the default), then an
+N = 262144 packing by tiling it 8 x 8 (exact: the periodic packing repeated,
+still a force-balanced minimum), and times after warm-up (median of repeats,
+wall clock):
 
+- each stage on its own;
 - ``chain``: ``contacts`` (rattlers included) -> ``void_graph`` -> ``height_field``
   -> ``grain_stresses(heights)`` -> ``grain_cells``, in three rounds of
   warm blocks per size (so both sizes see the same load from other jobs),
-  median and min;
-- each stage on its own;
-- the chain on both packings renumbered by :meth:`granograph.Packing.spatially_sorted`
-  (an extra row; the headline numbers are for the packings as generated, whose
-  grains are numbered in random order within each 4096-grain tile);
+  median and min, with the minor page faults per call;
+- the same for the packing numbered as drawn (``numbering="drawn"``: grains in
+  random order, as imported data often are);
+- the same in a child process whose C allocator keeps freed memory
+  (``MALLOC_TOP_PAD_``, glibc): what the page faults cost;
 - the networkx views ``ContactNetwork.graph()`` and ``VoidGraph.graph()``.
 
 Goals (issue 3): chain(4096) <= 50 ms, chain(262144) / chain(4096) <= 80,
-networkx views (4096) <= 0.5 s. Prints a markdown table.
+networkx views (4096) <= 0.5 s. Prints markdown tables.
 """
 from __future__ import annotations
 
 import argparse
+import json
+import os
 import resource
 import statistics
+import subprocess
+import sys
+import tempfile
 import time
 
 import numpy as np
@@ -118,6 +125,31 @@ def sweep(tiles, seed, repeats):
         print(f"| {pk.n} | {1e3 * t:.2f} | {1e9 * t / pk.n:.0f} |")
 
 
+#: Extra heap glibc keeps on every growth and trim (bytes): freed arrays stay in the process.
+TOP_PAD = 1 << 30
+
+
+def blocks_in_child(path, tile, repeats, env_extra):
+    """:func:`chain_blocks` of the packing in ``path`` and its ``tile x tile`` tiling, in a fresh process."""
+    env = dict(os.environ, **env_extra)
+    out = subprocess.run([sys.executable, __file__, "--blocks-of", path, "--tile", str(tile), "--repeats", str(repeats)],
+                         env=env, check=True, capture_output=True, text=True).stdout
+    return json.loads(out.strip().splitlines()[-1])
+
+
+def _blocks_of(path, tile, repeats):
+    small = gg.load(path)
+    runs = chain_blocks([small, tiled(small, tile)], [repeats, max(3, repeats // 2)])
+    print(json.dumps([[list(ts), f] for ts, f in runs]))
+
+
+def _row(name, small_run, large_run):
+    (ts, fs), (tl, fl) = small_run, large_run
+    ms, ml = statistics.median(ts), statistics.median(tl)
+    return (f"| {name} | {1e3 * ms:.2f} / {1e3 * min(ts):.2f} | {1e3 * ml:.1f} / {1e3 * min(tl):.1f} | "
+            f"{ml / ms:.1f} / {min(tl) / min(ts):.1f} | {fs:.0f} / {fl:.0f} |")
+
+
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--repeats", type=int, default=7)
@@ -125,21 +157,26 @@ def main(argv=None):
     ap.add_argument("--tile", type=int, default=8, help="tiling factor k of the large packing (k^2 * 4096 grains)")
     ap.add_argument("--sweep", type=int, nargs="*", metavar="K",
                     help="instead: the chain's time per grain for the 4096 packing tiled K x K (e.g. 1 2 4 6 8 11)")
+    ap.add_argument("--blocks-of", metavar="FILE", help=argparse.SUPPRESS)
     args = ap.parse_args(argv)
+    if args.blocks_of:
+        return _blocks_of(args.blocks_of, args.tile, args.repeats)
     if args.sweep:
         return sweep(args.sweep, args.seed, args.repeats)
 
     t = time.perf_counter()
     small = fixed_phi(n=4096, phi=0.9, rng=args.seed)
     t_gen = time.perf_counter() - t
+    drawn = fixed_phi(n=4096, phi=0.9, rng=args.seed, numbering="drawn")
     large = tiled(small, args.tile)
     rs = stages(small, args.repeats)
     rl = stages(large, max(3, args.repeats // 2))
-    t_sort = median_time(large.spatially_sorted, 3)
-    names = ("given", "given", "spatially sorted", "spatially sorted")
     rep_l = max(3, args.repeats // 2)
-    runs = chain_blocks([small, large, small.spatially_sorted()[0], large.spatially_sorted()[0]],
-                        [args.repeats, rep_l, args.repeats, rep_l])
+    runs = chain_blocks([small, large, drawn, tiled(drawn, args.tile)], [args.repeats, rep_l, args.repeats, rep_l])
+    with tempfile.TemporaryDirectory() as tmp:
+        path = os.path.join(tmp, "small.npz")
+        small.save(path)
+        kept = blocks_in_child(path, args.tile, args.repeats, {"MALLOC_TOP_PAD_": str(TOP_PAD)})
     net = gg.contacts(small)
     voids = gg.void_graph(net)
     t_nx_c = median_time(net.graph, 3)
@@ -164,13 +201,11 @@ def main(argv=None):
     print(f"The chain in 3 rounds of blocks ({args.repeats} / {rep_l} timed calls a block after a warm-up; "
           "median and min over the rounds; page faults per call):")
     print()
-    print(f"| numbering | N={ns} median / min (ms) | N={nl} median / min (ms) | ratio median / min | faults |")
+    print(f"| packing | N={ns} median / min (ms) | N={nl} median / min (ms) | ratio median / min | faults |")
     print("|---|---:|---:|---:|---:|")
-    for k in (0, 2):
-        (ts, fs), (tl, fl) = runs[k], runs[k + 1]
-        ms, ml = statistics.median(ts), statistics.median(tl)
-        print(f"| {names[k]} | {1e3 * ms:.2f} / {1e3 * min(ts):.2f} | {1e3 * ml:.1f} / {1e3 * min(tl):.1f} | "
-              f"{ml / ms:.1f} / {min(tl) / min(ts):.1f} | {fs:.0f} / {fl:.0f} |")
+    print(_row("as generated (Hilbert numbering)", runs[0], runs[1]))
+    print(_row("numbered as drawn (random order)", runs[2], runs[3]))
+    print(_row(f"as generated, child process with MALLOC_TOP_PAD_={TOP_PAD}", *kept))
     (ts, _), (tl, _) = runs[0], runs[1]
     print()
     print("| goal | measured | target |")
@@ -180,8 +215,6 @@ def main(argv=None):
           f"{statistics.median(tl) / statistics.median(ts):.1f} / {min(tl) / min(ts):.1f} | <= 80 |")
     print(f"| networkx views N=4096 (graph() + voids.graph()) | {t_nx_c + t_nx_v:.3f} s "
           f"({t_nx_c:.3f} + {t_nx_v:.3f}) | <= 0.5 s |")
-    print()
-    print(f"Packing.spatially_sorted() of the N={nl} packing: {1e3 * t_sort:.1f} ms")
 
 
 if __name__ == "__main__":

@@ -19,6 +19,7 @@ from .clusters import Cluster, cluster_areas, cluster_gamma, cluster_stresses, s
 from .summary import summarize
 from .generate import FireParams, fixed_phi, jam, relax
 from .generate import make_ensemble
+from ._pool import buffer_pool_info, set_buffer_pool_limit
 from . import io, plot  # readers and writers (gg.io, docs/io.md); figures (gg.plot)
 
 try:
@@ -36,5 +37,5 @@ __all__ = [
     "GrainCells", "grain_cells", "grain_stresses", "total_stress", "stress_invariants",
     "Cluster", "sample_clusters", "cluster_stresses", "cluster_gamma", "cluster_areas",
     "summarize", "fixed_phi", "jam", "relax", "FireParams",
-    "make_ensemble",
+    "make_ensemble", "set_buffer_pool_limit", "buffer_pool_info",
 ]

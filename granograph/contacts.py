@@ -19,6 +19,7 @@ from typing import Any, Mapping
 
 import numpy as np
 
+from . import _pool
 from ._kernels.cells import cell_pairs, pair_geometry, wrap_positions
 from ._kernels.rattlers import remove_rattlers
 from .errors import ValidationError
@@ -460,7 +461,7 @@ class ContactNetwork:
         """Mean contact force magnitude over active contacts (0 if none)."""
         if not np.any(self.active):
             return 0.0
-        fm = np.einsum("ij,ij->i", self.forces, self.forces)
+        fm = np.einsum("ij,ij->i", self.forces, self.forces, out=_pool.empty(self.forces.shape[0]))
         np.sqrt(fm, out=fm)
         return float(np.mean(fm if self.active.all() else fm[self.active]))
 
@@ -598,7 +599,7 @@ def contacts(packing: Packing, potential: str | None = None) -> ContactNetwork:
     n_hat, delta, sigma, cp, bad = pair_geometry(pk.positions, pk.radii, edges, shifts, pk.box.lx, pk.box.ly)
     if bad >= 0:
         raise ValidationError(f"grains {edges[bad, 0]} and {edges[bad, 1]} sit at the same position")
-    fmag = pair_force(delta, sigma, potential)
-    forces = fmag[:, None] * n_hat
+    fmag = pair_force(delta, sigma, potential, out=_pool.empty(delta.shape[0]))
+    forces = np.multiply(n_hat, fmag[:, None], out=_pool.empty(n_hat.shape))
     rat, live = _rattlers(pk.n, edges, FRICTIONLESS_THRESHOLD)
     return ContactNetwork(pk, *_frozen(edges, shifts, forces, cp, rat, live), potential, False, FRICTIONLESS_THRESHOLD)

@@ -214,5 +214,5 @@ def _torque_residual(v: VoidGraph, mean_force: float) -> float:
     if mean_force == 0.0 or v.n_edges == 0:
         return 0.0
     tau = half_edge_torques(n, v.half_grains, v.half_points, v.half_forces, net.packing.positions)
-    grains = np.diff(v.rotation_ptr[: n + 1]) > 0
+    grains = v.rotation_ptr[1:n + 1] > v.rotation_ptr[:n]  # grains with embedded contacts
     return float(np.max(np.abs(tau[grains])) / (mean_force * np.mean(net.packing.radii[grains])))

@@ -15,7 +15,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ._kernels.csr import shoelace
+from . import _pool
+from ._kernels.csr import flatnonzero, shoelace
 from ._kernels.faces import DUPLICATE_ANGLE, OPEN_FACE, components, half_edges, local_crossings, rotation_system, trace_faces
 from .contacts import ContactNetwork, _frozen, _no_gc, _ro
 from .errors import TopologyError, ValidationError
@@ -215,13 +216,13 @@ class VoidGraph:
 def _half_edges(net: ContactNetwork):
     """Half-edge arrays of the active contacts and the external loads on non-rattlers."""
     pk = net.packing
-    act = np.flatnonzero(net.active)
+    act = flatnonzero(net.active, _pool.empty(net.n_contacts, np.int64))
     ext = np.flatnonzero(~net.rattlers[net.external_grains]) if net.external_grains.size else np.zeros(0, np.int64)
     if ext.size and pk.box.periodic:
         raise ValidationError("external loads need an open box (Box(..., periodic=False))")
     nh = 2 * (act.size + ext.size)
-    hv, hs = np.empty(nh, np.int64), np.empty((nh, 2), np.int64)
-    hp, hf, angle = np.empty((nh, 2)), np.empty((nh, 2)), np.empty(nh)
+    hv, hs = _pool.empty(nh, np.int64), _pool.empty((nh, 2), np.int64)
+    hp, hf, angle = _pool.empty((nh, 2)), _pool.empty((nh, 2)), _pool.empty(nh)
     # the kernel reads the active contacts through ``act`` (no gathered copies of the contact arrays)
     half_edges(act, net.edges, net.shifts, net.forces, net.contact_points, pk.positions, pk.box.lx, pk.box.ly, net.external_grains[ext],
                np.ascontiguousarray(net.external_points[ext]), np.ascontiguousarray(net.external_forces[ext]), pk.n,

@@ -3,7 +3,7 @@ import numpy as np
 from numba import njit
 
 from .csr import group_by_into
-from .scratch import scratch
+from .. import _pool
 
 
 @njit(cache=True)
@@ -209,18 +209,17 @@ def cell_pairs(pos, radii, lx, ly, periodic, extra):
     ``pos`` must be wrapped into [0, lx) x [0, ly) for periodic boxes (for
     open boxes: shifted so that the minimum is >= 0; lx, ly then bound it).
     Returns ``(edges (M, 2), shifts (M, 2))`` int64, sorted by (i, j), then
-    shift; outputs and scratch are allocated by numpy (huge pages for large
-    arrays, which numba's runtime does not ask for: fewer page faults).
+    shift; outputs and scratch come from the buffer pool (``granograph._pool``).
     """
     n = pos.shape[0]
-    start, cell_of, order = scratch(np.int64, n + 1, n, n)
+    start, cell_of, order = _pool.scratch(np.int64, n + 1, n, n)
     start[:] = 0
-    ps, rs = scratch(np.float64, 2 * n, n)
+    ps, rs = _pool.scratch(np.float64, 2 * n, n)
     ps = ps.reshape(n, 2)
     nx, ny, cell_start = _count_pairs(pos, radii, lx, ly, periodic, extra, start, cell_of, order, ps, rs)
     m = int(start[-1])
-    edges = np.empty((m, 2), np.int64)
-    shifts = np.empty((m, 2), np.int64)
+    edges = _pool.empty((m, 2), np.int64)
+    shifts = _pool.empty((m, 2), np.int64)
     # cell_of is free again after the binning: it serves as the fill pointers
     _fill_pairs(lx, ly, periodic, extra, nx, ny, cell_start, order, ps, rs, start, edges, shifts, cell_of)
     return edges, shifts
@@ -254,8 +253,8 @@ def pair_geometry(pos, radii, edges, shifts, lx, ly):
     Outputs allocated by numpy (huge pages for large arrays).
     """
     m = edges.shape[0]
-    delta, sigma = np.empty(m), np.empty(m)
-    normal, point = np.empty((m, 2)), np.empty((m, 2))
+    delta, sigma = _pool.empty(m), _pool.empty(m)
+    normal, point = _pool.empty((m, 2)), _pool.empty((m, 2))
     bad = _pair_geometry_into(pos, radii, edges, shifts, lx, ly, normal, delta, sigma, point)
     return normal, delta, sigma, point, bad
 
@@ -297,8 +296,8 @@ def wrap_positions(pos, ox, oy, lx, ly):
     + wrap * L`` (up to the rounding that puts a point a hair below 0 at 0),
     ``moved`` whether any ``wrap`` is non-zero. Outputs allocated by numpy.
     """
-    frame = np.empty((pos.shape[0], 2), np.float64)
-    wrap = np.empty((pos.shape[0], 2), np.int64)
+    frame = _pool.empty((pos.shape[0], 2), np.float64)
+    wrap = _pool.empty((pos.shape[0], 2), np.int64)
     moved = _wrap_positions_into(pos, ox, oy, lx, ly, frame, wrap)
     return frame, wrap, moved
 

@@ -28,6 +28,17 @@ def shoelace(ptr, xy):
 
 
 @njit(cache=True)
+def flatnonzero(mask, out):
+    """``numpy.flatnonzero(mask)`` written into ``out`` (as long as the number of true entries)."""
+    k = 0
+    for r in range(mask.shape[0]):
+        if mask[r]:
+            out[k] = r
+            k += 1
+    return out
+
+
+@njit(cache=True)
 def group_by(n_groups, key):
     """Stable counting sort of the rows by ``key`` (values in ``0 .. n_groups - 1``).
 

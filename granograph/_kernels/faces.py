@@ -10,6 +10,7 @@ on the right of the walk).
 import numpy as np
 from numba import njit
 
+from .. import _pool
 from .csr import group_by_into
 
 #: status codes
@@ -27,10 +28,10 @@ def rotation_system(n_vert, half_vertex, angle):
     two half-edges of one vertex point the same way (``bad`` = that vertex).
     """
     nh = half_vertex.shape[0]
-    ptr = np.zeros(n_vert + 1, np.int64)
-    rot = np.empty(nh, np.int64)
-    nxt = np.empty(nh, np.int64)
-    status, bad = _rotation_system_into(n_vert, half_vertex, angle, ptr, rot, nxt, np.empty(n_vert, np.int64))
+    ptr = _pool.zeros(n_vert + 1, np.int64)
+    rot = _pool.empty(nh, np.int64)
+    nxt = _pool.empty(nh, np.int64)
+    status, bad = _rotation_system_into(n_vert, half_vertex, angle, ptr, rot, nxt, _pool.empty(n_vert, np.int64))
     return ptr, rot, nxt, status, bad
 
 
@@ -105,12 +106,12 @@ def trace_faces(nxt, half_shift, half_point, lx, ly):
         wraps the box: the embedding is not cellular); ``bad`` is that face.
     """
     nh = nxt.shape[0]
-    face_of = np.empty(nh, np.int64)
-    seen = np.zeros(nh, np.bool_)
-    corners = np.empty(nh, np.int64)
-    ptr = np.empty(nh + 1, np.int64)
-    image = np.empty((nh, 2), np.int64)
-    centre = np.empty((nh, 2), np.float64)
+    face_of = _pool.empty(nh, np.int64)
+    seen = _pool.zeros(nh, np.bool_)
+    corners = _pool.empty(nh, np.int64)
+    ptr = _pool.empty(nh + 1, np.int64)
+    image = _pool.empty((nh, 2), np.int64)
+    centre = _pool.empty((nh, 2), np.float64)
     nf, status, bad = _trace_faces_into(nxt, half_shift, half_point, lx, ly, seen, face_of, corners, ptr, image, centre)
     return face_of, ptr[: nf + 1], corners, image, centre[:nf], status, bad
 
@@ -308,7 +309,7 @@ def cell_polygons(n, rot_ptr, rotation, half_point, void_of, corner_image, centr
 
     Returns ``xy (2 H_g, 2) float64``, allocated by numpy.
     """
-    xy = np.empty((2 * int(rot_ptr[n]), 2))
+    xy = _pool.empty((2 * int(rot_ptr[n]), 2))
     _cell_polygons_into(n, rot_ptr, rotation, half_point, void_of, corner_image, centre, lx, ly, xy)
     return xy
 
@@ -319,7 +320,7 @@ def cell_areas(n, rot_ptr, rotation, half_point, void_of, corner_image, centre, 
     Computed on the fly, without the vertex array; coordinates are taken
     relative to the grain's first contact point for precision.
     """
-    area = np.zeros(n)
+    area = _pool.zeros(n)
     _cell_areas_into(n, rot_ptr, rotation, half_point, void_of, corner_image, centre, lx, ly, area)
     return area
 
@@ -372,8 +373,9 @@ def components(n_vert, half_vertex, node):
     components among the vertices with ``node`` true, and a component label
     (a root vertex) for every vertex. Arrays allocated by numpy.
     """
-    parent = np.arange(n_vert)
-    count = _components_into(half_vertex, node, parent, np.zeros(n_vert, np.bool_))
+    parent = _pool.empty(n_vert, np.int64)
+    parent[:] = np.arange(n_vert)
+    count = _components_into(half_vertex, node, parent, _pool.zeros(n_vert, np.bool_))
     return count, parent
 
 

@@ -2,7 +2,7 @@
 import numpy as np
 from numba import njit
 
-from .scratch import scratch
+from .. import _pool
 
 
 def height_bfs(void_ptr, void_corners, void_of, corner_image, half_shift, half_force, origin):
@@ -27,11 +27,11 @@ def height_bfs(void_ptr, void_corners, void_of, corner_image, half_shift, half_f
     Outputs allocated by numpy (huge pages for large arrays).
     """
     nf = void_ptr.shape[0] - 1
-    height = np.zeros((nf, 2))
-    image = np.zeros((nf, 2), np.int64)
-    reached = np.zeros(nf, np.bool_)
-    tree = np.zeros(void_of.shape[0] // 2, np.bool_)
-    queue, parent, across = scratch(np.int64, nf + 1, nf + 1, nf + 1)
+    height = _pool.zeros((nf, 2))
+    image = _pool.zeros((nf, 2), np.int64)
+    reached = _pool.zeros(nf, np.bool_)
+    tree = _pool.zeros(void_of.shape[0] // 2, np.bool_)
+    queue, parent, across = _pool.scratch(np.int64, nf + 1, nf + 1, nf + 1)
     _height_bfs_into(void_ptr, void_corners, void_of, corner_image, half_shift, half_force, origin,
                      height, image, reached, tree, queue, parent, across)
     return height, image, reached, tree
@@ -84,7 +84,7 @@ def corner_heights(void_of, corner_image, height, jx, jy):
 
     ``height[void_of[h]] - corner_image[h] . (H_x, H_y)``, (H, 2), allocated by numpy.
     """
-    out = np.empty((void_of.shape[0], 2))
+    out = _pool.empty((void_of.shape[0], 2))
     _corner_heights_into(void_of, corner_image, height, jx, jy, out)
     return out
 
@@ -155,7 +155,7 @@ def loose_edges(void_of, corner_image, half_shift, half_force, image, height, tr
 
 def unwrap_heights(height, image, jx, jy):
     """Heights of the reference copies: ``height - image . (H_x, H_y)``, (F, 2), allocated by numpy."""
-    out = np.empty((height.shape[0], 2), np.float64)
+    out = _pool.empty((height.shape[0], 2), np.float64)
     _unwrap_heights_into(height, image, jx, jy, out)
     return out
 
@@ -174,7 +174,7 @@ def half_edge_torques(n, half_grain, half_point, half_force, pos):
     outside) with ``-half_force[h]`` (it carries the force the grain exerts)
     at ``half_point[h]``.
     """
-    out = np.zeros(n, np.float64)
+    out = _pool.zeros(n, np.float64)
     _half_edge_torques_into(n, half_grain, half_point, half_force, pos, out)
     return out
 
@@ -200,7 +200,7 @@ def height_stresses(n, rot_ptr, rotation, rot_next, half_point, void_of, corner_
     subtracted from all of them first: the same sum, with smaller products
     (heights grow with the box size, the grain stress does not).
     """
-    out = np.zeros((n, 2, 2))
+    out = _pool.zeros((n, 2, 2))
     _height_stresses_into(n, rot_ptr, rotation, rot_next, half_point, void_of, corner_image, height, jx, jy, out)
     return out
 
@@ -245,7 +245,7 @@ def force_stresses(n, edges, shifts, forces, points, active, pos, lx, ly, ext_gr
     External load k on grain g: g exerts ``-F`` at ``p_k - x_g``. Output
     allocated by numpy.
     """
-    out = np.zeros((n, 2, 2))
+    out = _pool.zeros((n, 2, 2))
     _force_stresses_into(edges, shifts, forces, points, active, pos, lx, ly, ext_grain, ext_point, ext_force, out)
     return out
 

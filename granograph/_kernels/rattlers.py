@@ -2,7 +2,7 @@
 import numpy as np
 from numba import njit
 
-from .scratch import scratch
+from .. import _pool
 
 
 def remove_rattlers(n, edges, threshold):
@@ -27,10 +27,11 @@ def remove_rattlers(n, edges, threshold):
     traffic of their random writes).
     """
     m = edges.shape[0]
-    rattler = np.zeros(n, np.bool_)
-    live = np.ones(m, np.bool_)
-    inc = np.empty(2 * m, np.int32 if m < 2 ** 31 else np.int64)
-    deg, start, fill, stack = scratch(np.int64, n, n + 1, n, n)
+    rattler = _pool.zeros(n, np.bool_)
+    live = _pool.empty(m, np.bool_)
+    live[:] = True
+    inc = _pool.empty(2 * m, np.int32 if m < 2 ** 31 else np.int64)
+    deg, start, fill, stack = _pool.scratch(np.int64, n, n + 1, n, n)
     deg[:] = 0
     start[:] = 0
     _remove_rattlers_into(n, edges, threshold, rattler, live, inc, deg, start, fill, stack)

@@ -222,7 +222,7 @@ def relax(packing: Packing, potential: str | None = None, *, tol: float = 1e-12,
         packing.box, packing.radii, potential or packing.potential, tol, atol, max_steps, stall_steps, skin)
     energy_floor = _check_positive("energy_floor", energy_floor)
     run = minimize_run(packing, potential, tol, atol, max_steps, stall_steps, skin, energy_floor * packing.n, fire)
-    result = packing.replace(positions=run.positions, metadata=run.metadata(packing.n))
+    result = run.packing.replace(metadata=run.metadata(packing.n))
     if strict and run.status in ("max_steps", "stalled"):
         raise run.error()
     return result
@@ -230,8 +230,14 @@ def relax(packing: Packing, potential: str | None = None, *, tol: float = 1e-12,
 
 @dataclass(frozen=True)
 class MinimizeRun:
-    """What one :func:`minimize_run` produced (internal to the generators)."""
+    """What one :func:`minimize_run` produced (internal to the generators).
 
+    ``packing`` is the start at the final positions (renumbered along a
+    Hilbert curve when the run was asked to); ``network`` and ``fmax`` are
+    those of that packing, so the convergence check holds for what is returned.
+    """
+
+    packing: Packing
     positions: np.ndarray
     status: str
     steps: int
@@ -260,15 +266,6 @@ class MinimizeRun:
             "minimizer": self.settings,
             "granograph_version": __version__,
         }
-
-    def renumbered(self, packing: Packing) -> tuple[Packing, "MinimizeRun"]:
-        """``packing`` (the run's start) at the run's positions, renumbered along a Hilbert curve,
-        and this record with its network and largest force taken again in that numbering
-        (sums in another order differ in the last bits; the record matches the returned packing).
-        """
-        sorted_pk = packing.replace(positions=self.positions).spatially_sorted()[0]
-        net, fmax = _final_forces(sorted_pk, self.network.potential)
-        return sorted_pk, replace(self, positions=sorted_pk.positions, network=net, fmax=fmax)
 
     def error(self) -> ConvergenceError:
         net = self.network
@@ -317,11 +314,16 @@ def check_settings(box, radii, potential, tol, atol, max_steps, stall_steps, ski
     return potential, tol, atol, max_steps, stall_steps, skin
 
 
-def minimize_run(packing, potential, tol, atol, max_steps, stall_steps, skin, energy_stop, fire) -> MinimizeRun:
+def minimize_run(packing, potential, tol, atol, max_steps, stall_steps, skin, energy_stop, fire,
+                 renumber=False) -> MinimizeRun:
     """Validated parameters in, one FIRE minimization (with the final check) out.
 
     ``energy_stop``: total energy below which the run stops with status
     ``unjammed-zero-energy`` (the jamming search uses it as an early exit).
+    ``renumber``: check, and return, the packing renumbered along a Hilbert
+    curve (:meth:`Packing.spatially_sorted`): the net forces are sums whose
+    last bits depend on the order of the contacts, and the tolerance must hold
+    in the numbering the caller gets.
     """
     box = packing.box
     code = potential_code(potential)
@@ -334,9 +336,10 @@ def minimize_run(packing, potential, tol, atol, max_steps, stall_steps, skin, en
     p = fire
     steps = evals = 0
     internal_tol = tol
+    internal_atol = atol
     for _attempt in range(4):
         status, k_steps, k_evals = fire_minimize(
-            pos, radii, box.lx, box.ly, code, skin, internal_tol, atol, energy_stop, max_steps - steps,
+            pos, radii, box.lx, box.ly, code, skin, internal_tol, internal_atol, energy_stop, max_steps - steps,
             stall_steps, p.dt_start, p.dt_max, p.dt_min, p.n_delay, p.f_inc, p.f_dec, p.alpha_start,
             p.f_alpha, p.max_move, p.initial_delay)[:3]
         steps += k_steps
@@ -348,14 +351,22 @@ def minimize_run(packing, potential, tol, atol, max_steps, stall_steps, skin, en
         out = np.empty_like(pos)
         out[order] = pos
         out += np.asarray(box.origin)
-        net, fmax_true = _final_forces(packing.replace(positions=out), potential)
+        final = packing.replace(positions=out)
+        if renumber:
+            final = final.spatially_sorted()[0]
+        net, fmax_true = _final_forces(final, potential)
         if status != CONVERGED or fmax_true <= max(tol * net.mean_force, atol):
             break
-        # the kernel's mean force counts every overlap (rattlers too): tighten and go on
+        # the kernel's mean force counts every overlap (rattlers too), and its net forces are sums in
+        # another order (last bits differ near the absolute floor): tighten both and go on
         internal_tol *= 0.5
+        internal_atol *= 0.5
         if steps >= max_steps:
             status = MAX_STEPS
             break
+    else:
+        # converged in the kernel's eyes four times, never in the check: no better minimum within reach
+        status = STALLED
     settings = {"method": "FIRE 2.0 (semi-implicit Euler, half step back)", "skin": skin,
                 "max_steps": max_steps, "stall_steps": stall_steps, **p.to_dict()}
-    return MinimizeRun(out, STATUSES[int(status)], int(steps), int(evals), net, fmax_true, tol, atol, settings)
+    return MinimizeRun(final, final.positions, STATUSES[int(status)], int(steps), int(evals), net, fmax_true, tol, atol, settings)

@@ -101,20 +101,6 @@ def _check_numbering(numbering):
     return numbering
 
 
-def _numbered(start: Packing, run, numbering: str):
-    """The finished packing in the asked grain order, and its minimizer record.
-
-    ``"hilbert"``: renumbered along a Hilbert curve
-    (:meth:`Packing.spatially_sorted`), so that grains close in space have
-    close indices and the graph chain finds its data in cache at large N.
-    Only the numbering moves: positions, radii and species are the same
-    rows, permuted.
-    """
-    if numbering == "hilbert":
-        return run.renumbered(start)
-    return start.replace(positions=run.positions), run
-
-
 def _box_for(radii, phi, aspect):
     area = float(np.sum(np.pi * radii * radii) / phi)
     ly = float(np.sqrt(area / aspect))
@@ -179,16 +165,18 @@ def fixed_phi(n, phi, rng=None, *, potential="soft-sphere", size_ratio=1.4, frac
         start.box, start.radii, potential, tol, atol, max_steps, stall_steps, skin)
     energy_floor = _check_positive("energy_floor", energy_floor)
     numbering = _check_numbering(numbering)
-    run = minimize_run(start, potential, tol, atol_v, max_steps, stall_steps, skin, energy_floor * start.n, fire)
+    # a Hilbert curve through the final positions numbers the grains (neighbours get close indices:
+    # the graph chain finds its data in cache at large N); only the order of the rows changes
+    run = minimize_run(start, potential, tol, atol_v, max_steps, stall_steps, skin, energy_floor * start.n, fire,
+                       renumber=numbering == "hilbert")
     params = {"n": int(n), "phi": float(phi), "potential": potential, "size_ratio": float(size_ratio),
               "fraction_small": float(fraction_small), "aspect": float(aspect), "tol": tol,
               "atol": atol, "max_steps": max_steps, "stall_steps": stall_steps, "skin": skin,
               "energy_floor": energy_floor, "fire": fire.to_dict(), "numbering": numbering}
     if strict and run.status in ("max_steps", "stalled"):
         raise run.error()
-    result, run = _numbered(start, run, numbering)
     meta = {"protocol": "fixed-phi", "protocol_params": params, "seed": seed, **run.metadata(start.n)}
-    return result.replace(metadata=meta)
+    return run.packing.replace(metadata=meta)
 
 
 def _scaled(packing: Packing, phi: float) -> Packing:
@@ -313,12 +301,12 @@ def jam(n, target_gamma=None, target_pressure=None, rng=None, *, window=0.1, pot
         net = contacts(pk, potential)
         return net, (net.pressure if use_p else net.gamma)
 
-    def minimize(pk, tol_now, stall):
+    def minimize(pk, tol_now, stall, renumber=False):
         # a run that stalls or hits max_steps is not raised: near phi_J it is a packing that unjams
         # slowly along a floppy mode, and the search treats it as not jammed
         gamma_lo = lo_t * 2.0 * pk.box.area if use_p else lo_t
         e_stop = (gamma_lo / c) ** 2 / (6.0 * n)
-        return minimize_run(pk, potential, tol_now, atol_v, max_steps, stall, skin, e_stop, fire)
+        return minimize_run(pk, potential, tol_now, atol_v, max_steps, stall, skin, e_stop, fire, renumber)
 
     search_stall = min(stall_steps, SEARCH_STALL_STEPS)
 
@@ -344,10 +332,10 @@ def jam(n, target_gamma=None, target_pressure=None, rng=None, *, window=0.1, pot
         net, value = measure(pk)
         jammed = net.jammed and run.status == "converged"
         if jammed and lo_t <= value <= hi_t:
-            final = minimize(pk, tol, stall_steps)
+            final = minimize(pk, tol, stall_steps, renumber=numbering == "hilbert")
             steps += final.steps
             evals += final.force_evaluations
-            pk_f = pk.replace(positions=final.positions)
+            pk_f = final.packing
             net_f, value_f = measure(pk_f)
             if final.status == "converged" and net_f.jammed and lo_t <= value_f <= hi_t:
                 params = {"n": n, "target_gamma": None if use_p else target, "target_pressure": target if use_p else None,
@@ -356,10 +344,9 @@ def jam(n, target_gamma=None, target_pressure=None, rng=None, *, window=0.1, pot
                           "phi_start": float(phi_start), "phi_max": phi_max, "max_iterations": int(max_iterations),
                           "search_tol": search_tol, "tol": tol, "atol": atol, "max_steps": max_steps,
                           "stall_steps": stall_steps, "skin": skin, "fire": fire.to_dict(), "numbering": numbering}
-                pk_f, final = _numbered(pk, final, numbering)
                 meta = {"protocol": "jam", "protocol_params": params, "seed": seed, **final.metadata(n),
                         "steps": steps, "force_evaluations": evals, "iterations": iteration,
-                        "phi_j": pk_f.phi, "pressure": final.network.pressure}
+                        "phi_j": pk_f.phi, "pressure": net_f.pressure}
                 return pk_f.replace(metadata=meta)
             pk, net, value, jammed = pk_f, net_f, value_f, net_f.jammed and final.status == "converged"
         phi = pk.phi
