@@ -20,11 +20,11 @@ from typing import Any, Mapping
 import numpy as np
 
 from . import _pool
-from ._kernels.cells import cell_pairs, pair_geometry, wrap_positions
+from ._kernels.cells import cell_pairs, contact_forces, pair_geometry, wrap_positions
 from ._kernels.rattlers import remove_rattlers
 from .errors import ValidationError
 from .packing import Packing, _freeze_json, _int_array, _int_value, _thaw_json
-from .potentials import DEFAULT_POTENTIAL, pair_energy, pair_force, potential_code
+from .potentials import DEFAULT_POTENTIAL, pair_energy, potential_code
 
 __all__ = ["ContactNetwork", "contacts", "find_pairs", "FRICTIONLESS_THRESHOLD", "FRICTIONAL_THRESHOLD"]
 
@@ -596,10 +596,9 @@ def contacts(packing: Packing, potential: str | None = None) -> ContactNetwork:
     potential_code(potential)
     edges, shifts = find_pairs(packing, 0.0)
     pk = packing
-    n_hat, delta, sigma, cp, bad = pair_geometry(pk.positions, pk.radii, edges, shifts, pk.box.lx, pk.box.ly)
+    forces, cp, bad = contact_forces(pk.positions, pk.radii, edges, shifts, pk.box.lx, pk.box.ly,
+                                     potential_code(potential))
     if bad >= 0:
         raise ValidationError(f"grains {edges[bad, 0]} and {edges[bad, 1]} sit at the same position")
-    fmag = pair_force(delta, sigma, potential, out=_pool.empty(delta.shape[0]))
-    forces = np.multiply(n_hat, fmag[:, None], out=_pool.empty(n_hat.shape))
     rat, live = _rattlers(pk.n, edges, FRICTIONLESS_THRESHOLD)
     return ContactNetwork(pk, *_frozen(edges, shifts, forces, cp, rat, live), potential, False, FRICTIONLESS_THRESHOLD)

@@ -38,20 +38,12 @@ def potential_code(name: str | None) -> int:
         raise ValidationError(f"unknown potential {name!r}; choose one of {sorted(POTENTIALS)}") from None
 
 
-def pair_force(delta, sigma, potential: str | None = None, out=None):
-    """Repulsive force magnitude for overlap ``delta`` and contact distance ``sigma``.
-
-    ``out``: optional float64 array of the broadcast shape to write into (returned).
-    """
+def pair_force(delta, sigma, potential: str | None = None):
+    """Repulsive force magnitude for overlap ``delta`` and contact distance ``sigma``."""
     delta = np.asarray(delta, dtype=np.float64)
-    sigma = np.asarray(sigma, dtype=np.float64)
-    res = np.empty(np.broadcast_shapes(delta.shape, sigma.shape)) if out is None else out
     if potential_code(potential) == 0:
-        np.multiply(sigma, sigma, out=res)
-        np.divide(delta, res, out=res)
-    else:
-        np.copyto(res, np.broadcast_to(delta, res.shape))
-    return res[()] if out is None and res.ndim == 0 else res
+        return delta / (np.asarray(sigma, dtype=np.float64) ** 2)
+    return delta.copy()
 
 
 def pair_energy(delta, sigma, potential: str | None = None):

@@ -4,6 +4,7 @@ import pytest
 from hypothesis import given, settings, strategies as st
 
 import granograph as gg
+from granograph.potentials import pair_force
 from conftest import lammps_reference
 
 
@@ -78,6 +79,18 @@ def test_contact_from_overlap_both_potentials():
     assert soft.forces[0, 0] > 0
     with pytest.raises(gg.ValidationError):
         gg.contacts(pk, "lennard-jones")
+
+
+@pytest.mark.parametrize("potential", sorted(gg.POTENTIALS))
+def test_forces_are_the_potential_law_along_the_normals(potential):
+    # contacts() computes the forces in one kernel pass; they are pair_force times the unit normal
+    pk = gg.fixed_phi(200, 0.95, rng=8, potential=potential)
+    net = gg.contacts(pk)
+    r = pk.radii
+    sigma = r[net.edges[:, 0]] + r[net.edges[:, 1]]
+    expected = pair_force(net.overlaps, sigma, potential)[:, None] * net.normals
+    np.testing.assert_allclose(net.forces, expected, rtol=1e-12, atol=1e-15 * np.abs(expected).max())
+    assert np.all(net.normal_forces > 0)
 
 
 @settings(max_examples=60)

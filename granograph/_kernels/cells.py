@@ -260,32 +260,68 @@ def pair_geometry(pos, radii, edges, shifts, lx, ly):
 
 
 @njit(cache=True)
+def _contact_geometry(pos, radii, edges, shifts, lx, ly, c):
+    """Unit normal, overlap, contact distance and lens point of contact c; the normal is (0, 0) and
+    the point ``x_i`` when the two centres coincide (``ok`` False)."""
+    i = edges[c, 0]
+    j = edges[c, 1]
+    bx = pos[j, 0] + shifts[c, 0] * lx - pos[i, 0]
+    by = pos[j, 1] + shifts[c, 1] * ly - pos[i, 1]
+    d = np.sqrt(bx * bx + by * by)
+    sigma = radii[i] + radii[j]
+    delta = sigma - d
+    if d == 0.0:
+        return 0.0, 0.0, delta, sigma, pos[i, 0], pos[i, 1], False
+    nx = bx / d
+    ny = by / d
+    a = radii[i] - 0.5 * delta
+    return nx, ny, delta, sigma, pos[i, 0] + a * nx, pos[i, 1] + a * ny, True
+
+
+@njit(cache=True)
 def _pair_geometry_into(pos, radii, edges, shifts, lx, ly, normal, delta, sigma, point):
-    m = edges.shape[0]
     bad = -1
-    for c in range(m):
-        i = edges[c, 0]
-        j = edges[c, 1]
-        bx = pos[j, 0] + shifts[c, 0] * lx - pos[i, 0]
-        by = pos[j, 1] + shifts[c, 1] * ly - pos[i, 1]
-        d = np.sqrt(bx * bx + by * by)
-        sigma[c] = radii[i] + radii[j]
-        delta[c] = sigma[c] - d
-        if d == 0.0:
-            if bad < 0:
-                bad = c
-            normal[c, 0] = 0.0
-            normal[c, 1] = 0.0
-            point[c, 0] = pos[i, 0]
-            point[c, 1] = pos[i, 1]
-            continue
-        nx = bx / d
-        ny = by / d
+    for c in range(edges.shape[0]):
+        nx, ny, dl, sg, px, py, ok = _contact_geometry(pos, radii, edges, shifts, lx, ly, c)
+        if not ok and bad < 0:
+            bad = c
         normal[c, 0] = nx
         normal[c, 1] = ny
-        a = radii[i] - 0.5 * delta[c]
-        point[c, 0] = pos[i, 0] + a * nx
-        point[c, 1] = pos[i, 1] + a * ny
+        delta[c] = dl
+        sigma[c] = sg
+        point[c, 0] = px
+        point[c, 1] = py
+    return bad
+
+
+def contact_forces(pos, radii, edges, shifts, lx, ly, potential):
+    """Repulsive contact forces and lens points of the overlapping pairs, in one pass.
+
+    ``potential`` is the kernel code (0 soft-sphere: ``|f| = delta / sigma^2``;
+    1 linear-spring: ``|f| = delta``). Returns ``(force (M, 2), point (M, 2),
+    bad)``: ``f_ij = |f| n_ij`` (the same arithmetic as
+    :func:`granograph.potentials.pair_force` times the normal of
+    :func:`pair_geometry`), the lens point, and the first contact with
+    ``r = 0`` (-1 if none). Outputs from the buffer pool.
+    """
+    m = edges.shape[0]
+    force, point = _pool.empty((m, 2)), _pool.empty((m, 2))
+    bad = _contact_forces_into(pos, radii, edges, shifts, lx, ly, potential, force, point)
+    return force, point, bad
+
+
+@njit(cache=True)
+def _contact_forces_into(pos, radii, edges, shifts, lx, ly, potential, force, point):
+    bad = -1
+    for c in range(edges.shape[0]):
+        nx, ny, dl, sg, px, py, ok = _contact_geometry(pos, radii, edges, shifts, lx, ly, c)
+        if not ok and bad < 0:
+            bad = c
+        fm = dl / (sg * sg) if potential == 0 else dl
+        force[c, 0] = nx * fm
+        force[c, 1] = ny * fm
+        point[c, 0] = px
+        point[c, 1] = py
     return bad
 
 

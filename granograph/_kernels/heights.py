@@ -24,11 +24,14 @@ def height_bfs(void_ptr, void_corners, void_of, corner_image, half_shift, half_f
     tree : (E,) bool
         Edges of the spanning tree.
 
-    Outputs allocated by numpy (huge pages for large arrays).
+    Outputs and scratch from the buffer pool.
     """
     nf = void_ptr.shape[0] - 1
-    height = _pool.zeros((nf, 2))
-    image = _pool.zeros((nf, 2), np.int64)
+    # every reached copy is written (the origin here); unreached voids are left undefined
+    height = _pool.empty((nf, 2))
+    image = _pool.empty((nf, 2), np.int64)
+    height[origin] = 0.0
+    image[origin] = 0
     reached = _pool.zeros(nf, np.bool_)
     tree = _pool.zeros(void_of.shape[0] // 2, np.bool_)
     queue, parent, across = _pool.scratch(np.int64, nf + 1, nf + 1, nf + 1)
