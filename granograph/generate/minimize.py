@@ -14,7 +14,7 @@ the forces still carry the information.
 from __future__ import annotations
 
 import math
-from dataclasses import asdict, dataclass, replace
+from dataclasses import asdict, dataclass
 
 import numpy as np
 
@@ -238,7 +238,6 @@ class MinimizeRun:
     """
 
     packing: Packing
-    positions: np.ndarray
     status: str
     steps: int
     force_evaluations: int
@@ -369,4 +368,4 @@ def minimize_run(packing, potential, tol, atol, max_steps, stall_steps, skin, en
         status = STALLED
     settings = {"method": "FIRE 2.0 (semi-implicit Euler, half step back)", "skin": skin,
                 "max_steps": max_steps, "stall_steps": stall_steps, **p.to_dict()}
-    return MinimizeRun(final, final.positions, STATUSES[int(status)], int(steps), int(evals), net, fmax_true, tol, atol, settings)
+    return MinimizeRun(final, STATUSES[int(status)], int(steps), int(evals), net, fmax_true, tol, atol, settings)

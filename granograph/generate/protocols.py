@@ -321,14 +321,14 @@ def jam(n, target_gamma=None, target_pressure=None, rng=None, *, window=0.1, pot
         run = minimize(current, search_tol, search_stall)
         steps += run.steps
         evals += run.force_evaluations
-        pk = current.replace(positions=run.positions)
+        pk = run.packing
         if run.status in ("stalled", "max_steps"):
             # FIRE crawls near phi_J: one restart (fresh dt and alpha) from where it stopped tells a slow
             # minimization from a packing that is unjamming
             run = minimize(pk, search_tol, search_stall)
             steps += run.steps
             evals += run.force_evaluations
-            pk = current.replace(positions=run.positions)
+            pk = run.packing
         net, value = measure(pk)
         jammed = net.jammed and run.status == "converged"
         if jammed and lo_t <= value <= hi_t:
