@@ -30,6 +30,19 @@ MIN_BYTES = 1 << 20
 DEFAULT_LIMIT = 1 << 30
 
 
+def _count_of_a_free_buffer() -> int:
+    """What ``sys.getrefcount(buffers[k])`` says of a buffer that only its list holds.
+
+    Measured rather than assumed, since whether the call's own argument is
+    counted is an interpreter detail; a buffer any array still uses counts more.
+    """
+    probe = [np.empty(1, np.uint8)]
+    return sys.getrefcount(probe[0])
+
+
+_FREE_COUNT = _count_of_a_free_buffer()
+
+
 def _size_class(nbytes: int) -> int:
     """``nbytes`` rounded up to the next of 8 steps per power of two (at most 12.5 % more)."""
     step = 1 << max(0, nbytes.bit_length() - 4)
@@ -46,9 +59,8 @@ class _Pool:
         self.lock = threading.Lock()
 
     def _free_index(self, bufs) -> int:
-        # a free buffer is referenced by the list and by getrefcount's argument only
         for k in range(len(bufs)):
-            if sys.getrefcount(bufs[k]) == 2:
+            if sys.getrefcount(bufs[k]) == _FREE_COUNT:
                 return k
         return -1
 
@@ -154,7 +166,7 @@ def buffer_pool_info() -> dict:
         for size, bufs in _POOL.buffers.items():
             for k in range(len(bufs)):
                 count += 1
-                if sys.getrefcount(bufs[k]) > 2:
+                if sys.getrefcount(bufs[k]) > _FREE_COUNT:
                     in_use += size
         return {"limit": _POOL.limit, "held": _POOL.held, "buffers": count, "in_use": in_use,
                 "reused": _POOL.reused, "allocated": _POOL.allocated}

@@ -23,6 +23,7 @@ def _address(a):
 
 def test_a_buffer_is_reused_only_when_nothing_references_it(small_pool):
     a = _pool.empty((1000, 2), np.int64)
+    assert not np.shares_memory(_pool.empty((1000, 2), np.int64), a)  # a itself holds its buffer
     keep = a[10:20]                       # a slice of it is still alive
     addr = _address(a)
     del a
