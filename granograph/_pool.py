@@ -126,8 +126,7 @@ def zeros(shape, dtype=np.float64) -> np.ndarray:
 def scratch(dtype, *sizes):
     """Views of one uninitialised ``dtype`` allocation, of the given lengths, in order.
 
-    One allocation instead of several: it is big enough for huge pages and one
-    pool buffer.
+    One allocation instead of several: one pool buffer (big enough for huge pages).
     """
     buf = empty(int(sum(sizes)), dtype)
     out = []

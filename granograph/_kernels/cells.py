@@ -2,8 +2,8 @@
 import numpy as np
 from numba import njit
 
-from .csr import group_by_into
 from .. import _pool
+from .csr import group_by_into
 
 
 @njit(cache=True)
@@ -250,7 +250,7 @@ def pair_geometry(pos, radii, edges, shifts, lx, ly):
     contact distance ``sigma = R_i + R_j``, contact point ``x_i + (R_i -
     delta / 2) n`` (the middle of the overlap lens, in i's frame); ``bad`` is
     the first contact with ``r = 0`` (-1 if none; its normal is zero).
-    Outputs allocated by numpy (huge pages for large arrays).
+    Outputs from the buffer pool.
     """
     m = edges.shape[0]
     delta, sigma = _pool.empty(m), _pool.empty(m)
@@ -330,7 +330,7 @@ def wrap_positions(pos, ox, oy, lx, ly):
 
     Returns ``(frame (N, 2), wrap (N, 2) int64, moved)``: ``frame = pos - origin
     + wrap * L`` (up to the rounding that puts a point a hair below 0 at 0),
-    ``moved`` whether any ``wrap`` is non-zero. Outputs allocated by numpy.
+    ``moved`` whether any ``wrap`` is non-zero. Outputs from the buffer pool.
     """
     frame = _pool.empty((pos.shape[0], 2), np.float64)
     wrap = _pool.empty((pos.shape[0], 2), np.int64)

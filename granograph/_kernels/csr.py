@@ -55,8 +55,8 @@ def group_by(n_groups, key):
 def group_by_into(n_groups, key, start, order, fill):
     """:func:`group_by` into given arrays (``start`` zeroed, ``order`` of R rows, ``fill`` (n_groups,) scratch).
 
-    Callers on large inputs pass numpy-allocated scratch: numpy asks the
-    system for huge pages, numba's runtime does not (fewer page faults).
+    Callers on large inputs pass pooled scratch (``granograph._pool``): reused
+    memory, where numba's runtime would ask the system for fresh pages.
     """
     for r in range(key.shape[0]):
         start[key[r] + 1] += 1

@@ -20,7 +20,7 @@ OPEN_FACE = 2
 
 
 def rotation_system(n_vert, half_vertex, angle):
-    """Sort each vertex's half-edges by angle, counterclockwise (outputs allocated by numpy).
+    """Sort each vertex's half-edges by angle, counterclockwise (outputs from the buffer pool).
 
     Returns ``(ptr, rot, nxt, status, bad)``: half-edges of vertex v in
     counterclockwise order are ``rot[ptr[v]:ptr[v+1]]``; ``nxt[h]`` is the next
@@ -77,7 +77,7 @@ def _rotation_system_into(n_vert, half_vertex, angle, ptr, rot, nxt, fill):
 
 
 def trace_faces(nxt, half_shift, half_point, lx, ly):
-    """Faces of the rotation system ``nxt``, with images and centres (outputs allocated by numpy).
+    """Faces of the rotation system ``nxt``, with images and centres (outputs from the buffer pool).
 
     Parameters
     ----------
@@ -239,8 +239,7 @@ def half_edges(embed, edges, shifts, forces, points, pos, lx, ly, ext_grain, ext
     i = ``edges[embed[c], 0]`` and j give half-edges ``2c`` at i and ``2c + 1``
     at j; external load k gives ``2(M + k)`` at its grain and
     ``2(M + k) + 1`` at the outside (vertex ``n``). The outputs (H = 2 (M + K)
-    rows) are allocated by the caller (numpy asks the system for huge pages
-    for large arrays, numba's runtime does not: fewer page faults).
+    rows) are allocated by the caller (from the buffer pool).
 
     Outputs
     -------
@@ -307,7 +306,7 @@ def cell_polygons(n, rot_ptr, rotation, half_point, void_of, corner_image, centr
     half-edge h of g in counterclockwise order, its contact point, then the
     centre of the void after it (moved into g's frame by ``-corner_image[h]``).
 
-    Returns ``xy (2 H_g, 2) float64``, allocated by numpy.
+    Returns ``xy (2 H_g, 2) float64``, from the buffer pool.
     """
     xy = _pool.empty((2 * int(rot_ptr[n]), 2))
     _cell_polygons_into(n, rot_ptr, rotation, half_point, void_of, corner_image, centre, lx, ly, xy)
@@ -371,7 +370,7 @@ def components(n_vert, half_vertex, node):
 
     Union-find with path halving. Returns ``(count, label)``: the number of
     components among the vertices with ``node`` true, and a component label
-    (a root vertex) for every vertex. Arrays allocated by numpy.
+    (a root vertex) for every vertex. Arrays from the buffer pool.
     """
     parent = _pool.empty(n_vert, np.int64)
     parent[:] = np.arange(n_vert)

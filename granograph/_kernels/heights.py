@@ -85,7 +85,7 @@ def _height_bfs_into(void_ptr, void_corners, void_of, corner_image, half_shift, 
 def corner_heights(void_of, corner_image, height, jx, jy):
     """Height of each corner's void, for the copy next to the corner's grain at its stored position.
 
-    ``height[void_of[h]] - corner_image[h] . (H_x, H_y)``, (H, 2), allocated by numpy.
+    ``height[void_of[h]] - corner_image[h] . (H_x, H_y)``, (H, 2), from the buffer pool.
     """
     out = _pool.empty((void_of.shape[0], 2))
     _corner_heights_into(void_of, corner_image, height, jx, jy, out)
@@ -157,7 +157,7 @@ def loose_edges(void_of, corner_image, half_shift, half_force, image, height, tr
 
 
 def unwrap_heights(height, image, jx, jy):
-    """Heights of the reference copies: ``height - image . (H_x, H_y)``, (F, 2), allocated by numpy."""
+    """Heights of the reference copies: ``height - image . (H_x, H_y)``, (F, 2), from the buffer pool."""
     out = _pool.empty((height.shape[0], 2), np.float64)
     _unwrap_heights_into(height, image, jx, jy, out)
     return out
@@ -171,7 +171,7 @@ def _unwrap_heights_into(height, image, jx, jy, out):
 
 
 def half_edge_torques(n, half_grain, half_point, half_force, pos):
-    """Net torque (z) on each of the ``n`` grains from its half-edges, (n,), allocated by numpy.
+    """Net torque (z) on each of the ``n`` grains from its half-edges, (n,), from the buffer pool.
 
     Half-edge h acts on grain ``half_grain[h]`` (skipped when ``>= n``, the
     outside) with ``-half_force[h]`` (it carries the force the grain exerts)
@@ -246,7 +246,7 @@ def force_stresses(n, edges, shifts, forces, points, active, pos, lx, ly, ext_gr
     Active contact c (i, j): i exerts ``f`` at lever arm ``d_ij = p - x_i``, j
     exerts ``-f`` at ``d_ji = p - (x_j + shift L)`` (the point is in i's frame).
     External load k on grain g: g exerts ``-F`` at ``p_k - x_g``. Output
-    allocated by numpy.
+    from the buffer pool.
     """
     out = _pool.zeros((n, 2, 2))
     _force_stresses_into(edges, shifts, forces, points, active, pos, lx, ly, ext_grain, ext_point, ext_force, out)

@@ -22,7 +22,7 @@ def remove_rattlers(n, edges, threshold):
     rattler : bool array (N,)
     live : bool array (M,)   contacts whose both grains are non-rattlers
 
-    Outputs allocated by numpy (huge pages for large arrays). The incidence
+    Outputs and scratch from the buffer pool. The incidence
     lists are scratch of 32-bit contact numbers when they fit (half the memory
     traffic of their random writes).
     """
