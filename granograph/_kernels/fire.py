@@ -78,14 +78,9 @@ def fire_minimize(pos, radii, lx, ly, potential, skin, tol, atol, energy_stop, m
             vv += vx * vx + vy * vy
             f2 = fx * fx + fy * fy
             ff += f2
-            if f2 > fmax2:
-                fmax2 = f2
-            ax = abs(vx)
-            ay = abs(vy)
-            if ax > vmax:
-                vmax = ax
-            if ay > vmax:
-                vmax = ay
+            # max() compiles to a select, not a branch
+            fmax2 = max(fmax2, f2)
+            vmax = max(vmax, max(abs(vx), abs(vy)))
         fmax = np.sqrt(fmax2)
         if not (np.isfinite(fmax) and np.isfinite(energy)):
             status = DIVERGED
@@ -156,9 +151,7 @@ def fire_minimize(pos, radii, lx, ly, potential, skin, tol, atol, energy_stop, m
             pos[i, 1] = y
             dx = x - ref[i, 0]
             dy = y - ref[i, 1]
-            d2 = dx * dx + dy * dy
-            if d2 > disp2:
-                disp2 = d2
+            disp2 = max(disp2, dx * dx + dy * dy)
         step += 1
         fresh = False
         if disp2 > half_skin2:
