@@ -106,19 +106,25 @@ def _nbytes(shape, dtype) -> int:
     return n * np.dtype(dtype).itemsize
 
 
-def empty(shape, dtype=np.float64) -> np.ndarray:
-    """Like ``numpy.empty`` (C order); large arrays are views of a pooled buffer."""
+def _pooled_view(shape, dtype):
+    """An uninitialised C-order view of a pool buffer, or None for an array the pool does not serve."""
     nbytes = _nbytes(shape, dtype)
     if nbytes < MIN_BYTES or _POOL.limit <= 0:
-        return np.empty(shape, dtype)
+        return None
     return _POOL.take(nbytes)[:nbytes].view(dtype).reshape(shape)
+
+
+def empty(shape, dtype=np.float64) -> np.ndarray:
+    """Like ``numpy.empty`` (C order); large arrays are views of a pooled buffer."""
+    out = _pooled_view(shape, dtype)
+    return np.empty(shape, dtype) if out is None else out
 
 
 def zeros(shape, dtype=np.float64) -> np.ndarray:
     """Like ``numpy.zeros``; large arrays are views of a pooled buffer, cleared."""
-    if _nbytes(shape, dtype) < MIN_BYTES or _POOL.limit <= 0:
+    out = _pooled_view(shape, dtype)
+    if out is None:
         return np.zeros(shape, dtype)
-    out = empty(shape, dtype)
     out.fill(0)
     return out
 

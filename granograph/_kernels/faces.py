@@ -373,14 +373,16 @@ def components(n_vert, half_vertex, node):
     (a root vertex) for every vertex. Arrays from the buffer pool.
     """
     parent = _pool.empty(n_vert, np.int64)
-    parent[:] = np.arange(n_vert)
     count = _components_into(half_vertex, node, parent, _pool.zeros(n_vert, np.bool_))
     return count, parent
 
 
 @njit(cache=True)
 def _components_into(half_vertex, node, parent, seen):
+    """The work of :func:`components`: ``parent`` (V,) is overwritten, ``seen`` (V,) False."""
     n_vert = parent.shape[0]
+    for v in range(n_vert):
+        parent[v] = v
     for e in range(half_vertex.shape[0] // 2):
         a = half_vertex[2 * e]
         b = half_vertex[2 * e + 1]
