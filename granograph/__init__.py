@@ -8,7 +8,7 @@ from importlib.metadata import PackageNotFoundError, version as _version
 
 from .box import Box
 from .contacts import ContactNetwork, contacts, find_pairs
-from .errors import (ClosureWarning, ConvergenceError, FormatError, GranographError, PrecisionWarning,
+from .errors import (ClosureWarning, ConvergenceError, FormatError, GranographError, InsufficientDataError, PrecisionWarning,
                      TopologyError, ValidationError)
 from .packing import Packing
 from .potentials import DEFAULT_POTENTIAL, POTENTIALS
@@ -31,7 +31,7 @@ load = Packing.load
 
 __all__ = [
     "Box", "Packing", "ContactNetwork", "contacts", "find_pairs", "load",
-    "GranographError", "ValidationError", "FormatError", "ConvergenceError", "TopologyError",
+    "GranographError", "ValidationError", "FormatError", "ConvergenceError", "TopologyError", "InsufficientDataError",
     "PrecisionWarning", "ClosureWarning", "POTENTIALS", "DEFAULT_POTENTIAL", "__version__",
     "VoidGraph", "void_graph", "HeightField", "height_field", "expected_jumps",
     "GrainCells", "grain_cells", "grain_stresses", "total_stress", "stress_invariants",

@@ -7,6 +7,9 @@ children say what kind of problem it is:
   (also a :class:`ValueError`).
 - :class:`FormatError` — a file cannot be read; names the file and line.
 - :class:`ConvergenceError` — a minimizer or protocol did not reach its target.
+- :class:`InsufficientDataError` — an estimator has too little data for its
+  fit (no shared bins, pairs that do not overlap, a group of one packing);
+  analysis code skips and counts these instead of crashing.
 - :class:`TopologyError` — a contact network is not a valid embedded graph
   (crossing contacts, Euler-characteristic mismatch); names the grains.
 
@@ -21,6 +24,7 @@ __all__ = [
     "FormatError",
     "ConvergenceError",
     "TopologyError",
+    "InsufficientDataError",
     "PrecisionWarning",
     "ClosureWarning",
 ]
@@ -82,6 +86,16 @@ class TopologyError(GranographError):
             more = "" if len(self.grains) <= 20 else f", ... ({len(self.grains)} in all)"
             message = f"{message} (grains {shown}{more})"
         super().__init__(message)
+
+
+class InsufficientDataError(GranographError):
+    """An estimator cannot be computed from the data it was given.
+
+    Raised, for example, when two packings share too few non-empty bins,
+    when two samples do not overlap, or when a group has one packing. The
+    message says what was missing; ``granograph analyze`` skips and counts
+    such fits with this message as the reason.
+    """
 
 
 class PrecisionWarning(UserWarning):
