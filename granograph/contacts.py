@@ -13,6 +13,7 @@ Sign conventions (DESIGN §3, stated once in ``docs/conventions.md``):
 from __future__ import annotations
 
 import gc
+import math
 from contextlib import contextmanager
 from dataclasses import dataclass, field
 from typing import Any, Mapping
@@ -207,6 +208,10 @@ class ContactNetwork:
         The force the outside exerts ON the grain.
     metadata : mapping
         JSON-able provenance (source file, program, ...).
+    mu : float or None
+        Friction coefficient of the contacts, >= 0, when known (None: unknown).
+        It decides which contacts are mobilised (:attr:`n_mobilised`) and so
+        the frictional :attr:`jammed` count.
     """
 
     packing: Packing
@@ -223,6 +228,7 @@ class ContactNetwork:
     external_points: np.ndarray = field(default_factory=lambda: np.zeros((0, 2)))
     external_forces: np.ndarray = field(default_factory=lambda: np.zeros((0, 2)))
     metadata: Mapping[str, Any] = field(default_factory=dict)
+    mu: float | None = None
 
     def __post_init__(self):
         if not isinstance(self.packing, Packing):
@@ -250,6 +256,7 @@ class ContactNetwork:
         object.__setattr__(self, "external_forces", _ro(self.external_forces, np.float64, "external_forces", (k, 2)))
         if self.potential is not None:
             potential_code(self.potential)
+        object.__setattr__(self, "mu", _friction_coefficient(self.mu))
         object.__setattr__(self, "metadata", _freeze_json(_thaw_json(dict(self.metadata or {}))))
 
     # ---- construction -----------------------------------------------------
@@ -257,7 +264,7 @@ class ContactNetwork:
     def from_forces(cls, packing: Packing, edges, forces, shifts=None, contact_points=None, *,
                     external_grains=None, external_points=None, external_forces=None,
                     frictional: bool | None = None, rattler_threshold: int | None = None,
-                    potential: str | None = None, metadata=None) -> "ContactNetwork":
+                    potential: str | None = None, metadata=None, mu: float | None = None) -> "ContactNetwork":
         """A network from given contact forces (imported or experimental data).
 
         Parameters
@@ -278,9 +285,32 @@ class ContactNetwork:
             the grain, and where. Default none.
         frictional : bool, optional
             Default: True when any force has a tangential part larger than
-            1e-12 of its magnitude.
+            1e-12 of its magnitude, or when ``mu > 0`` is given (frictional
+            grains whose forces happen to be central are still frictional).
         rattler_threshold : int, optional
             Default 2 if frictional else 3.
+        potential : str, optional
+            The pair potential of the forces, if any (for the energy).
+        metadata : mapping, optional
+            JSON-able provenance.
+        mu : float, optional
+            Friction coefficient, >= 0, when known: contacts with
+            ``|f_t| >= mu |f_n|`` are mobilised and count as one constraint in
+            the frictional :attr:`jammed` check. Default None (unknown: no
+            contact counts as mobilised).
+
+        Examples
+        --------
+        Four grains on a square, contacts along the axes, tangential parts
+        0.2, 0.2, 0.5, 0.5 of unit normal forces:
+
+        >>> import granograph as gg
+        >>> pk = gg.Packing([[0, 0], [0.9, 0], [0, 0.9], [0.9, 0.9]], [0.5] * 4, gg.Box(5.0, 5.0, periodic=False))
+        >>> e = [[0, 1], [0, 2], [1, 3], [2, 3]]
+        >>> f = [[1.0, 0.2], [-0.2, 1.0], [-0.5, 1.0], [1.0, 0.5]]
+        >>> net = gg.ContactNetwork.from_forces(pk, e, f, mu=0.3)
+        >>> net.frictional, net.rattler_threshold, net.mu, net.n_mobilised
+        (True, 2, 0.3, 2)
         """
         pk = packing
         e = _rows(edges, "edges", integer=True)
@@ -327,6 +357,9 @@ class ContactNetwork:
             raise ValidationError(f"contact {bad} joins two grains at the same position")
         if cp is None:
             cp = lens_points
+        mu = _friction_coefficient(mu)
+        if frictional is None and mu is not None and mu > 0:
+            frictional = True
         if frictional is None:
             ft = f[:, 1] * n_hat[:, 0] - f[:, 0] * n_hat[:, 1]
             fmag = np.hypot(f[:, 0], f[:, 1])
@@ -345,7 +378,7 @@ class ContactNetwork:
             raise ValidationError("external_grains, external_points and external_forces must have the same length")
         rat, live = _rattlers(pk.n, e, rattler_threshold, ext_g)
         return cls(pk, e, s, f, cp, rat, live, potential, bool(frictional), rattler_threshold,
-                   ext_g, ext_p, ext_f, metadata or {})
+                   ext_g, ext_p, ext_f, metadata or {}, mu)
 
     # ---- derived geometry ---------------------------------------------------
     @property
@@ -375,19 +408,63 @@ class ContactNetwork:
         return 2.0 * self.n_contacts / nn if nn else 0.0
 
     @property
-    def jammed(self) -> bool:
-        """Non-empty and at least isostatic.
+    def n_mobilised(self) -> int:
+        """Active contacts at the Coulomb limit, ``|f_t| >= mu |f_n| (1 - 1e-9)``; 0 when ``mu`` is None.
 
-        Periodic box at fixed volume: ``N_c >= 2 (N' - 1) + 1``. Open packing
-        held by external loads: ``N_c + K >= 2 N'`` (K external loads; each
-        grain has two translational degrees of freedom).
+        The factor ``1 - 1e-9`` lets a contact that a simulation holds at the
+        limit (``|f_t| = mu |f_n|`` up to round-off) count as mobilised.
+        """
+        if self.mu is None or not np.any(self.active):
+            return 0
+        ft = np.abs(self.tangential_forces[self.active])
+        fn = np.abs(self.normal_forces[self.active])
+        return int(np.count_nonzero(ft >= self.mu * fn * (1.0 - 1e-9)))
+
+    @property
+    def jammed(self) -> bool:
+        """Non-empty and at least isostatic (DESIGN §2).
+
+        Frictionless (``frictional`` False), each grain has two translational
+        degrees of freedom and each contact fixes one: periodic box at fixed
+        volume ``N_c >= 2 (N' - 1) + 1``; open packing held by K external
+        loads (on non-rattlers) ``N_c + K >= 2 N'``.
+
+        Frictional, generalized isostaticity (Shundyak, van Hecke and van
+        Saarloos 2007; Henkes, van Hecke and van Saarloos 2010): each grain
+        has three degrees of freedom (two translations, one rotation), each
+        contact fixes two (normal and tangential), a mobilised one
+        (:attr:`n_mobilised`, only when ``mu`` is known) one. Periodic:
+        ``2 N_c - n_mobilised >= 3 (N' - 1) + 2``, i.e. ``z >= 3`` for large
+        N' without sliding contacts; open: ``2 N_c - n_mobilised + 2 K >= 3 N'``
+        (both components of each external load count).
+
+        Examples
+        --------
+        The square of :meth:`from_forces` held by two loads (K = 2): 4
+        contacts give ``2 * 4 - n_mobilised + 2 * 2 >= 3 * 4`` only while no
+        contact slides; counted frictionless, ``4 + 2 < 2 * 4``.
+
+        >>> import granograph as gg
+        >>> pk = gg.Packing([[0, 0], [0.9, 0], [0, 0.9], [0.9, 0.9]], [0.5] * 4, gg.Box(5.0, 5.0, periodic=False))
+        >>> e = [[0, 1], [0, 2], [1, 3], [2, 3]]
+        >>> f = [[1.0, 0.2], [-0.2, 1.0], [-0.5, 1.0], [1.0, 0.5]]
+        >>> loads = dict(external_grains=[0, 3], external_points=[[-0.5, 0.0], [1.4, 0.9]],
+        ...              external_forces=[[0.0, 0.0]] * 2)
+        >>> [gg.ContactNetwork.from_forces(pk, e, f, mu=mu, **loads).jammed for mu in (None, 0.6, 0.3)]
+        [True, True, False]
+        >>> gg.ContactNetwork.from_forces(pk, e, f, frictional=False, rattler_threshold=2, **loads).jammed
+        False
         """
         nn = self.n_nonrattlers
         if nn == 0:
             return False
-        if self.packing.box.periodic:
+        periodic = self.packing.box.periodic
+        k = 0 if periodic else int(np.count_nonzero(~self.rattlers[self.external_grains]))
+        if self.frictional:
+            constraints = 2 * self.n_contacts - self.n_mobilised + 2 * k
+            return constraints >= (3 * (nn - 1) + 2 if periodic else 3 * nn)
+        if periodic:
             return self.n_contacts >= 2 * (nn - 1) + 1
-        k = int(np.count_nonzero(~self.rattlers[self.external_grains]))
         return self.n_contacts + k >= 2 * nn
 
     @property
@@ -551,8 +628,22 @@ class ContactNetwork:
         return g
 
     def __repr__(self):
+        mu = "" if self.mu is None else f", mu={self.mu:g}"
         return (f"ContactNetwork(n_grains={self.n_grains}, n_contacts={self.n_contacts}, "
-                f"n_rattlers={self.n_rattlers}, z={self.z:.4g}, jammed={self.jammed})")
+                f"n_rattlers={self.n_rattlers}, z={self.z:.4g}{mu}, jammed={self.jammed})")
+
+
+def _friction_coefficient(mu):
+    """``mu`` as a float >= 0, or None; a ValidationError naming ``mu`` otherwise."""
+    if mu is None:
+        return None
+    try:
+        v = float(mu)
+    except (TypeError, ValueError):
+        raise ValidationError(f"mu must be a number >= 0 or None, got {mu!r}") from None
+    if isinstance(mu, bool) or not math.isfinite(v) or v < 0:
+        raise ValidationError(f"mu must be finite and >= 0, got {mu!r}")
+    return v
 
 
 def _rattlers(n, edges, threshold, external_grains=()):

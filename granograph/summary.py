@@ -47,7 +47,8 @@ def summarize(obj: Packing | ContactNetwork) -> dict:
     Packing and network keys: ``n``, ``n_rattlers``, ``n_contacts``, ``z``
     (mean contacts per non-rattler), ``phi``, ``gamma`` (Gamma_N),
     ``pressure``, ``energy_per_grain``, ``residual`` (relative), ``jammed``,
-    ``potential``, ``protocol``, ``seed``, ``box``. ``energy_per_grain`` of
+    ``potential``, ``mu`` (friction coefficient, null when unknown),
+    ``protocol``, ``seed``, ``box``. ``energy_per_grain`` of
     imported forces without a potential is the file's own energy (the LAMMPS
     ``eng`` column, ``net.metadata["energy"]``) when it had one, else null.
 
@@ -92,6 +93,7 @@ def summarize(obj: Packing | ContactNetwork) -> dict:
         "residual": _num(net.residual),
         "jammed": net.jammed,
         "potential": net.potential,
+        "mu": net.mu,
         "protocol": meta.get("protocol"),
         "seed": meta.get("seed"),
         "box": pk.box.to_dict(),

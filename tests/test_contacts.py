@@ -215,3 +215,145 @@ def test_graph_view_attributes_match_the_arrays():
         assert d["shift"] == tuple(net.shifts[c].tolist())
     assert g.nodes[5]["position"] == tuple(x[5]) and g.nodes[5]["radius"] == 0.505
     assert net.z == 6.0 and net.jammed
+
+
+# ---- frictional jammed rule (generalized isostaticity, DESIGN §2) ---------------------------------------------
+
+LATTICE = 10  # 10 x 10 triangular lattice: N = 100 grains on the torus
+
+
+def _lattice_bonds(side=LATTICE):
+    """Positions of a ``side x side`` triangular lattice (spacing 1) and its bonds: horizontal, then diagonal."""
+    h = np.sqrt(3.0) / 2.0
+    pos = np.array([[c + 0.5 * (r % 2), r * h] for r in range(side) for c in range(side)])
+    horizontal, diagonal = [], []
+    for r in range(side):
+        for c in range(side):
+            i = r * side + c
+            up = (r + 1) % side
+            horizontal.append((i, r * side + (c + 1) % side))
+            left, right = (c - 1, c) if r % 2 == 0 else (c, c + 1)
+            diagonal += [(i, up * side + left % side), (i, up * side + right % side)]
+    return pos, gg.Box(float(side), side * h), horizontal, diagonal
+
+
+def _frictional_lattice(n_diagonal, mobilised=(), mu=0.5, rng=0, **kwargs):
+    """Every horizontal bond and the first ``n_diagonal`` diagonal ones (in a shuffled order), with random
+    repulsive normal forces and tangential parts below ``mu / 2`` of them, except the contacts ``mobilised``
+    (indices into the kept bonds), which sit at the Coulomb limit ``|f_t| = mu f_n``. Every grain keeps its two
+    horizontal contacts, so none is a rattler at the frictional threshold 2."""
+    pos, box, horizontal, diagonal = _lattice_bonds()
+    g = np.random.default_rng(rng)
+    order = g.permutation(len(diagonal))[:n_diagonal]
+    bonds = np.array(horizontal + [diagonal[k] for k in order])
+    b, _ = box.minimum_image(pos[bonds[:, 1]] - pos[bonds[:, 0]])
+    nrm = b / np.hypot(b[:, 0], b[:, 1])[:, None]
+    tan = np.stack([-nrm[:, 1], nrm[:, 0]], 1)
+    fn = g.uniform(0.5, 1.5, len(bonds))
+    ft = fn * mu * g.uniform(-0.5, 0.5, len(bonds))
+    idx = np.asarray(mobilised, dtype=int)
+    ft[idx] = mu * fn[idx] * g.choice([-1.0, 1.0], idx.size)
+    forces = fn[:, None] * nrm + ft[:, None] * tan
+    pk = gg.Packing(pos, np.full(len(pos), 0.5), box)
+    return gg.ContactNetwork.from_forces(pk, bonds, forces, mu=mu, **kwargs)
+
+
+def test_frictional_network_with_z_3_9_is_jammed():
+    # the issue's case: z = 3.9 is below the frictionless count (z >= 4 - 2/N') but far above the frictional one
+    net = _frictional_lattice(95)
+    assert net.frictional and net.rattler_threshold == 2 and net.n_rattlers == 0
+    assert net.z == pytest.approx(3.9) and net.n_mobilised == 0
+    assert net.jammed
+    assert not _frictional_lattice(95, frictional=False, rattler_threshold=2).jammed
+
+
+def test_frictional_count_is_sharp_and_mobilised_contacts_lower_it():
+    # N = 100 grains, N_c = 100 + D contacts: jammed iff 2 (100 + D) - n_mob >= 3 * 99 + 2, i.e. 2 D - n_mob >= 99
+    at = _frictional_lattice(50)
+    assert (at.n_contacts, at.n_mobilised, at.z) == (150, 0, 3.0) and at.jammed
+    assert not _frictional_lattice(49).jammed  # one contact short
+    one = _frictional_lattice(50, mobilised=[3])
+    assert one.n_mobilised == 1 and one.jammed  # 100 - 1 >= 99
+    two = _frictional_lattice(50, mobilised=[3, 120])
+    assert two.n_mobilised == 2 and not two.jammed  # 100 - 2 < 99
+    # the same forces with mu unknown: no contact counts as mobilised
+    unknown = gg.ContactNetwork.from_forces(two.packing, two.edges, two.forces)
+    assert unknown.mu is None and unknown.frictional and unknown.n_mobilised == 0 and unknown.jammed
+    # mu decides: a larger one leaves those two contacts inside the Coulomb cone
+    wider = gg.ContactNetwork.from_forces(two.packing, two.edges, two.forces, mu=0.51)
+    assert wider.n_mobilised == 0 and wider.jammed
+
+
+@settings(max_examples=40, deadline=None)
+@given(st.integers(0, 200), st.integers(0, 20), st.integers(0, 2**31))
+def test_frictional_count_on_random_lattices(n_diagonal, n_mob, seed):
+    n_mob = min(n_mob, 100 + n_diagonal)
+    mob = np.random.default_rng(seed).choice(100 + n_diagonal, n_mob, replace=False)
+    net = _frictional_lattice(n_diagonal, mobilised=mob, rng=seed)
+    assert net.n_rattlers == 0 and net.n_contacts == 100 + n_diagonal and net.n_mobilised == n_mob
+    assert net.jammed == (2 * n_diagonal - n_mob >= 99)
+
+
+def test_mobilised_at_the_coulomb_limit_up_to_round_off():
+    pk = gg.Packing([[1.0, 1.0], [1.9, 1.0]], [0.5, 0.5], gg.Box(10.0, 10.0, periodic=False))
+    for ft, want in [(0.3, 1), (-0.3, 1), (0.3 * (1 - 1e-12), 1), (0.3 * (1 - 1e-6), 0), (0.0, 0)]:
+        net = gg.ContactNetwork.from_forces(pk, [(0, 1)], [(1.0, ft)], mu=0.3, rattler_threshold=0)
+        assert net.n_mobilised == want, ft
+    # rattler contacts are not counted
+    assert gg.ContactNetwork.from_forces(pk, [(0, 1)], [(1.0, 0.3)], mu=0.3).n_mobilised == 0
+
+
+def test_open_frictional_packing_counts_both_components_of_each_load():
+    # a square of 4 grains (4 contacts along the axes): 2 * 4 - n_mob + 2 K >= 3 * 4
+    pk = gg.Packing([[0, 0], [0.9, 0], [0, 0.9], [0.9, 0.9]], [0.5] * 4, gg.Box(5.0, 5.0, periodic=False))
+    e = [[0, 1], [0, 2], [1, 3], [2, 3]]
+    f = [[1.0, 0.2], [-0.2, 1.0], [-0.5, 1.0], [1.0, 0.5]]  # tangential parts 0.2, 0.2, 0.5, 0.5
+
+    def net(grains, mu=None, **kw):
+        pts = [[-0.5, 0.0], [1.4, 0.0], [-0.5, 0.9], [1.4, 0.9]]
+        return gg.ContactNetwork.from_forces(pk, e, f, mu=mu, external_grains=grains,
+                                             external_points=[pts[g] for g in grains],
+                                             external_forces=[[0.0, 0.0]] * len(grains), **kw)
+
+    assert not net([0]).jammed  # 8 + 2 < 12
+    assert net([0, 3]).jammed  # 8 + 4 >= 12
+    assert net([0, 3], mu=0.6).jammed and net([0, 3], mu=0.6).n_mobilised == 0
+    assert net([0, 3], mu=0.4).n_mobilised == 2 and not net([0, 3], mu=0.4).jammed  # 8 - 2 + 4 < 12
+    assert net([0, 1, 3], mu=0.4).jammed  # 8 - 2 + 6 >= 12
+    # frictionless count of the same contacts: N_c + K >= 2 N'
+    assert not net([0, 3], frictional=False, rattler_threshold=2).jammed  # 4 + 2 < 8
+    assert net([0, 1, 2, 3], frictional=False, rattler_threshold=2).jammed  # 4 + 4 >= 8
+
+
+def test_frictionless_rule_unchanged_with_mu_known():
+    # central forces and a given mu = 0 stay frictionless: threshold 3, N_c >= 2 (N' - 1) + 1
+    n = 6
+    full = [(i, j) for i in range(n) for j in range(i + 1, n)]
+    ang = np.linspace(0, 2 * np.pi, n, endpoint=False)
+    pk = gg.Packing(10 + 5 * np.stack([np.cos(ang), np.sin(ang)], 1), np.full(n, 0.4), gg.Box(50.0, 50.0))
+    for m, want in [(11, True), (10, False)]:
+        e = np.array(full[:m])
+        b = pk.positions[e[:, 1]] - pk.positions[e[:, 0]]
+        net = gg.ContactNetwork.from_forces(pk, e, b, shifts=np.zeros_like(e), mu=0.0)
+        assert not net.frictional and net.rattler_threshold == 3 and net.mu == 0.0
+        assert net.jammed is want
+    # contacts() makes frictionless networks with mu unknown
+    pk = gg.fixed_phi(64, 0.9, rng=1)
+    net = gg.contacts(pk)
+    assert net.mu is None and not net.frictional and net.n_mobilised == 0
+    assert net.jammed == (net.n_contacts >= 2 * (net.n_nonrattlers - 1) + 1)
+
+
+def test_mu_makes_central_forces_frictional_and_is_validated():
+    pk = gg.Packing([[1.0, 1.0], [1.9, 1.0]], [0.5, 0.5], gg.Box(10.0, 10.0, periodic=False))
+    net = gg.ContactNetwork.from_forces(pk, [(0, 1)], [(0.1, 0.0)], mu=0.5)
+    assert net.frictional and net.rattler_threshold == 2 and net.mu == 0.5 and "mu=0.5" in repr(net)
+    assert gg.summarize(net)["mu"] == 0.5 and gg.summarize(pk)["mu"] is None  # info --json reports it
+    assert not gg.ContactNetwork.from_forces(pk, [(0, 1)], [(0.1, 0.0)], mu=0.5, frictional=False).frictional
+    assert type(gg.ContactNetwork.from_forces(pk, [(0, 1)], [(0.1, 0.0)], mu=np.float32(0.25)).mu) is float
+    for bad in (-0.1, float("nan"), float("inf"), "x", True, [0.5]):
+        with pytest.raises(gg.ValidationError, match="mu"):
+            gg.ContactNetwork.from_forces(pk, [(0, 1)], [(0.1, 0.0)], mu=bad)
+    with pytest.raises(gg.ValidationError, match="mu"):
+        gg.ContactNetwork(net.packing, net.edges, net.shifts, net.forces, net.contact_points, net.rattlers,
+                          net.active, mu=-1.0)
