@@ -175,11 +175,14 @@ class VoidGraph:
             A height field of this void graph: adds the node attribute
             ``height`` (2-tuple, the height of the void's reference copy).
 
-        Node attributes: ``center`` (2-tuple, void frame), ``n_sides``,
-        ``boundary`` (bool). Edge key: the network contact index (``-1 - k``
-        for external load k); attributes ``grains`` (i, j; -1 = outside),
-        ``force`` (force i exerts on j), ``contact_point``, ``external``.
-        A bridge contact gives a self-loop.
+        Returns
+        -------
+        networkx.MultiGraph
+            Node attributes: ``center`` (2-tuple, void frame), ``n_sides``,
+            ``boundary`` (bool). Edge key: the network contact index (``-1 - k``
+            for external load k); attributes ``grains`` (i, j; -1 = outside),
+            ``force`` (force i exerts on j), ``contact_point``, ``external``.
+            A bridge contact gives a self-loop.
         """
         import networkx as nx
 
