@@ -68,6 +68,12 @@ def test_ensemble_round_trip_and_resume(tmp_path, capsys):
     (["generate", "jam", "--n", "64", "--target-gamma", "1e4", "--seed", "1", "-o", "x.npz"], 1, "out of reach"),
     (["generate", "fixed-phi", "--n", "64", "--phi", "0.95", "--max-steps", "5", "-o", "x.npz"], 1, "max_steps"),
     (["generate", "fixed-phi", "--n", "64", "--phi", "0.9", "-o", "/nonexistent/dir/x.npz"], 1, "x.npz"),
+    (["generate", "jam", "--n", "64", "--target-gamma", "1e-3:", "--seed", "1", "--count", "2", "--out-dir", "d"], 2,
+     "--target-gamma must be a number or a range LO:HI"),
+    (["generate", "jam", "--n", "64", "--target-gamma", "a:b", "--seed", "1", "--count", "2", "--out-dir", "d"], 2,
+     "--target-gamma must be a number or a range LO:HI"),
+    (["generate", "jam", "--n", "64", "--target-gamma", "1e-3:1e-5", "--seed", "1", "--count", "2", "--out-dir",
+      "d"], 2, "--target-gamma range needs lo <= hi"),
 ])
 def test_errors_are_one_line_with_exit_codes(tmp_path, args, code, match):
     r = subprocess.run([sys.executable, "-m", "granograph", *args], capture_output=True, text=True, cwd=tmp_path)
@@ -75,6 +81,24 @@ def test_errors_are_one_line_with_exit_codes(tmp_path, args, code, match):
     lines = r.stderr.strip().splitlines()
     assert len(lines) == 1 and lines[0].startswith("granograph: error:") and match in lines[0], r.stderr
     assert "Traceback" not in r.stderr
+
+
+@pytest.mark.parametrize("target, output, match", [
+    ("1e-3:1e-2:1e-1", "ensemble", "--target-gamma must be a number or a range LO:HI"),
+    ("abc", "one", "--target-gamma must be a number or a range LO:HI of two numbers, got 'abc'"),
+    ("0:1e-3", "ensemble", "--target-gamma range lo must be finite and > 0"),
+    ("1e-3:inf", "ensemble", "--target-gamma range hi must be finite and > 0"),
+    ("1e-3:1e-2", "one", "--target-gamma range LO:HI makes an ensemble: give --count K --out-dir DIR"),
+])
+def test_target_range_errors(tmp_path, capsys, target, output, match):
+    out = ["-o", str(tmp_path / "x.npz")] if output == "one" else ["--count", "2", "--out-dir", str(tmp_path / "d")]
+    assert main(["generate", "jam", "--n", "64", "--target-gamma", target, "--seed", "1", *out]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and err[0].startswith("granograph: error: ") and match in err[0]
+    assert not list(tmp_path.iterdir())  # refused before anything was made
+    # the same for --target-pressure, named as such
+    assert main(["generate", "jam", "--n", "64", "--target-pressure", target, "--seed", "1", *out]) == 2
+    assert match.replace("gamma", "pressure") in capsys.readouterr().err
 
 
 def test_unreadable_existing_member_is_remade_by_the_cli(tmp_path, capsys):
@@ -93,3 +117,18 @@ def test_debug_shows_the_traceback(tmp_path):
     r = subprocess.run([sys.executable, "-m", "granograph", "--debug", "generate", "fixed-phi", "--n", "0",
                         "--phi", "0.9", "-o", "x.npz"], capture_output=True, text=True, cwd=tmp_path)
     assert r.returncode != 0 and "Traceback" in r.stderr and "ValidationError" in r.stderr
+
+
+def test_target_range_ensemble_matches_the_library(tmp_path, capsys):
+    argv = ["generate", "jam", "--n", "64", "--target-gamma", "1e-4:1e-2", "--seed", "5", "--count", "3",
+            "--out-dir", str(tmp_path / "cli"), "--quiet"]
+    assert main(argv) == 0
+    ref = gg.make_ensemble("jam", 3, tmp_path / "lib", seed=5, n=64, target_gamma=(1e-4, 1e-2))
+    files = sorted((tmp_path / "cli").glob("packing-*.npz"))
+    assert [gg.load(f) for f in files] == [gg.load(r) for r in ref]
+    recs = [gg.load(f).metadata_dict()["ensemble"] for f in files]
+    assert [r["params"]["target_gamma"] for r in recs] == [[1e-4, 1e-2]] * 3
+    assert [r["target"]["value"] for r in recs] == pytest.approx([1e-4, 1e-3, 1e-2], rel=1e-14)
+    assert main(argv) == 0  # resume: the same command finds every file finished
+    other = argv[:5] + ["1e-4:2e-2"] + argv[6:]
+    assert main(other) == 2 and "another ensemble" in capsys.readouterr().err

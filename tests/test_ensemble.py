@@ -6,9 +6,10 @@ import time
 
 import numpy as np
 import pytest
+from hypothesis import given, settings, strategies as st
 
 import granograph as gg
-from granograph.generate.ensemble import member_path, member_seed
+from granograph.generate.ensemble import member_path, member_seed, member_target
 
 PARAMS = dict(n=64, phi=0.9)
 
@@ -121,3 +122,77 @@ def test_killed_run_resumes_to_the_uninterrupted_result(tmp_path):
     cli = [gg.load(member_path(tmp_path / "cli", k, count)) for k in range(count)]
     assert [a.positions.tobytes() for a in cli] == [b.positions.tobytes() for b in _load_all(ref)]
     assert cli == _load_all(ref)
+
+
+# ---- ensembles spanning a range of targets -----------------------------------------------------------------
+
+JAM = dict(n=64)
+
+
+def test_range_members_are_jammed_at_log_spaced_targets(tmp_path):
+    lo, hi = 1e-4, 1e-2
+    paths = gg.make_ensemble("jam", 3, tmp_path, seed=6, target_gamma=(lo, hi), **JAM)
+    want = [1e-4, 1e-3, 1e-2]  # lo (hi / lo)^(k / 2)
+    for k, pk in enumerate(_load_all(paths)):
+        meta = pk.metadata_dict()
+        rec, target = meta["ensemble"], meta["protocol_params"]["target_gamma"]
+        assert rec["params"]["target_gamma"] == [lo, hi] and rec["params"]["target_pressure"] is None
+        assert rec["target"] == {"name": "target_gamma", "value": target}
+        assert target == pytest.approx(want[k], rel=1e-14)
+        assert abs(pk.metadata["gamma"] / want[k] - 1) <= 0.1 and gg.contacts(pk).jammed
+        assert pk.metadata["protocol_params"]["target_pressure"] is None
+    # the member is the single packing jam makes at its own target and seed
+    member = gg.load(paths[1])
+    alone = gg.jam(target_gamma=member.metadata["protocol_params"]["target_gamma"], rng=member_seed(6, 1), **JAM)
+    assert member == alone.replace(metadata={"ensemble": member.metadata_dict()["ensemble"]})
+
+
+def test_pressure_range_and_a_single_member(tmp_path):
+    paths = gg.make_ensemble("jam", 2, tmp_path / "two", seed=1, target_pressure=[2e-4, 8e-4], **JAM)
+    got = [gg.load(p).metadata["protocol_params"]["target_pressure"] for p in paths]
+    assert got == pytest.approx([2e-4, 8e-4], rel=1e-14)
+    assert [gg.load(p).metadata["ensemble"]["target"]["name"] for p in paths] == ["target_pressure"] * 2
+    one = gg.make_ensemble("jam", 1, tmp_path / "one", seed=1, target_gamma=np.array([1e-3, 1e-2]), **JAM)
+    rec = gg.load(one[0]).metadata_dict()["ensemble"]
+    assert rec["target"]["value"] == 1e-3 and rec["params"]["target_gamma"] == [1e-3, 1e-2]
+
+
+@settings(max_examples=50, deadline=None)
+@given(st.floats(1e-12, 1e3), st.floats(1.0, 1e6), st.integers(2, 200))
+def test_member_targets_are_log_spaced(lo, ratio, count):
+    hi = lo * ratio
+    t = np.array([member_target(lo, hi, k, count) for k in range(count)])
+    assert t[0] == lo and t[-1] == pytest.approx(hi, rel=1e-12)
+    np.testing.assert_allclose(np.diff(np.log(t)), np.log(ratio) / (count - 1), rtol=1e-9, atol=1e-12)
+    assert member_target(lo, hi, 0, 1) == lo
+
+
+def test_range_resume_and_another_range(tmp_path):
+    args = dict(seed=3, target_gamma=(1e-3, 1e-2), **JAM)
+    gg.make_ensemble("jam", 2, tmp_path, **args)
+    stamps = [os.stat(member_path(tmp_path, k, 2)).st_mtime_ns for k in range(2)]
+    gg.make_ensemble("jam", 2, tmp_path, **args)  # resumes: both finished, nothing rewritten
+    assert [os.stat(member_path(tmp_path, k, 2)).st_mtime_ns for k in range(2)] == stamps
+    for other in [dict(args, target_gamma=(1e-3, 2e-2)), dict(args, target_gamma=1e-3)]:
+        with pytest.raises(gg.ValidationError, match="another ensemble"):
+            gg.make_ensemble("jam", 2, tmp_path, **other)
+    # the same range with another count is another ensemble too: member 1's target moves
+    with pytest.raises(gg.ValidationError, match=r"packing-00001.*another ensemble"):
+        gg.make_ensemble("jam", 3, tmp_path, **args)
+
+
+@pytest.mark.parametrize("kwargs, match", [
+    (dict(target_gamma=(1e-3,)), "target_gamma range must be two numbers"),
+    (dict(target_gamma=(1e-3, 1e-2, 1e-1)), "target_gamma range must be two numbers"),
+    (dict(target_gamma=(1e-3, 1e-5)), "target_gamma range needs lo <= hi"),
+    (dict(target_gamma=(0.0, 1e-3)), "target_gamma range lo"),
+    (dict(target_gamma=(1e-3, float("inf"))), "target_gamma range hi"),
+    (dict(target_pressure=("a", 1e-3)), "target_pressure range lo"),
+    (dict(target_gamma=(1e-3, 1e-2), target_pressure=(1e-4, 1e-3)), "only one"),
+])
+def test_bad_ranges_are_refused_before_any_file(tmp_path, kwargs, match):
+    with pytest.raises(gg.ValidationError, match=match):
+        gg.make_ensemble("jam", 2, tmp_path / "d", seed=1, **JAM, **kwargs)
+    assert not (tmp_path / "d").exists()
+    with pytest.raises(gg.ValidationError, match="bad parameters"):
+        gg.make_ensemble("fixed-phi", 2, tmp_path / "f", seed=1, n=64, phi=0.9, target_gamma=(1e-3, 1e-2))

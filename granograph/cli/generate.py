@@ -1,7 +1,9 @@
 """``granograph generate {fixed-phi,jam} ...``: one packing (``-o FILE``) or an ensemble (``--count K --out-dir DIR``).
 
 Each form is one library call: :func:`granograph.fixed_phi`,
-:func:`granograph.jam` or :func:`granograph.make_ensemble`.
+:func:`granograph.jam` or :func:`granograph.make_ensemble`. An ensemble of
+``jam`` may span targets: ``--target-gamma LO:HI --count K`` jams packing k at
+``LO (HI/LO)^(k/(K-1))``.
 """
 from __future__ import annotations
 
@@ -50,13 +52,31 @@ def register(sub):
     f.set_defaults(func=run)
     j = gsub.add_parser("jam", help="compress/decompress and re-minimize until jammed at a target")
     t = j.add_mutually_exclusive_group(required=True)
-    t.add_argument("--target-gamma", type=float, help="target internal virial Gamma_N")
-    t.add_argument("--target-pressure", type=float, help="target pressure Gamma_N / (2 lx ly)")
+    t.add_argument("--target-gamma", metavar="G|LO:HI",
+                   help="target internal virial Gamma_N; with --count, LO:HI spans the ensemble log-spaced")
+    t.add_argument("--target-pressure", metavar="P|LO:HI",
+                   help="target pressure Gamma_N / (2 lx ly); with --count, LO:HI spans the ensemble log-spaced")
     j.add_argument("--window", type=float, default=0.1, help="relative half-width of the target window (default 0.1)")
     j.add_argument("--phi-start", type=float, default=0.86, help="packing fraction of the random start (default 0.86)")
     j.add_argument("--max-iterations", type=int, default=60, help="re-minimizations allowed (default 60)")
     _common(j)
     j.set_defaults(func=run)
+
+
+def _target(text, option):
+    """``--target-gamma`` / ``--target-pressure`` text: None, a float, or a ``(lo, hi)`` range ``LO:HI``."""
+    from ..errors import ValidationError
+    from ..generate.ensemble import target_range
+
+    if text is None:
+        return None
+    try:
+        numbers = [float(part) for part in text.split(":")]
+    except ValueError:
+        numbers = []
+    if len(numbers) not in (1, 2):
+        raise ValidationError(f"{option} must be a number or a range LO:HI of two numbers, got {text!r}")
+    return numbers[0] if len(numbers) == 1 else target_range(numbers, option)
 
 
 def _params(args) -> dict:
@@ -67,7 +87,8 @@ def _params(args) -> dict:
     if args.protocol == "fixed-phi":
         params["phi"] = args.phi
     else:
-        params.update(target_gamma=args.target_gamma, target_pressure=args.target_pressure, window=args.window,
+        params.update(target_gamma=_target(args.target_gamma, "--target-gamma"),
+                      target_pressure=_target(args.target_pressure, "--target-pressure"), window=args.window,
                       phi_start=args.phi_start, max_iterations=args.max_iterations)
     return params
 
@@ -82,6 +103,11 @@ def run(args) -> int:
             raise ValidationError("give -o FILE for one packing, or --count K --out-dir DIR for an ensemble")
         if args.out_dir is not None or args.workers != 1:
             raise ValidationError("--out-dir and --workers go with --count")
+        ranged = [k for k in ("target_gamma", "target_pressure") if isinstance(params.get(k), tuple)]
+        if ranged:
+            option = "--" + ranged[0].replace("_", "-")
+            raise ValidationError(f"a {option} range LO:HI makes an ensemble: give --count K --out-dir DIR, "
+                                  "not -o FILE")
         make = fixed_phi if args.protocol == "fixed-phi" else jam
         pk = make(rng=args.seed, **params)
         try:

@@ -6,6 +6,10 @@ Packing ``k`` of an ensemble with seed ``s`` is made from the integer seed
 order in which they finish, and each packing can be made again alone with
 ``fixed_phi(..., rng=pk.metadata["seed"])``.
 
+An ensemble of :func:`jam` may span a range of targets: with
+``target_gamma=(lo, hi)`` (or ``target_pressure``) packing ``k`` of ``K`` is
+jammed at the log-spaced target :func:`member_target` ``(lo, hi, k, K)``.
+
 Every file is written atomically (:meth:`Packing.save`: temporary file, then
 rename), so a killed run loses only the packings in flight; running the same
 call again skips the files that load and carry the same ensemble record, and
@@ -27,12 +31,15 @@ import numpy as np
 from ..errors import ConvergenceError, FormatError, GranographError, ValidationError
 from ..packing import Packing
 from .minimize import FireParams
-from .protocols import fixed_phi, jam
+from .protocols import _positive_number, fixed_phi, jam
 
-__all__ = ["make_ensemble", "member_seed", "member_path", "PROTOCOLS"]
+__all__ = ["make_ensemble", "member_seed", "member_path", "member_target", "target_range", "PROTOCOLS",
+           "RANGE_PARAMS"]
 
 #: Protocol names of the CLI and of :func:`make_ensemble`, mapped to the library function.
 PROTOCOLS = {"fixed-phi": fixed_phi, "jam": jam}
+#: Protocol parameters that :func:`make_ensemble` takes as a ``(lo, hi)`` range of log-spaced member targets.
+RANGE_PARAMS = ("target_gamma", "target_pressure")
 
 
 def member_seed(seed: int, index: int) -> int:
@@ -50,6 +57,57 @@ def member_seed(seed: int, index: int) -> int:
     return int(words[0]) | (int(words[1]) << 32)
 
 
+def target_range(value, name: str = "target") -> tuple[float, float]:
+    """``value`` as a range ``(lo, hi)`` of floats with ``0 < lo <= hi``, both finite.
+
+    Raises
+    ------
+    ValidationError
+        Naming ``name``: not two numbers, not finite, ``lo <= 0`` or ``lo > hi``.
+
+    Examples
+    --------
+    >>> target_range([1e-5, 1e-2], "target_gamma")
+    (1e-05, 0.01)
+    """
+    try:
+        lo, hi = value
+    except (TypeError, ValueError):
+        raise ValidationError(f"{name} range must be two numbers (lo, hi), got {value!r}") from None
+    lo, hi = _positive_number(f"{name} range lo", lo), _positive_number(f"{name} range hi", hi)
+    if lo > hi:
+        raise ValidationError(f"{name} range needs lo <= hi, got lo = {lo!r} > hi = {hi!r}")
+    return lo, hi
+
+
+def member_target(lo: float, hi: float, index: int, count: int) -> float:
+    """Target of packing ``index`` of ``count`` in a range: log-spaced from ``lo`` to ``hi``.
+
+    ``target_k = lo (hi / lo)^(k / (K - 1))``, and ``lo`` when ``K = 1``.
+
+    Examples
+    --------
+    >>> [round(member_target(1e-4, 1e-2, k, 3), 12) for k in range(3)]
+    [0.0001, 0.001, 0.01]
+    """
+    lo, hi, index, count = float(lo), float(hi), int(index), int(count)
+    if count == 1:
+        return lo
+    return lo * (hi / lo) ** (index / (count - 1))
+
+
+def _ranged(params: dict):
+    """``(name, lo, hi)`` of the one parameter of :data:`RANGE_PARAMS` given as a range, or None."""
+    found = [name for name in RANGE_PARAMS
+             if isinstance(params.get(name), (list, tuple, np.ndarray))]
+    if len(found) > 1:
+        raise ValidationError(f"only one of {', '.join(found)} can be a range")
+    if not found:
+        return None
+    name = found[0]
+    return (name, *target_range(params[name], name))
+
+
 def member_path(out_dir, index: int, count: int, prefix: str = "packing") -> str:
     """File of packing ``index``: ``out_dir/prefix-00042.npz`` (at least 5 digits)."""
     width = max(5, len(str(max(int(count) - 1, 0))))
@@ -62,6 +120,8 @@ def _json_params(params: dict) -> dict:
             return o.to_dict()
         if isinstance(o, np.generic):
             return o.item()
+        if isinstance(o, np.ndarray):
+            return o.tolist()
         raise ValidationError(f"ensemble parameter {o!r} ({type(o).__name__}) cannot be recorded; "
                               "pass numbers, strings or FireParams")
     return json.loads(json.dumps(params, default=default, allow_nan=True))
@@ -184,10 +244,17 @@ def make_ensemble(protocol: str, count: int, out_dir, seed: int, *, workers: int
     **params
         Keyword arguments of the protocol function (``n``, ``phi`` or
         ``target_gamma`` ..., ``potential``, ``tol`` ...), the same for every
-        packing. Recorded with the protocol's defaults filled in, together
-        with ``protocol``, ``seed`` and the index, in each file's
-        ``metadata["ensemble"]``; a rerun resumes only files with the same
-        record (whether the call came from the library or the CLI).
+        packing, except that ``target_gamma`` or ``target_pressure`` of
+        ``"jam"`` may be a range ``(lo, hi)``, ``0 < lo <= hi``: packing ``k``
+        is then jammed at :func:`member_target` ``(lo, hi, k, count)``,
+        ``lo (hi / lo)^(k / (count - 1))``. Recorded with the protocol's
+        defaults filled in (a range as the list ``[lo, hi]``), together with
+        ``protocol``, ``seed`` and the index, in each file's
+        ``metadata["ensemble"]``, plus, for a range, the member's own target
+        as ``"target": {"name": "target_gamma", "value": target_k}`` (the
+        packing's ``protocol_params`` hold the same number, as :func:`jam`
+        records it). A rerun resumes only files with the same record
+        (whether the call came from the library or the CLI).
 
     Returns
     -------
@@ -212,6 +279,12 @@ def make_ensemble(protocol: str, count: int, out_dir, seed: int, *, workers: int
     >>> paths = gg.make_ensemble("fixed-phi", 2, d, seed=7, n=64, phi=0.9)
     >>> [gg.load(p).metadata["ensemble"]["index"] for p in paths]
     [0, 1]
+
+    Two packings spanning Gamma_N from 1e-3 to 1e-2:
+
+    >>> paths = gg.make_ensemble("jam", 2, tempfile.mkdtemp(), seed=1, n=64, target_gamma=(1e-3, 1e-2))
+    >>> [gg.load(p).metadata["ensemble"]["target"]["value"] for p in paths]
+    [0.001, 0.01]
     """
     if protocol not in PROTOCOLS:
         raise ValidationError(f"unknown protocol {protocol!r}; choose one of {sorted(PROTOCOLS)}")
@@ -224,6 +297,7 @@ def make_ensemble(protocol: str, count: int, out_dir, seed: int, *, workers: int
         raise ValidationError(f"prefix must be a non-empty file name prefix, got {prefix!r}")
     count, seed, workers = int(count), int(seed), int(workers)
     recorded = _json_params(_with_defaults(protocol, params))
+    ranged = _ranged(params)
     out_dir = os.fspath(out_dir)
     try:
         os.makedirs(out_dir, exist_ok=True)
@@ -231,15 +305,22 @@ def make_ensemble(protocol: str, count: int, out_dir, seed: int, *, workers: int
         raise ValidationError(f"cannot create out_dir {out_dir!r}: {exc.strerror or exc}") from None
     paths = [member_path(out_dir, k, count, prefix) for k in range(count)]
     records = [{"protocol": protocol, "seed": seed, "index": k, "params": recorded} for k in range(count)]
+    members = [params] * count
+    if ranged is not None:
+        name, lo, hi = ranged
+        targets = [member_target(lo, hi, k, count) for k in range(count)]
+        members = [dict(params, **{name: t}) for t in targets]
+        for rec, t in zip(records, targets):
+            rec["target"] = {"name": name, "value": t}
     missing = [k for k in range(count) if not _finished(paths[k], records[k])]
     bar = _Progress(count, count - len(missing), progress)
     failed = {}
     try:
         if workers == 1 or len(missing) <= 1:
             for k in missing:
-                _collect(_make_one(protocol, params, seed, k, paths[k], records[k]), bar, failed)
+                _collect(_make_one(protocol, members[k], seed, k, paths[k], records[k]), bar, failed)
         else:
-            _run_pool(protocol, params, seed, missing, paths, records, workers, bar, failed)
+            _run_pool(protocol, members, seed, missing, paths, records, workers, bar, failed)
     finally:
         bar.close()
     if failed:
@@ -260,10 +341,10 @@ def _collect(result, bar, failed):
         bar.update()
 
 
-def _run_pool(protocol, params, seed, missing, paths, records, workers, bar, failed):
+def _run_pool(protocol, members, seed, missing, paths, records, workers, bar, failed):
     ex = ProcessPoolExecutor(max_workers=min(workers, len(missing)), mp_context=get_context("spawn"))
     try:
-        pending = {ex.submit(_make_one, protocol, params, seed, k, paths[k], records[k]) for k in missing}
+        pending = {ex.submit(_make_one, protocol, members[k], seed, k, paths[k], records[k]) for k in missing}
         while pending:
             done, pending = wait(pending, return_when=FIRST_COMPLETED)
             for fut in done:
