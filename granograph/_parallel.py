@@ -1,0 +1,60 @@
+"""An order-keeping parallel map over files for the analysis layer (spawned worker processes)."""
+from __future__ import annotations
+
+from concurrent.futures import ProcessPoolExecutor
+from concurrent.futures.process import BrokenProcessPool
+from multiprocessing import get_context
+
+from .errors import GranographError, ValidationError
+from .generate.ensemble import _Progress
+
+
+def _run_chunk(fn, chunk):
+    return [fn(*item) for item in chunk]
+
+
+def map_items(fn, items, *, workers: int = 1, progress: bool = False, unit: str = "item", chunk: int | None = None):
+    """``[fn(*item) for item in items]``, in order, on ``workers`` processes.
+
+    ``fn`` must be a module-level function (it is pickled to spawned workers)
+    and should return errors as values: an exception it raises stops the map.
+    Work is sent in chunks (default: about 8 per worker) so that the cost of a
+    task is paid per chunk, not per item.
+    """
+    if isinstance(workers, bool) or not isinstance(workers, int) or workers < 1:
+        raise ValidationError(f"workers must be an integer >= 1, got {workers!r}")
+    items = list(items)
+    bar = _Progress(len(items), 0, progress)
+    bar.unit = unit
+    try:
+        if workers == 1 or len(items) <= 1:
+            out = []
+            for item in items:
+                out.append(fn(*item))
+                bar.update()
+            return out
+        size = chunk or max(1, min(64, len(items) // (8 * workers) or 1))
+        chunks = [items[i:i + size] for i in range(0, len(items), size)]
+        results = [None] * len(chunks)
+        ex = ProcessPoolExecutor(max_workers=min(workers, len(chunks)), mp_context=get_context("spawn"))
+        try:
+            futures = {ex.submit(_run_chunk, fn, c): k for k, c in enumerate(chunks)}
+            from concurrent.futures import as_completed
+
+            for fut in as_completed(futures):
+                k = futures[fut]
+                try:
+                    results[k] = fut.result()
+                except BrokenProcessPool:
+                    raise GranographError("a worker process died (killed, out of memory, or a script without the "
+                                          "`if __name__ == \"__main__\":` guard that the spawn start method needs)"
+                                          ) from None
+                for _ in chunks[k]:
+                    bar.update()
+        except BaseException:
+            ex.shutdown(wait=False, cancel_futures=True)
+            raise
+        ex.shutdown(wait=True)
+        return [r for part in results for r in part]
+    finally:
+        bar.close()
