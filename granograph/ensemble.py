@@ -233,7 +233,7 @@ class Ensemble:
         >>> d = tempfile.mkdtemp()
         >>> _ = gg.make_ensemble("fixed-phi", 2, d, seed=1, n=64, phi=0.92)
         >>> s = gg.open_ensemble(d).samples(8)
-        >>> len(s), s.gamma.size == s.n_nonrattlers.sum()
+        >>> len(s), bool(s.gamma.size == s.n_nonrattlers.sum())
         (2, True)
         """
         many = np.ndim(m) > 0
