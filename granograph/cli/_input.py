@@ -25,6 +25,9 @@ def add_input_arguments(p) -> None:
                    help="LAMMPS data: the box is open, not periodic")
     g.add_argument("--box", metavar="'LX LY [periodic|open] [X0 Y0]'", help="CSV: the box, when the file has none")
     g.add_argument("--scale", type=float, metavar="L", help="PeGS: length per pixel (default 1)")
+    g.add_argument("--mu", type=float, metavar="MU",
+                   help="friction coefficient of the contact forces (LAMMPS dump local, PeGS): mobilised contacts "
+                        "count once in the frictional jammed check")
     g.add_argument("--rtol", type=float, metavar="R",
                    help="PeGS: largest relative disagreement of the two rows of one contact (default 1e-6)")
 
@@ -35,5 +38,5 @@ def read_input(args, path):
 
     options = {name: getattr(args, name) for name in
                ("frame", "timestep", "type_radius", "potential", "columns", "atom_style", "periodic", "box",
-                "scale", "rtol")}
+                "scale", "rtol", "mu")}
     return io.read(path, contacts=args.contacts, format=args.format, **options)

@@ -50,11 +50,11 @@ WRITERS = {"npz": (".npz",), "lammps-dump": (".dump", ".lammpstrj"), "lammps-dat
 #: Options each reader takes (besides ``contacts``).
 READ_OPTIONS = {
     "npz": ("potential",),
-    "lammps-dump": ("frame", "timestep", "type_radius", "potential", "columns"),
+    "lammps-dump": ("frame", "timestep", "type_radius", "potential", "columns", "mu"),
     "lammps-data": ("atom_style", "type_radius", "periodic", "potential"),
     "csv": ("box", "potential"),
     "gsd": ("frame", "potential"),
-    "pegs": ("scale", "frame", "rtol"),
+    "pegs": ("scale", "frame", "rtol", "mu"),
 }
 _WRITE_OPTIONS = {"npz": (), "lammps-dump": ("timestep",), "lammps-data": ("atom_style", "density"),
                   "csv": ("contacts_path",), "gsd": ()}
@@ -137,7 +137,8 @@ def read(path, contacts=None, format=None, **options):
         Reader options (None values are ignored): ``frame``, ``timestep``,
         ``type_radius``, ``potential``, ``columns`` (LAMMPS dump / dump
         local); ``atom_style``, ``periodic`` (LAMMPS data); ``box`` (CSV);
-        ``scale``, ``rtol`` (PeGS). See :data:`READ_OPTIONS`.
+        ``scale``, ``rtol`` (PeGS); ``mu``, the friction coefficient of the
+        contact forces (dump local, PeGS). See :data:`READ_OPTIONS`.
 
     Returns
     -------
@@ -174,16 +175,19 @@ def read(path, contacts=None, format=None, **options):
         return obj
     if fmt == "lammps-dump":
         columns = opts.pop("columns", None)
+        mu = opts.pop("mu", None)
         pk = read_lammps_dump(path, **opts)
         if contacts is None:
             if columns is not None:
                 raise ValidationError("columns names the dump local columns: give the contacts file too")
+            if mu is not None:
+                raise ValidationError("mu is the friction of the contact forces: give the contacts file too")
             return pk
         cfmt = detect_format(contacts)
         if cfmt != "lammps-local":
             raise FormatError(f"the contacts of a LAMMPS dump must be a dump local file, this looks like {cfmt}",
                               os.fspath(contacts))
-        return read_lammps_local(contacts, pk, columns=columns)
+        return read_lammps_local(contacts, pk, columns=columns, mu=mu)
     if fmt == "lammps-data":
         if contacts is not None:
             raise ValidationError("LAMMPS data files take no contacts file")

@@ -12,7 +12,7 @@ and a contacts file (``f`` = the force grain ``i`` exerts ON grain ``j``;
 ``-1`` stands for the outside: a row ``-1, g, fx, fy, px, py`` is an external
 load, the force the outside exerts on grain ``g`` at point ``(px, py)``)::
 
-    # frictional false                  <- optional; rattler_threshold N too
+    # frictional false                  <- optional; rattler_threshold N and mu X (friction) too
     i,j,fx,fy,px,py,sx,sy
     1,2,0.001,0.0,13.9,25.0,0,0
 
@@ -229,12 +229,13 @@ def read_csv_contacts(path, packing: Packing) -> ContactNetwork:
     thr = None
     if "rattler_threshold" in d:
         thr = f.count(d["rattler_threshold"][0].strip(), d["rattler_threshold"][1], "rattler_threshold")
+    mu = f.float(d["mu"][0].strip(), d["mu"][1], "mu") if "mu" in d else None
     meta = {"source": {"format": "csv", "file": os.path.abspath(f.path)}}
     try:
         return ContactNetwork.from_forces(
             packing, np.stack([gi, gj], axis=1), force[inner], shifts, None if cp is None else cp[inner],
             external_grains=eg, external_points=ep, external_forces=ef, frictional=frictional,
-            rattler_threshold=thr, potential=packing.potential, metadata=meta)
+            rattler_threshold=thr, potential=packing.potential, metadata=meta, mu=mu)
     except ValueError as exc:
         raise f.error(f"invalid contacts: {exc}", header_line) from None
 
@@ -286,7 +287,7 @@ def write_csv(obj: Packing | ContactNetwork, path, contacts_path=None) -> None:
     if net is not None:
         cpath = contacts_path or contacts_path_for(path)
         c = [f"# frictional {'true' if net.frictional else 'false'}", f"# rattler_threshold {net.rattler_threshold}",
-             "i,j,fx,fy,px,py,sx,sy"]
+             *([] if net.mu is None else [f"# mu {net.mu!r}"]), "i,j,fx,fy,px,py,sx,sy"]
         for (a, b), fv, p, s in zip(net.edges, net.forces, net.contact_points, net.shifts):
             c.append(f"{int(ids[a])},{int(ids[b])},{float(fv[0])!r},{float(fv[1])!r},{float(p[0])!r},"
                      f"{float(p[1])!r},{int(s[0])},{int(s[1])}")

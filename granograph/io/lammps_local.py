@@ -83,7 +83,7 @@ def parse_columns(text) -> dict[str, str]:
 
 
 def read_lammps_local(path, packing: Packing, columns=None, frame: int | None = None,
-                      timestep: int | None = None) -> ContactNetwork:
+                      timestep: int | None = None, mu: float | None = None) -> ContactNetwork:
     """Contact forces of a ``dump local`` file, on a packing read from the per-atom dump.
 
     Parameters
@@ -97,6 +97,10 @@ def read_lammps_local(path, packing: Packing, columns=None, frame: int | None = 
     frame, timestep : int, optional
         Which frame. Default: the one at the packing's timestep
         (``metadata["source"]["timestep"]``) when known, else the last.
+    mu : float, optional
+        Friction coefficient of the run (the ``pair_style granular`` or
+        ``gran/*`` setting; the dump does not hold it): sets the network's
+        ``mu``, so mobilised contacts count in ``jammed``.
 
     Returns
     -------
@@ -180,7 +184,7 @@ def read_lammps_local(path, packing: Packing, columns=None, frame: int | None = 
         meta["energy"] = float(np.sum(vals["eng"][keep]))
     try:
         return ContactNetwork.from_forces(packing, np.stack([gi, gj], axis=1), forces,
-                                          potential=packing.potential, metadata=meta)
+                                          potential=packing.potential, metadata=meta, mu=mu)
     except ValueError as exc:
         raise f.error(f"invalid contacts: {exc}", fr.header_line) from None
 

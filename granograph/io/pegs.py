@@ -93,7 +93,8 @@ def _table(f: TextFile, roles, layouts, required, what, particles=False):
     return col, names, rows, rows_at[0]
 
 
-def read_pegs(path, contacts=None, scale: float = 1.0, frame: int | None = None, rtol: float = 1e-6):
+def read_pegs(path, contacts=None, scale: float = 1.0, frame: int | None = None, rtol: float = 1e-6,
+              mu: float | None = None):
     """Read a PeGS particle table and, optionally, its adjacency list.
 
     Parameters
@@ -109,6 +110,9 @@ def read_pegs(path, contacts=None, scale: float = 1.0, frame: int | None = None,
         column). Default: the particle table's frame, else the only frame.
     rtol : float
         Largest relative disagreement between the two rows of one contact.
+    mu : float, optional
+        Friction coefficient of the disks (PeGS does not record it): the
+        network's ``mu``, so mobilised contacts count in ``jammed``.
 
     Returns
     -------
@@ -126,6 +130,8 @@ def read_pegs(path, contacts=None, scale: float = 1.0, frame: int | None = None,
     if not (isinstance(rtol, (int, float)) and rtol >= 0):
         raise ValidationError(f"rtol must be >= 0, got {rtol!r}")
     frame = integer_option(frame, "frame")
+    if mu is not None and contacts is None:
+        raise ValidationError("mu is the friction of the contact forces: give the adjacency list (contacts) too")
     f = TextFile(path)
     col, names, rows, first = _table(f, _P_ROLES, _P_LAYOUT, ("x", "y", "r"), "particle", particles=True)
     roles = [r for r in ("x", "y", "r", "edge", "id", "frame") if r in col]
@@ -159,7 +165,7 @@ def read_pegs(path, contacts=None, scale: float = 1.0, frame: int | None = None,
         raise f.error(f"invalid packing: {exc}", first) from None
     if contacts is None:
         return pk
-    return _read_adjacency(contacts, pk, edge, frame, rtol)
+    return _read_adjacency(contacts, pk, edge, frame, rtol, mu)
 
 
 def _select_frame(f, a, lines, frame, first, what):
@@ -176,7 +182,7 @@ def _select_frame(f, a, lines, frame, first, what):
     return {k: v[pick] for k, v in a.items()}, lines[pick], int(want)
 
 
-def _read_adjacency(path, pk: Packing, edge, frame, rtol) -> ContactNetwork:
+def _read_adjacency(path, pk: Packing, edge, frame, rtol, mu) -> ContactNetwork:
     f = TextFile(path)
     col, names, rows, first = _table(f, _A_ROLES, _A_LAYOUT, ("id1", "id2", "ft", "fn"), "adjacency")
     roles = [r for r in ("id1", "id2", "ft", "fn", "beta", "frame") if r in col]
@@ -259,6 +265,7 @@ def _read_adjacency(path, pk: Packing, edge, frame, rtol) -> ContactNetwork:
     try:
         return ContactNetwork.from_forces(
             pk, np.array(edges, np.int64).reshape(-1, 2), np.array(forces).reshape(-1, 2), None, cps,
-            external_grains=ext_g, external_points=ext_p, external_forces=ext_f, frictional=True, metadata=meta)
+            external_grains=ext_g, external_points=ext_p, external_forces=ext_f, frictional=True, metadata=meta,
+            mu=mu)
     except ValueError as exc:
         raise f.error(f"invalid contacts: {exc}", first) from None
