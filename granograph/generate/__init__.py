@@ -10,6 +10,6 @@ See ``docs/generate.md``.
 """
 from .minimize import FireParams, relax
 from .protocols import bidisperse, fixed_phi, jam
-from .ensemble import make_ensemble, member_seed
+from .ensemble import make_ensemble, member_seed, member_target
 
-__all__ = ["FireParams", "relax", "fixed_phi", "jam", "bidisperse", "make_ensemble", "member_seed"]
+__all__ = ["FireParams", "relax", "fixed_phi", "jam", "bidisperse", "make_ensemble", "member_seed", "member_target"]
