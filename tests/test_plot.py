@@ -208,8 +208,10 @@ def test_ratio_test_draws_points_with_errors_and_the_line_through_the_origin():
     texts = _legend_texts(ax)
     assert "1-2" in texts[0] and "0.2" in texts[0] and "0.7" in texts[1]
     assert ax.get_xlabel() == r"$\Gamma_m - \Gamma'_m$" and ax.get_ylabel() == r"$r_{pq}$"
-    # one result works too; a result without a field names it
-    assert len(plot.ratio_test(results[0]).containers) == 1
+    # one result works too (an r_err the bootstrap could not give is NaN: no bar); a missing field is named
+    one = _ratio(0.3, rng)
+    one.r_err[2] = np.nan
+    assert len(plot.ratio_test(one).containers) == 1
     with pytest.raises(gg.ValidationError, match="'r_err'"):
         plot.ratio_test(SimpleNamespace(dgamma=[1.0], r=[0.0]))
 

@@ -57,15 +57,28 @@ def field(obj, name: str, what: str):
         raise ValidationError(f"{what} needs a result with a field {name!r}, got {type(obj).__name__}") from None
 
 
-def vector(a, name: str, n: int | None = None) -> np.ndarray:
-    """``a`` as a read-only finite float64 (K,) array (``K = n`` when given), or a ValidationError naming ``name``."""
+def vector(a, name: str, n: int | None = None, *, missing: bool = False) -> np.ndarray:
+    """``a`` as a read-only float64 (K,) array (``K = n`` when given), or a ValidationError naming ``name``.
+
+    Values must be finite; with ``missing``, NaN is allowed too (a value an
+    estimator could not give, which the figure leaves out).
+    """
     try:
         shape = np.shape(a)
     except ValueError:
         raise ValidationError(f"{name} must be a 1-D array of numbers") from None
     if len(shape) != 1 or (n is not None and shape[0] != n):
         raise ValidationError(f"{name} must have shape ({n if n is not None else 'K'},), got {shape}")
-    return _ro(a, np.float64, name, shape)
+    if not missing:
+        return _ro(a, np.float64, name, shape)
+    try:
+        arr = np.array(a, dtype=np.float64)
+    except (TypeError, ValueError):
+        raise ValidationError(f"{name} must be numbers") from None
+    if np.any(np.isinf(arr)):
+        raise ValidationError(f"{name} must be finite or NaN; entry {int(np.flatnonzero(np.isinf(arr))[0])} is infinite")
+    arr.setflags(write=False)
+    return arr
 
 
 def sequence(items, name: str) -> list:

@@ -50,9 +50,9 @@ def force_chains(net: ContactNetwork, ax=None, *, width: float = 4.0, color=OKAB
 
     Returns
     -------
-    matplotlib Axes, with one PatchCollection (grains, wrapped into a periodic
-    box) and one LineCollection (contacts, in ``net.edges`` order); x and y
-    in large diameters d.
+    ax : matplotlib.axes.Axes
+        With one PatchCollection (grains, wrapped into a periodic box) and one LineCollection (contacts, in
+        ``net.edges`` order); x and y in large diameters d.
 
     Examples
     --------
@@ -90,9 +90,16 @@ def _rgba(color):
 def grain_cells(cells: GrainCells, ax=None, *, color=OKABE_ITO[0]):
     """The grain cells (contact points and void centres in turn), outlined; they tile the box.
 
+    Parameters
+    ----------
+    cells : GrainCells
+    ax : matplotlib Axes, optional
+    color : matplotlib colour of the outlines (Okabe–Ito blue).
+
     Returns
     -------
-    matplotlib Axes, with one PolyCollection of the non-rattlers' cells.
+    ax : matplotlib.axes.Axes
+        With one PolyCollection of the non-rattlers' cells.
 
     Examples
     --------
@@ -121,10 +128,19 @@ def force_tiling(heights: HeightField, ax=None, *, cmap=CMAP, colorbar: bool = T
     Each grain's tile is the polygon of the heights of its voids; its edges
     are the grain's contact forces.
 
+    Parameters
+    ----------
+    heights : HeightField
+    ax : matplotlib Axes, optional
+    cmap : matplotlib colour map of the tile areas ("cividis").
+    colorbar : bool
+        Add a colour bar of the tile areas.
+
     Returns
     -------
-    matplotlib Axes, with one PolyCollection of the non-rattlers' tiles (its
-    array: the tile areas, force^2); axes ``h_x``, ``h_y`` in force units.
+    ax : matplotlib.axes.Axes
+        With one PolyCollection of the non-rattlers' tiles (its array: the tile areas, force^2); axes
+        ``h_x``, ``h_y`` in force units.
 
     Examples
     --------
@@ -225,10 +241,10 @@ def height_map(heights: HeightField, cluster: Cluster, ax=None, *, pad: float = 
 
     Returns
     -------
-    matplotlib Axes. Artists by gid: ``"grains"``, ``"cluster"`` (members),
-    ``"contacts"`` (LineCollection), ``"boundary voids"`` (their centres),
-    ``"heights"`` and ``"boundary vectors"`` (Quiver, one arrow per boundary
-    void copy, in the order of ``cluster.boundary_voids(heights)``).
+    ax : matplotlib.axes.Axes
+        Artists by gid: ``"grains"``, ``"cluster"`` (members), ``"contacts"`` (LineCollection),
+        ``"boundary voids"`` (their centres), ``"heights"`` and ``"boundary vectors"`` (Quiver, one arrow
+        per boundary void copy, in the order of ``cluster.boundary_voids(heights)``).
 
     Examples
     --------
@@ -306,7 +322,7 @@ def height_map(heights: HeightField, cluster: Cluster, ax=None, *, pad: float = 
                    Line2D([], [], color="k", lw=1.5, label=r"contacts (width $\propto |f_n|$)"),
                    Line2D([], [], color="k", marker="o", ls="", ms=4, label=r"boundary void centre $v_\mu$"),
                    Line2D([], [], color=HEIGHT, lw=2,
-                          label=rf"height $h_\mu${rel}" + "\n" + rf"(arrow of 1 $d$ = {1.0 / scale:.3g} force)"),
+                          label=rf"height $h_\mu${rel}" + "\n" + rf"(arrow length 1 $d$ = {1.0 / scale:.3g} force)"),
                    Line2D([], [], color=BOUNDARY, lw=2,
                           label=r"$\delta p_\mu = \sum_{i\in A}(p_a - p_b)$" + "\n(true length)")]
         ax.legend(handles=handles, loc="upper left", bbox_to_anchor=(1.02, 1.0), borderaxespad=0.0,
@@ -332,9 +348,9 @@ def height_space(heights: HeightField, cluster: Cluster, ax=None, *, gauge: str 
 
     Returns
     -------
-    matplotlib Axes, with a PolyCollection of the member tiles (gid
-    ``"tiles"``, one per member) and the boundary heights (gid
-    ``"boundary heights"``); axes ``h_x``, ``h_y`` in force units.
+    ax : matplotlib.axes.Axes
+        With a PolyCollection of the member tiles (gid ``"tiles"``, one per member) and the boundary heights
+        (gid ``"boundary heights"``); axes ``h_x``, ``h_y`` in force units.
 
     Examples
     --------

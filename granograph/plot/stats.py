@@ -75,8 +75,8 @@ def gamma_distributions(samples, labels=None, ax=None, *, bins=40, legend: bool 
 
     Returns
     -------
-    matplotlib Axes, one Line2D per packing (markers at the bin centres, in
-    the order given), y on a log scale.
+    ax : matplotlib.axes.Axes
+        One Line2D per packing (markers at the bin centres, in the order given), y on a log scale.
 
     Examples
     --------
@@ -129,8 +129,9 @@ def ratio_test(results, labels=None, ax=None, *, legend: bool = True):
 
     Returns
     -------
-    matplotlib Axes: per pair one ErrorbarContainer (the points) and one
-    Line2D from the origin to the largest ``dgamma`` with slope ``slope``.
+    ax : matplotlib.axes.Axes
+        Per pair one ErrorbarContainer (the points) and one Line2D from the origin to the largest ``dgamma``
+        with slope ``slope``.
 
     Examples
     --------
@@ -150,12 +151,17 @@ def ratio_test(results, labels=None, ax=None, *, legend: bool = True):
     for k, (res, name) in enumerate(zip(items, names)):
         d = vector(field(res, "dgamma", "ratio_test"), "dgamma")
         r = vector(field(res, "r", "ratio_test"), "r", d.size)
-        err = vector(field(res, "r_err", "ratio_test"), "r_err", d.size)
+        err = vector(field(res, "r_err", "ratio_test"), "r_err", d.size, missing=True)  # NaN: no bar
         slope = float(field(res, "slope", "ratio_test"))
         da, da_err = float(field(res, "delta_alpha", "ratio_test")), float(field(res, "delta_alpha_err", "ratio_test"))
         st = series_style(k)
-        ax.errorbar(d, r, yerr=err, ls="none", ms=4, capsize=2, elinewidth=0.8, color=st["color"],
-                    marker=st["marker"], label=rf"{name}: $\delta\alpha$ = {da:.3g} $\pm$ {da_err:.2g}")
+        crowded = d.size > 30  # every pair of bins is a point: thin, light bars keep the points readable
+        bars = ax.errorbar(d, r, yerr=err, ls="none", ms=3 if crowded else 4, capsize=0 if crowded else 2,
+                           elinewidth=0.6 if crowded else 0.8, color=st["color"], marker=st["marker"],
+                           label=rf"{name}: $\delta\alpha$ = {da:.3g} $\pm$ {da_err:.2g}")
+        if crowded:
+            for b in bars.lines[2]:
+                b.set_alpha(0.35)
         top = float(d.max()) if d.size else 0.0
         ax.plot([0.0, top], [0.0, slope * top], color=st["color"], lw=1.5)
     ax.axhline(0.0, color="0.6", lw=0.6, zorder=0)
@@ -181,9 +187,9 @@ def rescaled(results, labels=None, ax=None, *, legend: bool = True):
 
     Returns
     -------
-    matplotlib Axes: per pair two Line2D at the bin centres, the reference
-    P_p (open markers, thin line) and the rescaled P_q (filled markers, no
-    line), in that order.
+    ax : matplotlib.axes.Axes
+        Per pair two Line2D at the bin centres, the reference P_p (open markers, thin line) and the rescaled
+        P_q (filled markers, no line), in that order.
 
     Examples
     --------
@@ -246,9 +252,9 @@ def scaling_collapse(xs, fit, ax=None, *, bins=40, values=None, value_label=None
 
     Returns
     -------
-    matplotlib Axes: one thin Line2D per packing (points at the bin
-    centres, in the order given), then the fitted law as a thick black
-    Line2D over the pooled range of x.
+    ax : matplotlib.axes.Axes
+        One thin Line2D per packing (points at the bin centres, in the order given), then the fitted law as
+        a thick black Line2D over the pooled range of x.
 
     Examples
     --------
@@ -270,8 +276,8 @@ def scaling_collapse(xs, fit, ax=None, *, bins=40, values=None, value_label=None
     edges = _shared_edges(s, bins)
     density = _densities(s, edges)
     c = 0.5 * (edges[1:] + edges[:-1])
-    a, a_err, m = float(field(fit, "a", "scaling_collapse")), float(field(fit, "a_err", "scaling_collapse")), \
-        field(fit, "m", "scaling_collapse")
+    a, a_err = float(field(fit, "a", "scaling_collapse")), float(field(fit, "a_err", "scaling_collapse"))
+    m = float(field(fit, "m", "scaling_collapse"))
     pdf = field(fit, "pdf", "scaling_collapse")
     ax = axes(ax)
     if values is not None:
@@ -291,7 +297,7 @@ def scaling_collapse(xs, fit, ax=None, *, bins=40, values=None, value_label=None
     grid = np.linspace(edges[0], edges[-1], 400)
     law = np.asarray(pdf(grid), np.float64)
     ax.plot(grid, positive(law), color="k", lw=2.0,
-            label=rf"gamma law, $m$ = {m}, $a$ = {a:.3g} $\pm$ {a_err:.2g}")
+            label=rf"gamma law, $m$ = {m:g}, $a$ = {a:.3g} $\pm$ {a_err:.2g}")
     ax.set_yscale("log")
     # the law's far tail goes to 1e-300; keep the axis on the data
     shown = density[density > 0]
@@ -339,8 +345,8 @@ def alpha_vs_gamma(gamma_n, alpha, alpha_err=None, fit=None, *, n=None, labels=N
 
     Returns
     -------
-    matplotlib Axes: one ErrorbarContainer (the packings shown) and, with a
-    fit, one Line2D of the law.
+    ax : matplotlib.axes.Axes
+        One ErrorbarContainer (the packings shown) and, with a fit, one Line2D of the law.
 
     Examples
     --------
@@ -357,14 +363,8 @@ def alpha_vs_gamma(gamma_n, alpha, alpha_err=None, fit=None, *, n=None, labels=N
     g = vector(gamma_n, "gamma_n")
     if np.any(g <= 0):
         raise ValidationError("gamma_n must be positive (log axis)")
-    try:
-        al = np.asarray(alpha, np.float64)
-    except (TypeError, ValueError):
-        raise ValidationError("alpha must be numbers") from None
-    if al.shape != g.shape:
-        raise ValidationError(f"alpha must have shape {g.shape}, got {al.shape}")
-    err = None if alpha_err is None else vector(np.nan_to_num(np.asarray(alpha_err, np.float64)), "alpha_err",
-                                                g.size)
+    al = vector(alpha, "alpha", g.size, missing=True)
+    err = None if alpha_err is None else vector(alpha_err, "alpha_err", g.size, missing=True)
     ok = np.isfinite(al) & (al > 0)
     dropped = int(g.size - ok.sum())
     ax = axes(ax)
@@ -416,8 +416,8 @@ def a_vs_z(z, a, a_err=None, m=None, ax=None, *, legend: bool = True):
 
     Returns
     -------
-    matplotlib Axes: one ErrorbarContainer per m, in increasing m, points
-    joined in increasing <z>.
+    ax : matplotlib.axes.Axes
+        One ErrorbarContainer per m, in increasing m, points joined in increasing <z>.
 
     Examples
     --------
@@ -443,7 +443,7 @@ def a_vs_z(z, a, a_err=None, m=None, ax=None, *, legend: bool = True):
         a_err = None if a_err is None else np.ravel(a_err)
     zv = vector(z, "z")
     av = vector(a, "a", zv.size)
-    ev = None if a_err is None else vector(a_err, "a_err", zv.size)
+    ev = None if a_err is None else vector(a_err, "a_err", zv.size, missing=True)
     mm = np.full(zv.size, int(sizes)) if sizes.ndim == 0 else sizes
     if mm.shape != zv.shape:
         raise ValidationError(f"m must be one integer or one per point ({zv.size}), got shape {sizes.shape}")
