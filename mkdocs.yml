@@ -20,6 +20,7 @@ exclude_docs: |
 hooks:
   - docs/_hooks/api_pages.py
   - docs/_hooks/mathml.py
+  - docs/_hooks/roles.py
 # Broken links and anchors fail the strict build. A page left out of the nav is
 # only reported (mkdocs' default), so a new docs/*.md page never breaks the build;
 # tests/test_docs_build.py checks that every API page is in the nav.

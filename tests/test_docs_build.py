@@ -98,6 +98,12 @@ def test_math_becomes_mathml(caplog):
         assert "page.md" in caplog.text and caplog.records[0].levelname == "WARNING"
 
 
+def test_sphinx_roles_become_code():
+    roles = _hook("roles")
+    html = "<p>see :func:<code>relax</code> and :class:<code>Box</code>, not :func: alone or a:b:<code>c</code></p>"
+    assert roles.strip_roles(html) == "<p>see <code>relax</code> and <code>Box</code>, not :func: alone or a:b:<code>c</code></p>"
+
+
 def test_mkdocs_build_strict_offline(tmp_path):
     for module, what in [("mkdocs", "mkdocs"), ("mkdocstrings_handlers.python", "mkdocstrings[python]"),
                          ("pymdownx", "pymdown-extensions"), ("latex2mathml", "latex2mathml")]:
@@ -117,7 +123,7 @@ def test_mkdocs_build_strict_offline(tmp_path):
     physics = (site / "physics.html").read_text(encoding="utf-8")
     assert physics.count("<math") > 50 and "arithmatex" not in physics
     api = (site / "api" / "heights.html").read_text(encoding="utf-8")
-    assert "height_field" in api and "Examples" in api
+    assert "height_field" in api and "Examples" in api and ":class:<code>" not in api
     # No page loads a script or stylesheet from elsewhere.
     for html in site.rglob("*.html"):
         assert not re.search(r'<(script|link)[^>]+(src|href)="(https?:)?//', html.read_text(encoding="utf-8")), html
