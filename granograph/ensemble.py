@@ -302,7 +302,7 @@ def _sample_one(path, contacts_path, row, ms, method, boundary, rng, block_size)
     out = []
     for m in ms:
         if m > nn:
-            out.append(f"m = {m} exceeds N' = {nn}")
+            out.append(f"m > N': m = {m}, N' = {nn}")
             continue
         try:
             seeds = np.random.SeedSequence([rng, row]) if method == "disjoint" else None

@@ -120,4 +120,4 @@ def test_bad_arguments(ens_dir, tmp_path):
         with pytest.raises(gg.ValidationError, match=word):
             ens.samples(**kw)
     s = ens.samples(10_000)
-    assert len(s) == 0 and all("exceeds" in why for why in s.skipped.values())
+    assert len(s) == 0 and all(why.startswith("m > N'") for why in s.skipped.values())

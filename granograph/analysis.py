@@ -1,0 +1,481 @@
+"""The stress-ensemble test over ensembles of packings: :func:`analyze` (``granograph analyze``).
+
+Packings are grouped by protocol, potential, N and phi (the ``jam`` packings
+of one N and potential form one near-jamming group whatever their phi_J).
+For every group and cluster size m:
+
+- the scaling form: ``x = N' Gamma_m / Gamma_N`` (N' = non-rattlers) of all
+  clusters, and the maximum-likelihood ``a`` of ``P_m(x) = C x^{m a} exp(-a x)``
+  (:func:`granograph.stats.fit_gamma_law`), pooled over the group and per
+  packing, errors from spatial blocks (cluster-robust);
+- delta-alpha of pairs of packings neighbouring in Gamma_N / N' by the
+  exponential tilt (:func:`granograph.stats.delta_alpha_tilt`), alpha_p up to
+  one constant by least squares over the graph of pairs and by one joint
+  multinomial fit (:func:`granograph.stats.alphas_joint`);
+- where the group spans a range of Gamma_N, the equation of state
+  ``alpha = C + b N' / Gamma_N`` (:func:`granograph.stats.fit_alpha_gamma`),
+  the constant fixed by the scaling form's ``alpha = a N' / Gamma_N``.
+
+Unusable packings (unreadable, not converged, unjammed) and fits that lack
+data (pairs that do not overlap, groups of one packing) are skipped and
+counted with their reason, never fitted silently.
+"""
+from __future__ import annotations
+
+import csv
+import json
+import math
+import os
+from collections import Counter
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from . import stats
+from .ensemble import Ensemble, GammaSamples, open_ensemble
+from .errors import InsufficientDataError, ValidationError
+
+__all__ = ["analyze", "Analysis", "GroupResult", "group_key", "DEFAULT_M", "X_NOTE"]
+
+#: Cluster sizes of ``granograph analyze`` when none are given.
+DEFAULT_M = (8, 24, 128)
+#: How the scaling variable is defined (reported with every result).
+X_NOTE = "x = N' Gamma_m / Gamma_N with N' the number of non-rattlers and Gamma_N their total virial"
+#: Packings paired with each packing for delta-alpha (its next neighbours in Gamma_N / N').
+NEIGHBOURS = 3
+#: The joint fit takes at most this many packings (evenly spread in Gamma_N / N').
+JOINT_MAX = 64
+#: A group "spans a range of Gamma_N" when max/min of Gamma_N / N' exceeds this.
+SPAN = 2.0
+
+
+def group_key(table, k: int) -> tuple:
+    """The group of table row ``k``: ``("jam", potential, N)`` or ``(protocol, potential, N, phi)``.
+
+    phi is rounded to 3 decimals, so imported packings made at one nominal
+    packing fraction fall into one group.
+    """
+    protocol = table["protocol"][k] or "imported"
+    n = int(table["n"][k])
+    if protocol == "jam":
+        return ("jam", table["potential"][k], n)
+    return (protocol, table["potential"][k], n, round(float(table["phi"][k]), 3))
+
+
+def _label(key) -> str:
+    text = f"{key[0]} N={key[2]}"
+    if len(key) > 3:
+        text += f" phi={key[3]:g}"
+    return text + (f" {key[1]}" if key[1] else "")
+
+
+@dataclass(frozen=True, eq=False)
+class GroupResult:
+    """Results of one group of packings at one cluster size m.
+
+    Attributes
+    ----------
+    key : tuple
+        :func:`group_key` of the group; ``label`` its text.
+    m : int
+    rows : (P,) int64
+        Table rows of the packings used.
+    phi, phi_range, z : float, (2,), float
+        Mean packing fraction, its range, mean contact number of the non-rattlers.
+    a, a_err, gof : float
+        Pooled scaling-form fit (:class:`granograph.stats.GammaLawFit`).
+    a_p, a_p_err, x_mean : (P,) float
+        Per-packing fits and the mean of x.
+    alpha, alpha_err : (P,) float
+        alpha_p from the pairs, in the gauge of the scaling form (NaN when not connected).
+    alpha_joint, alpha_joint_err : (P,) float
+        alpha_p from the joint fit (same gauge; NaN for packings left out of it).
+    pairs : (K, 2) int64, delta_alpha, delta_alpha_err : (K,)
+        Pairs (indices into ``rows``) with their tilt estimates.
+    b, b_err, C, C_err : float
+        ``alpha = C + b N' / Gamma_N`` from the pair alphas (NaN unless the group spans Gamma_N).
+    b_joint, b_joint_err, C_joint, C_joint_err : float
+        The same from the joint fit.
+    skipped : dict
+        Kind of fit (``"pair"``, ``"joint fit"``, ``"scaling fit"`` ...) ->
+        how many were left out for lack of data.
+    skip_reasons : dict
+        Kind -> the first reason given (an :class:`InsufficientDataError` message).
+    """
+
+    key: tuple
+    label: str
+    m: int
+    rows: np.ndarray
+    phi: float
+    phi_range: tuple
+    z: float
+    a: float
+    a_err: float
+    gof: float
+    a_p: np.ndarray
+    a_p_err: np.ndarray
+    x_mean: np.ndarray
+    gamma_n: np.ndarray
+    n_nonrattlers: np.ndarray
+    alpha: np.ndarray
+    alpha_err: np.ndarray
+    alpha_joint: np.ndarray
+    alpha_joint_err: np.ndarray
+    pairs: np.ndarray
+    delta_alpha: np.ndarray
+    delta_alpha_err: np.ndarray
+    spans_gamma: bool
+    b: float = math.nan
+    b_err: float = math.nan
+    C: float = math.nan
+    C_err: float = math.nan
+    b_joint: float = math.nan
+    b_joint_err: float = math.nan
+    C_joint: float = math.nan
+    C_joint_err: float = math.nan
+    skipped: dict = field(default_factory=dict)
+    skip_reasons: dict = field(default_factory=dict)
+
+    @property
+    def n_packings(self) -> int:
+        return int(self.rows.size)
+
+    def to_dict(self) -> dict:
+        """The JSON object of ``granograph analyze --json`` for this group and m."""
+        d = {"group": self.label, "protocol": self.key[0], "potential": self.key[1] or None, "n": self.key[2],
+             "m": self.m, "n_packings": self.n_packings, "z": _num(self.z), "a": _num(self.a),
+             "a_err": _num(self.a_err), "gof": _num(self.gof), "x": X_NOTE}
+        if self.phi_range[1] - self.phi_range[0] > 1e-9:
+            d["phi"] = [_num(self.phi_range[0]), _num(self.phi_range[1])]
+        else:
+            d["phi"] = _num(self.phi)
+        d["n_pairs"] = int(self.pairs.shape[0])
+        if self.spans_gamma:
+            d["gamma_n_range"] = [_num(self.gamma_n.min()), _num(self.gamma_n.max())]
+            d.update(b=_num(self.b), b_err=_num(self.b_err), C=_num(self.C), C_err=_num(self.C_err),
+                     b_joint=_num(self.b_joint), b_joint_err=_num(self.b_joint_err), C_joint=_num(self.C_joint),
+                     C_joint_err=_num(self.C_joint_err))
+        d["skipped"] = dict(self.skipped)
+        d["skip_reasons"] = dict(self.skip_reasons)
+        return d
+
+
+def _num(x):
+    if x is None:
+        return None
+    x = float(x)
+    return x if math.isfinite(x) else None
+
+
+@dataclass(frozen=True, eq=False)
+class Analysis:
+    """What :func:`analyze` found: the ensemble, the samples, and one :class:`GroupResult` per (group, m).
+
+    Attributes
+    ----------
+    ensemble : Ensemble
+    samples : dict of int to GammaSamples
+    groups : tuple of GroupResult
+    skipped : dict
+        Table row -> reason, for every packing not analysed.
+    method, boundary : str
+    """
+
+    ensemble: Ensemble
+    samples: dict
+    groups: tuple
+    skipped: dict
+    method: str
+    boundary: str
+
+    def to_dict(self) -> dict:
+        """The JSON object of ``granograph analyze --json``: ``packings`` and ``groups``."""
+        reasons = Counter(_reason_kind(r) for r in self.skipped.values())
+        used = sorted({int(r) for g in self.groups for r in g.rows})
+        return {
+            "packings": {"total": len(self.ensemble), "used": len(used), "skipped": len(self.skipped),
+                         "reasons": dict(sorted(reasons.items()))},
+            "method": self.method, "boundary": self.boundary, "x": X_NOTE,
+            "groups": [g.to_dict() for g in self.groups],
+        }
+
+    def write(self, out_dir) -> list[str]:
+        """Write ``results.json``, ``packings.csv``, ``alphas.csv``, ``pairs.csv`` and ``histograms.csv``.
+
+        ``packings.csv``: the ensemble table plus ``group`` and ``skipped``
+        (the reason). ``alphas.csv``: one row per (packing, m) with ``a``,
+        ``a_err``, ``x_mean``, ``alpha``, ``alpha_err`` (pairs),
+        ``alpha_joint``, ``alpha_joint_err``. ``pairs.csv``: delta-alpha of every
+        pair and m. ``histograms.csv``: counts of Gamma_m and of x per
+        (group, m, packing) on the bins shared by the group (``variable`` is
+        ``gamma`` or ``x``; bins are ``lo``..``hi``). Returns the paths.
+        """
+        out_dir = os.fspath(out_dir)
+        os.makedirs(out_dir, exist_ok=True)
+        files = self.ensemble.files
+        t = self.ensemble.table
+        paths = []
+
+        def table_file(name, header, rows):
+            path = os.path.join(out_dir, name)
+            tmp = path + ".tmp"
+            with open(tmp, "w", newline="") as fh:
+                w = csv.writer(fh)
+                w.writerow(header)
+                w.writerows(rows)
+            os.replace(tmp, path)
+            paths.append(path)
+
+        group_of = {}
+        for g in self.groups:
+            for r in g.rows:
+                group_of[int(r)] = g.label
+        cols = list(t)
+        table_file("packings.csv", cols + ["group", "skipped"],
+                   ([_cell(t[c][k]) for c in cols] + [group_of.get(k, ""), self.skipped.get(k, "")]
+                    for k in range(len(files))))
+        table_file("alphas.csv", ["group", "m", "file", "n_nonrattlers", "gamma_n", "a", "a_err", "x_mean", "alpha",
+                                  "alpha_err", "alpha_joint", "alpha_joint_err"],
+                   ([g.label, g.m, files[r], int(g.n_nonrattlers[i]), _cell(g.gamma_n[i]), _cell(g.a_p[i]),
+                     _cell(g.a_p_err[i]), _cell(g.x_mean[i]), _cell(g.alpha[i]), _cell(g.alpha_err[i]),
+                     _cell(g.alpha_joint[i]), _cell(g.alpha_joint_err[i])]
+                    for g in self.groups for i, r in enumerate(g.rows)))
+        table_file("pairs.csv", ["group", "m", "file_p", "file_q", "delta_alpha", "delta_alpha_err"],
+                   ([g.label, g.m, files[g.rows[p]], files[g.rows[q]], _cell(d), _cell(e)]
+                    for g in self.groups for (p, q), d, e in zip(g.pairs, g.delta_alpha, g.delta_alpha_err)))
+        table_file("histograms.csv", ["group", "m", "file", "variable", "lo", "hi", "count"], self._histogram_rows())
+        path = os.path.join(out_dir, "results.json")
+        with open(path + ".tmp", "w") as fh:
+            json.dump(self.to_dict(), fh, indent=1, allow_nan=False)
+        os.replace(path + ".tmp", path)
+        paths.append(path)
+        return paths
+
+    def _histogram_rows(self):
+        files = self.ensemble.files
+        for g in self.groups:
+            s = self.samples[g.m]
+            ks = _sample_index(s, g.rows)
+            for variable, values in (("gamma", [s.gamma_of(k) for k in ks]), ("x", [s.x_of(k) for k in ks])):
+                edges = stats.shared_bins(values, bins=_bin_count(values))
+                h = stats.histograms(values, edges)
+                for i, r in enumerate(g.rows):
+                    for lo, hi, c in zip(edges[:-1], edges[1:], h.counts[i]):
+                        yield [g.label, g.m, files[r], variable, _cell(lo), _cell(hi), int(c)]
+
+
+def _bin_count(values) -> int:
+    n = min(v.size for v in values) if values else 0
+    return int(np.clip(round(2 * n ** (1 / 3)), 8, 60))
+
+
+def _cell(v):
+    if isinstance(v, (bool, np.bool_)):
+        return int(v)
+    if isinstance(v, (float, np.floating)):
+        return repr(float(v)) if math.isfinite(v) else ""
+    if isinstance(v, (int, np.integer)):
+        return int(v)
+    return v
+
+
+def _reason_kind(reason: str) -> str:
+    """The kind of a skip reason for the counts: the text before its first ':'."""
+    return reason.split(":")[0].strip()
+
+
+def _sample_index(s: GammaSamples, rows) -> np.ndarray:
+    where = {int(r): k for k, r in enumerate(s.packings)}
+    return np.array([where[int(r)] for r in rows], np.int64)
+
+
+class _Skips:
+    """Fits left out, counted by kind (``"pair"``, ``"joint fit"`` ...), with the first reason of each kind."""
+
+    def __init__(self):
+        self.counts = Counter()
+        self.examples = {}
+
+    def add(self, kind: str, why: str):
+        self.counts[kind] += 1
+        self.examples.setdefault(kind, why)
+
+
+def _fit(skips: _Skips, kind: str, fn, *args, **kw):
+    """``fn(*args, **kw)``, or None with the reason it lacks data counted under ``kind``."""
+    try:
+        return fn(*args, **kw)
+    except InsufficientDataError as exc:
+        skips.add(kind, str(exc))
+        return None
+
+
+def _pairs(order: np.ndarray, neighbours: int) -> np.ndarray:
+    """Each packing with its next ``neighbours`` in ``order`` (indices into the group)."""
+    out = [(order[i], order[j]) for i in range(order.size) for j in range(i + 1, min(order.size, i + 1 + neighbours))]
+    return np.array(out, np.int64).reshape(-1, 2)
+
+
+def _analyze_group(key, rows, s: GammaSamples, table, neighbours: int) -> GroupResult:
+    m = s.m
+    skips = _Skips()
+    ks = _sample_index(s, rows)
+    nn = s.n_nonrattlers[ks].astype(np.float64)
+    gn = s.gamma_n[ks]
+    P = rows.size
+    xs = [s.x_of(k) for k in ks]
+    blocks = [s.blocks_of(k) for k in ks]
+    gammas = [s.gamma_of(k) for k in ks]
+    a_p, a_p_err = np.full(P, np.nan), np.full(P, np.nan)
+    for i in range(P):
+        fit = _fit(skips, "scaling fit of a packing", stats.fit_gamma_law, xs[i], m, blocks=blocks[i])
+        if fit is not None:
+            a_p[i], a_p_err[i] = fit.a, fit.a_err
+    # pooled over packings: (packing, block) labels, so packings and blocks are resampled independently
+    width = int(max((b.max() for b in blocks), default=0)) + 1
+    pooled_blocks = np.concatenate([i * width + b for i, b in enumerate(blocks)])
+    pooled = _fit(skips, "scaling fit", stats.fit_gamma_law, np.concatenate(xs), m, blocks=pooled_blocks)
+    a = pooled.a if pooled is not None else math.nan
+    phis = table["phi"][rows]
+    res = dict(key=key, label=_label(key), m=m, rows=np.asarray(rows, np.int64), phi=float(np.mean(phis)),
+               phi_range=(float(phis.min()), float(phis.max())), z=float(np.mean(table["z"][rows])), a=a,
+               a_err=pooled.a_err if pooled is not None else math.nan,
+               gof=pooled.gof if pooled is not None else math.nan, a_p=a_p, a_p_err=a_p_err,
+               x_mean=np.array([x.mean() for x in xs]), gamma_n=gn, n_nonrattlers=nn.astype(np.int64),
+               alpha=np.full(P, np.nan), alpha_err=np.full(P, np.nan), alpha_joint=np.full(P, np.nan),
+               alpha_joint_err=np.full(P, np.nan), pairs=np.zeros((0, 2), np.int64), delta_alpha=np.zeros(0),
+               delta_alpha_err=np.zeros(0), spans_gamma=bool(P > 1 and (gn / nn).max() > SPAN * (gn / nn).min()))
+    if P < 2:
+        skips.add("alpha fits", "a group of one packing has no pairs")
+        return GroupResult(**res, skipped=dict(skips.counts), skip_reasons=skips.examples)
+    order = np.argsort(gn / nn, kind="stable")
+    pairs, deltas, errs = [], [], []
+    for p, q in _pairs(order, neighbours):
+        d = _fit(skips, "pair", stats.delta_alpha_tilt, gammas[p], gammas[q], blocks_p=blocks[p], blocks_q=blocks[q])
+        if d is None:
+            continue
+        pairs.append((p, q))
+        deltas.append(d.delta_alpha)
+        errs.append(d.delta_alpha_err)
+    res.update(pairs=np.array(pairs, np.int64).reshape(-1, 2), delta_alpha=np.array(deltas),
+               delta_alpha_err=np.array(errs))
+    anchor = a * nn / gn
+    if pairs:
+        al = _fit(skips, "alphas from pairs", stats.alphas_from_pairs, P, res["pairs"], res["delta_alpha"],
+                  res["delta_alpha_err"])
+        if al is not None:
+            res.update(_gauged(al, anchor, "alpha", skips))
+            if res["spans_gamma"]:
+                res.update(_equation_of_state(al, nn, gn, anchor, "", skips))
+    else:
+        skips.add("alphas from pairs", "no pair of packings overlaps")
+    joint = order if P <= JOINT_MAX else order[np.unique(np.linspace(0, P - 1, JOINT_MAX).round().astype(int))]
+    al = _fit(skips, "joint fit", stats.alphas_joint, [gammas[i] for i in joint], blocks=[blocks[i] for i in joint])
+    if al is not None:
+        full = _Embedded(al, joint, P)
+        res.update(_gauged(full, anchor, "alpha_joint", skips))
+        if res["spans_gamma"]:
+            res.update(_equation_of_state(full, nn, gn, anchor, "_joint", skips))
+    return GroupResult(**res, skipped=dict(skips.counts), skip_reasons=skips.examples)
+
+
+class _Embedded:
+    """Alphas of a subset of a group's packings, seen as alphas of the whole group (NaN outside)."""
+
+    def __init__(self, al, idx, P):
+        self.alpha = np.full(P, np.nan)
+        self.alpha[idx] = al.alpha
+        self.err = np.full(P, np.nan)
+        self.err[idx] = al.err
+        self.cov = np.full((P, P), np.nan)
+        self.cov[np.ix_(idx, idx)] = al.cov
+        self.connected = np.zeros(P, bool)
+        self.connected[idx] = np.asarray(al.connected, bool)
+
+
+def _gauged(al, anchor, name, skips) -> dict:
+    """alpha in the gauge where its weighted mean equals that of the scaling-form anchor ``a N' / Gamma_N``."""
+    ok = np.asarray(al.connected, bool) & np.isfinite(al.alpha) & np.isfinite(anchor)
+    if not ok.any():
+        skips.add(name, "no packing with a finite alpha and anchor")
+        return {}
+    w = 1.0 / np.where(al.err[ok] > 0, al.err[ok], np.inf) ** 2
+    w = w if np.isfinite(w).all() and w.sum() > 0 else np.ones(ok.sum())
+    shift = np.sum(w * (anchor[ok] - al.alpha[ok])) / w.sum()
+    return {name: np.where(ok, al.alpha + shift, np.nan), f"{name}_err": np.where(ok, al.err, np.nan)}
+
+
+def _equation_of_state(al, nn, gn, anchor, suffix, skips) -> dict:
+    ok = np.asarray(al.connected, bool) & np.isfinite(al.alpha)
+    idx = np.flatnonzero(ok)
+    fit = _fit(skips, f"alpha(Gamma_N){suffix}", stats.fit_alpha_gamma, al.alpha[idx], al.cov[np.ix_(idx, idx)],
+               nn[idx], gn[idx], anchor=anchor[idx])
+    if fit is None:
+        return {}
+    return {f"b{suffix}": fit.b, f"b{suffix}_err": fit.b_err, f"C{suffix}": fit.C, f"C{suffix}_err": fit.C_err}
+
+
+def analyze(source, m=DEFAULT_M, *, method: str = "grow", boundary: str = "half", workers: int = 1,
+            progress: bool = False, neighbours: int = NEIGHBOURS, rng: int = 0) -> Analysis:
+    """Run the stress-ensemble test over an ensemble (see the module text for what is fitted).
+
+    Parameters
+    ----------
+    source : Ensemble, path-like, or sequence of path-like
+        An :class:`~granograph.Ensemble`, or folders for :func:`~granograph.open_ensemble`.
+    m : int or sequence of int
+        Cluster sizes (default 8, 24, 128).
+    method, boundary : str
+        Cluster sampling and boundary rule (:meth:`Ensemble.samples`).
+    workers : int
+        Processes for reading and sampling the packings.
+    progress : bool
+        Progress bars on stderr.
+    neighbours : int
+        Each packing is paired with its next ``neighbours`` packings in
+        Gamma_N / N' (>= 1).
+    rng : int
+        Seed of the disjoint partitions.
+
+    Returns
+    -------
+    Analysis
+
+    Examples
+    --------
+    >>> import tempfile, granograph as gg
+    >>> d = tempfile.mkdtemp()
+    >>> _ = gg.make_ensemble("fixed-phi", 3, d, seed=1, n=128, phi=0.92)
+    >>> res = gg.analyze(d, m=[8])
+    >>> g = res.groups[0]
+    >>> g.n_packings, g.m, 2 < g.a < 20
+    (3, 8, True)
+    """
+    if isinstance(neighbours, bool) or not isinstance(neighbours, (int, np.integer)) or neighbours < 1:
+        raise ValidationError(f"neighbours must be an integer >= 1, got {neighbours!r}")
+    if isinstance(source, Ensemble):
+        ens = source
+    elif isinstance(source, (str, os.PathLike)):
+        ens = open_ensemble(source, workers=workers, progress=progress)
+    else:
+        ens = open_ensemble(*source, workers=workers, progress=progress)
+    ms = [int(v) for v in np.asarray(m).reshape(-1)] if np.ndim(m) else [m]
+    t = ens.table
+    skipped = {k: ens.skip_reason(k) for k in range(len(ens)) if ens.skip_reason(k) is not None}
+    per_m = ens.samples(ms, method=method, boundary=boundary, workers=workers, progress=progress, rng=rng)
+    samples = dict(zip(ms, per_m))
+    for s in per_m:
+        for r, why in s.skipped.items():
+            skipped.setdefault(int(r), why)
+    groups = {}
+    for k in range(len(ens)):
+        if k not in skipped:
+            groups.setdefault(group_key(t, k), []).append(k)
+    results = []
+    for key in sorted(groups, key=lambda kk: tuple(str(v) for v in kk)):
+        rows = np.array(groups[key], np.int64)
+        for mm in ms:
+            results.append(_analyze_group(key, rows, samples[mm], t, neighbours))
+    return Analysis(ensemble=ens, samples=samples, groups=tuple(results), skipped=skipped, method=method,
+                    boundary=boundary)
