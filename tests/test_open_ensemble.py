@@ -10,7 +10,7 @@ import granograph as gg
 from granograph.ensemble import TABLE_COLUMNS, _pair_contacts
 
 DATA = Path(__file__).resolve().parent / "data"
-SHARED = Path(__file__).resolve().parents[2] / "shared" / "data" / "lammps"
+SHARED = DATA / "lammps"
 
 
 @pytest.fixture(scope="module")
