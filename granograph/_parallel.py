@@ -6,14 +6,15 @@ from concurrent.futures.process import BrokenProcessPool
 from multiprocessing import get_context
 
 from .errors import GranographError, ValidationError
-from .generate.ensemble import _Progress
+from .progress import Progress
 
 
 def _run_chunk(fn, chunk):
     return [fn(*item) for item in chunk]
 
 
-def map_items(fn, items, *, workers: int = 1, progress: bool = False, unit: str = "item", chunk: int | None = None):
+def map_items(fn, items, *, workers: int = 1, progress: bool = False, unit: str = "item", desc: str = "",
+              chunk: int | None = None):
     """``[fn(*item) for item in items]``, in order, on ``workers`` processes.
 
     ``fn`` must be a module-level function (it is pickled to spawned workers)
@@ -24,8 +25,7 @@ def map_items(fn, items, *, workers: int = 1, progress: bool = False, unit: str 
     if isinstance(workers, bool) or not isinstance(workers, int) or workers < 1:
         raise ValidationError(f"workers must be an integer >= 1, got {workers!r}")
     items = list(items)
-    bar = _Progress(len(items), 0, progress)
-    bar.unit = unit
+    bar = Progress(len(items), 0, progress, unit=unit, desc=desc)
     try:
         if workers == 1 or len(items) <= 1:
             out = []
@@ -49,8 +49,7 @@ def map_items(fn, items, *, workers: int = 1, progress: bool = False, unit: str 
                     raise GranographError("a worker process died (killed, out of memory, or a script without the "
                                           "`if __name__ == \"__main__\":` guard that the spawn start method needs)"
                                           ) from None
-                for _ in chunks[k]:
-                    bar.update()
+                bar.update(len(chunks[k]))
         except BaseException:
             ex.shutdown(wait=False, cancel_futures=True)
             raise

@@ -252,7 +252,8 @@ class Ensemble:
             raise ValidationError(f"packings must be table rows 0..{len(self) - 1}")
         items = [(self.files[r], self.contacts_files[r], int(r), tuple(ms), method, boundary, rng, block_size)
                  for r in rows]
-        results = map_items(_sample_one, items, workers=workers, progress=progress, unit="packing")
+        results = map_items(_sample_one, items, workers=workers, progress=progress, unit="packing",
+                            desc="clusters m=" + ",".join(map(str, ms)))
         out = tuple(_collect(results, rows, k, mm, method, boundary) for k, mm in enumerate(ms))
         return out if many else out[0]
 
@@ -439,7 +440,7 @@ def open_ensemble(*dirs, pattern: str | None = None, workers: int = 1, progress:
                   for n in packing_names]
     if not items:
         raise ValidationError(f"no packing files in {', '.join(map(os.fspath, dirs))}")
-    described = map_items(_describe, items, workers=workers, progress=progress, unit="file")
+    described = map_items(_describe, items, workers=workers, progress=progress, unit="file", desc="reading")
     return Ensemble(files=tuple(p for p, _ in items), contacts_files=tuple(c for _, c in items),
                     table=_table([r for r, _ in described]), metadata=tuple(m for _, m in described))
 

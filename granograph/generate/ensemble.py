@@ -20,8 +20,6 @@ from __future__ import annotations
 import inspect
 import json
 import os
-import sys
-import time
 from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
 from concurrent.futures.process import BrokenProcessPool
 from multiprocessing import get_context
@@ -30,6 +28,7 @@ import numpy as np
 
 from ..errors import ConvergenceError, FormatError, GranographError, ValidationError
 from ..packing import Packing
+from ..progress import Progress
 from .minimize import FireParams
 from .protocols import _positive_number, fixed_phi, jam
 
@@ -174,49 +173,6 @@ def _finished(path, record) -> bool:
     return True
 
 
-class _Progress:
-    """done/total and rate on stderr: tqdm when it is installed, else one rewritten line."""
-
-    def __init__(self, total, initial, enabled):
-        self.enabled = enabled
-        self.total = total
-        self.done = initial
-        self.initial = initial
-        self.t0 = time.monotonic()
-        self.bar = None
-        if not enabled:
-            return
-        try:
-            from tqdm import tqdm
-        except ImportError:
-            self._line()
-            return
-        self.bar = tqdm(total=total, initial=initial, unit="packing", file=sys.stderr, dynamic_ncols=True)
-
-    def _line(self, end=""):
-        elapsed = time.monotonic() - self.t0
-        rate = (self.done - self.initial) / elapsed if elapsed > 0 else 0.0
-        sys.stderr.write(f"\r{self.done}/{self.total} packings, {rate:.3g} packings/s{end}")
-        sys.stderr.flush()
-
-    def update(self):
-        self.done += 1
-        if not self.enabled:
-            return
-        if self.bar is not None:
-            self.bar.update(1)
-        else:
-            self._line()
-
-    def close(self):
-        if not self.enabled:
-            return
-        if self.bar is not None:
-            self.bar.close()
-        else:
-            self._line("\n")
-
-
 def make_ensemble(protocol: str, count: int, out_dir, seed: int, *, workers: int = 1, progress: bool = False,
                   prefix: str = "packing", **params) -> list[str]:
     """Make (or finish) an ensemble of ``count`` packings, one ``.npz`` file each.
@@ -313,7 +269,7 @@ def make_ensemble(protocol: str, count: int, out_dir, seed: int, *, workers: int
         for rec, t in zip(records, targets):
             rec["target"] = {"name": name, "value": t}
     missing = [k for k in range(count) if not _finished(paths[k], records[k])]
-    bar = _Progress(count, count - len(missing), progress)
+    bar = Progress(count, count - len(missing), progress, unit="packing")
     failed = {}
     try:
         if workers == 1 or len(missing) <= 1:
