@@ -1,0 +1,27 @@
+"""Estimators of the stress ensemble (DESIGN §7): plain functions over arrays of Gamma_m samples.
+
+- bins: :func:`shared_bins`, :func:`histograms` (:class:`Histograms`), :func:`bin_index`
+- blocks: :func:`spatial_blocks` (labels of correlated samples)
+- resample: :func:`bootstrap_counts` (block bootstrap of histograms)
+- pairs: :func:`ratio_test` (:class:`RatioTest`), :func:`delta_alpha_binned`,
+  :func:`delta_alpha_tilt` (:class:`DeltaAlpha`), :func:`rescaling_test` (:class:`Rescaling`)
+- group: :func:`alphas_from_pairs`, :func:`alphas_joint` (:class:`Alphas`),
+  :func:`fit_alpha_gamma` (:class:`AlphaGammaFit`)
+- scaling: :func:`scaling_x`, :func:`fit_gamma_law` (:class:`GammaLawFit`)
+
+Formulas, assumptions and how each error is computed: docs/stats.md.
+"""
+from .bins import Histograms, bin_index, histograms, shared_bins
+from .blocks import spatial_blocks
+from .group import AlphaGammaFit, Alphas, alphas_from_pairs, alphas_joint, fit_alpha_gamma
+from .pairs import DeltaAlpha, RatioTest, Rescaling, delta_alpha_binned, delta_alpha_tilt, ratio_test, rescaling_test
+from .resample import bootstrap_counts
+from .scaling import GammaLawFit, fit_gamma_law, scaling_x
+
+__all__ = [
+    "Histograms", "shared_bins", "histograms", "bin_index",
+    "spatial_blocks", "bootstrap_counts",
+    "RatioTest", "DeltaAlpha", "Rescaling", "ratio_test", "delta_alpha_binned", "delta_alpha_tilt", "rescaling_test",
+    "Alphas", "AlphaGammaFit", "alphas_from_pairs", "alphas_joint", "fit_alpha_gamma",
+    "GammaLawFit", "scaling_x", "fit_gamma_law",
+]
