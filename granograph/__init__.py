@@ -21,6 +21,7 @@ from .generate import FireParams, fixed_phi, jam, relax
 from .generate import make_ensemble
 from ._pool import buffer_pool_info, set_buffer_pool_limit
 from . import io, plot  # readers and writers (gg.io, docs/io.md); figures (gg.plot)
+from . import stats  # estimators of the stress ensemble (gg.stats, docs/stats.md)
 
 try:
     __version__ = _version("granograph")
