@@ -15,10 +15,12 @@ from .potentials import DEFAULT_POTENTIAL, POTENTIALS
 from .voids import VoidGraph, void_graph
 from .heights import HeightField, expected_jumps, height_field
 from .stress import GrainCells, grain_cells, grain_stresses, stress_invariants, total_stress
-from .clusters import Cluster, cluster_areas, cluster_gamma, cluster_stresses, sample_clusters
+from .clusters import Cluster, ClusterSet, cluster_areas, cluster_gamma, cluster_kappa, cluster_stresses, sample_clusters
 from .summary import summarize
 from .generate import FireParams, fixed_phi, jam, relax
 from .generate import make_ensemble
+from .ensemble import Ensemble, GammaSamples, open_ensemble
+from .analysis import Analysis, GroupResult, analyze
 from ._pool import buffer_pool_info, set_buffer_pool_limit
 from . import io, plot  # readers and writers (gg.io, docs/io.md); figures (gg.plot)
 from . import stats  # estimators of the stress ensemble (gg.stats, docs/stats.md)
@@ -36,7 +38,7 @@ __all__ = [
     "PrecisionWarning", "ClosureWarning", "POTENTIALS", "DEFAULT_POTENTIAL", "__version__",
     "VoidGraph", "void_graph", "HeightField", "height_field", "expected_jumps",
     "GrainCells", "grain_cells", "grain_stresses", "total_stress", "stress_invariants",
-    "Cluster", "sample_clusters", "cluster_stresses", "cluster_gamma", "cluster_areas",
+    "Cluster", "ClusterSet", "sample_clusters", "cluster_stresses", "cluster_gamma", "cluster_kappa", "cluster_areas",
     "summarize", "fixed_phi", "jam", "relax", "FireParams",
-    "make_ensemble", "set_buffer_pool_limit", "buffer_pool_info",
+    "make_ensemble", "Ensemble", "GammaSamples", "open_ensemble", "Analysis", "GroupResult", "analyze", "set_buffer_pool_limit", "buffer_pool_info",
 ]

@@ -1,216 +1,477 @@
-"""Cluster growth and cluster stresses by boundary sums."""
+"""Cluster growth, cluster validation and cluster stresses by boundary sums.
+
+Clusters come as CSR arrays: cluster ``k`` is ``members[offsets[k]:offsets[k+1]]``
+with the images ``images[offsets[k]:offsets[k+1]]``. Every kernel allocates
+its own scratch (no module state), so kernels may run in several threads.
+"""
 import numpy as np
 from numba import njit
 
 OK = 0
-TOO_SMALL = 1
-IMAGE_RANGE = 2
-
-_IMG = 2048  # images are offset by this in the void-copy keys (|image| < 2048)
-
-
-@njit(cache=True)
-def _swap(key, grain, ix, iy, p, q):
-    key[p], key[q] = key[q], key[p]
-    grain[p], grain[q] = grain[q], grain[p]
-    ix[p], ix[q] = ix[q], ix[p]
-    iy[p], iy[q] = iy[q], iy[p]
+OUT_OF_RANGE = 1
+RATTLER = 2
+REPEATED = 3
 
 
 @njit(cache=True)
-def _heap_push(key, grain, ix, iy, size, k, g, x, y):
-    q = size
-    key[q] = k
-    grain[q] = g
-    ix[q] = x
-    iy[q] = y
-    while q > 0:
-        p = (q - 1) >> 1
-        if key[p] <= key[q]:
-            break
-        _swap(key, grain, ix, iy, p, q)
-        q = p
-    return size + 1
+def check_members(offsets, members, rattlers, n):
+    """First bad member of CSR clusters: ``(status, cluster, grain)``.
+
+    ``status`` is ``OUT_OF_RANGE`` (grain not in ``0 .. n-1``), ``RATTLER`` or
+    ``REPEATED`` (a grain twice in one cluster), ``OK`` (then ``-1, -1``).
+    ``offsets`` must already be checked (start 0, increasing, end ``T``).
+    """
+    stamp = np.full(n, -1, np.int64)
+    for k in range(offsets.shape[0] - 1):
+        for q in range(offsets[k], offsets[k + 1]):
+            g = members[q]
+            if g < 0 or g >= n:
+                return OUT_OF_RANGE, k, g
+            if rattlers[g]:
+                return RATTLER, k, g
+            if stamp[g] == k:
+                return REPEATED, k, g
+            stamp[g] = k
+    return OK, -1, -1
 
 
 @njit(cache=True)
-def _heap_pop(key, grain, ix, iy, size):
-    size -= 1
-    key[0] = key[size]
-    grain[0] = grain[size]
-    ix[0] = ix[size]
-    iy[0] = iy[size]
-    q = 0
-    while True:
-        a = 2 * q + 1
-        if a >= size:
-            break
-        if a + 1 < size and key[a + 1] < key[a]:
-            a += 1
-        if key[q] <= key[a]:
-            break
-        _swap(key, grain, ix, iy, q, a)
-        q = a
-    return size
+def _neighbour_table(rot_ptr, rotation, half_grains, half_shifts, pos, lx, ly, n):
+    """Far grain and image shift of every half-edge of grains ``0 .. n-1``, in rotation order (contiguous per
+    grain), and the longest branch vector between grains."""
+    nh = rot_ptr[n]
+    far = np.empty(nh, np.int64)
+    shift = np.empty((nh, 2), np.int64)
+    longest = 0.0
+    for g in range(n):
+        for r in range(rot_ptr[g], rot_ptr[g + 1]):
+            h = rotation[r]
+            o = half_grains[h ^ 1]
+            far[r] = o
+            shift[r, 0] = half_shifts[h, 0]
+            shift[r, 1] = half_shifts[h, 1]
+            if o < n:
+                bx = pos[o, 0] + shift[r, 0] * lx - pos[g, 0]
+                by = pos[o, 1] + shift[r, 1] * ly - pos[g, 1]
+                longest = max(longest, np.sqrt(bx * bx + by * by))
+    return far, shift, longest
+
+
+#: Stamp of grains no cluster may take: the outside vertex, and grains of earlier disjoint clusters.
+_NEVER = np.iinfo(np.int64).max
 
 
 @njit(cache=True)
-def grow_clusters(seeds, m, rot_ptr, rotation, half_grains, half_shifts, pos, lx, ly, n, exclusive):
-    """Grow one compact m-grain cluster from every seed.
+def grow_clusters(seeds, m, rot_ptr, rotation, half_grains, half_shifts, pos, lx, ly, n, exclusive,
+                  members, images):
+    """Grow one compact m-grain cluster from every seed into ``members`` (S, m) and ``images`` (S, m, 2).
 
     At each step the contact-graph neighbour of the cluster nearest (unwrapped
-    distance) to the seed joins. ``exclusive``: grains of earlier clusters are
-    taken and skipped (a disjoint partition; a seed that cannot reach m grains
-    gives no cluster).
+    distance) to the seed joins; of equal distances the one reached first.
+    ``exclusive``: grains of earlier clusters are taken and skipped (a
+    disjoint partition; a seed that cannot reach m grains gives no cluster).
+    Rows of seeds without a cluster are left as they were.
 
-    Returns ``(ok (S,) bool, members (S, m) int64, images (S, m, 2) int64)``.
+    Returns ``ok (S,) bool``.
     """
     ns = seeds.shape[0]
-    members = np.full((ns, m), -1, np.int64)
-    images = np.zeros((ns, m, 2), np.int64)
     ok = np.zeros(ns, np.bool_)
-    stamp = np.full(n + 1, -1, np.int64)
-    taken = np.zeros(n + 1, np.bool_)
+    far, shift, longest = _neighbour_table(rot_ptr, rotation, half_grains, half_shifts, pos, lx, ly, n)
+    # A grain reached at two images lies at least half a box side from the seed in one of them. While
+    # every member is nearer the seed than (min(L) / 2 - longest branch), all its neighbours are nearer
+    # than min(L) / 2: no grain can be queued at two images, and a grain queued once is skipped. Once a
+    # member lies beyond (``careful``, for the rest of that cluster) the images are compared as well.
+    # (A margin of 1e-9 L keeps round-off in the distances from mattering.)
+    reach = 0.5 * min(lx, ly) * (1.0 - 1e-9) - longest
+    careful_d2 = reach * reach if reach > 0.0 else 0.0
+    # joined[g] = s: g is a member of cluster s; queued[g] = s: g was queued for cluster s, at image (qx, qy).
+    # Both are _NEVER for grains no cluster may take, so one test, queued[o] >= s, passes over every
+    # neighbour that is a member, taken or already queued at the same image.
+    joined = np.full(n + 1, -1, np.int64)
+    queued = np.full(n + 1, -1, np.int64)
+    joined[n] = _NEVER
+    queued[n] = _NEVER
+    qx = np.zeros(n + 1, np.int64)
+    qy = np.zeros(n + 1, np.int64)
     maxdeg = 0
     for g in range(n):
         d = rot_ptr[g + 1] - rot_ptr[g]
         if d > maxdeg:
             maxdeg = d
     cap = m * maxdeg + 1
+    # the frontier: entries slot[lo:hi] sorted by key (ascending; equal keys in the order queued). New
+    # neighbours are mostly the farthest so far, so an insertion from the end moves few entries, and the
+    # nearest is taken from the front. Entries never move (eg, ex, ey: grain and image of entry e of this
+    # cluster, numbered in the order queued); only their slot numbers are sorted.
     key = np.empty(cap, np.float64)
-    hg = np.empty(cap, np.int64)
-    hx = np.empty(cap, np.int64)
-    hy = np.empty(cap, np.int64)
+    slot = np.empty(cap, np.int64)
+    eg = np.empty(cap, np.int64)
+    ex = np.empty(cap, np.int64)
+    ey = np.empty(cap, np.int64)
     for s in range(ns):
         seed = seeds[s]
-        if exclusive and taken[seed]:
+        if joined[seed] == _NEVER:
             continue
         x0 = pos[seed, 0]
         y0 = pos[seed, 1]
-        size = _heap_push(key, hg, hx, hy, 0, 0.0, seed, 0, 0)
+        eg[0] = seed
+        ex[0] = 0
+        ey[0] = 0
+        key[0] = 0.0
+        slot[0] = 0
+        queued[seed] = s
+        qx[seed] = 0
+        qy[seed] = 0
+        lo = 0
+        hi = 1
         count = 0
-        while count < m and size > 0:
-            g = hg[0]
-            tx = hx[0]
-            ty = hy[0]
-            size = _heap_pop(key, hg, hx, hy, size)
-            if stamp[g] == s:
+        careful = careful_d2 == 0.0
+        while lo < hi:
+            e = slot[lo]
+            d2 = key[lo]
+            lo += 1
+            g = eg[e]
+            if joined[g] >= s:  # queued again at another image, already joined (a cluster wrapping the box)
                 continue
-            stamp[g] = s
+            joined[g] = s
+            careful = careful or d2 >= careful_d2
+            tx = ex[e]
+            ty = ey[e]
             members[s, count] = g
             images[s, count, 0] = tx
             images[s, count, 1] = ty
             count += 1
+            if count == m:
+                break
             for r in range(rot_ptr[g], rot_ptr[g + 1]):
-                h = rotation[r]
-                o = half_grains[h ^ 1]
-                if o >= n or stamp[o] == s or (exclusive and taken[o]):
-                    continue
-                ox = tx + half_shifts[h, 0]
-                oy = ty + half_shifts[h, 1]
+                o = far[r]
+                ox = tx + shift[r, 0]
+                oy = ty + shift[r, 1]
+                if queued[o] >= s:
+                    # a neighbour queued at this image has the same key: queueing it again changes nothing;
+                    # at another image (only in a cluster that wraps the box) it is queued there as well
+                    if not careful or joined[o] >= s or (qx[o] == ox and qy[o] == oy):
+                        continue
+                queued[o] = s
+                qx[o] = ox
+                qy[o] = oy
                 dx = pos[o, 0] + ox * lx - x0
                 dy = pos[o, 1] + oy * ly - y0
-                size = _heap_push(key, hg, hx, hy, size, dx * dx + dy * dy, o, ox, oy)
+                d2 = dx * dx + dy * dy
+                eg[hi] = o
+                ex[hi] = ox
+                ey[hi] = oy
+                j = hi
+                while j > lo and key[j - 1] > d2:
+                    key[j] = key[j - 1]
+                    slot[j] = slot[j - 1]
+                    j -= 1
+                key[j] = d2
+                slot[j] = hi
+                hi += 1
         if count == m:
             ok[s] = True
             if exclusive:
                 for q in range(m):
-                    taken[members[s, q]] = True
-    return ok, members, images
+                    joined[members[s, q]] = _NEVER
+                    queued[members[s, q]] = _NEVER
+    return ok
 
 
 @njit(cache=True)
-def boundary_groups(members, images, rot_ptr, rotation, rot_next, void_of, corner_image,
-                    half_points, corner_height, jx, jy):
-    """Void copies touched by one cluster, with their partial sums.
+def _max_corners(offsets, members, rot_ptr):
+    """The largest number of corners (member half-edges) of one cluster."""
+    best = 0
+    for k in range(offsets.shape[0] - 1):
+        c = 0
+        for q in range(offsets[k], offsets[k + 1]):
+            g = members[q]
+            c += rot_ptr[g + 1] - rot_ptr[g]
+        if c > best:
+            best = c
+    return best
 
-    For every corner of a member grain (grain at image t), the void copy is
-    ``(void_of[h], t - corner_image[h])``; corners are grouped by copy.
 
-    Returns ``(void, image (G, 2), count, dp (G, 2), height (G, 2), status)``:
-    ``count`` corners of the cluster around that copy, ``dp`` the sum over them
-    of ``p_a - p_b`` (contact points before and after the void), ``height``
-    the copy's height. A copy with ``count < void_size`` is a boundary void.
+@njit(cache=True)
+def _group_corners(a, b, stamp_value, members, images, rot_ptr, rotation, rot_next, void_of, corner_image,
+                   half_points, vstamp, vhead, gvoid, gimg, gcount, gdp, gnext):
+    """Group the corners of cluster members ``a:b`` by void copy; returns the number of groups G.
+
+    A corner ``h`` of a member at image ``t`` borders the copy
+    ``(void_of[h], t - corner_image[h])``. Group ``i`` gets that copy
+    (``gvoid``, ``gimg``), its number of corners ``gcount`` and the sum
+    ``gdp`` of ``p_a - p_b`` (the corner's contact points before and after the
+    void). Copies are found through ``vstamp``/``vhead`` (per void: the last
+    cluster that saw it and its first group) and ``gnext`` (the next group of
+    the same void: other images, only when a cluster wraps the box), so
+    grouping costs one lookup per corner and no sort. Group 0 is the copy of
+    the first member's first corner.
     """
-    nc = 0
-    for q in range(members.shape[0]):
+    ng = 0
+    for q in range(a, b):
         g = members[q]
-        nc += rot_ptr[g + 1] - rot_ptr[g]
-    keys = np.empty(nc, np.int64)
-    hs = np.empty(nc, np.int64)
-    ts = np.empty((nc, 2), np.int64)
-    status = OK
-    c = 0
-    for q in range(members.shape[0]):
-        g = members[q]
+        tx = images[q, 0]
+        ty = images[q, 1]
         for r in range(rot_ptr[g], rot_ptr[g + 1]):
             h = rotation[r]
-            ix = images[q, 0] - corner_image[h, 0]
-            iy = images[q, 1] - corner_image[h, 1]
-            if abs(ix) >= _IMG or abs(iy) >= _IMG:
-                status = IMAGE_RANGE
-            keys[c] = (void_of[h] * (2 * _IMG) + (ix + _IMG)) * (2 * _IMG) + (iy + _IMG)
-            hs[c] = h
-            ts[c, 0] = images[q, 0]
-            ts[c, 1] = images[q, 1]
-            c += 1
-    order = np.argsort(keys, kind="mergesort")
-    ng = 0
-    for k in range(nc):
-        if k == 0 or keys[order[k]] != keys[order[k - 1]]:
-            ng += 1
-    void = np.empty(ng, np.int64)
-    img = np.empty((ng, 2), np.int64)
-    count = np.zeros(ng, np.int64)
-    dp = np.zeros((ng, 2), np.float64)
-    height = np.empty((ng, 2), np.float64)
-    gi = -1
-    for k in range(nc):
-        o = order[k]
-        h = hs[o]
-        if k == 0 or keys[o] != keys[order[k - 1]]:
-            gi += 1
-            void[gi] = void_of[h]
-            tx = ts[o, 0]
-            ty = ts[o, 1]
-            img[gi, 0] = tx - corner_image[h, 0]
-            img[gi, 1] = ty - corner_image[h, 1]
-            height[gi, 0] = corner_height[h, 0] + tx * jx[0] + ty * jy[0]
-            height[gi, 1] = corner_height[h, 1] + tx * jx[1] + ty * jy[1]
-        count[gi] += 1
-        b = rot_next[h]
-        dp[gi, 0] += half_points[h, 0] - half_points[b, 0]
-        dp[gi, 1] += half_points[h, 1] - half_points[b, 1]
-    return void, img, count, dp, height, status
+            mu = void_of[h]
+            ix = tx - corner_image[h, 0]
+            iy = ty - corner_image[h, 1]
+            if vstamp[mu] != stamp_value:
+                vstamp[mu] = stamp_value
+                head = -1
+            else:
+                head = vhead[mu]
+            gi = head
+            while gi >= 0 and (gimg[gi, 0] != ix or gimg[gi, 1] != iy):
+                gi = gnext[gi]
+            if gi < 0:
+                gi = ng
+                ng += 1
+                gvoid[gi] = mu
+                gimg[gi, 0] = ix
+                gimg[gi, 1] = iy
+                gcount[gi] = 0
+                gdp[gi, 0] = 0.0
+                gdp[gi, 1] = 0.0
+                gnext[gi] = head
+                vhead[mu] = gi
+            gcount[gi] += 1
+            bh = rot_next[h]
+            gdp[gi, 0] += half_points[h, 0] - half_points[bh, 0]
+            gdp[gi, 1] += half_points[h, 1] - half_points[bh, 1]
+    return ng
 
 
 @njit(cache=True)
-def boundary_stresses(cptr, members, images, rot_ptr, rotation, rot_next, void_of, corner_image, void_size,
-                      half_points, corner_height, jx, jy):
-    """Sigma_A of every cluster by the sum over its boundary voids, (K, 2, 2); status.
+def _group_scratch(offsets, members, rot_ptr, n_voids):
+    """Scratch of :func:`_group_corners` for the largest cluster: vstamp, vhead, gvoid, gimg, gcount, gdp, gnext."""
+    cap = _max_corners(offsets, members, rot_ptr)
+    return (np.full(n_voids, -1, np.int64), np.empty(n_voids, np.int64), np.empty(cap, np.int64),
+            np.empty((cap, 2), np.int64), np.empty(cap, np.int64), np.empty((cap, 2), np.float64),
+            np.empty(cap, np.int64))
 
-    ``Sigma_A = sum over boundary copies mu of dp_mu (x) h_mu`` (see
-    :func:`boundary_groups`); copies whose grains all lie in the cluster have
-    ``dp = 0`` and are skipped.
+
+@njit(cache=True)
+def _corner_table(rot_ptr, rotation, rot_next, void_of, corner_image, half_points, pos, lx, ly, n, n_voids):
+    """Void, corner image and ``p_a - p_b`` of every corner of grains ``0 .. n-1``, in rotation order
+    (read per member grain as one contiguous run), and the widest void.
+
+    The width of a void is that of the bounding box of its corner grains'
+    centres in the void's frame (``x_g + corner_image * L``); returns the
+    largest widths in x and y.
     """
-    nk = cptr.shape[0] - 1
+    nh = rot_ptr[n]
+    cvoid = np.empty(nh, np.int64)
+    cimg = np.empty((nh, 2), np.int64)
+    cdp = np.empty((nh, 2), np.float64)
+    lo = np.full((n_voids, 2), np.inf)
+    hi = np.full((n_voids, 2), -np.inf)
+    for g in range(n):
+        for r in range(rot_ptr[g], rot_ptr[g + 1]):
+            h = rotation[r]
+            b = rot_next[h]
+            mu = void_of[h]
+            cvoid[r] = mu
+            cimg[r, 0] = corner_image[h, 0]
+            cimg[r, 1] = corner_image[h, 1]
+            cdp[r, 0] = half_points[h, 0] - half_points[b, 0]
+            cdp[r, 1] = half_points[h, 1] - half_points[b, 1]
+            x = pos[g, 0] + corner_image[h, 0] * lx
+            y = pos[g, 1] + corner_image[h, 1] * ly
+            lo[mu, 0] = min(lo[mu, 0], x)
+            lo[mu, 1] = min(lo[mu, 1], y)
+            hi[mu, 0] = max(hi[mu, 0], x)
+            hi[mu, 1] = max(hi[mu, 1], y)
+    wx = 0.0
+    wy = 0.0
+    for mu in range(n_voids):
+        if hi[mu, 0] >= lo[mu, 0]:
+            wx = max(wx, hi[mu, 0] - lo[mu, 0])
+            wy = max(wy, hi[mu, 1] - lo[mu, 1])
+    return cvoid, cimg, cdp, wx, wy
+
+
+@njit(cache=True)
+def _may_wrap(a, b, members, images, pos, lx, ly, wx, wy):
+    """Whether members ``a:b`` could touch one void in two images.
+
+    Two members at the corners of copies ``I != J`` of one void lie in the
+    void's corner box moved by ``I L`` and by ``J L``: they are at least
+    ``Lx - wx`` apart in x or ``Ly - wy`` apart in y. A cluster narrower than
+    that (unwrapped centres; a margin of 1e-9 L for round-off) touches every
+    void in one image at most.
+    """
+    x0 = np.inf
+    x1 = -np.inf
+    y0 = np.inf
+    y1 = -np.inf
+    for q in range(a, b):
+        g = members[q]
+        x = pos[g, 0] + images[q, 0] * lx
+        y = pos[g, 1] + images[q, 1] * ly
+        x0 = min(x0, x)
+        x1 = max(x1, x)
+        y0 = min(y0, y)
+        y1 = max(y1, y)
+    return x1 - x0 >= (lx - wx) - 1e-9 * lx or y1 - y0 >= (ly - wy) - 1e-9 * ly
+
+
+@njit(cache=True)
+def _copy_sums(a, b, k, members, images, rot_ptr, rotation, rot_next, void_of, corner_image, void_size,
+               half_points, heights, jx, jy, groups):
+    """``Sigma_A`` of members ``a:b`` summed per void copy (:func:`_group_corners`), as ``(xx, xy, yx, yy)``:
+    the sums of :func:`boundary_stresses`, for a cluster that may touch one void in two images."""
+    s00 = 0.0
+    s01 = 0.0
+    s10 = 0.0
+    s11 = 0.0
+    vstamp, vhead, gvoid, gimg, gcount, gdp, gnext = groups
+    ng = _group_corners(a, b, k, members, images, rot_ptr, rotation, rot_next, void_of, corner_image,
+                        half_points, vstamp, vhead, gvoid, gimg, gcount, gdp, gnext)
+    if ng == 0:  # members without contacts: nothing to sum (not a cluster of non-rattlers)
+        return s00, s01, s10, s11
+    mu0 = gvoid[0]
+    for gi in range(ng):
+        mu = gvoid[gi]
+        if gcount[gi] < void_size[mu]:
+            dx = gimg[gi, 0] - gimg[0, 0]
+            dy = gimg[gi, 1] - gimg[0, 1]
+            hx = (heights[mu, 0] - heights[mu0, 0]) + dx * jx[0] + dy * jy[0]
+            hy = (heights[mu, 1] - heights[mu0, 1]) + dx * jx[1] + dy * jy[1]
+            s00 += gdp[gi, 0] * hx
+            s01 += gdp[gi, 0] * hy
+            s10 += gdp[gi, 1] * hx
+            s11 += gdp[gi, 1] * hy
+    return s00, s01, s10, s11
+
+
+@njit(cache=True)
+def boundary_stresses(offsets, members, images, rot_ptr, rotation, rot_next, void_of, corner_image, void_size,
+                      half_points, heights, jx, jy, pos, lx, ly, periodic):
+    """Sigma_A of every cluster by the sum over its boundary voids, (K, 2, 2).
+
+    ``Sigma_A = sum over boundary copies mu of dp_mu (x) h_mu``: ``dp_mu``
+    the sum of ``p_a - p_b`` over the cluster's corners at the copy, ``h_mu``
+    the copy's height, ``heights[mu] + I . (H_x, H_y)`` for the copy moved by
+    ``I`` box vectors. A copy with all its corners in the cluster
+    (``count == void_size``) is internal and left out.
+
+    The corners are summed per void (``acc``: count and dp) with few
+    unpredictable branches: each corner adds to its void's row, and
+    ``first_r``, ``first_q`` list the voids in the order first seen (the copy
+    follows from that corner and its member). A
+    cluster that could touch one void in two images (:func:`_may_wrap`) is
+    summed per void copy instead (:func:`_copy_sums`); both give the same
+    sums in the same order. The dp of all copies add up to zero (each grain's
+    contact points close a loop), so the height of the first copy is taken
+    off every height: the same sum, smaller products; images are differenced
+    as integers. (The scratch is allocated here, next to the loop, so the
+    compiler knows that it aliases nothing: about a third faster.)
+    """
+    nk = offsets.shape[0] - 1
+    n_voids = void_size.shape[0]
     out = np.zeros((nk, 2, 2), np.float64)
-    status = OK
+    cvoid, cimg, cdp, wx, wy = _corner_table(rot_ptr, rotation, rot_next, void_of, corner_image, half_points, pos,
+                                             lx, ly, pos.shape[0], n_voids)
+    groups = _group_scratch(offsets, members, rot_ptr, n_voids)
+    # per void: number of the cluster's corners, and their sum of dp (one row: one cache line per corner)
+    acc = np.zeros((n_voids, 3), np.float64)
+    # per void first seen: one of its corners (rotation slot) and that corner's member
+    first_r = np.empty(groups[2].shape[0], np.int64)
+    first_q = np.empty(groups[2].shape[0], np.int64)
     for k in range(nk):
-        a = cptr[k]
-        b = cptr[k + 1]
-        void, img, count, dp, height, st = boundary_groups(
-            members[a:b], images[a:b], rot_ptr, rotation, rot_next, void_of, corner_image, half_points, corner_height, jx, jy)
-        if st != OK:
-            status = st
-        # the dp of all copies add up to zero (each grain's contact points close a loop), so the
-        # height of one copy can be taken off all of them: same sum, smaller products
-        for gi in range(void.shape[0]):
-            if count[gi] < void_size[void[gi]]:
-                for p in range(2):
-                    for q in range(2):
-                        out[k, p, q] += dp[gi, p] * (height[gi, q] - height[0, q])
-    return out, status
+        a = offsets[k]
+        b = offsets[k + 1]
+        if periodic and _may_wrap(a, b, members, images, pos, lx, ly, wx, wy):
+            s00, s01, s10, s11 = _copy_sums(a, b, k, members, images, rot_ptr, rotation, rot_next, void_of,
+                                            corner_image, void_size, half_points, heights, jx, jy, groups)
+            out[k, 0, 0] = s00
+            out[k, 0, 1] = s01
+            out[k, 1, 0] = s10
+            out[k, 1, 1] = s11
+            continue
+        nt = 0
+        for q in range(a, b):
+            g = members[q]
+            for r in range(rot_ptr[g], rot_ptr[g + 1]):
+                mu = cvoid[r]
+                c = acc[mu, 0]
+                # written for every corner, kept (nt moves on) for the first corner of each void
+                first_r[nt] = r
+                first_q[nt] = q
+                nt += c == 0.0
+                acc[mu, 0] = c + 1.0
+                acc[mu, 1] += cdp[r, 0]
+                acc[mu, 2] += cdp[r, 1]
+        if nt == 0:  # members without contacts: nothing to sum (not a cluster of non-rattlers)
+            continue
+        r0 = first_r[0]
+        q0 = first_q[0]
+        mu0 = cvoid[r0]
+        ix0 = images[q0, 0] - cimg[r0, 0]
+        iy0 = images[q0, 1] - cimg[r0, 1]
+        s00 = 0.0
+        s01 = 0.0
+        s10 = 0.0
+        s11 = 0.0
+        for t in range(nt):
+            r = first_r[t]
+            mu = cvoid[r]
+            if acc[mu, 0] < void_size[mu]:
+                q = first_q[t]
+                dx = (images[q, 0] - cimg[r, 0]) - ix0
+                dy = (images[q, 1] - cimg[r, 1]) - iy0
+                hx = (heights[mu, 0] - heights[mu0, 0]) + dx * jx[0] + dy * jy[0]
+                hy = (heights[mu, 1] - heights[mu0, 1]) + dx * jx[1] + dy * jy[1]
+                px = acc[mu, 1]
+                py = acc[mu, 2]
+                s00 += px * hx
+                s01 += px * hy
+                s10 += py * hx
+                s11 += py * hy
+            acc[mu, 0] = 0.0
+            acc[mu, 1] = 0.0
+            acc[mu, 2] = 0.0
+        out[k, 0, 0] = s00
+        out[k, 0, 1] = s01
+        out[k, 1, 0] = s10
+        out[k, 1, 1] = s11
+    return out
+
+
+@njit(cache=True)
+def boundary_traces(offsets, members, images, rot_ptr, rotation, rot_next, void_of, corner_image, void_size,
+                    half_points, heights, jx, jy, pos, lx, ly, periodic):
+    """trace(Sigma_A) of every cluster by the boundary sum, (K,): the trace of :func:`boundary_stresses`."""
+    s = boundary_stresses(offsets, members, images, rot_ptr, rotation, rot_next, void_of, corner_image, void_size,
+                          half_points, heights, jx, jy, pos, lx, ly, periodic)
+    out = np.empty(s.shape[0], np.float64)
+    for k in range(s.shape[0]):
+        out[k] = s[k, 0, 0] + s[k, 1, 1]
+    return out
+
+
+@njit(cache=True)
+def boundary_groups(members, images, rot_ptr, rotation, rot_next, void_of, corner_image, half_points, heights,
+                    jx, jy):
+    """Void copies touched by one cluster (all of ``members``), with their partial sums.
+
+    Returns ``(void, image (G, 2), count, dp (G, 2), height (G, 2))``:
+    ``count`` corners of the cluster around that copy, ``dp`` the sum over them
+    of ``p_a - p_b``, ``height`` the copy's height. A copy with
+    ``count < void_size`` is a boundary void.
+    """
+    offsets = np.array([0, members.shape[0]], np.int64)
+    vstamp, vhead, gvoid, gimg, gcount, gdp, gnext = _group_scratch(offsets, members, rot_ptr, heights.shape[0])
+    ng = _group_corners(0, members.shape[0], 0, members, images, rot_ptr, rotation, rot_next, void_of,
+                        corner_image, half_points, vstamp, vhead, gvoid, gimg, gcount, gdp, gnext)
+    height = np.empty((ng, 2), np.float64)
+    for gi in range(ng):
+        mu = gvoid[gi]
+        for p in range(2):
+            height[gi, p] = heights[mu, p] + gimg[gi, 0] * jx[p] + gimg[gi, 1] * jy[p]
+    return gvoid[:ng].copy(), gimg[:ng].copy(), gcount[:ng].copy(), gdp[:ng].copy(), height
 
 
 @njit(cache=True)
