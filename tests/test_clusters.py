@@ -282,3 +282,253 @@ def test_height_move_of_one_void_changes_no_enclosing_cluster(void, dh, m, seed)
     s0 = gg.grain_stresses(net)[g]
     s1 = gg.grain_stresses(moved)[g]
     np.testing.assert_allclose(s1 - s0, np.outer(dp, dh), atol=1e-11)
+
+
+# ---- ClusterSet: the clusters of one network as arrays ------------------------------------------
+
+
+def _as_lists(clusters):
+    return [(c.grains.tolist(), c.images.tolist()) for c in clusters]
+
+
+def test_cluster_set_behaves_like_the_list_it_replaces():
+    net = generated(0.92)
+    cs = gg.sample_clusters(net, 9, rng=4, seeds=15)
+    assert isinstance(cs, gg.ClusterSet) and len(cs) == 15 and cs.m == 9
+    items = list(cs)
+    assert all(isinstance(c, gg.Cluster) and c.network is net for c in items)
+    # the list the set replaces: each cluster its slice of the arrays
+    off = cs.offsets
+    assert _as_lists(items) == [(cs.members[a:b].tolist(), cs.images[a:b].tolist()) for a, b in zip(off[:-1], off[1:])]
+    assert _as_lists([cs[0], cs[-1], cs[14], cs[-15], cs[np.int64(3)]]) == _as_lists([items[0], items[-1], items[14],
+                                                                                      items[0], items[3]])
+    assert _as_lists(cs[2:11:3]) == _as_lists(items[2:11:3])
+    assert _as_lists(cs[::-1]) == _as_lists(items[::-1])
+    assert _as_lists(cs[5:100]) == _as_lists(items[5:]) and len(cs[9:3]) == 0
+    mask = np.arange(15) % 4 == 1
+    assert _as_lists(cs[mask]) == _as_lists([c for c, k in zip(items, mask) if k])
+    assert _as_lists(cs[[3, -1, 3, 0]]) == _as_lists([items[3], items[-1], items[3], items[0]])
+    assert len(cs[[]]) == 0 and cs[[]].network is net
+    # per-cluster values
+    assert cs.sizes.tolist() == [9] * 15
+    assert cs.seeds.tolist() == [c.grains[0] for c in items]
+    np.testing.assert_allclose(cs.centroids, [c.positions.mean(axis=0) for c in items], rtol=0, atol=1e-12)
+    np.testing.assert_array_equal(cs.positions, np.concatenate([c.positions for c in items]))
+    for arr in (cs.offsets, cs.members, cs.images, cs.sizes, cs.seeds, cs.centroids):
+        assert not arr.flags.writeable
+    # to and from a list of Clusters
+    back = gg.ClusterSet.from_clusters(items)
+    for name in ("offsets", "members", "images"):
+        np.testing.assert_array_equal(getattr(back, name), getattr(cs, name))
+    both = gg.ClusterSet.concat([cs[:4], cs[4:]])
+    np.testing.assert_array_equal(both.members, cs.members)
+    assert len(gg.ClusterSet.concat([], network=net)) == 0
+    assert len(gg.ClusterSet.from_clusters([], network=net)) == 0
+    # the functions take the set, a list of its clusters, or a slice, and agree
+    _, h = _chain(net)
+    np.testing.assert_array_equal(gg.cluster_gamma(h, cs[3:7]), gg.cluster_gamma(h, items[3:7]))
+    np.testing.assert_array_equal(gg.cluster_stresses(h, cs)[mask], gg.cluster_stresses(h, cs[mask]))
+    assert gg.cluster_gamma(h, []).shape == (0,) and gg.cluster_stresses(h, cs[:0]).shape == (0, 2, 2)
+    assert items[4].gamma(h) == gg.cluster_gamma(h, cs)[4]
+    with pytest.raises(IndexError):
+        cs[15]
+    with pytest.raises(IndexError):
+        cs[-16]
+    with pytest.raises(IndexError):
+        cs[[0, 15]]
+    with pytest.raises(IndexError):
+        cs[np.ones(14, bool)]
+    for key in ("a", 1.5, [0.5], np.zeros((2, 2), int), True):
+        with pytest.raises(TypeError):
+            cs[key]
+    assert repr(cs) == "ClusterSet(n_clusters=15, m=9)"
+
+
+def test_cluster_set_validation():
+    net = lattice_network(6, 6, wheels=0)
+    z = np.zeros((3, 2), np.int64)
+    assert len(gg.ClusterSet(net, [0, 1, 3], [0, 1, 2], z)) == 2
+    for offsets in ([0, 3, 1, 3], [1, 3], [0, 2], [0, 0, 3], []):
+        with pytest.raises(gg.ValidationError, match="offsets"):
+            gg.ClusterSet(net, offsets, [0, 1, 2], z)
+    with pytest.raises(gg.ValidationError, match="one-dimensional"):
+        gg.ClusterSet(net, [[0, 3]], [0, 1, 2], z)
+    with pytest.raises(gg.ValidationError, match="cluster 1: grain 36 is out of range"):
+        gg.ClusterSet(net, [0, 1, 3], [0, 1, 36], z)
+    with pytest.raises(gg.ValidationError, match="cluster 0: grain -1"):
+        gg.ClusterSet(net, [0, 3], [0, -1, 2], z)
+    with pytest.raises(gg.ValidationError, match="cluster 1: grain 2 appears twice"):
+        gg.ClusterSet(net, [0, 1, 4], [2, 2, 3, 2], np.zeros((4, 2), np.int64))
+    with pytest.raises(gg.ValidationError, match="images"):
+        gg.ClusterSet(net, [0, 3], [0, 1, 2], z[:2])
+    with pytest.raises(gg.ValidationError, match="images"):
+        gg.ClusterSet(net, [0, 3], [0, 1, 2], z + 0.5)
+    with pytest.raises(gg.ValidationError, match="members"):
+        gg.ClusterSet(net, [0, 3], [0, 1, 2.5], z)
+    with pytest.raises(gg.ValidationError, match="ContactNetwork"):
+        gg.ClusterSet(net.packing, [0, 3], [0, 1, 2], z)
+    # a rattler: a grain with two contacts in an otherwise rigid network
+    rat = generated(0.84)
+    r = int(np.flatnonzero(rat.rattlers)[0])
+    with pytest.raises(gg.ValidationError, match=f"grain {r} is a rattler"):
+        gg.ClusterSet(rat, [0, 1], [r], [[0, 0]])
+    # sizes: m needs one common size
+    mixed = gg.ClusterSet(net, [0, 1, 3], [0, 1, 2], z)
+    assert mixed.sizes.tolist() == [1, 2] and repr(mixed) == "ClusterSet(n_clusters=2, m=1..2)"
+    with pytest.raises(gg.ValidationError, match=r"differ in size \(sizes \[1, 2\]\)"):
+        mixed.m
+    with pytest.raises(gg.ValidationError, match="empty"):
+        mixed[:0].m
+    # from_clusters and concat
+    other = lattice_network(6, 6, wheels=0)
+    a, b = gg.Cluster.from_grains(net, [0, 1]), gg.Cluster.from_grains(other, [0, 1])
+    with pytest.raises(gg.ValidationError, match="different contact networks"):
+        gg.ClusterSet.from_clusters([a, b])
+    with pytest.raises(gg.ValidationError, match="different contact networks"):
+        gg.ClusterSet.from_clusters([a], network=other)
+    with pytest.raises(gg.ValidationError, match="network="):
+        gg.ClusterSet.from_clusters([])
+    with pytest.raises(gg.ValidationError, match="expected Cluster"):
+        gg.ClusterSet.from_clusters([a, "b"])
+    with pytest.raises(gg.ValidationError, match="different contact networks"):
+        gg.ClusterSet.concat([mixed, gg.ClusterSet.from_clusters([b])])
+    with pytest.raises(gg.ValidationError, match="network="):
+        gg.ClusterSet.concat([])
+    _, h = _chain(net)
+    with pytest.raises(gg.ValidationError, match="different contact networks"):
+        gg.cluster_gamma(h, gg.ClusterSet.from_clusters([b]))
+    with pytest.raises(gg.ValidationError, match="different contact networks"):
+        gg.cluster_areas(gg.void_graph(other), mixed)
+
+
+@settings(max_examples=40, deadline=None)
+@given(data=st.data())
+def test_cluster_set_indexing_matches_list_indexing(data):
+    cs = _INDEX_SET
+    items = _as_lists(cs)
+    n = len(items)
+    kind = data.draw(st.sampled_from(["int", "slice", "mask", "array"]))
+    if kind == "int":
+        k = data.draw(st.integers(-n, n - 1))
+        assert _as_lists([cs[k]]) == [items[k]]
+        return
+    if kind == "slice":
+        bound = st.none() | st.integers(-n - 3, n + 3)
+        key = slice(data.draw(bound), data.draw(bound), data.draw(st.none() | st.integers(-4, 4).filter(bool)))
+        want = items[key]
+    elif kind == "mask":
+        key = np.array(data.draw(st.lists(st.booleans(), min_size=n, max_size=n)), bool)
+        want = [c for c, keep in zip(items, key) if keep]
+    else:
+        key = data.draw(st.lists(st.integers(-n, n - 1), max_size=2 * n))
+        want = [items[k] for k in key]
+    sub = cs[key]
+    assert isinstance(sub, gg.ClusterSet) and _as_lists(sub) == want
+    assert sub.sizes.tolist() == [len(g) for g, _ in want]
+    assert sub.offsets[0] == 0 and sub.offsets[-1] == sub.members.size
+
+
+def _mixed_sizes():
+    """Clusters of 1 to 12 grains of one generated packing (sizes differ, so offsets are not a multiple of m)."""
+    net = generated(0.96)
+    parts = [gg.sample_clusters(net, m, rng=m, seeds=2) for m in range(1, 13)]
+    return gg.ClusterSet.concat(parts)
+
+
+_INDEX_SET = _mixed_sizes()
+
+
+# ---- kappa_m, and Gamma_m by boundary sums against the bulk sum ---------------------------------
+
+
+@pytest.mark.parametrize("phi", [0.84, 0.92, 1.0])
+@pytest.mark.parametrize("m", [5, 24])
+def test_gamma_and_kappa_of_every_cluster_by_boundary_sums_equal_bulk_sums(phi, m):
+    net = generated(phi)
+    _, h = _chain(net)
+    cs = gg.sample_clusters(net, m)  # a cluster from every seed
+    bnd = gg.cluster_stresses(h, cs)
+    bulk = gg.cluster_stresses(h, cs, "bulk")
+    gamma = gg.cluster_gamma(h, cs)
+    # the half rule's Gamma_m is the trace of the boundary sum, bit for bit (same kernel, diagonal only)
+    np.testing.assert_array_equal(gamma, bnd[:, 0, 0] + bnd[:, 1, 1])
+    # ... and the sum of the members' grain virials to round-off
+    virials = np.trace(gg.grain_stresses(net), axis1=1, axis2=2)
+    by_virials = np.array([virials[c.grains].sum() for c in cs])
+    scale = float(np.abs(by_virials).max())
+    np.testing.assert_allclose(gamma, by_virials, rtol=0, atol=1e-10 * scale)
+    np.testing.assert_allclose(gamma, np.trace(bulk, axis1=1, axis2=2), rtol=0, atol=1e-10 * scale)
+    kappa = gg.cluster_kappa(h, cs)
+    assert kappa.shape == (len(cs),)
+    np.testing.assert_array_equal(kappa, bnd[:, 0, 0] * bnd[:, 1, 1] - bnd[:, 0, 1] * bnd[:, 1, 0])
+    np.testing.assert_allclose(kappa, np.linalg.det(bnd), rtol=1e-12, atol=1e-12 * scale ** 2)
+    np.testing.assert_allclose(kappa, np.linalg.det(bulk), rtol=0, atol=1e-9 * scale ** 2)
+    # a cluster is compressed in both directions: kappa > 0 (both eigenvalues of Sigma_A positive)
+    assert np.all(kappa > 0)
+    # a list of the set's clusters gives the same values
+    np.testing.assert_array_equal(gg.cluster_kappa(h, list(cs[:5])), kappa[:5])
+
+
+def test_clusters_that_touch_a_void_in_two_images():
+    """Clusters as large as a small torus touch some voids in two images: the per-copy sums take over."""
+    net = lattice_network(6, 6, rng=2, wheels=3)
+    v, h = _chain(net)
+    cs = gg.sample_clusters(net, 30)
+    seen_twice = 0
+    for c in cs:
+        void, _ = c.boundary_voids(h)
+        seen_twice += void.size > np.unique(void).size
+    assert seen_twice > 0  # the case is exercised
+    _assert_bulk_equals_boundary(h, cs, 1e-11)
+    np.testing.assert_allclose(gg.cluster_gamma(h, cs), np.trace(gg.cluster_stresses(h, cs, "bulk"), axis1=1, axis2=2),
+                               rtol=0, atol=1e-11)
+    # the boundary voids of each copy, summed by hand, give the same Sigma_A
+    for c in cs[:5]:
+        vv, img, count, dp, height = c._groups(h)
+        edge = count < v.void_sizes[vv]
+        np.testing.assert_allclose(np.einsum("gi,gj->ij", dp[edge], height[edge]), c.stress(h), atol=1e-11)
+
+
+def _reference_growth(net, seed, m):
+    """The growth rule of DESIGN §6 with heapq: nearest (unwrapped) neighbour of the cluster first; equal
+    distances in the order queued; a grain queued again at the same image is not queued twice."""
+    import heapq
+
+    pk = net.packing
+    L = pk.box.lengths
+    adj = {}
+    for (i, j), s in zip(net.edges[net.active].tolist(), net.shifts[net.active].tolist()):
+        adj.setdefault(i, []).append((j, s))
+        adj.setdefault(j, []).append((i, [-s[0], -s[1]]))
+    x0 = pk.positions[seed]
+    heap = [(0.0, 0, seed, (0, 0))]
+    queued = {(seed, (0, 0))}
+    joined, order, count = set(), [], 1
+    while heap and len(order) < m:
+        _, _, g, t = heapq.heappop(heap)
+        if g in joined:
+            continue
+        joined.add(g)
+        order.append((g, t))
+        for o, s in adj.get(g, ()):
+            to = (t[0] + s[0], t[1] + s[1])
+            if o in joined or (o, to) in queued:
+                continue
+            queued.add((o, to))
+            d = pk.positions[o] + np.array(to) * L - x0
+            heapq.heappush(heap, (float(d @ d), count, o, to))
+            count += 1
+    return order
+
+
+@pytest.mark.parametrize("make, m", [(lambda: generated(0.88), 40), (lambda: lattice_network(8, 8, wheels=0), 20),
+                                    (lambda: lattice_network(6, 6, wheels=0), 33)],
+                         ids=["generated", "lattice-ties", "small-torus"])
+def test_growth_follows_the_reference_rule(make, m):
+    net = make()
+    seeds = np.flatnonzero(~net.rattlers)[::7]
+    cs = gg.sample_clusters(net, m, seeds=seeds)
+    for c, seed in zip(cs, seeds):
+        ref = _reference_growth(net, int(seed), m)
+        assert c.grains.tolist() == [g for g, _ in ref]
+        assert c.images.tolist() == [list(t) for _, t in ref]
