@@ -7,7 +7,8 @@ from conftest import python_blocks
 ROOT = Path(__file__).resolve().parents[1]
 
 
-@pytest.mark.parametrize("page, at_least", [("README.md", 1), ("docs/generate.md", 4), ("docs/graphs.md", 4)])
+@pytest.mark.parametrize("page, at_least", [("README.md", 1), ("docs/generate.md", 4), ("docs/graphs.md", 4),
+                                            ("docs/plot.md", 8)])
 def test_python_examples_run(page, at_least):
     blocks = python_blocks(ROOT / page)
     assert len(blocks) >= at_least, f"{page} lost its examples"

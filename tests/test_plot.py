@@ -11,7 +11,7 @@ import numpy as np
 import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
-from scipy import stats
+from scipy import stats as sps
 
 matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
@@ -159,7 +159,7 @@ def test_gamma_distributions_from_samples_share_bins_and_are_densities():
     lines = ax.get_lines()
     assert len(lines) == 3 and ax.get_yscale() == "log"
     x = lines[0].get_xdata()
-    edges = np.histogram_bin_edges(np.concatenate(g), 25)
+    edges = gg.stats.shared_bins(g, 25)  # the bins the figure uses
     np.testing.assert_allclose(x, 0.5 * (edges[1:] + edges[:-1]))
     for line, s in zip(lines, g):
         np.testing.assert_array_equal(line.get_xdata(), x)  # shared bins
@@ -219,7 +219,7 @@ def test_ratio_test_draws_points_with_errors_and_the_line_through_the_origin():
 def test_rescaled_draws_reference_and_rescaled_on_log_axes():
     e = np.linspace(0.0, 12.0, 25)
     c = 0.5 * (e[1:] + e[:-1])
-    ref = stats.gamma(5).pdf(c)
+    ref = sps.gamma(5).pdf(c)
     ref[-1] = 0.0
     res = SimpleNamespace(delta_alpha=0.4, distance=0.02, reference=ref, rescaled=1.1 * ref, edges=e)
     ax = plot.rescaled([res, res], labels=["p", "q"])
@@ -238,7 +238,7 @@ def test_scaling_collapse_draws_every_packing_and_the_fitted_law():
     m, a = 6, 2.5
     rng = np.random.default_rng(2)
     xs = [rng.gamma(m * a + 1, 1 / a, 2000) for _ in range(5)]
-    law = stats.gamma(m * a + 1, scale=1 / a)
+    law = sps.gamma(m * a + 1, scale=1 / a)
     fit = SimpleNamespace(a=a, a_err=0.05, m=m, n=10000, gof=0.01, loglik=0.0, pdf=law.pdf)
     ax = plot.scaling_collapse(xs, fit, bins=30)
     lines = ax.get_lines()

@@ -16,6 +16,7 @@ import numpy as np
 
 from ..errors import ValidationError
 from ..packing import _int_array
+from ..stats import histograms, shared_bins
 from ._common import CMAP, OKABE_ITO, axes, field, labels_for, positive, sequence, series_style, vector
 
 __all__ = ["gamma_distributions", "ratio_test", "rescaled", "scaling_collapse", "alpha_vs_gamma", "a_vs_z"]
@@ -34,24 +35,12 @@ def _samples(samples, name: str) -> list:
     return out
 
 
-def _shared_edges(samples: list, bins) -> np.ndarray:
-    """One set of bin edges for all samples: ``bins`` equal-width bins over the pooled range, or given edges."""
+def _binned(samples: list, bins):
+    """Histograms of the samples on shared bins: ``granograph.stats.shared_bins(samples, bins)`` for an
+    integer (equal-width bins over the pooled range, sparse tail bins merged), or the given edges."""
     if np.ndim(bins) == 0:
-        k = int(_int_array(bins, "bins"))
-        if k < 1:
-            raise ValidationError(f"bins must be at least 1, got {k}")
-        return np.histogram_bin_edges(np.concatenate(samples), bins=k)
-    edges = vector(bins, "bins")
-    if edges.size < 2 or np.any(np.diff(edges) <= 0):
-        raise ValidationError("bins must be increasing edges, at least two")
-    return edges
-
-
-def _densities(samples: list, edges: np.ndarray) -> np.ndarray:
-    """P_p on the bins, (P, B): counts / (n_p * width), samples outside the edges counted in n_p."""
-    counts = np.array([np.histogram(s, bins=edges)[0] for s in samples], np.float64)
-    n = np.array([s.size for s in samples], np.float64)
-    return counts / (n[:, None] * np.diff(edges)[None, :])
+        return histograms(samples, shared_bins(samples, bins))
+    return histograms(samples, vector(bins, "bins"))
 
 
 def _legend(ax, **kw):
@@ -65,12 +54,14 @@ def gamma_distributions(samples, labels=None, ax=None, *, bins=40, legend: bool 
     ----------
     samples : sequence of (K_p,) arrays, or a Histograms result
         Gamma_m samples per packing (binned here on ``bins`` shared by all),
-        or the ``density`` (P, B) and ``centers`` (B,) of a Histograms.
+        or the ``density`` (P, B) and ``centers`` (B,) of a Histograms
+        (:func:`granograph.stats.histograms`).
     labels : sequence of str, optional
         One per packing (default "1", "2", ...).
     ax : matplotlib Axes, optional
     bins : int or (B+1,) array
-        Samples only: the number of equal-width bins over the pooled range (40), or the edges.
+        Samples only: edges, or a number of bins for :func:`granograph.stats.shared_bins`
+        (equal-width bins over the pooled range, sparse tail bins merged; 40).
     legend : bool
 
     Returns
@@ -95,10 +86,8 @@ def gamma_distributions(samples, labels=None, ax=None, *, bins=40, legend: bool 
         if density.ndim != 2 or density.shape[1] != centers.size:
             raise ValidationError(f"Histograms.density must have shape (P, {centers.size}), got {density.shape}")
     else:
-        s = _samples(samples, "samples")
-        edges = _shared_edges(s, bins)
-        density = _densities(s, edges)
-        centers = 0.5 * (edges[1:] + edges[:-1])
+        hist = _binned(_samples(samples, "samples"), bins)
+        density, centers = hist.density, hist.centers
     names = labels_for(labels, density.shape[0])
     for k, (d, name) in enumerate(zip(density, names)):
         ax.plot(centers, positive(d), lw=1.0, ms=4, label=name, **series_style(k))
@@ -241,7 +230,7 @@ def scaling_collapse(xs, fit, ax=None, *, bins=40, values=None, value_label=None
         Fields ``a``, ``a_err``, ``m`` and a method ``pdf(x)``.
     ax : matplotlib Axes, optional
     bins : int or (B+1,) array
-        Equal-width bins over the pooled range (40), or the edges.
+        Edges, or a number of bins for :func:`granograph.stats.shared_bins` (40).
     values : (P,) array, optional
         A number per packing (e.g. Gamma_N or phi) to colour the histograms
         by (cividis, with a colour bar labelled ``value_label``; a log
@@ -273,9 +262,8 @@ def scaling_collapse(xs, fit, ax=None, *, bins=40, values=None, value_label=None
     from matplotlib.colors import LogNorm, Normalize
 
     s = _samples(xs, "xs")
-    edges = _shared_edges(s, bins)
-    density = _densities(s, edges)
-    c = 0.5 * (edges[1:] + edges[:-1])
+    hist = _binned(s, bins)
+    density, c, edges = hist.density, hist.centers, hist.edges
     a, a_err = float(field(fit, "a", "scaling_collapse")), float(field(fit, "a_err", "scaling_collapse"))
     m = float(field(fit, "m", "scaling_collapse"))
     pdf = field(fit, "pdf", "scaling_collapse")
