@@ -285,7 +285,9 @@ def fit_alpha_gamma(alpha, cov, n, gamma_n, *, anchor=None, anchor_err=None) -> 
     C = weighted mean of (alpha - b u) in that gauge, which equals the weighted
     mean of (anchor - b u). C_err combines the spread of the anchors about the
     line (from ``anchor_err`` when given, else from their scatter, with P - 1
-    degrees of freedom) with b_err. Without ``anchor``, C and C_err are NaN.
+    degrees of freedom) with b_err. Anchors that are NaN are left out; with no
+    finite anchor (or ``anchor=None``) C and C_err are NaN and alpha keeps its
+    gauge, and one anchor without ``anchor_err`` gives C with a NaN C_err.
 
     Parameters
     ----------
@@ -298,7 +300,7 @@ def fit_alpha_gamma(alpha, cov, n, gamma_n, *, anchor=None, anchor_err=None) -> 
     gamma_n : (P,) array
         Total virial Gamma_N of each packing (> 0).
     anchor : (P,) array, optional
-        Absolute alpha of each packing.
+        Absolute alpha of each packing (NaN: none for that packing).
     anchor_err : (P,) array, optional
         Standard errors of ``anchor`` (> 0).
 
@@ -367,25 +369,33 @@ def fit_alpha_gamma(alpha, cov, n, gamma_n, *, anchor=None, anchor_err=None) -> 
         anc = np.asarray(anchor, dtype=np.float64)
         if anc.shape != (p,):
             raise ValidationError(f"anchor must have shape ({p},), got {anc.shape}")
-        if not np.all(np.isfinite(anc[idx])):
-            raise ValidationError("anchor must be finite where alpha is")
+        ok = np.isfinite(anc[idx])
         if anchor_err is None:
             w = np.ones(idx.size)
         else:
             ae = np.asarray(anchor_err, dtype=np.float64)
-            if ae.shape != (p,) or not np.all(np.isfinite(ae[idx]) & (ae[idx] > 0)):
-                raise ValidationError(f"anchor_err must have shape ({p},), finite and > 0 where alpha is")
-            w = 1.0 / ae[idx] ** 2
-        w_mean = lambda v: float((w * v).sum() / w.sum())  # noqa: E731
-        out[idx] = a[idx] - w_mean(a[idx] - anc[idx])
-        big_c = w_mean(out[idx] - b * u[idx])
-        u_bar = w_mean(u[idx])
-        if anchor_err is None:
-            # the variance of a mean of P anchors, each anchor's variance from the scatter about the line
-            resid = anc[idx] - big_c - b * u[idx]
-            var_mean = float((resid**2).sum()) / (idx.size - 1) / idx.size
-        else:
-            var_mean = 1.0 / float(w.sum())
-        big_c_err = float(np.sqrt(var_mean + (u_bar * b_err) ** 2))
+            if ae.shape != (p,):
+                raise ValidationError(f"anchor_err must have shape ({p},), got {ae.shape}")
+            if np.any(ae[idx][ok] <= 0):
+                raise ValidationError("anchor_err must be > 0")
+            ok &= np.isfinite(ae[idx])
+            w = 1.0 / np.where(ok, ae[idx], 1.0) ** 2
+        anchored, w = idx[ok], w[ok]
+        if anchored.size:
+            def w_mean(v):
+                return float((w * v).sum() / w.sum())
+
+            out[idx] = a[idx] - w_mean(a[anchored] - anc[anchored])
+            big_c = w_mean(out[anchored] - b * u[anchored])
+            u_bar = w_mean(u[anchored])
+            if anchor_err is not None:
+                var_mean = 1.0 / float(w.sum())
+            elif anchored.size > 1:
+                # the variance of a mean of the anchors, each one's variance from their scatter about the line
+                resid = anc[anchored] - big_c - b * u[anchored]
+                var_mean = float((resid**2).sum()) / (anchored.size - 1) / anchored.size
+            else:
+                var_mean = np.nan
+            big_c_err = float(np.sqrt(var_mean + (u_bar * b_err) ** 2))
     return AlphaGammaFit(b, b_err, float(big_c), float(big_c_err), frozen(u), frozen(out), chi2, int(idx.size - 2),
                          frozen(used, np.bool_))

@@ -9,6 +9,7 @@ as there are, and recounts the histogram.
 from __future__ import annotations
 
 import numpy as np
+from scipy import sparse
 
 from ._common import edges_array, labels, n_boot_value, rng_of, sample
 from .bins import bin_index
@@ -68,12 +69,17 @@ def block_bootstrap(x, edges, lab, n_boot, gen):
     k = bin_index(x, edges)
     inside = k >= 0
     n_blocks = int(lab.max()) + 1
-    flat = lab[inside] * n_bins + k[inside]
-    per_block = np.bincount(flat, minlength=n_blocks * n_bins).reshape(n_blocks, n_bins)
-    per_block_sum = np.bincount(flat, weights=x[inside], minlength=n_blocks * n_bins).reshape(n_blocks, n_bins)
+    shape = (n_blocks, n_bins)
+    # sparse (block, bin) tables: with many small blocks most entries are zero, and a sparse product
+    # costs one operation per sample and replicate
+    per_block = sparse.csr_matrix((np.ones(int(inside.sum())), (lab[inside], k[inside])), shape=shape)
+    per_block_sum = sparse.csr_matrix((x[inside], (lab[inside], k[inside])), shape=shape)
     # multiplicities of the blocks drawn: n_blocks draws with replacement per replicate
     draws = gen.integers(0, n_blocks, size=(n_boot, n_blocks)) + n_blocks * np.arange(n_boot)[:, None]
     mult = np.bincount(draws.ravel(), minlength=n_boot * n_blocks).reshape(n_boot, n_blocks).astype(np.float64)
-    # float products (BLAS); the counts are sums of integers far below 2**53, so exact
-    return (per_block.sum(axis=0).astype(np.int64), per_block_sum.sum(axis=0),
-            np.rint(mult @ per_block).astype(np.int64), mult @ per_block_sum)
+    rep_counts = np.asarray((per_block.T @ mult.T).T)
+    rep_sums = np.asarray((per_block_sum.T @ mult.T).T)
+    counts = np.asarray(per_block.sum(axis=0)).ravel()
+    sums = np.asarray(per_block_sum.sum(axis=0)).ravel()
+    # the counts are sums of integers far below 2**53: exact in float64
+    return np.rint(counts).astype(np.int64), sums, np.rint(rep_counts).astype(np.int64), rep_sums
