@@ -145,13 +145,15 @@ def grow_clusters(seeds, m, rot_ptr, rotation, half_grains, half_shifts, pos, lx
                 break
             for r in range(rot_ptr[g], rot_ptr[g + 1]):
                 o = far[r]
-                ox = tx + shift[r, 0]
-                oy = ty + shift[r, 1]
                 if queued[o] >= s:
                     # a neighbour queued at this image has the same key: queueing it again changes nothing;
                     # at another image (only in a cluster that wraps the box) it is queued there as well
-                    if not careful or joined[o] >= s or (qx[o] == ox and qy[o] == oy):
+                    if not careful or joined[o] >= s:
                         continue
+                    if qx[o] == tx + shift[r, 0] and qy[o] == ty + shift[r, 1]:
+                        continue
+                ox = tx + shift[r, 0]
+                oy = ty + shift[r, 1]
                 queued[o] = s
                 qx[o] = ox
                 qy[o] = oy
@@ -376,7 +378,7 @@ def boundary_stresses(offsets, members, images, rot_ptr, rotation, rot_next, voi
                                              lx, ly, pos.shape[0], n_voids)
     groups = _group_scratch(offsets, members, rot_ptr, n_voids)
     # per void: number of the cluster's corners, and their sum of dp (one row: one cache line per corner)
-    acc = np.zeros((n_voids, 3), np.float64)
+    acc = np.zeros((n_voids, 4), np.float64)  # 4 wide: 32-byte rows, never split over two cache lines
     # per void first seen: one of its corners (rotation slot) and that corner's member
     first_r = np.empty(groups[2].shape[0], np.int64)
     first_q = np.empty(groups[2].shape[0], np.int64)
