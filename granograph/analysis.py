@@ -85,7 +85,8 @@ class GroupResult:
     phi, phi_range, z : float, (2,), float
         Mean packing fraction, its range, mean contact number of the non-rattlers.
     a, a_err, gof : float
-        Pooled scaling-form fit (:class:`granograph.stats.GammaLawFit`).
+        Pooled scaling-form fit; ``scaling_fit`` is the
+        :class:`granograph.stats.GammaLawFit` itself (None when it failed).
     a_p, a_p_err, x_mean : (P,) float
         Per-packing fits and the mean of x.
     alpha, alpha_err : (P,) float
@@ -138,6 +139,7 @@ class GroupResult:
     C_joint_err: float = math.nan
     skipped: dict = field(default_factory=dict)
     skip_reasons: dict = field(default_factory=dict)
+    scaling_fit: object = None
 
     @property
     def n_packings(self) -> int:
@@ -198,7 +200,7 @@ class Analysis:
         return {
             "packings": {"total": len(self.ensemble), "used": len(used), "skipped": len(self.skipped),
                          "reasons": dict(sorted(reasons.items()))},
-            "method": self.method, "boundary": self.boundary, "x": X_NOTE,
+            "m": sorted(self.samples), "method": self.method, "boundary": self.boundary, "x": X_NOTE,
             "groups": [g.to_dict() for g in self.groups],
         }
 
@@ -343,7 +345,7 @@ def _analyze_group(key, rows, s: GammaSamples, table, neighbours: int) -> GroupR
     res = dict(key=key, label=_label(key), m=m, rows=np.asarray(rows, np.int64), phi=float(np.mean(phis)),
                phi_range=(float(phis.min()), float(phis.max())), z=float(np.mean(table["z"][rows])), a=a,
                a_err=pooled.a_err if pooled is not None else math.nan,
-               gof=pooled.gof if pooled is not None else math.nan, a_p=a_p, a_p_err=a_p_err,
+               gof=pooled.gof if pooled is not None else math.nan, scaling_fit=pooled, a_p=a_p, a_p_err=a_p_err,
                x_mean=np.array([x.mean() for x in xs]), gamma_n=gn, n_nonrattlers=nn.astype(np.int64),
                alpha=np.full(P, np.nan), alpha_err=np.full(P, np.nan), alpha_joint=np.full(P, np.nan),
                alpha_joint_err=np.full(P, np.nan), pairs=np.zeros((0, 2), np.int64), delta_alpha=np.zeros(0),

@@ -1,0 +1,30 @@
+"""``granograph reproduce [--scale quick|paper] [-o DIR] [--workers W]``: one call of :func:`granograph.study.reproduce`."""
+from __future__ import annotations
+
+import sys
+
+
+def register(sub):
+    from ..study import SCALES
+
+    p = sub.add_parser("reproduce", help="the stress-ensemble study in one command: ensembles, analysis, figures, "
+                                         "report.md beside the published numbers")
+    p.add_argument("--scale", choices=tuple(SCALES), default="quick",
+                   help="quick (default: N = 512, minutes on 2 cores) or paper (N = 1024 and 4096; hours, resumable)")
+    p.add_argument("-o", "--output", default="reproduce-out", metavar="DIR",
+                   help="output folder (default reproduce-out); rerun to resume")
+    p.add_argument("--workers", type=int, default=2, metavar="W", help="worker processes (default 2)")
+    p.add_argument("--quiet", action="store_true", help="no progress output")
+    p.set_defaults(func=run)
+
+
+def run(args) -> int:
+    from ..study import reproduce
+
+    res = reproduce(args.scale, args.output, workers=args.workers, progress=not args.quiet)
+    for row in res["comparison"]:
+        err = row["error"]
+        ours = f"{row['granograph']:.4g}" + (f" ± {err:.2g}" if err is not None else "")
+        print(f"{row['quantity']:<45} study {row['study']:<7g} granograph {ours}")
+    print(f"report: {args.output}/report.md", file=sys.stderr if args.quiet else sys.stdout)
+    return 0

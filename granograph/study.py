@@ -1,0 +1,517 @@
+"""The stress-ensemble study in one call: :func:`reproduce` (``granograph reproduce``) and its figures.
+
+:func:`reproduce` generates a near-jamming ensemble with the jamming protocol
+over a range of Gamma_N and compressed ensembles at fixed phi, analyses them
+(:func:`granograph.analyze`), draws the field's standard figures
+(:func:`draw`, one per name of :data:`FIGURES`) as PNG and PDF, and writes
+``results.json`` (every fitted number with its error, beside the study's)
+and ``report.md``. Generation is resumable: a killed run picks up the
+packings it had not finished.
+
+Layout of the output folder::
+
+    OUT/ensembles/jam-N512/packing-00000.npz ...   near jamming, Gamma_N log-spaced
+    OUT/ensembles/phi0.95-N512/...                  fixed phi
+    OUT/analysis/{results.json, packings.csv, alphas.csv, pairs.csv, histograms.csv}
+    OUT/figures/{height_map, force_chains, ...}.{png, pdf}
+    OUT/results.json, OUT/report.md
+"""
+from __future__ import annotations
+
+import json
+import math
+import os
+import platform
+import sys
+import time
+from dataclasses import dataclass
+
+import numpy as np
+
+from . import stats
+from .analysis import Analysis, analyze
+from .errors import ConvergenceError, InsufficientDataError, ValidationError
+
+__all__ = ["reproduce", "draw", "load_analysis", "SCALES", "FIGURES", "STUDY", "Scale"]
+
+
+@dataclass(frozen=True)
+class Scale:
+    """The ensembles of one scale of :func:`reproduce`."""
+
+    n: tuple            # system sizes N
+    jam_count: int      # near-jamming packings per N, Gamma_N log-spaced over gamma_range
+    gamma_range: tuple  # (lo, hi) of the target Gamma_N
+    phis: tuple         # fixed packing fractions
+    phi_count: int      # packings per (phi, N)
+    m: tuple            # cluster sizes
+    seed: int = 2015
+
+    def expected_seconds(self, workers: int) -> float:
+        """Expected wall time on this kind of machine (2-core VM): measured per-packing costs scaled by N."""
+        per = 0.0
+        for n in self.n:
+            s = n / 1024
+            per += self.jam_count * 3.0 * s ** 1.3 + len(self.phis) * self.phi_count * 0.6 * s ** 1.3
+            per += (self.jam_count + len(self.phis) * self.phi_count) * 0.02 * s * len(self.m)
+        return per / max(1, min(workers, os.cpu_count() or 1)) + 30.0
+
+
+#: The scales of ``granograph reproduce --scale``.
+SCALES = {
+    "quick": Scale(n=(512,), jam_count=24, gamma_range=(1e-5, 1e-3), phis=(0.86, 0.88, 0.90, 0.925, 0.95, 1.0),
+                   phi_count=6, m=(8, 24)),
+    "paper": Scale(n=(1024, 4096), jam_count=64, gamma_range=(1e-5, 1e-3),
+                   phis=(0.85, 0.875, 0.90, 0.925, 0.95, 0.975, 1.0), phi_count=24, m=(8, 24, 128)),
+}
+
+#: The reference study's numbers (Wu & Teitel 2015, bidisperse soft disks; DESIGN §7).
+STUDY = {"a_jamming": 2.0, "a_phi095": 5.75, "z_phi095": 5.207, "b": 2.0}
+
+#: Figure names of :func:`draw` and ``granograph plot KIND``.
+FIGURES = ("height_map", "force_chains", "force_tiling", "distributions", "ratio_test", "rescaled", "collapse",
+           "alpha_gamma", "a_z")
+
+
+def _groups(analysis: Analysis, protocol=None, m=None):
+    return [g for g in analysis.groups if (protocol is None or g.key[0] == protocol) and (m is None or g.m == m)]
+
+
+def _jam_group(analysis, m=None):
+    gs = [g for g in _groups(analysis, "jam", m) if g.n_packings > 1]
+    if not gs:
+        raise InsufficientDataError("no near-jamming (jam) group with two or more packings")
+    return max(gs, key=lambda g: (g.n_packings, -g.m))
+
+
+def _phi_group(analysis, phi=0.95, m=None):
+    gs = [g for g in analysis.groups if g.key[0] != "jam" and (m is None or g.m == m)]
+    if not gs:
+        raise InsufficientDataError("no fixed-phi group")
+    return min(gs, key=lambda g: (abs(g.phi - phi), g.m, -g.n_packings))
+
+
+def _chain(analysis, row):
+    from . import contacts, height_field, void_graph
+    from .io import read
+
+    ens = analysis.ensemble
+    obj = read(ens.files[row], contacts=ens.contacts_files[row])
+    net = obj if hasattr(obj, "edges") else contacts(obj)
+    voids = void_graph(net)
+    return net, voids, height_field(voids)
+
+
+def _central_cluster(net, voids, m):
+    from .clusters import sample_clusters
+
+    pk = net.packing
+    centre = np.asarray(pk.box.origin) + 0.5 * np.asarray(pk.box.lengths)
+    d = np.linalg.norm(pk.positions - centre, axis=1)
+    d[net.rattlers] = np.inf
+    return sample_clusters(voids, m, seeds=[int(np.argmin(d))])[0]
+
+
+def _pairs_to_show(g, count=3):
+    """Up to ``count`` pairs of neighbours in Gamma_N from the middle of the group (one scale on one axis)."""
+    if g.pairs.shape[0] == 0:
+        raise InsufficientDataError(f"group {g.label} m={g.m} has no overlapping pair")
+    rank = np.empty(g.gamma_n.size, np.int64)
+    rank[np.argsort(g.gamma_n / g.n_nonrattlers, kind="stable")] = np.arange(g.gamma_n.size)
+    centre = np.abs(rank[g.pairs].mean(axis=1) - (g.gamma_n.size - 1) / 2)
+    # nearest neighbours first, then the pairs nearest the middle of the range
+    order = np.lexsort((centre, np.abs(np.diff(rank[g.pairs], axis=1)[:, 0])))
+    return [tuple(g.pairs[k]) for k in order[:count]]
+
+
+def _pair_tests(analysis, g):
+    s = analysis.samples[g.m]
+    where = {int(r): k for k, r in enumerate(s.packings)}
+    out = []
+    for p, q in _pairs_to_show(g):
+        kp, kq = where[int(g.rows[p])], where[int(g.rows[q])]
+        gp, gq = s.gamma_of(kp), s.gamma_of(kq)
+        edges = stats.shared_bins([gp, gq], bins=30)
+        rt = stats.ratio_test(gp, gq, edges, blocks_p=s.blocks_of(kp), blocks_q=s.blocks_of(kq), rng=0)
+        tilt = stats.delta_alpha_tilt(gp, gq, blocks_p=s.blocks_of(kp), blocks_q=s.blocks_of(kq))
+        rs = stats.rescaling_test(gp, gq, edges, delta_alpha=tilt.delta_alpha)
+        label = rf"$\Gamma_N$ {g.gamma_n[p]:.2g} / {g.gamma_n[q]:.2g}"
+        out.append((rt, rs, label))
+    return out
+
+
+def draw(kind: str, analysis: Analysis, ax=None):
+    """Draw figure ``kind`` (a name of :data:`FIGURES`) of an analysis; returns the Figure.
+
+    - ``height_map``: the packing nearest phi = 0.95 with its contact network,
+      one central cluster of the smallest m, its boundary voids and height vectors;
+    - ``force_chains``, ``force_tiling``: the same packing;
+    - ``distributions``: P_{m,p}(Gamma_m) of packings spread over the
+      near-jamming group (smallest m);
+    - ``ratio_test``, ``rescaled``: three pairs of that group;
+    - ``collapse``: P_m(x) of the near-jamming and the phi = 0.95 groups with their gamma laws;
+    - ``alpha_gamma``: alpha against Gamma_N with alpha = C + b N'/Gamma_N, one panel per m;
+    - ``a_z``: a against <z> of every group, one series per m.
+
+    Raises
+    ------
+    ValidationError
+        An unknown kind.
+    InsufficientDataError
+        The analysis lacks the groups the figure needs.
+    """
+    import matplotlib
+
+    if "matplotlib.pyplot" not in sys.modules:
+        matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    from . import plot
+
+    if kind not in FIGURES:
+        raise ValidationError(f"unknown figure {kind!r}; choose one of {', '.join(FIGURES)}")
+    m0 = min(g.m for g in analysis.groups) if analysis.groups else None
+    if m0 is None:
+        raise InsufficientDataError("the analysis has no group")
+    if kind in ("height_map", "force_chains", "force_tiling"):
+        if kind == "height_map":
+            g = _phi_group(analysis, 0.95, m0)
+            row = int(g.rows[0])
+        else:  # force chains show best near jamming: the packing in the middle of the Gamma_N range
+            try:
+                g = _jam_group(analysis, m0)
+                row = int(g.rows[np.argsort(g.gamma_n)[g.gamma_n.size // 2]])
+            except InsufficientDataError:
+                g = _phi_group(analysis, 0.95, m0)
+                row = int(g.rows[0])
+        net, voids, heights = _chain(analysis, row)
+        fig, ax = plt.subplots(figsize=(7, 7))
+        if kind == "height_map":
+            plot.height_map(heights, _central_cluster(net, voids, max(m0, 8)), ax=ax)
+        elif kind == "force_chains":
+            plot.force_chains(net, ax=ax)
+        else:
+            plot.force_tiling(heights, ax=ax)
+        title = f"{g.label}, " + rf"$\Gamma_N$ = {net.gamma:.3g}"
+        ax.set_title(title + (f", m = {max(m0, 8)}" if kind == "height_map" else ""))
+        return fig
+    if kind in ("distributions", "ratio_test", "rescaled"):
+        g = _jam_group(analysis, m0)
+        fig, ax = plt.subplots(figsize=(7, 5))
+        if kind == "distributions":
+            s = analysis.samples[g.m]
+            where = {int(r): k for k, r in enumerate(s.packings)}
+            order = np.argsort(g.gamma_n)
+            pick = order[np.unique(np.linspace(0, order.size - 1, min(6, order.size)).round().astype(int))]
+            chosen = [s.gamma_of(where[int(g.rows[i])]) for i in pick]
+            # the packings span decades of Gamma_N: log-spaced shared bins, so each gets its share of bins
+            lo, hi = min(c.min() for c in chosen), max(c.max() for c in chosen)
+            edges = np.geomspace(lo, hi * (1 + 1e-12), 61)
+            plot.gamma_distributions(chosen, labels=[rf"$\Gamma_N$ = {g.gamma_n[i]:.2g}" for i in pick], ax=ax,
+                                     bins=edges)
+            ax.set_xscale("log")
+        else:
+            tests = _pair_tests(analysis, g)
+            if kind == "ratio_test":
+                plot.ratio_test([t[0] for t in tests], labels=[t[2] for t in tests], ax=ax)
+            else:
+                plot.rescaled([t[1] for t in tests], labels=[t[2] for t in tests], ax=ax)
+        ax.set_title(f"{g.label}, m = {g.m}")
+        return fig
+    if kind == "collapse":
+        panels = []
+        for pick in (lambda: _jam_group(analysis, m0), lambda: _phi_group(analysis, 0.95, m0)):
+            try:
+                panels.append(pick())
+            except InsufficientDataError:
+                pass
+        if not panels:
+            raise InsufficientDataError("no group to collapse")
+        fig, axs = plt.subplots(1, len(panels), figsize=(6.5 * len(panels), 5), squeeze=False)
+        for ax, g in zip(axs[0], panels):
+            s = analysis.samples[g.m]
+            where = {int(r): k for k, r in enumerate(s.packings)}
+            xs = [s.x_of(where[int(r)]) for r in g.rows]
+            if g.scaling_fit is None:
+                raise InsufficientDataError(f"group {g.label} m={g.m} has no scaling fit")
+            plot.scaling_collapse(xs, g.scaling_fit, ax=ax, values=g.gamma_n if g.spans_gamma else None,
+                                  value_label=r"$\Gamma_N$" if g.spans_gamma else None)
+            ax.set_title(f"{g.label}, m = {g.m}: a = {g.a:.3g} ± {g.a_err:.2g}")
+        fig.tight_layout()
+        return fig
+    if kind == "alpha_gamma":
+        gs = [g for g in _groups(analysis, "jam") if g.spans_gamma and math.isfinite(g.b)]
+        if not gs:
+            raise InsufficientDataError("no near-jamming group spanning Gamma_N with a fitted b")
+        fig, axs = plt.subplots(1, len(gs), figsize=(6.5 * len(gs), 5), squeeze=False)
+        for ax, g in zip(axs[0], gs):
+            plot.alpha_vs_gamma(g.gamma_n, g.alpha, g.alpha_err, g, n=g.n_nonrattlers, ax=ax)
+            ax.set_title(f"{g.label}, m = {g.m}")
+        fig.tight_layout()
+        return fig
+    # a_z
+    gs = [g for g in analysis.groups if math.isfinite(g.a)]
+    if not gs:
+        raise InsufficientDataError("no group with a fitted a")
+    fig, ax = plt.subplots(figsize=(7, 5))
+    plot.a_vs_z([g.z for g in gs], [g.a for g in gs], [g.a_err for g in gs], [g.m for g in gs], ax=ax)
+    ax.set_title("scaling-form a against the mean contact number")
+    return fig
+
+
+def draw_all(analysis: Analysis, out_dir, kinds=FIGURES, formats=("png", "pdf"), progress=False) -> dict:
+    """Every figure as PNG and PDF in ``out_dir``; returns name -> paths (or the reason it was left out)."""
+    import matplotlib.pyplot as plt
+
+    from .progress import Progress
+
+    os.makedirs(out_dir, exist_ok=True)
+    done = {}
+    bar = Progress(len(kinds), 0, progress, unit="figure", desc="figures")
+    try:
+        for kind in kinds:
+            try:
+                fig = draw(kind, analysis)
+            except InsufficientDataError as exc:
+                done[kind] = f"not drawn: {exc}"
+                bar.update()
+                continue
+            paths = []
+            for fmt in formats:
+                path = os.path.join(os.fspath(out_dir), f"{kind}.{fmt}")
+                fig.savefig(path, dpi=130, bbox_inches="tight")
+                paths.append(path)
+            plt.close(fig)
+            done[kind] = paths
+            bar.update()
+    finally:
+        bar.close()
+    return done
+
+
+def load_analysis(path, *, workers: int = 1, progress: bool = False) -> Analysis:
+    """The analysis behind a folder: a reproduce output, an ``analyze -o`` folder, or packing folders.
+
+    A folder with ``analysis/results.json`` (reproduce) or ``results.json``
+    and ``packings.csv`` (``analyze -o``) is analysed again over the packing
+    files its table lists, with the recorded m, method and boundary (the
+    analysis is fast and exact, so figures never come from a stale copy).
+    Any other folder is analysed as an ensemble with the default m.
+    """
+    import csv
+
+    path = os.fspath(path)
+    base = os.path.join(path, "analysis") if os.path.exists(os.path.join(path, "analysis", "results.json")) else path
+    results = os.path.join(base, "results.json")
+    table = os.path.join(base, "packings.csv")
+    if os.path.exists(results) and os.path.exists(table):
+        with open(results) as fh:
+            rec = json.load(fh)
+        with open(table, newline="") as fh:
+            files = [row["file"] for row in csv.DictReader(fh)]
+        ms = rec.get("m") or sorted({g["m"] for g in rec.get("groups", [])})
+        return analyze(files, ms, method=rec.get("method", "grow"), boundary=rec.get("boundary", "half"),
+                       workers=workers, progress=progress)
+    if not os.path.isdir(path):
+        raise ValidationError(f"no such folder: {path!r}")
+    return analyze(path, workers=workers, progress=progress)
+
+
+def _compare(analysis: Analysis) -> list:
+    """Rows (quantity, study, ours, err, sigmas, where) of the report's table."""
+    rows = []
+
+    def add(what, study, value, err, where):
+        sig = abs(value - study) / err if err and math.isfinite(err) and err > 0 else math.nan
+        rows.append({"quantity": what, "study": study, "granograph": value, "error": err, "sigmas": sig,
+                     "where": where})
+
+    for g in _groups(analysis, "jam"):
+        if math.isfinite(g.a):
+            add(f"a near jamming (m = {g.m})", STUDY["a_jamming"], g.a, g.a_err, g.label)
+        if g.spans_gamma and math.isfinite(g.b):
+            add(f"b in alpha = C + b N'/Gamma_N (m = {g.m})", STUDY["b"], g.b, g.b_err, g.label)
+    near = [g for g in analysis.groups if g.key[0] != "jam" and abs(g.phi - 0.95) < 5e-4]
+    for g in near:
+        if math.isfinite(g.a):
+            add(f"a at phi = 0.95 (m = {g.m})", STUDY["a_phi095"], g.a, g.a_err, g.label)
+    seen = set()
+    for g in near:
+        if g.label in seen:
+            continue
+        seen.add(g.label)
+        z = analysis.ensemble.table["z"][g.rows]
+        err = float(np.std(z, ddof=1) / np.sqrt(z.size)) if z.size > 1 else math.nan
+        add("<z> at phi = 0.95", STUDY["z_phi095"], float(np.mean(z)), err, g.label)
+    return rows
+
+
+def delta_alpha_across_m(analysis: Analysis) -> list:
+    """For each group and pair of cluster sizes: how well delta-alpha of common pairs agrees.
+
+    Returns dicts with ``m1``, ``m2``, ``n_pairs``, ``chi2_dof`` (mean of
+    ``(d1 - d2)^2 / (e1^2 + e2^2)``; about 1 or less when delta-alpha does
+    not depend on m: the errors of one pair at two m are positively
+    correlated, so the sum of variances overstates the variance of the
+    difference) and ``within_2sigma`` (the fraction of pairs that agree
+    within two such errors).
+    """
+    out = []
+    by_label = {}
+    for g in analysis.groups:
+        by_label.setdefault(g.label, []).append(g)
+    for label, gs in by_label.items():
+        gs = sorted(gs, key=lambda g: g.m)
+        for i in range(len(gs)):
+            for j in range(i + 1, len(gs)):
+                a, b = gs[i], gs[j]
+                da = {(int(p), int(q)): (d, e) for (p, q), d, e in zip(a.pairs, a.delta_alpha, a.delta_alpha_err)}
+                z = []
+                for (p, q), d, e in zip(b.pairs, b.delta_alpha, b.delta_alpha_err):
+                    for key, sign in (((int(p), int(q)), 1), ((int(q), int(p)), -1)):
+                        if key in da:
+                            d2, e2 = da[key]
+                            z.append((sign * d2 - d) / math.hypot(e, e2))
+                z = np.array(z)
+                out.append({"group": label, "m1": a.m, "m2": b.m, "n_pairs": int(z.size),
+                            "chi2_dof": float(np.mean(z ** 2)) if z.size else None,
+                            "within_2sigma": float(np.mean(np.abs(z) < 2)) if z.size else None})
+    return out
+
+
+def _versions() -> dict:
+    import matplotlib
+    import networkx
+    import numba
+    import scipy
+    import shapely
+
+    from . import __version__
+
+    return {"granograph": __version__, "python": platform.python_version(), "numpy": np.__version__,
+            "scipy": scipy.__version__, "numba": numba.__version__, "networkx": networkx.__version__,
+            "shapely": shapely.__version__, "matplotlib": matplotlib.__version__, "platform": platform.platform()}
+
+
+def _fmt(v, digits=4):
+    return "-" if v is None or (isinstance(v, float) and not math.isfinite(v)) else f"{v:.{digits}g}"
+
+
+def _report(scale_name, scale, analysis, comparison, across_m, figures, params, seconds) -> str:
+    from .cli.analyze import format_table
+
+    lines = [f"# granograph reproduce — the stress-ensemble study ({scale_name} scale)", "",
+             f"Run time {seconds:.0f} s. Packings: bidisperse 50:50 disks (diameters 1 and 1/1.4), soft-sphere "
+             "potential, periodic square box. Near jamming: the jamming protocol at log-spaced target Gamma_N; "
+             "compressed: fixed phi, FIRE-minimized. Gamma_m of clusters grown from every non-rattler seed "
+             "(half rule for boundary contacts); errors from spatial blocks and packings (cluster-robust), "
+             "never from the naive count of overlapping clusters.", "",
+             "## Our numbers beside the study's", "",
+             "| quantity | study | granograph | error | |diff| / error | group |", "|---|---:|---:|---:|---:|---|"]
+    for r in comparison:
+        lines.append(f"| {r['quantity']} | {r['study']:g} | {_fmt(r['granograph'])} | {_fmt(r['error'], 2)} | "
+                     f"{_fmt(r['sigmas'], 2)} | {r['where']} |")
+    lines += ["", "delta-alpha of the same pair at two cluster sizes (independent of m if the ensemble holds):", "",
+              "| group | m1 | m2 | pairs | mean z^2 | within 2 sigma |", "|---|---:|---:|---:|---:|---:|"]
+    for r in across_m:
+        lines.append(f"| {r['group']} | {r['m1']} | {r['m2']} | {r['n_pairs']} | {_fmt(r['chi2_dof'], 3)} | "
+                     f"{_fmt(r['within_2sigma'], 3)} |")
+    lines += ["", "## All groups", "", "```", format_table(analysis.to_dict()), "```", "", "## Figures", ""]
+    for kind, paths in figures.items():
+        if isinstance(paths, str):
+            lines.append(f"- {kind}: {paths}")
+        else:
+            lines += [f"### {kind}", "", f"![{kind}](figures/{kind}.png)", ""]
+    lines += ["## Parameters and versions", "", "```", json.dumps(params, indent=1), "```", ""]
+    return "\n".join(lines)
+
+
+def reproduce(scale: str = "quick", out_dir="reproduce-out", *, workers: int = 1, progress: bool = True,
+              log=None) -> dict:
+    """Generate, analyse, plot and tabulate the stress-ensemble study; returns the ``results.json`` object.
+
+    Parameters
+    ----------
+    scale : {"quick", "paper"}
+        :data:`SCALES`: ``quick`` (N = 512, a few packings per ensemble, a
+        few minutes on 2 cores) or ``paper`` (N = 1024 and 4096, enough
+        packings for tight fits; hours).
+    out_dir : path-like
+        Output folder (see the module text); reused to resume.
+    workers : int
+        Processes for generation and analysis.
+    progress : bool
+        Progress bars and step lines on stderr.
+    log : callable, optional
+        Receives one line of text per step (default: print to stderr when
+        ``progress``).
+
+    Returns
+    -------
+    dict
+        ``analysis`` (the analyze object), ``comparison`` (our numbers beside
+        the study's), ``delta_alpha_across_m``, ``figures``, ``parameters``,
+        ``versions``, ``seconds``.
+    """
+    if scale not in SCALES:
+        raise ValidationError(f"scale must be one of {', '.join(SCALES)}, got {scale!r}")
+    if isinstance(workers, bool) or not isinstance(workers, int) or workers < 1:
+        raise ValidationError(f"workers must be an integer >= 1, got {workers!r}")
+    from .generate import make_ensemble
+
+    sc = SCALES[scale]
+    say = log or ((lambda text: print(text, file=sys.stderr, flush=True)) if progress else (lambda text: None))
+    out_dir = os.fspath(out_dir)
+    t0 = time.monotonic()
+    say(f"granograph reproduce --scale {scale}: expected run time about {sc.expected_seconds(workers) / 60:.1f} min "
+        f"with {workers} worker(s); output in {out_dir}")
+    dirs, failed = [], {}
+    for n in sc.n:
+        jobs = [(f"jam-N{n}", "jam", sc.jam_count, dict(target_gamma=sc.gamma_range))]
+        jobs += [(f"phi{phi:g}-N{n}", "fixed-phi", sc.phi_count, dict(phi=phi)) for phi in sc.phis]
+        for name, protocol, count, params in jobs:
+            d = os.path.join(out_dir, "ensembles", name)
+            say(f"ensemble {name}: {count} packings")
+            try:
+                make_ensemble(protocol, count, d, seed=sc.seed, n=n, workers=workers, progress=progress, **params)
+            except ConvergenceError as exc:  # the others are saved; analyze skips what is missing
+                failed[name] = str(exc)
+                say(f"  {exc}")
+            dirs.append(d)
+    say(f"analysing {len(dirs)} ensembles, m = {', '.join(map(str, sc.m))}")
+    analysis = analyze(dirs, sc.m, workers=workers, progress=progress)
+    analysis.write(os.path.join(out_dir, "analysis"))
+    say("drawing the figures")
+    figures = draw_all(analysis, os.path.join(out_dir, "figures"), progress=progress)
+    comparison = _compare(analysis)
+    across_m = delta_alpha_across_m(analysis)
+    seconds = time.monotonic() - t0
+    params = {"scale": scale, "n": list(sc.n), "jam_count": sc.jam_count, "gamma_range": list(sc.gamma_range),
+              "phis": list(sc.phis), "phi_count": sc.phi_count, "m": list(sc.m), "seed": sc.seed,
+              "workers": workers, "potential": "soft-sphere", "failed_ensembles": failed}
+    result = {"analysis": analysis.to_dict(), "study": STUDY, "comparison": comparison,
+              "delta_alpha_across_m": across_m,
+              "figures": {k: (v if isinstance(v, str) else [os.path.relpath(p, out_dir) for p in v])
+                          for k, v in figures.items()},
+              "parameters": params, "versions": _versions(), "seconds": seconds}
+    path = os.path.join(out_dir, "results.json")
+    with open(path + ".tmp", "w") as fh:
+        json.dump(_finite(result), fh, indent=1, allow_nan=False)
+    os.replace(path + ".tmp", path)
+    with open(os.path.join(out_dir, "report.md"), "w") as fh:
+        fh.write(_report(scale, sc, analysis, comparison, across_m, figures, params, seconds))
+    say(f"done in {seconds:.0f} s: {os.path.join(out_dir, 'report.md')}")
+    return result
+
+
+def _finite(obj):
+    """``obj`` with NaN and infinities as None and numpy scalars as Python numbers (strict JSON)."""
+    if isinstance(obj, dict):
+        return {k: _finite(v) for k, v in obj.items()}
+    if isinstance(obj, (list, tuple)):
+        return [_finite(v) for v in obj]
+    if isinstance(obj, np.generic):
+        obj = obj.item()
+    if isinstance(obj, float) and not math.isfinite(obj):
+        return None
+    return obj
