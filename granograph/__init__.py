@@ -22,7 +22,7 @@ from .generate import make_ensemble
 from .ensemble import Ensemble, GammaSamples, open_ensemble
 from .analysis import Analysis, GroupResult, analyze
 from ._pool import buffer_pool_info, set_buffer_pool_limit
-from . import io, plot  # readers and writers (gg.io, docs/io.md); figures (gg.plot)
+from . import io, plot, study  # readers and writers (gg.io, docs/io.md); figures (gg.plot)
 from . import stats  # estimators of the stress ensemble (gg.stats, docs/stats.md)
 
 try:

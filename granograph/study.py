@@ -432,10 +432,10 @@ def reproduce(scale: str = "quick", out_dir="reproduce-out", *, workers: int = 1
 
     Parameters
     ----------
-    scale : {"quick", "paper"}
-        :data:`SCALES`: ``quick`` (N = 512, a few packings per ensemble, a
-        few minutes on 2 cores) or ``paper`` (N = 1024 and 4096, enough
-        packings for tight fits; hours).
+    scale : {"quick", "paper"} or Scale
+        :data:`SCALES`: ``quick`` (N = 512, a few packings per ensemble,
+        about a minute or two on 2 cores) or ``paper`` (N = 1024 and 4096,
+        enough packings for tight fits; hours), or a :class:`Scale` of your own.
     out_dir : path-like
         Output folder (see the module text); reused to resume.
     workers : int
@@ -453,13 +453,16 @@ def reproduce(scale: str = "quick", out_dir="reproduce-out", *, workers: int = 1
         the study's), ``delta_alpha_across_m``, ``figures``, ``parameters``,
         ``versions``, ``seconds``.
     """
-    if scale not in SCALES:
-        raise ValidationError(f"scale must be one of {', '.join(SCALES)}, got {scale!r}")
+    if isinstance(scale, Scale):
+        sc, scale = scale, "custom"
+    elif scale in SCALES:
+        sc = SCALES[scale]
+    else:
+        raise ValidationError(f"scale must be one of {', '.join(SCALES)} or a Scale, got {scale!r}")
     if isinstance(workers, bool) or not isinstance(workers, int) or workers < 1:
         raise ValidationError(f"workers must be an integer >= 1, got {workers!r}")
     from .generate import make_ensemble
 
-    sc = SCALES[scale]
     say = log or ((lambda text: print(text, file=sys.stderr, flush=True)) if progress else (lambda text: None))
     out_dir = os.fspath(out_dir)
     t0 = time.monotonic()
