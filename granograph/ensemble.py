@@ -22,7 +22,7 @@ from typing import Mapping, Sequence
 import numpy as np
 
 from ._parallel import map_items
-from .clusters import BOUNDARY_RULES, cluster_gamma, cluster_kappa, sample_clusters
+from .clusters import BOUNDARY_RULES, cluster_gamma, cluster_stresses, sample_clusters
 from .contacts import ContactNetwork, contacts
 from .errors import GranographError, ValidationError
 from .heights import height_field
@@ -82,7 +82,8 @@ class GammaSamples:
     kappa : (T,) float64
         kappa_m = det Sigma_A of every cluster.
     blocks : (T,) int64
-        Spatial block of the cluster's centroid within its packing (an
+        Spatial block of the cluster's seed (method "grow") or centroid
+        ("disjoint") within its packing (an
         ``n x n`` grid of the box, cells of about :func:`block_side`, n >= 2;
         :func:`granograph.stats.spatial_blocks`).
     n_nonrattlers : (P,) int64
@@ -308,14 +309,17 @@ def _sample_one(path, contacts_path, row, ms, method, boundary, rng, block_size)
         try:
             seeds = np.random.SeedSequence([rng, row]) if method == "disjoint" else None
             cs = sample_clusters(voids, m, rng=np.random.default_rng(seeds), method=method)
-            g = cluster_gamma(heights, cs, boundary)
-            kap = cluster_kappa(heights, cs)
+            sig = cluster_stresses(heights, cs)  # one boundary pass gives Gamma_m (half rule) and kappa_m
+            g = sig[:, 0, 0] + sig[:, 1, 1] if boundary == "half" else cluster_gamma(heights, cs, boundary)
+            kap = sig[:, 0, 0] * sig[:, 1, 1] - sig[:, 0, 1] * sig[:, 1, 0]
         except GranographError as exc:
             out.append(f"clusters failed: {exc}")
             continue
         side = block_size or block_side(m, nn, box.lx * box.ly)
-        out.append((np.asarray(g, np.float64), np.asarray(kap, np.float64),
-                    _block_labels(cs.centroids, box, side), nn, gamma_n))
+        # a grown cluster is centred on its seed by construction; a disjoint piece needs its centroid
+        where = net.packing.positions[cs.seeds] if method == "grow" else cs.centroids
+        out.append((np.asarray(g, np.float64), np.asarray(kap, np.float64), _block_labels(where, box, side), nn,
+                    gamma_n))
     return out
 
 
