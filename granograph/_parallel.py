@@ -6,7 +6,7 @@ from concurrent.futures.process import BrokenProcessPool
 from multiprocessing import get_context
 
 from .errors import GranographError, ValidationError
-from .progress import Progress
+from ._progress import Progress
 
 
 def _run_chunk(fn, chunk):

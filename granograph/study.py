@@ -263,7 +263,7 @@ def draw_all(analysis: Analysis, out_dir, kinds=FIGURES, formats=("png", "pdf"),
     """Every figure as PNG and PDF in ``out_dir``; returns name -> paths (or the reason it was left out)."""
     import matplotlib.pyplot as plt
 
-    from .progress import Progress
+    from ._progress import Progress
 
     os.makedirs(out_dir, exist_ok=True)
     done = {}

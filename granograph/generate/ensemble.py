@@ -28,7 +28,7 @@ import numpy as np
 
 from ..errors import ConvergenceError, FormatError, GranographError, ValidationError
 from ..packing import Packing
-from ..progress import Progress
+from .._progress import Progress
 from .minimize import FireParams
 from .protocols import _positive_number, fixed_phi, jam
 
