@@ -14,7 +14,8 @@ def gamma_samples(rng, shape, rate, n, *, block=None, share=0.5):
         return rng.gamma(shape, 1.0 / rate, n), None
     n_blocks = n // block
     common = np.repeat(rng.gamma(share * shape, 1.0 / rate, n_blocks), block)
-    return common + rng.gamma((1.0 - share) * shape, 1.0 / rate, n_blocks * block), np.repeat(np.arange(n_blocks), block)
+    own = rng.gamma((1.0 - share) * shape, 1.0 / rate, n_blocks * block)
+    return common + own, np.repeat(np.arange(n_blocks), block)
 
 
 def coverage(estimates, errors, truth):

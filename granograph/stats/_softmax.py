@@ -9,8 +9,8 @@ out of:
     eta_p = log(n_p / Z(alpha_p)).
 
 The conditional log-likelihood sum_i log pi_{c_i}(G_i) is concave; it is
-maximised by Newton's method with a backtracking line search (Hessian by
-matrix products, no loop over packings). The gauge eta_ref = alpha_ref = 0
+maximised by Newton's method with a backtracking line search, the Hessian
+from matrix products over the samples. The gauge eta_ref = alpha_ref = 0
 removes the one free constant. The covariance is the cluster-robust sandwich
 H^-1 M H^-1 of the same fit, with the block labels as clusters and the
 packings as strata (each packing's sample size is fixed by design, so the

@@ -50,7 +50,8 @@ class DeltaAlpha:
         ``method="tilt"``: the intercept c of the log-odds c - delta_alpha G
         that a sample at G comes from p rather than q.
     n_used : int
-        ``"binned"``: bins used; ``"tilt"``: samples used (n_p + n_q).
+        ``"binned"``: bins used (with samples of either packing);
+        ``"tilt"``: samples used (n_p + n_q).
     method : str
         ``"binned"`` or ``"tilt"``.
     """
@@ -74,7 +75,8 @@ class RatioTest:
     Attributes
     ----------
     dgamma : (K,) float64
-        G - G' > 0 over the pairs of bins (centres) where all four counts are > 0.
+        G - G' > 0 over the pairs of bins where all four counts are > 0; the G of
+        a bin is the midpoint of the two packings' mean G inside it.
     r : (K,) float64
         log[P_p(G) P_q(G') / (P_p(G') P_q(G))]; the hypothesis says r = -delta_alpha dgamma.
     r_err : (K,) float64
