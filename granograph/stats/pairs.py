@@ -19,7 +19,7 @@ from scipy import optimize, stats as sps
 from scipy import special
 
 from ._common import InsufficientDataError, ValidationError, edges_array, frozen, labels, n_boot_value, rng_of, sample
-from ._softmax import overlap_components, softmax_fit
+from ._logistic import tilt_fit
 from .bins import bin_index
 from .resample import block_bootstrap
 
@@ -410,11 +410,11 @@ def delta_alpha_tilt(gp, gq, *, blocks_p=None, blocks_q=None) -> DeltaAlpha:
     """
     xp, xq = sample(gp, "gp"), sample(gq, "gq")
     lp, lq = labels(blocks_p, xp.size, "blocks_p"), labels(blocks_q, xq.size, "blocks_q")
-    if overlap_components([xq, xp]).max() > 0:
+    if not (xp.min() < xq.max() and xq.min() < xp.max()):  # the strict overlap of overlap_components
         raise InsufficientDataError(f"the samples of p [{xp.min()}, {xp.max()}] and q [{xq.min()}, {xq.max()}] "
                                     "do not overlap: delta_alpha is not identified")
-    alpha, eta, cov, _ = softmax_fit([xq, xp], [lq, lp], reference=0)
-    return DeltaAlpha(float(alpha[1]), float(np.sqrt(cov[1, 1])), float(eta[1]), int(xp.size + xq.size), "tilt")
+    d, err, intercept = tilt_fit(xq, xp, lq, lp)
+    return DeltaAlpha(d, err, intercept, int(xp.size + xq.size), "tilt")
 
 
 def rescaling_test(gp, gq, edges, delta_alpha=None) -> Rescaling:
