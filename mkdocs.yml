@@ -57,10 +57,14 @@ plugins:
             signature_crossrefs: false
 nav:
   - Home: index.md
+  - Tutorial: tutorial.md
   - Conventions: conventions.md
   - Physics background: physics.md
   - Generating packings: generate.md
   - Graphs, heights, stresses: graphs.md
+  - Ensembles and analysis: analysis.md
+  - Statistics: stats.md
+  - Figures: plot.md
   - File formats: io.md
   - API reference:
       - api/index.md
@@ -77,3 +81,4 @@ nav:
       - granograph.ensemble: api/ensemble.md
       - granograph.analysis: api/analysis.md
       - granograph.plot: api/plot.md
+      - granograph.study: api/study.md
