@@ -131,3 +131,22 @@ def test_bad_arguments(tmp_path):
         gg.analyze(tmp_path, neighbours=0)
     with pytest.raises(gg.ValidationError, match="no packing files"):
         gg.analyze(tmp_path)
+
+
+def test_clusters_that_tile_the_packing_have_mean_x_equal_to_m():
+    # a relaxed, perturbed triangular crystal tiled by runs of 4 neighbours along its rows
+    rows, cols, m = 12, 12, 4
+    rng = np.random.default_rng(8)
+    x = np.array([[i + 0.5 * (j % 2), j * 3 ** 0.5 / 2] for j in range(rows) for i in range(cols)], float)
+    x += rng.normal(0.0, 0.01, x.shape)
+    pk = gg.relax(gg.Packing(x, rng.uniform(0.51, 0.53, rows * cols), gg.Box(float(cols), rows * 3 ** 0.5 / 2)))
+    net = gg.contacts(pk)
+    assert net.n_rattlers == 0
+    h = gg.height_field(gg.void_graph(net))
+    tiles = gg.ClusterSet.from_clusters([gg.Cluster.from_grains(net, j * cols + np.arange(k, k + m))
+                                         for j in range(rows) for k in range(0, cols, m)])
+    gamma_n = np.trace(gg.total_stress(net))
+    gamma_m = gg.cluster_gamma(h, tiles)
+    assert gamma_m.sum() == pytest.approx(gamma_n, rel=1e-12)
+    xs = gg.stats.scaling_x(gamma_m, net.n_nonrattlers, gamma_n)
+    assert xs.mean() == pytest.approx(m, rel=1e-12) and xs.std() > 0.01
