@@ -89,6 +89,8 @@ class GroupResult:
         :class:`granograph.stats.GammaLawFit` itself (None when it failed).
     a_p, a_p_err, x_mean : (P,) float
         Per-packing fits and the mean of x.
+    gamma_n, n_nonrattlers, closure_error : (P,)
+        Gamma_N, N' and the height field's closure error of each packing.
     alpha, alpha_err : (P,) float
         alpha_p from the pairs, in the gauge of the scaling form (NaN when not connected).
     alpha_joint, alpha_joint_err : (P,) float
@@ -121,6 +123,7 @@ class GroupResult:
     x_mean: np.ndarray
     gamma_n: np.ndarray
     n_nonrattlers: np.ndarray
+    closure_error: np.ndarray
     alpha: np.ndarray
     alpha_err: np.ndarray
     alpha_joint: np.ndarray
@@ -155,6 +158,7 @@ class GroupResult:
         else:
             d["phi"] = _num(self.phi)
         d["n_pairs"] = int(self.pairs.shape[0])
+        d["closure_error_max"] = _num(self.closure_error.max()) if self.closure_error.size else None
         if self.spans_gamma:
             d["gamma_n_range"] = [_num(self.gamma_n.min()), _num(self.gamma_n.max())]
             d.update(b=_num(self.b), b_err=_num(self.b_err), C=_num(self.C), C_err=_num(self.C_err),
@@ -210,7 +214,7 @@ class Analysis:
         ``packings.csv``: the ensemble table plus ``group`` and ``skipped``
         (the reason). ``alphas.csv``: one row per (packing, m) with ``a``,
         ``a_err``, ``x_mean``, ``alpha``, ``alpha_err`` (pairs),
-        ``alpha_joint``, ``alpha_joint_err``. ``pairs.csv``: delta-alpha of every
+        ``alpha_joint``, ``alpha_joint_err``, ``closure_error``. ``pairs.csv``: delta-alpha of every
         pair and m. ``histograms.csv``: counts of Gamma_m and of x per
         (group, m, packing) on the bins shared by the group (``variable`` is
         ``gamma`` or ``x``; bins are ``lo``..``hi``). Returns the paths.
@@ -240,10 +244,10 @@ class Analysis:
                    ([_cell(t[c][k]) for c in cols] + [group_of.get(k, ""), self.skipped.get(k, "")]
                     for k in range(len(files))))
         table_file("alphas.csv", ["group", "m", "file", "n_nonrattlers", "gamma_n", "a", "a_err", "x_mean", "alpha",
-                                  "alpha_err", "alpha_joint", "alpha_joint_err"],
+                                  "alpha_err", "alpha_joint", "alpha_joint_err", "closure_error"],
                    ([g.label, g.m, files[r], int(g.n_nonrattlers[i]), _cell(g.gamma_n[i]), _cell(g.a_p[i]),
                      _cell(g.a_p_err[i]), _cell(g.x_mean[i]), _cell(g.alpha[i]), _cell(g.alpha_err[i]),
-                     _cell(g.alpha_joint[i]), _cell(g.alpha_joint_err[i])]
+                     _cell(g.alpha_joint[i]), _cell(g.alpha_joint_err[i]), _cell(g.closure_error[i])]
                     for g in self.groups for i, r in enumerate(g.rows)))
         table_file("pairs.csv", ["group", "m", "file_p", "file_q", "delta_alpha", "delta_alpha_err"],
                    ([g.label, g.m, files[g.rows[p]], files[g.rows[q]], _cell(d), _cell(e)]
@@ -347,6 +351,7 @@ def _analyze_group(key, rows, s: GammaSamples, table, neighbours: int) -> GroupR
                a_err=pooled.a_err if pooled is not None else math.nan,
                gof=pooled.gof if pooled is not None else math.nan, scaling_fit=pooled, a_p=a_p, a_p_err=a_p_err,
                x_mean=np.array([x.mean() for x in xs]), gamma_n=gn, n_nonrattlers=nn.astype(np.int64),
+               closure_error=s.closure_error[ks],
                alpha=np.full(P, np.nan), alpha_err=np.full(P, np.nan), alpha_joint=np.full(P, np.nan),
                alpha_joint_err=np.full(P, np.nan), pairs=np.zeros((0, 2), np.int64), delta_alpha=np.zeros(0),
                delta_alpha_err=np.zeros(0), spans_gamma=bool(P > 1 and (gn / nn).max() > SPAN * (gn / nn).min()))

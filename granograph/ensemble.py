@@ -16,6 +16,7 @@ from __future__ import annotations
 
 import math
 import os
+import warnings
 from dataclasses import dataclass, field
 from typing import Mapping, Sequence
 
@@ -24,7 +25,7 @@ import numpy as np
 from ._parallel import map_items
 from .clusters import BOUNDARY_RULES, cluster_gamma, cluster_stresses, sample_clusters
 from .contacts import ContactNetwork, contacts
-from .errors import GranographError, ValidationError
+from .errors import ClosureWarning, GranographError, ValidationError
 from .heights import height_field
 from .packing import _int_value
 from .stats import spatial_blocks
@@ -90,6 +91,10 @@ class GammaSamples:
         N' of each packing.
     gamma_n : (P,) float64
         Gamma_N of each packing (sum over its contacts of ``r_ij |f|``).
+    closure_error : (P,) float64
+        The height field's closure error (largest mismatch over non-tree
+        edges relative to the mean force): how far from force balance the
+        packing is; the boundary sums carry errors of this relative size.
     skipped : mapping
         Table row -> reason, for the packings asked for whose clusters could
         not be sampled (e.g. ``m > N'``).
@@ -105,6 +110,7 @@ class GammaSamples:
     blocks: np.ndarray
     n_nonrattlers: np.ndarray
     gamma_n: np.ndarray
+    closure_error: np.ndarray
     skipped: Mapping[int, str] = field(default_factory=dict)
 
     def __len__(self) -> int:
@@ -140,7 +146,7 @@ class GammaSamples:
         offsets = np.concatenate([[0], np.cumsum(np.diff(self.offsets)[ks])]).astype(np.int64)
         return GammaSamples(self.m, self.method, self.boundary, self.packings[ks], offsets, self.gamma[take],
                             self.kappa[take], self.blocks[take], self.n_nonrattlers[ks], self.gamma_n[ks],
-                            self.skipped)
+                            self.closure_error[ks], self.skipped)
 
 
 @dataclass(frozen=True, eq=False)
@@ -277,7 +283,7 @@ def _collect(results, rows, k, m, method, boundary) -> GammaSamples:
         gamma=_column(cat(0, np.float64), np.float64), kappa=_column(cat(1, np.float64), np.float64),
         blocks=_column(cat(2, np.int64), np.int64),
         n_nonrattlers=_column([p[3] for p in parts], np.int64), gamma_n=_column([p[4] for p in parts], np.float64),
-        skipped=skipped)
+        closure_error=_column([p[5] for p in parts], np.float64), skipped=skipped)
 
 
 def _read(path, contacts_path):
@@ -295,7 +301,9 @@ def _sample_one(path, contacts_path, row, ms, method, boundary, rng, block_size)
     try:
         net = _network(_read(path, contacts_path))
         voids = void_graph(net)
-        heights = height_field(voids)
+        with warnings.catch_warnings():  # reported per packing as GammaSamples.closure_error instead
+            warnings.simplefilter("ignore", ClosureWarning)
+            heights = height_field(voids)
     except (GranographError, OSError) as exc:
         return f"chain failed: {exc}"
     box = net.packing.box
@@ -319,7 +327,7 @@ def _sample_one(path, contacts_path, row, ms, method, boundary, rng, block_size)
         # a grown cluster is centred on its seed by construction; a disjoint piece needs its centroid
         where = net.packing.positions[cs.seeds] if method == "grow" else cs.centroids
         out.append((np.asarray(g, np.float64), np.asarray(kap, np.float64), _block_labels(where, box, side), nn,
-                    gamma_n))
+                    gamma_n, float(heights.closure_error)))
     return out
 
 

@@ -32,7 +32,8 @@ from . import stats
 from .analysis import Analysis, analyze
 from .errors import ConvergenceError, InsufficientDataError, ValidationError
 
-__all__ = ["reproduce", "draw", "load_analysis", "SCALES", "FIGURES", "STUDY", "Scale"]
+__all__ = ["reproduce", "draw", "draw_all", "load_analysis", "delta_alpha_across_m", "SCALES", "FIGURES", "STUDY",
+           "Scale"]
 
 
 @dataclass(frozen=True)
@@ -48,13 +49,20 @@ class Scale:
     seed: int = 2015
 
     def expected_seconds(self, workers: int) -> float:
-        """Expected wall time on this kind of machine (2-core VM): measured per-packing costs scaled by N."""
+        """Expected wall time on a 2-core VM, from measured per-packing costs.
+
+        Measured: a jammed packing (the jamming protocol, Gamma_N 1e-5..1e-3)
+        takes about 3 s at N = 1024 and 60 s at N = 4096 (cost ~ N^2.2, the
+        bisection's re-minimizations slow down with N); a fixed-phi packing
+        about 0.5 s and 4 s (~ N^1.5); the analysis about 0.04 s per packing
+        and m at N = 1024.
+        """
         per = 0.0
         for n in self.n:
             s = n / 1024
-            per += self.jam_count * 3.0 * s ** 1.3 + len(self.phis) * self.phi_count * 0.6 * s ** 1.3
-            per += (self.jam_count + len(self.phis) * self.phi_count) * 0.02 * s * len(self.m)
-        return per / max(1, min(workers, os.cpu_count() or 1)) + 30.0
+            per += self.jam_count * 3.0 * s ** 2.2 + len(self.phis) * self.phi_count * 0.5 * s ** 1.5
+            per += (self.jam_count + len(self.phis) * self.phi_count) * 0.04 * s * len(self.m)
+        return per / max(1, min(workers, os.cpu_count() or 1)) + 60.0  # start-up, analysis fits, figures
 
 
 #: The scales of ``granograph reproduce --scale``.
@@ -435,7 +443,8 @@ def reproduce(scale: str = "quick", out_dir="reproduce-out", *, workers: int = 1
     scale : {"quick", "paper"} or Scale
         :data:`SCALES`: ``quick`` (N = 512, a few packings per ensemble,
         about a minute or two on 2 cores) or ``paper`` (N = 1024 and 4096,
-        enough packings for tight fits; hours), or a :class:`Scale` of your own.
+        enough packings for tight fits; about an hour on 2 cores, printed before
+        it starts), or a :class:`Scale` of your own.
     out_dir : path-like
         Output folder (see the module text); reused to resume.
     workers : int

@@ -104,7 +104,7 @@ def test_outputs(tmp_path, dense):
     assert names == ["alphas.csv", "histograms.csv", "packings.csv", "pairs.csv", "results.json"]
     assert json.loads((tmp_path / "results.json").read_text()) == json.loads(json.dumps(dense.to_dict()))
     alphas = list(csv.DictReader(open(tmp_path / "alphas.csv")))
-    assert len(alphas) == 24 and {r["m"] for r in alphas} == {"8", "24"}
+    assert len(alphas) == 24 and {r["m"] for r in alphas} == {"8", "24"} and all(r["closure_error"] for r in alphas)
     pk = list(csv.DictReader(open(tmp_path / "packings.csv")))
     assert len(pk) == 12 and all(r["group"] for r in pk)
     hist = list(csv.DictReader(open(tmp_path / "histograms.csv")))

@@ -10,7 +10,7 @@ def register(sub):
     p = sub.add_parser("reproduce", help="the stress-ensemble study in one command: ensembles, analysis, figures, "
                                          "report.md beside the published numbers")
     p.add_argument("--scale", choices=tuple(SCALES), default="quick",
-                   help="quick (default: N = 512, minutes on 2 cores) or paper (N = 1024 and 4096; hours, resumable)")
+                   help="quick (default: N = 512, minutes on 2 cores) or paper (N = 1024 and 4096; about an hour, resumable)")
     p.add_argument("-o", "--output", default="reproduce-out", metavar="DIR",
                    help="output folder (default reproduce-out); rerun to resume")
     p.add_argument("--workers", type=int, default=2, metavar="W", help="worker processes (default 2)")
