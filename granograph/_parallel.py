@@ -5,8 +5,17 @@ from concurrent.futures import ProcessPoolExecutor
 from concurrent.futures.process import BrokenProcessPool
 from multiprocessing import get_context
 
+import numpy as np
+
 from .errors import GranographError, ValidationError
 from ._progress import Progress
+
+
+def check_workers(workers) -> int:
+    """``workers`` as an int >= 1, or a ValidationError naming it."""
+    if isinstance(workers, bool) or not isinstance(workers, (int, np.integer)) or workers < 1:
+        raise ValidationError(f"workers must be an integer >= 1, got {workers!r}")
+    return int(workers)
 
 
 def _run_chunk(fn, chunk):
@@ -22,8 +31,7 @@ def map_items(fn, items, *, workers: int = 1, progress: bool = False, unit: str 
     Work is sent in chunks (default: about 8 per worker) so that the cost of a
     task is paid per chunk, not per item.
     """
-    if isinstance(workers, bool) or not isinstance(workers, int) or workers < 1:
-        raise ValidationError(f"workers must be an integer >= 1, got {workers!r}")
+    check_workers(workers)
     items = list(items)
     bar = Progress(len(items), 0, progress, unit=unit, desc=desc)
     try:

@@ -32,10 +32,9 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from . import stats
-from .clusters import BOUNDARY_RULES
-from .ensemble import SAMPLE_METHODS, Ensemble, GammaSamples, open_ensemble
+from ._parallel import check_workers
+from .ensemble import Ensemble, GammaSamples, open_ensemble, sampling_args
 from .errors import InsufficientDataError, ValidationError
-from .packing import _int_value
 
 __all__ = ["analyze", "Analysis", "GroupResult", "group_key", "DEFAULT_M", "X_NOTE"]
 
@@ -463,15 +462,8 @@ def analyze(source, m=DEFAULT_M, *, method: str = "grow", boundary: str = "half"
     """
     if isinstance(neighbours, bool) or not isinstance(neighbours, (int, np.integer)) or neighbours < 1:
         raise ValidationError(f"neighbours must be an integer >= 1, got {neighbours!r}")
-    ms = [_int_value(v, "m") for v in (np.asarray(m).reshape(-1) if np.ndim(m) else [m])]
-    if not ms or min(ms) < 1:
-        raise ValidationError(f"m must be positive cluster sizes, got {m!r}")
-    if method not in SAMPLE_METHODS:
-        raise ValidationError(f"method must be one of {SAMPLE_METHODS}, got {method!r}")
-    if boundary not in BOUNDARY_RULES:
-        raise ValidationError(f"boundary must be one of {BOUNDARY_RULES}, got {boundary!r}")
-    if isinstance(workers, bool) or not isinstance(workers, (int, np.integer)) or workers < 1:
-        raise ValidationError(f"workers must be an integer >= 1, got {workers!r}")
+    ms = sampling_args(m, method, boundary)
+    check_workers(workers)
     if isinstance(source, Ensemble):
         ens = source
     elif isinstance(source, (str, os.PathLike)):

@@ -318,15 +318,7 @@ class ClusterSet:
             an empty sequence without ``network``.
         """
         items = list(clusters)
-        for c in items:
-            if not isinstance(c, Cluster):
-                raise ValidationError(f"expected Cluster objects, got {type(c).__name__}")
-        if network is None:
-            if not items:
-                raise ValidationError("an empty sequence of clusters needs network=")
-            network = items[0].network
-        if any(c.network is not network for c in items):
-            raise ValidationError("the clusters belong to different contact networks")
+        network = _one_network(items, Cluster, "clusters", network)
         sizes = np.fromiter((c.grains.size for c in items), np.int64, len(items))
         members = np.concatenate([c.grains for c in items]) if items else np.zeros(0, np.int64)
         images = np.concatenate([c.images for c in items]) if items else np.zeros((0, 2), np.int64)
@@ -339,15 +331,7 @@ class ClusterSet:
         ``network`` is needed for an empty sequence of sets (as in :meth:`from_clusters`).
         """
         sets = list(sets)
-        for s in sets:
-            if not isinstance(s, ClusterSet):
-                raise ValidationError(f"expected ClusterSet objects, got {type(s).__name__}")
-        if network is None:
-            if not sets:
-                raise ValidationError("an empty sequence of cluster sets needs network=")
-            network = sets[0].network
-        if any(s.network is not network for s in sets):
-            raise ValidationError("the cluster sets belong to different contact networks")
+        network = _one_network(sets, ClusterSet, "cluster sets", network)
         if not sets:
             return cls(network, np.zeros(1, np.int64), np.zeros(0, np.int64), np.zeros((0, 2), np.int64))
         sizes = np.concatenate([s.sizes for s in sets])
@@ -457,6 +441,26 @@ class ClusterSet:
             return "ClusterSet(n_clusters=0)"
         lo, hi = int(self.sizes.min()), int(self.sizes.max())
         return f"ClusterSet(n_clusters={n}, m={lo})" if lo == hi else f"ClusterSet(n_clusters={n}, m={lo}..{hi})"
+
+
+def _one_network(items, kind, what: str, network):
+    """The network that all ``items`` (each a ``kind``) belong to: ``network`` if given, else theirs.
+
+    Raises
+    ------
+    ValidationError
+        An item of another type, items of different networks, or no item and no network.
+    """
+    for c in items:
+        if not isinstance(c, kind):
+            raise ValidationError(f"expected {kind.__name__} objects, got {type(c).__name__}")
+    if network is None:
+        if not items:
+            raise ValidationError(f"an empty sequence of {what} needs network=")
+        network = items[0].network
+    if any(c.network is not network for c in items):
+        raise ValidationError(f"the {what} belong to different contact networks")
+    return network
 
 
 def _head(a, k: int = 10) -> str:

@@ -244,13 +244,7 @@ class Ensemble:
         (2, True)
         """
         many = np.ndim(m) > 0
-        ms = [_int_value(v, "m") for v in (np.asarray(m).reshape(-1) if many else [m])]
-        if not ms or min(ms) < 1:
-            raise ValidationError(f"m must be positive cluster sizes, got {m!r}")
-        if method not in SAMPLE_METHODS:
-            raise ValidationError(f"method must be one of {SAMPLE_METHODS}, got {method!r}")
-        if boundary not in BOUNDARY_RULES:
-            raise ValidationError(f"boundary must be one of {BOUNDARY_RULES}, got {boundary!r}")
+        ms = sampling_args(m, method, boundary)
         if block_size is not None and not (np.isfinite(block_size) and block_size > 0):
             raise ValidationError(f"block_size must be a positive length, got {block_size!r}")
         rng = _int_value(rng, "rng")
@@ -263,6 +257,24 @@ class Ensemble:
                             desc="clusters m=" + ",".join(map(str, ms)))
         out = tuple(_collect(results, rows, k, mm, method, boundary) for k, mm in enumerate(ms))
         return out if many else out[0]
+
+
+def sampling_args(m, method: str, boundary: str) -> list[int]:
+    """The cluster sizes ``m`` (an int or a sequence) as a list, after checking them, ``method`` and ``boundary``.
+
+    Raises
+    ------
+    ValidationError
+        Naming the parameter: m not positive whole numbers, or an unknown method or boundary rule.
+    """
+    ms = [_int_value(v, "m") for v in (np.asarray(m).reshape(-1) if np.ndim(m) else [m])]
+    if not ms or min(ms) < 1:
+        raise ValidationError(f"m must be positive cluster sizes, got {m!r}")
+    if method not in SAMPLE_METHODS:
+        raise ValidationError(f"method must be one of {SAMPLE_METHODS}, got {method!r}")
+    if boundary not in BOUNDARY_RULES:
+        raise ValidationError(f"boundary must be one of {BOUNDARY_RULES}, got {boundary!r}")
+    return ms
 
 
 def _collect(results, rows, k, m, method, boundary) -> GammaSamples:

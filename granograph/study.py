@@ -29,6 +29,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from . import stats
+from ._parallel import check_workers
 from .analysis import Analysis, analyze
 from .errors import ConvergenceError, InsufficientDataError, ValidationError
 
@@ -468,8 +469,7 @@ def reproduce(scale: str = "quick", out_dir="reproduce-out", *, workers: int = 1
         sc = SCALES[scale]
     else:
         raise ValidationError(f"scale must be one of {', '.join(SCALES)} or a Scale, got {scale!r}")
-    if isinstance(workers, bool) or not isinstance(workers, int) or workers < 1:
-        raise ValidationError(f"workers must be an integer >= 1, got {workers!r}")
+    workers = check_workers(workers)
     from .generate import make_ensemble
 
     say = log or ((lambda text: print(text, file=sys.stderr, flush=True)) if progress else (lambda text: None))
