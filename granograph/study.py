@@ -24,6 +24,7 @@ import os
 import platform
 import sys
 import time
+import warnings
 from dataclasses import dataclass
 
 import numpy as np
@@ -31,7 +32,7 @@ import numpy as np
 from . import stats
 from ._parallel import check_workers
 from .analysis import Analysis, analyze
-from .errors import ConvergenceError, InsufficientDataError, ValidationError
+from .errors import ClosureWarning, ConvergenceError, InsufficientDataError, ValidationError
 
 __all__ = ["reproduce", "draw", "draw_all", "load_analysis", "delta_alpha_across_m", "SCALES", "FIGURES", "STUDY",
            "Scale"]
@@ -108,7 +109,9 @@ def _chain(analysis, row):
     obj = read(ens.files[row], contacts=ens.contacts_files[row])
     net = obj if hasattr(obj, "edges") else contacts(obj)
     voids = void_graph(net)
-    return net, voids, height_field(voids)
+    with warnings.catch_warnings():  # near jamming the closure error is reported as the group's closure_error_max
+        warnings.simplefilter("ignore", ClosureWarning)
+        return net, voids, height_field(voids)
 
 
 def _central_cluster(net, voids, m):
