@@ -35,26 +35,54 @@ def check_members(offsets, members, rattlers, n):
     return OK, -1, -1
 
 
+#: Unsigned indices: numba wraps a negative signed index round (a compare and a select on every access,
+#: and a register); an unsigned one it uses as it is. The hot loops index with unsigned values (tables of
+#: uint32, loop counters of uint64, casts of loaded grain numbers): growth and boundary sums about a sixth
+#: faster. (Mixing uint64 with int64 in arithmetic gives float64 in numba, so unsigned values only meet
+#: unsigned ones, or literals cast with ``_U``.) The uint32 tables bound the sizes (:func:`_fits_u32`).
+_U = np.uint64
+_I = np.uint32
+_I_MAX = np.iinfo(np.uint32).max
+
+
+@njit(cache=True)
+def _fits_u32(count):
+    """Raise ValueError when ``count`` (half-edges, frontier entries) does not fit a uint32 table."""
+    if count > _I_MAX:
+        raise ValueError("more than 2**32 - 1 half-edges or frontier entries: too large for the cluster kernels")
+
+
 @njit(cache=True)
 def _neighbour_table(rot_ptr, rotation, half_grains, half_shifts, pos, lx, ly, n):
-    """Far grain and image shift of every half-edge of grains ``0 .. n-1``, in rotation order (contiguous per
-    grain), and the longest branch vector between grains."""
+    """The contact graph of grains ``0 .. n-1`` for the growth, in rotation order.
+
+    Returns ``(ptr, far, sx, sy, longest)``: ``ptr`` (n+1,) uint32, the
+    half-edges of grain ``g`` are ``ptr[g]:ptr[g+1]``; ``far`` (H,) uint32,
+    the far grain of each; ``sx``, ``sy`` (H,) int64, its image shift
+    (separate columns: a 1-D index needs no stride multiply); ``longest``, the
+    longest branch vector between grains.
+    """
     nh = rot_ptr[n]
-    far = np.empty(nh, np.int64)
-    shift = np.empty((nh, 2), np.int64)
+    _fits_u32(nh)
+    ptr = np.empty(n + 1, _I)
+    far = np.empty(nh, _I)
+    sx = np.empty(nh, np.int64)
+    sy = np.empty(nh, np.int64)
     longest = 0.0
+    for g in range(n + 1):
+        ptr[g] = rot_ptr[g]
     for g in range(n):
         for r in range(rot_ptr[g], rot_ptr[g + 1]):
             h = rotation[r]
             o = half_grains[h ^ 1]
             far[r] = o
-            shift[r, 0] = half_shifts[h, 0]
-            shift[r, 1] = half_shifts[h, 1]
+            sx[r] = half_shifts[h, 0]
+            sy[r] = half_shifts[h, 1]
             if o < n:
-                bx = pos[o, 0] + shift[r, 0] * lx - pos[g, 0]
-                by = pos[o, 1] + shift[r, 1] * ly - pos[g, 1]
+                bx = pos[o, 0] + sx[r] * lx - pos[g, 0]
+                by = pos[o, 1] + sy[r] * ly - pos[g, 1]
                 longest = max(longest, np.sqrt(bx * bx + by * by))
-    return far, shift, longest
+    return ptr, far, sx, sy, longest
 
 
 #: Stamp of grains no cluster may take: the outside vertex, and grains of earlier disjoint clusters.
@@ -76,7 +104,10 @@ def grow_clusters(seeds, m, rot_ptr, rotation, half_grains, half_shifts, pos, lx
     """
     ns = seeds.shape[0]
     ok = np.zeros(ns, np.bool_)
-    far, shift, longest = _neighbour_table(rot_ptr, rotation, half_grains, half_shifts, pos, lx, ly, n)
+    ptr, far, sx, sy, longest = _neighbour_table(rot_ptr, rotation, half_grains, half_shifts, pos, lx, ly, n)
+    # the centres as two columns, for the same reason as sx, sy (the outside vertex n is never queued)
+    px = pos[:, 0].copy()
+    py = pos[:, 1].copy()
     # A grain reached at two images lies at least half a box side from the seed in one of them. While
     # every member is nearer the seed than (min(L) / 2 - longest branch), all its neighbours are nearer
     # than min(L) / 2: no grain can be queued at two images, and a grain queued once is skipped. Once a
@@ -99,21 +130,23 @@ def grow_clusters(seeds, m, rot_ptr, rotation, half_grains, half_shifts, pos, lx
         if d > maxdeg:
             maxdeg = d
     cap = m * maxdeg + 1
+    _fits_u32(cap)
     # the frontier: entries slot[lo:hi] sorted by key (ascending; equal keys in the order queued). New
     # neighbours are mostly the farthest so far, so an insertion from the end moves few entries, and the
     # nearest is taken from the front. Entries never move (eg, ex, ey: grain and image of entry e of this
     # cluster, numbered in the order queued); only their slot numbers are sorted.
     key = np.empty(cap, np.float64)
-    slot = np.empty(cap, np.int64)
-    eg = np.empty(cap, np.int64)
+    slot = np.empty(cap, _I)
+    eg = np.empty(cap, _I)
     ex = np.empty(cap, np.int64)
     ey = np.empty(cap, np.int64)
+    one = _U(1)
     for s in range(ns):
         seed = seeds[s]
         if joined[seed] == _NEVER:
             continue
-        x0 = pos[seed, 0]
-        y0 = pos[seed, 1]
+        x0 = px[seed]
+        y0 = py[seed]
         eg[0] = seed
         ex[0] = 0
         ey[0] = 0
@@ -122,14 +155,14 @@ def grow_clusters(seeds, m, rot_ptr, rotation, half_grains, half_shifts, pos, lx
         queued[seed] = s
         qx[seed] = 0
         qy[seed] = 0
-        lo = 0
-        hi = 1
+        lo = _U(0)
+        hi = one
         count = 0
         careful = careful_d2 == 0.0
         while lo < hi:
             e = slot[lo]
             d2 = key[lo]
-            lo += 1
+            lo += one
             g = eg[e]
             if joined[g] >= s:  # queued again at another image, already joined (a cluster wrapping the box)
                 continue
@@ -143,34 +176,34 @@ def grow_clusters(seeds, m, rot_ptr, rotation, half_grains, half_shifts, pos, lx
             count += 1
             if count == m:
                 break
-            for r in range(rot_ptr[g], rot_ptr[g + 1]):
+            for r in range(ptr[g], ptr[g + one]):
                 o = far[r]
                 if queued[o] >= s:
                     # a neighbour queued at this image has the same key: queueing it again changes nothing;
                     # at another image (only in a cluster that wraps the box) it is queued there as well
                     if not careful or joined[o] >= s:
                         continue
-                    if qx[o] == tx + shift[r, 0] and qy[o] == ty + shift[r, 1]:
+                    if qx[o] == tx + sx[r] and qy[o] == ty + sy[r]:
                         continue
-                ox = tx + shift[r, 0]
-                oy = ty + shift[r, 1]
+                ox = tx + sx[r]
+                oy = ty + sy[r]
                 queued[o] = s
                 qx[o] = ox
                 qy[o] = oy
-                dx = pos[o, 0] + ox * lx - x0
-                dy = pos[o, 1] + oy * ly - y0
+                dx = px[o] + ox * lx - x0
+                dy = py[o] + oy * ly - y0
                 d2 = dx * dx + dy * dy
                 eg[hi] = o
                 ex[hi] = ox
                 ey[hi] = oy
                 j = hi
-                while j > lo and key[j - 1] > d2:
-                    key[j] = key[j - 1]
-                    slot[j] = slot[j - 1]
-                    j -= 1
+                while j > lo and key[j - one] > d2:
+                    key[j] = key[j - one]
+                    slot[j] = slot[j - one]
+                    j -= one
                 key[j] = d2
                 slot[j] = hi
-                hi += 1
+                hi += one
         if count == m:
             ok[s] = True
             if exclusive:
