@@ -292,26 +292,35 @@ def _corner_table(rot_ptr, rotation, rot_next, void_of, corner_image, half_point
     """Void, corner image and ``p_a - p_b`` of every corner of grains ``0 .. n-1``, in rotation order
     (read per member grain as one contiguous run), and the widest void.
 
-    The width of a void is that of the bounding box of its corner grains'
-    centres in the void's frame (``x_g + corner_image * L``); returns the
-    largest widths in x and y.
+    Returns ``(ptr, cvoid, cix, ciy, dpx, dpy, wx, wy)``: ``ptr`` (n+1,)
+    uint32, the corners of grain ``g`` are ``ptr[g]:ptr[g+1]``; ``cvoid``
+    (H,) uint32; the corner image and ``p_a - p_b`` as columns (H,). The
+    width of a void is that of the bounding box of its corner grains'
+    centres in the void's frame (``x_g + corner_image * L``); ``wx``, ``wy``
+    are the largest widths in x and y.
     """
     nh = rot_ptr[n]
-    cvoid = np.empty(nh, np.int64)
-    cimg = np.empty((nh, 2), np.int64)
-    cdp = np.empty((nh, 2), np.float64)
+    _fits_u32(nh)
+    ptr = np.empty(n + 1, _I)
+    cvoid = np.empty(nh, _I)
+    cix = np.empty(nh, np.int64)
+    ciy = np.empty(nh, np.int64)
+    dpx = np.empty(nh, np.float64)
+    dpy = np.empty(nh, np.float64)
     lo = np.full((n_voids, 2), np.inf)
     hi = np.full((n_voids, 2), -np.inf)
+    for g in range(n + 1):
+        ptr[g] = rot_ptr[g]
     for g in range(n):
         for r in range(rot_ptr[g], rot_ptr[g + 1]):
             h = rotation[r]
             b = rot_next[h]
             mu = void_of[h]
             cvoid[r] = mu
-            cimg[r, 0] = corner_image[h, 0]
-            cimg[r, 1] = corner_image[h, 1]
-            cdp[r, 0] = half_points[h, 0] - half_points[b, 0]
-            cdp[r, 1] = half_points[h, 1] - half_points[b, 1]
+            cix[r] = corner_image[h, 0]
+            ciy[r] = corner_image[h, 1]
+            dpx[r] = half_points[h, 0] - half_points[b, 0]
+            dpy[r] = half_points[h, 1] - half_points[b, 1]
             x = pos[g, 0] + corner_image[h, 0] * lx
             y = pos[g, 1] + corner_image[h, 1] * ly
             lo[mu, 0] = min(lo[mu, 0], x)
@@ -324,7 +333,7 @@ def _corner_table(rot_ptr, rotation, rot_next, void_of, corner_image, half_point
         if hi[mu, 0] >= lo[mu, 0]:
             wx = max(wx, hi[mu, 0] - lo[mu, 0])
             wy = max(wy, hi[mu, 1] - lo[mu, 1])
-    return cvoid, cimg, cdp, wx, wy
+    return ptr, cvoid, cix, ciy, dpx, dpy, wx, wy
 
 
 @njit(cache=True)
@@ -407,14 +416,21 @@ def boundary_stresses(offsets, members, images, rot_ptr, rotation, rot_next, voi
     nk = offsets.shape[0] - 1
     n_voids = void_size.shape[0]
     out = np.zeros((nk, 2, 2), np.float64)
-    cvoid, cimg, cdp, wx, wy = _corner_table(rot_ptr, rotation, rot_next, void_of, corner_image, half_points, pos,
-                                             lx, ly, pos.shape[0], n_voids)
+    ptr, cvoid, cix, ciy, dpx, dpy, wx, wy = _corner_table(rot_ptr, rotation, rot_next, void_of, corner_image,
+                                                           half_points, pos, lx, ly, pos.shape[0], n_voids)
+    hx = heights[:, 0].copy()
+    hy = heights[:, 1].copy()
     groups = _group_scratch(offsets, members, rot_ptr, n_voids)
-    # per void: number of the cluster's corners, and their sum of dp (one row: one cache line per corner)
-    acc = np.zeros((n_voids, 4), np.float64)  # 4 wide: 32-byte rows, never split over two cache lines
+    # per void: number of the cluster's corners, and their sum of dp (one row: one cache line per corner);
+    # 4 wide: 32-byte rows, never split over two cache lines, flat: the row start is a shift, not a multiply
+    acc = np.zeros(4 * n_voids, np.float64)
     # per void first seen: one of its corners (rotation slot) and that corner's member
-    first_r = np.empty(groups[2].shape[0], np.int64)
-    first_q = np.empty(groups[2].shape[0], np.int64)
+    _fits_u32(offsets[nk])
+    first_r = np.empty(groups[2].shape[0], _I)
+    first_q = np.empty(groups[2].shape[0], _I)
+    one = _U(1)
+    two = _U(2)
+    four = _U(4)
     for k in range(nk):
         a = offsets[k]
         b = offsets[k + 1]
@@ -427,25 +443,25 @@ def boundary_stresses(offsets, members, images, rot_ptr, rotation, rot_next, voi
             out[k, 1, 1] = s11
             continue
         nt = 0
-        for q in range(a, b):
-            g = members[q]
-            for r in range(rot_ptr[g], rot_ptr[g + 1]):
-                mu = cvoid[r]
-                c = acc[mu, 0]
+        for q in range(_U(a), _U(b)):
+            g = _U(members[q])
+            for r in range(ptr[g], ptr[g + one]):
+                row = cvoid[r] * four
+                c = acc[row]
                 # written for every corner, kept (nt moves on) for the first corner of each void
                 first_r[nt] = r
                 first_q[nt] = q
                 nt += c == 0.0
-                acc[mu, 0] = c + 1.0
-                acc[mu, 1] += cdp[r, 0]
-                acc[mu, 2] += cdp[r, 1]
+                acc[row] = c + 1.0
+                acc[row + one] += dpx[r]
+                acc[row + two] += dpy[r]
         if nt == 0:  # members without contacts: nothing to sum (not a cluster of non-rattlers)
             continue
         r0 = first_r[0]
         q0 = first_q[0]
         mu0 = cvoid[r0]
-        ix0 = images[q0, 0] - cimg[r0, 0]
-        iy0 = images[q0, 1] - cimg[r0, 1]
+        ix0 = images[q0, 0] - cix[r0]
+        iy0 = images[q0, 1] - ciy[r0]
         s00 = 0.0
         s01 = 0.0
         s10 = 0.0
@@ -453,21 +469,22 @@ def boundary_stresses(offsets, members, images, rot_ptr, rotation, rot_next, voi
         for t in range(nt):
             r = first_r[t]
             mu = cvoid[r]
-            if acc[mu, 0] < void_size[mu]:
+            row = mu * four
+            if acc[row] < void_size[mu]:
                 q = first_q[t]
-                dx = (images[q, 0] - cimg[r, 0]) - ix0
-                dy = (images[q, 1] - cimg[r, 1]) - iy0
-                hx = (heights[mu, 0] - heights[mu0, 0]) + dx * jx[0] + dy * jy[0]
-                hy = (heights[mu, 1] - heights[mu0, 1]) + dx * jx[1] + dy * jy[1]
-                px = acc[mu, 1]
-                py = acc[mu, 2]
-                s00 += px * hx
-                s01 += px * hy
-                s10 += py * hx
-                s11 += py * hy
-            acc[mu, 0] = 0.0
-            acc[mu, 1] = 0.0
-            acc[mu, 2] = 0.0
+                dx = (images[q, 0] - cix[r]) - ix0
+                dy = (images[q, 1] - ciy[r]) - iy0
+                ux = (hx[mu] - hx[mu0]) + dx * jx[0] + dy * jy[0]
+                uy = (hy[mu] - hy[mu0]) + dx * jx[1] + dy * jy[1]
+                px = acc[row + one]
+                py = acc[row + two]
+                s00 += px * ux
+                s01 += px * uy
+                s10 += py * ux
+                s11 += py * uy
+            acc[row] = 0.0
+            acc[row + one] = 0.0
+            acc[row + two] = 0.0
         out[k, 0, 0] = s00
         out[k, 0, 1] = s01
         out[k, 1, 0] = s10
