@@ -23,8 +23,8 @@ from functools import cached_property
 import numpy as np
 
 from . import _pool
-from ._kernels.clusters import (OK, OUT_OF_RANGE, RATTLER, boundary_groups, boundary_stresses, boundary_traces,
-                                check_members, contact_virials, grow_clusters)
+from ._kernels.clusters import (OK, OUT_OF_RANGE, RATTLER, boundary_groups, boundary_stresses, check_members,
+                                contact_virials, grow_clusters)
 from ._kernels.csr import group_by
 from .contacts import ContactNetwork, _frozen, _ro
 from .errors import ValidationError
@@ -613,8 +613,8 @@ def cluster_gamma(heights: HeightField, clusters, boundary: str = "half") -> np.
 
         - ``"half"`` (default, DESIGN §6): ``|d_ij| |f|``, the half that belongs
           to the member grain; then ``Gamma_m = trace(Sigma_A)``, computed from
-          the boundary sum over the cluster's boundary voids (the diagonal
-          only: equal to the trace of :func:`cluster_stresses`);
+          the boundary sum over the cluster's boundary voids (the trace of
+          :func:`cluster_stresses`, bit for bit);
         - ``"full"``: the whole ``r_ij |f|``;
         - ``"drop"``: nothing.
 
@@ -635,7 +635,10 @@ def cluster_gamma(heights: HeightField, clusters, boundary: str = "half") -> np.
     if len(cs) == 0:
         return np.zeros(0)
     if boundary == "half":
-        return boundary_traces(*_boundary_args(heights, cs))
+        # the trace of the boundary kernel's Sigma_A, taken here: the kernel compiled into a trace-only
+        # caller runs about a quarter slower than called on its own
+        s = boundary_stresses(*_boundary_args(heights, cs))
+        return s[:, 0, 0] + s[:, 1, 1]
     v = heights.voids
     net = v.network
     parts = contact_virials(cs.offsets, cs.members, cs.images, v.rotation_ptr, v.rotation, v.half_grains,

@@ -493,18 +493,6 @@ def boundary_stresses(offsets, members, images, rot_ptr, rotation, rot_next, voi
 
 
 @njit(cache=True)
-def boundary_traces(offsets, members, images, rot_ptr, rotation, rot_next, void_of, corner_image, void_size,
-                    half_points, heights, jx, jy, pos, lx, ly, periodic):
-    """trace(Sigma_A) of every cluster by the boundary sum, (K,): the trace of :func:`boundary_stresses`."""
-    s = boundary_stresses(offsets, members, images, rot_ptr, rotation, rot_next, void_of, corner_image, void_size,
-                          half_points, heights, jx, jy, pos, lx, ly, periodic)
-    out = np.empty(s.shape[0], np.float64)
-    for k in range(s.shape[0]):
-        out[k] = s[k, 0, 0] + s[k, 1, 1]
-    return out
-
-
-@njit(cache=True)
 def boundary_groups(members, images, rot_ptr, rotation, rot_next, void_of, corner_image, half_points, heights,
                     jx, jy):
     """Void copies touched by one cluster (all of ``members``), with their partial sums.
