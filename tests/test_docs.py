@@ -22,3 +22,19 @@ def test_readme_setup_commands_are_what_ci_runs():
     ci = (ROOT / ".ci" / "run").read_text()
     assert "pip install -e '.[test]'" in readme and "pip install -e '.[test]'" in ci
     assert "python -m pytest -q" in readme and "python -m pytest -q" in ci
+
+
+def test_readme_main_job_is_the_quick_reproduction():
+    # the first set-up command installs and runs `granograph reproduce` at its quick scale; its arguments parse
+    from granograph.cli import build_parser
+    from granograph.study import SCALES, reproduce
+
+    readme = (ROOT / "README.md").read_text()
+    setup = readme.split("## Set-up", 1)[1]
+    first = next(line.strip() for line in setup.splitlines() if line.startswith("    ") and "pip install" in line)
+    assert first.startswith("python3 -m venv .venv && . .venv/bin/activate && pip install -e . && ")
+    job = first.split(" && ")[-1].split()
+    assert job[:2] == ["granograph", "reproduce"] and "--scale" in job and "quick" in job
+    args = build_parser().parse_args(job[1:])
+    assert args.func.__module__ == "granograph.cli.reproduce" and args.scale == "quick"
+    assert args.output + "/report.md" in setup and "quick" in SCALES and callable(reproduce)
