@@ -176,6 +176,7 @@ def grow_clusters(seeds, m, rot_ptr, rotation, half_grains, half_shifts, pos, lx
             count += 1
             if count == m:
                 break
+            need = _U(m - count)
             for r in range(ptr[g], ptr[g + one]):
                 o = far[r]
                 if queued[o] >= s:
@@ -193,6 +194,15 @@ def grow_clusters(seeds, m, rot_ptr, rotation, half_grains, half_shifts, pos, lx
                 dx = px[o] + ox * lx - x0
                 dy = py[o] + oy * ly - y0
                 d2 = dx * dx + dy * dy
+                # Trimming, while the cluster is not careful: a neighbour behind need = m - count entries at
+                # most as near never joins, so it is marked queued (it comes back at the same key) but left
+                # out of the sort (growth about a fifth faster at m = 24, an eighth at m = 128). Every entry
+                # ahead of it joins, so the cluster is full first: it and they lie nearer the seed than half
+                # a box side (it is within the longest branch of the member), and so would a member that is
+                # another image of one of them (one that joined while no member was careful, or one taken
+                # while this neighbour waited in the frontier); two images of one grain cannot both.
+                if not careful and hi - lo >= need and key[lo + need - one] <= d2:
+                    continue
                 eg[hi] = o
                 ex[hi] = ox
                 ey[hi] = oy
