@@ -636,7 +636,7 @@ def cluster_gamma(heights: HeightField, clusters, boundary: str = "half") -> np.
         return np.zeros(0)
     if boundary == "half":
         # the trace of the boundary kernel's Sigma_A, taken here: the kernel compiled into a trace-only
-        # caller runs about a quarter slower than called on its own
+        # caller runs about a third slower than called on its own
         s = boundary_stresses(*_boundary_args(heights, cs))
         return s[:, 0, 0] + s[:, 1, 1]
     v = heights.voids

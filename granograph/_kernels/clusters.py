@@ -37,9 +37,9 @@ def check_members(offsets, members, rattlers, n):
 
 #: Unsigned indices: numba wraps a negative signed index round (a compare and a select on every access,
 #: and a register); an unsigned one it uses as it is. The hot loops index with unsigned values (tables of
-#: uint32, loop counters of uint64, casts of loaded grain numbers): growth and boundary sums about a sixth
-#: faster. (Mixing uint64 with int64 in arithmetic gives float64 in numba, so unsigned values only meet
-#: unsigned ones, or literals cast with ``_U``.) The uint32 tables bound the sizes (:func:`_fits_u32`).
+#: uint32, loop counters of uint64, casts of loaded grain numbers): growth about a sixth faster, boundary
+#: sums about a third. (Mixing uint64 with int64 in arithmetic gives float64 in numba, so unsigned values
+#: only meet unsigned ones, or literals cast with ``_U``.) The uint32 tables bound the sizes (:func:`_fits_u32`).
 _U = np.uint64
 _I = np.uint32
 _I_MAX = np.iinfo(np.uint32).max
