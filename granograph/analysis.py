@@ -36,7 +36,7 @@ from ._parallel import check_workers
 from .ensemble import Ensemble, GammaSamples, open_ensemble, sampling_args
 from .errors import InsufficientDataError, ValidationError
 
-__all__ = ["analyze", "Analysis", "GroupResult", "group_key", "DEFAULT_M", "X_NOTE"]
+__all__ = ["analyze", "Analysis", "GroupResult", "group_key", "group_bins", "DEFAULT_M", "X_NOTE"]
 
 #: Cluster sizes of ``granograph analyze`` when none are given.
 DEFAULT_M = (8, 24, 128)
@@ -215,7 +215,7 @@ class Analysis:
         ``a_err``, ``x_mean``, ``alpha``, ``alpha_err`` (pairs),
         ``alpha_joint``, ``alpha_joint_err``, ``closure_error``. ``pairs.csv``: delta-alpha of every
         pair and m. ``histograms.csv``: counts of Gamma_m and of x per
-        (group, m, packing) on the bins shared by the group (``variable`` is
+        (group, m, packing) on the bins shared by the group (:func:`group_bins`) (``variable`` is
         ``gamma`` or ``x``; bins are ``lo``..``hi``). Returns the paths.
         """
         out_dir = os.fspath(out_dir)
@@ -265,11 +265,24 @@ class Analysis:
             s = self.samples[g.m]
             ks = _sample_index(s, g.rows)
             for variable, values in (("gamma", [s.gamma_of(k) for k in ks]), ("x", [s.x_of(k) for k in ks])):
-                edges = stats.shared_bins(values, bins=_bin_count(values))
+                edges = group_bins(values, _bin_count(values))
                 h = stats.histograms(values, edges)
                 for i, r in enumerate(g.rows):
                     for lo, hi, c in zip(edges[:-1], edges[1:], h.counts[i]):
                         yield [g.label, g.m, files[r], variable, _cell(lo), _cell(hi), int(c)]
+
+
+def group_bins(values, bins: int) -> np.ndarray:
+    """Bins shared by the samples of a group: log-spaced when they span more than a decade, else
+    :func:`granograph.stats.shared_bins` (equal width, thin tails merged).
+
+    A near-jamming group spans decades of Gamma_m; equal-width bins would give its low-Gamma packings one or two.
+    """
+    lo = min(float(v.min()) for v in values)
+    hi = max(float(v.max()) for v in values)
+    if lo > 0 and hi > 10 * lo:
+        return np.geomspace(lo, hi * (1 + 1e-12), bins + 1)
+    return stats.shared_bins(values, bins=bins)
 
 
 def _bin_count(values) -> int:

@@ -31,7 +31,7 @@ import numpy as np
 
 from . import stats
 from ._parallel import check_workers
-from .analysis import Analysis, analyze
+from .analysis import Analysis, analyze, group_bins
 from .errors import ClosureWarning, ConvergenceError, InsufficientDataError, ValidationError
 
 __all__ = ["reproduce", "draw", "draw_all", "load_analysis", "delta_alpha_across_m", "SCALES", "FIGURES", "STUDY",
@@ -217,10 +217,8 @@ def draw(kind: str, analysis: Analysis, ax=None):
             pick = order[np.unique(np.linspace(0, order.size - 1, min(6, order.size)).round().astype(int))]
             chosen = [s.gamma_of(where[int(g.rows[i])]) for i in pick]
             # the packings span decades of Gamma_N: log-spaced shared bins, so each gets its share of bins
-            lo, hi = min(c.min() for c in chosen), max(c.max() for c in chosen)
-            edges = np.geomspace(lo, hi * (1 + 1e-12), 61)
             plot.gamma_distributions(chosen, labels=[rf"$\Gamma_N$ = {g.gamma_n[i]:.2g}" for i in pick], ax=ax,
-                                     bins=edges)
+                                     bins=group_bins(chosen, 60))
             ax.set_xscale("log")
         else:
             tests = _pair_tests(analysis, g)

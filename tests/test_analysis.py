@@ -150,3 +150,16 @@ def test_clusters_that_tile_the_packing_have_mean_x_equal_to_m():
     assert gamma_m.sum() == pytest.approx(gamma_n, rel=1e-12)
     xs = gg.stats.scaling_x(gamma_m, net.n_nonrattlers, gamma_n)
     assert xs.mean() == pytest.approx(m, rel=1e-12) and xs.std() > 0.01
+
+
+def test_group_bins_are_log_spaced_over_decades_and_count_every_sample():
+    from granograph.analysis import group_bins
+
+    rng = np.random.default_rng(3)
+    spread = [rng.gamma(9.0, s, 500) for s in (1e-7, 1e-6, 1e-5)]
+    edges = group_bins(spread, 30)
+    assert edges.size == 31 and np.allclose(np.diff(np.log(edges)), np.log(edges[1] / edges[0]))
+    counts = gg.stats.histograms(spread, edges).counts
+    assert counts.sum(axis=1).tolist() == [500, 500, 500] and (counts > 0).sum(axis=1).min() >= 8
+    narrow = [rng.gamma(9.0, 1.0, 500) for _ in range(2)]
+    np.testing.assert_array_equal(group_bins(narrow, 30), gg.stats.shared_bins(narrow, bins=30))
