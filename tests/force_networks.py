@@ -3,6 +3,8 @@
 All are exactly force balanced by construction (up to round-off): a uniform
 compression of a triangular lattice plus self-stresses.
 """
+import heapq
+
 import numpy as np
 
 import granograph as gg
@@ -188,3 +190,32 @@ def frictional_patch(rings=3, rng=0, amplitude=0.2):
     return gg.ContactNetwork.from_forces(net.packing, net.edges, net.forces + noise.reshape(-1, 2),
                                          external_grains=net.external_grains, external_points=net.external_points,
                                          external_forces=net.external_forces, frictional=True)
+
+
+def reference_growth(net, seed, m, taken=frozenset()):
+    """The growth rule of DESIGN §6 with heapq, over grains not in ``taken``: nearest (unwrapped) neighbour of
+    the cluster first, equal distances in the order queued, a grain queued again at the same image not queued
+    twice; the whole frontier kept. Returns [(grain, image)], shorter than m when the grains run out."""
+    pk = net.packing
+    L = pk.box.lengths
+    adj = {}
+    for (i, j), s in zip(net.edges[net.active].tolist(), net.shifts[net.active].tolist()):
+        adj.setdefault(i, []).append((j, (s[0], s[1])))
+        adj.setdefault(j, []).append((i, (-s[0], -s[1])))
+    x0 = pk.positions[seed]
+    heap, queued, joined, order, count = [(0.0, 0, seed, (0, 0))], {(seed, (0, 0))}, set(), [], 1
+    while heap and len(order) < m:
+        _, _, g, t = heapq.heappop(heap)
+        if g in joined:
+            continue
+        joined.add(g)
+        order.append((g, t))
+        for o, s in adj.get(g, ()):
+            to = (t[0] + s[0], t[1] + s[1])
+            if o in taken or o in joined or (o, to) in queued:
+                continue
+            queued.add((o, to))
+            d = pk.positions[o] + np.array(to) * L - x0
+            heapq.heappush(heap, (float(d @ d), count, o, to))
+            count += 1
+    return order

@@ -1,42 +1,11 @@
 """Cluster growth leaves out of its frontier the neighbours that can no longer join (until a member lies half a
 box side from the seed, where images must be compared): the clusters are those of the plain nearest-first rule
 with the whole frontier, in clusters that wrap the box as well."""
-import heapq
-
 import numpy as np
 import pytest
 
 import granograph as gg
-from force_networks import generated, lattice_network
-
-
-def _grow(net, seed, m, taken=frozenset()):
-    """The growth rule of DESIGN §6 with heapq, over grains not in ``taken``: nearest (unwrapped) neighbour of
-    the cluster first, equal distances in the order queued, a grain queued again at the same image not queued
-    twice; the whole frontier kept. Returns [(grain, image)], shorter than m when the grains run out."""
-    pk = net.packing
-    L = pk.box.lengths
-    adj = {}
-    for (i, j), s in zip(net.edges[net.active].tolist(), net.shifts[net.active].tolist()):
-        adj.setdefault(i, []).append((j, (s[0], s[1])))
-        adj.setdefault(j, []).append((i, (-s[0], -s[1])))
-    x0 = pk.positions[seed]
-    heap, queued, joined, order, count = [(0.0, 0, seed, (0, 0))], {(seed, (0, 0))}, set(), [], 1
-    while heap and len(order) < m:
-        _, _, g, t = heapq.heappop(heap)
-        if g in joined:
-            continue
-        joined.add(g)
-        order.append((g, t))
-        for o, s in adj.get(g, ()):
-            to = (t[0] + s[0], t[1] + s[1])
-            if o in taken or o in joined or (o, to) in queued:
-                continue
-            queued.add((o, to))
-            d = pk.positions[o] + np.array(to) * L - x0
-            heapq.heappush(heap, (float(d @ d), count, o, to))
-            count += 1
-    return order
+from force_networks import generated, lattice_network, reference_growth
 
 
 # m small against N': clusters that leave neighbours out and then grow on past half a box side from their
@@ -53,7 +22,7 @@ def test_every_grown_cluster_follows_the_rule_with_its_whole_frontier(make, m):
     net = make()
     cs = gg.sample_clusters(net, m)
     for c, seed in zip(cs, np.flatnonzero(~net.rattlers)):
-        ref = _grow(net, int(seed), m)
+        ref = reference_growth(net, int(seed), m)
         assert c.grains.tolist() == [g for g, _ in ref]
         assert c.images.tolist() == [list(t) for _, t in ref]
 
@@ -66,7 +35,7 @@ def test_disjoint_clusters_follow_the_rule_over_the_grains_left(make, m):
     taken = set()
     for c in cs:
         # a seed that failed took no grain, so each cluster depends only on the clusters before it
-        ref = _grow(net, int(c.grains[0]), m, frozenset(taken))
+        ref = reference_growth(net, int(c.grains[0]), m, frozenset(taken))
         assert c.grains.tolist() == [g for g, _ in ref]
         assert c.images.tolist() == [list(t) for _, t in ref]
         taken.update(c.grains.tolist())

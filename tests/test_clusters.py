@@ -5,7 +5,7 @@ from hypothesis import given, settings, strategies as st
 
 import granograph as gg
 from force_networks import (PHIS, frictional_lattice, frictional_patch, generated, lattice_index, lattice_network,
-                            loaded_patch, triangular_lattice, wheel_forces)
+                            loaded_patch, triangular_lattice, wheel_forces, reference_growth)
 
 
 def _chain(net):
@@ -489,38 +489,6 @@ def test_clusters_that_touch_a_void_in_two_images():
         np.testing.assert_allclose(np.einsum("gi,gj->ij", dp[edge], height[edge]), c.stress(h), atol=1e-11)
 
 
-def _reference_growth(net, seed, m):
-    """The growth rule of DESIGN §6 with heapq: nearest (unwrapped) neighbour of the cluster first; equal
-    distances in the order queued; a grain queued again at the same image is not queued twice."""
-    import heapq
-
-    pk = net.packing
-    L = pk.box.lengths
-    adj = {}
-    for (i, j), s in zip(net.edges[net.active].tolist(), net.shifts[net.active].tolist()):
-        adj.setdefault(i, []).append((j, s))
-        adj.setdefault(j, []).append((i, [-s[0], -s[1]]))
-    x0 = pk.positions[seed]
-    heap = [(0.0, 0, seed, (0, 0))]
-    queued = {(seed, (0, 0))}
-    joined, order, count = set(), [], 1
-    while heap and len(order) < m:
-        _, _, g, t = heapq.heappop(heap)
-        if g in joined:
-            continue
-        joined.add(g)
-        order.append((g, t))
-        for o, s in adj.get(g, ()):
-            to = (t[0] + s[0], t[1] + s[1])
-            if o in joined or (o, to) in queued:
-                continue
-            queued.add((o, to))
-            d = pk.positions[o] + np.array(to) * L - x0
-            heapq.heappush(heap, (float(d @ d), count, o, to))
-            count += 1
-    return order
-
-
 @pytest.mark.parametrize("make, m", [(lambda: generated(0.88), 40), (lambda: lattice_network(8, 8, wheels=0), 20),
                                     (lambda: lattice_network(6, 6, wheels=0), 33)],
                          ids=["generated", "lattice-ties", "small-torus"])
@@ -529,6 +497,6 @@ def test_growth_follows_the_reference_rule(make, m):
     seeds = np.flatnonzero(~net.rattlers)[::7]
     cs = gg.sample_clusters(net, m, seeds=seeds)
     for c, seed in zip(cs, seeds):
-        ref = _reference_growth(net, int(seed), m)
+        ref = reference_growth(net, int(seed), m)
         assert c.grains.tolist() == [g for g, _ in ref]
         assert c.images.tolist() == [list(t) for _, t in ref]
