@@ -33,6 +33,7 @@ import numpy as np
 
 from . import stats
 from ._parallel import check_workers
+from ._value import FrozenValue
 from .ensemble import Ensemble, GammaSamples, open_ensemble, sampling_args
 from .errors import InsufficientDataError, ValidationError
 
@@ -71,7 +72,7 @@ def _label(key) -> str:
 
 
 @dataclass(frozen=True, eq=False)
-class GroupResult:
+class GroupResult(FrozenValue):
     """Results of one group of packings at one cluster size m.
 
     Attributes
@@ -176,7 +177,7 @@ def _num(x):
 
 
 @dataclass(frozen=True, eq=False)
-class Analysis:
+class Analysis(FrozenValue):
     """What :func:`analyze` found: the ensemble, the samples, and one :class:`GroupResult` per (group, m).
 
     Attributes

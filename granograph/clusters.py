@@ -26,6 +26,7 @@ from . import _pool
 from ._kernels.clusters import (OK, OUT_OF_RANGE, RATTLER, boundary_groups, boundary_stresses, check_members,
                                 contact_virials, grow_clusters)
 from ._kernels.csr import group_by
+from ._value import FrozenValue
 from .contacts import ContactNetwork, _frozen, _ro
 from .errors import ValidationError
 from .heights import HeightField
@@ -41,7 +42,7 @@ BOUNDARY_RULES = ("half", "full", "drop")
 
 
 @dataclass(frozen=True, eq=False)
-class Cluster:
+class Cluster(FrozenValue):
     """A connected set of grains with one unwrapped image each.
 
     Attributes
@@ -230,7 +231,7 @@ def _vector(a, name) -> int:
 
 
 @dataclass(frozen=True, eq=False)
-class ClusterSet:
+class ClusterSet(FrozenValue):
     """Many clusters of one contact network, as arrays (like a CSR matrix).
 
     Cluster ``k`` has the grains ``members[offsets[k]:offsets[k+1]]`` with

@@ -23,6 +23,7 @@ import numpy as np
 from . import _pool
 from ._kernels.cells import cell_pairs, contact_forces, pair_geometry, wrap_positions
 from ._kernels.rattlers import remove_rattlers
+from ._value import FrozenValue
 from .errors import ValidationError
 from .packing import Packing, _freeze_json, _int_array, _int_value, _thaw_json
 from .potentials import DEFAULT_POTENTIAL, pair_energy, potential_code
@@ -173,7 +174,7 @@ def find_pairs(packing: Packing, extra: float = 0.0):
 
 
 @dataclass(frozen=True, eq=False)
-class ContactNetwork:
+class ContactNetwork(FrozenValue):
     """Contacts of a packing with their forces (structure of arrays).
 
     Build one with :func:`contacts` (forces from overlaps and a potential) or

@@ -23,6 +23,7 @@ from typing import Mapping, Sequence
 import numpy as np
 
 from ._parallel import map_items
+from ._value import FrozenValue
 from .clusters import BOUNDARY_RULES, cluster_gamma, cluster_stresses, sample_clusters
 from .contacts import ContactNetwork, contacts
 from .errors import ClosureWarning, GranographError, ValidationError
@@ -61,7 +62,7 @@ def _column(values, dtype):
 
 
 @dataclass(frozen=True, eq=False)
-class GammaSamples:
+class GammaSamples(FrozenValue):
     """Gamma_m and kappa_m of the clusters of many packings, for one cluster size m.
 
     Samples of packing ``k`` (row ``packings[k]`` of the ensemble table) are
@@ -150,7 +151,7 @@ class GammaSamples:
 
 
 @dataclass(frozen=True, eq=False)
-class Ensemble:
+class Ensemble(FrozenValue):
     """A set of packing files with a table of their properties.
 
     Build it with :func:`open_ensemble`.

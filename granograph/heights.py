@@ -17,6 +17,7 @@ import numpy as np
 
 from ._kernels.csr import shoelace
 from ._kernels.heights import corner_heights, half_edge_torques, height_bfs, loose_edges, unwrap_heights
+from ._value import FrozenValue
 from .contacts import _frozen, _ro
 from .errors import ClosureWarning, ValidationError
 from .packing import _int_array, _int_value
@@ -30,7 +31,7 @@ CLOSURE_TOLERANCE = 1e-6
 
 
 @dataclass(frozen=True, eq=False)
-class HeightField:
+class HeightField(FrozenValue):
     """Height vectors of the voids of a :class:`VoidGraph`.
 
     Attributes

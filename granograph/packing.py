@@ -11,12 +11,12 @@ import json
 import os
 import zipfile
 from dataclasses import dataclass, field
-from types import MappingProxyType
 from typing import Any, Mapping
 
 import numpy as np
 
 from ._atomic import atomic_open
+from ._value import FrozenValue, _freeze_json, _thaw_json
 from .box import Box
 from .errors import FormatError, ValidationError
 
@@ -65,23 +65,6 @@ def _int_value(value, name, what="an integer"):
     return int(a)
 
 
-def _freeze_json(obj: Any):
-    """Deep-freeze a JSON-able object (dicts become read-only mappings)."""
-    if isinstance(obj, dict):
-        return MappingProxyType({k: _freeze_json(v) for k, v in obj.items()})
-    if isinstance(obj, list):
-        return tuple(_freeze_json(v) for v in obj)
-    return obj
-
-
-def _thaw_json(obj: Any):
-    if isinstance(obj, Mapping):
-        return {k: _thaw_json(v) for k, v in obj.items()}
-    if isinstance(obj, (list, tuple)):
-        return [_thaw_json(v) for v in obj]
-    return obj
-
-
 def _json_default(o):
     if isinstance(o, np.integer):
         return int(o)
@@ -95,7 +78,7 @@ def _json_default(o):
 
 
 @dataclass(frozen=True, eq=False)
-class Packing:
+class Packing(FrozenValue):
     """N disks in a box.
 
     Parameters
@@ -113,7 +96,9 @@ class Packing:
     metadata : mapping, optional
         JSON-able provenance: ``potential``, ``protocol``, ``protocol_params``,
         ``seed``, ``steps``, ``force_evaluations``, ``residual``,
-        ``granograph_version``, ``source`` ... Stored read-only.
+        ``granograph_version``, ``source`` ... Stored read-only (nested
+        mappings as :class:`granograph._value.FrozenMap`, lists as tuples), so
+        that the packing pickles and deep-copies (see ``docs/conventions.md``).
 
     Raises
     ------
@@ -254,19 +239,6 @@ class Packing:
     def metadata_dict(self) -> dict:
         """A plain, mutable deep copy of the metadata."""
         return _thaw_json(self.metadata)
-
-    def __eq__(self, other):
-        if not isinstance(other, Packing):
-            return NotImplemented
-        return (
-            self.box == other.box
-            and np.array_equal(self.positions, other.positions)
-            and np.array_equal(self.radii, other.radii)
-            and np.array_equal(self.species, other.species)
-            and self.metadata_dict() == other.metadata_dict()
-        )
-
-    __hash__ = None
 
     def __repr__(self):
         kind = "periodic" if self.box.periodic else "open"

@@ -20,6 +20,7 @@ import numpy as np
 
 from ._kernels.faces import cell_areas, cell_polygons
 from ._kernels.heights import force_stresses, height_stresses
+from ._value import FrozenValue
 from .contacts import ContactNetwork, _frozen, _ro
 from .errors import ValidationError
 from .heights import HeightField
@@ -85,7 +86,7 @@ def stress_invariants(sigma, area: float) -> dict:
 
 
 @dataclass(frozen=True, eq=False)
-class GrainCells:
+class GrainCells(FrozenValue):
     """Grain cells: polygons through a grain's contact points and void centres in turn.
 
     Attributes

@@ -18,6 +18,7 @@ import numpy as np
 from . import _pool
 from ._kernels.csr import flatnonzero, shoelace
 from ._kernels.faces import DUPLICATE_ANGLE, OPEN_FACE, components, half_edges, local_crossings, rotation_system, trace_faces
+from ._value import FrozenValue
 from .contacts import ContactNetwork, _frozen, _no_gc, _ro
 from .errors import TopologyError, ValidationError
 
@@ -33,7 +34,7 @@ _ARRAYS = {
 
 
 @dataclass(frozen=True, eq=False)
-class VoidGraph:
+class VoidGraph(FrozenValue):
     """Voids (faces) of an embedded contact network, as half-edge arrays.
 
     Built by :func:`void_graph`. Edge ``e`` of the embedded graph is active

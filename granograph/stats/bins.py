@@ -10,6 +10,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from .._value import FrozenValue
 from ..packing import _int_value
 from ._common import InsufficientDataError, ValidationError, edges_array, frozen, sample_list
 
@@ -113,7 +114,7 @@ def bin_index(x: np.ndarray, edges: np.ndarray) -> np.ndarray:
 
 
 @dataclass(frozen=True, eq=False)
-class Histograms:
+class Histograms(FrozenValue):
     """Histograms of several packings on shared bins.
 
     Attributes

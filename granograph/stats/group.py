@@ -15,6 +15,7 @@ import numpy as np
 from scipy import sparse
 from scipy.sparse.csgraph import connected_components
 
+from .._value import FrozenValue
 from ..packing import _int_array, _int_value
 from ._common import InsufficientDataError, ValidationError, frozen, label_list, sample_list
 from ._softmax import overlap_components, softmax_fit
@@ -23,7 +24,7 @@ __all__ = ["Alphas", "AlphaGammaFit", "alphas_from_pairs", "alphas_joint", "fit_
 
 
 @dataclass(frozen=True, eq=False)
-class Alphas:
+class Alphas(FrozenValue):
     """alpha of each packing of a group, up to one constant.
 
     Attributes
@@ -234,7 +235,7 @@ def alphas_joint(samples, *, blocks=None) -> Alphas:
 
 
 @dataclass(frozen=True, eq=False)
-class AlphaGammaFit:
+class AlphaGammaFit(FrozenValue):
     """The equation of state alpha_p = C + b u_p, u_p = n_p / Gamma_N,p.
 
     Attributes

@@ -18,6 +18,7 @@ import numpy as np
 from scipy import optimize, stats as sps
 from scipy import special
 
+from .._value import FrozenValue
 from ._common import InsufficientDataError, ValidationError, edges_array, frozen, labels, n_boot_value, rng_of, sample
 from ._logistic import tilt_fit
 from .bins import bin_index
@@ -36,7 +37,7 @@ def _z(level: float) -> float:
 
 
 @dataclass(frozen=True, eq=False)
-class DeltaAlpha:
+class DeltaAlpha(FrozenValue):
     """An estimate of delta_alpha = alpha_p - alpha_q.
 
     Attributes
@@ -69,7 +70,7 @@ class DeltaAlpha:
 
 
 @dataclass(frozen=True, eq=False)
-class RatioTest:
+class RatioTest(FrozenValue):
     """The ratio test of two packings on shared bins.
 
     Attributes
@@ -105,7 +106,7 @@ class RatioTest:
 
 
 @dataclass(frozen=True, eq=False)
-class Rescaling:
+class Rescaling(FrozenValue):
     """The rescaling test: P_q(G) exp(-delta_alpha G), renormalised, against P_p(G).
 
     Attributes

@@ -15,6 +15,7 @@ from dataclasses import dataclass
 import numpy as np
 from scipy import optimize, special, stats as sps
 
+from .._value import FrozenValue
 from ._common import InsufficientDataError, ValidationError, labels, sample
 
 __all__ = ["GammaLawFit", "scaling_x", "fit_gamma_law"]
@@ -62,7 +63,7 @@ def scaling_x(gamma_m, n_nonrattlers, gamma_n) -> np.ndarray:
 
 
 @dataclass(frozen=True, eq=False)
-class GammaLawFit:
+class GammaLawFit(FrozenValue):
     """Maximum-likelihood fit of the scaling form P_m(x) (shape m a + 1, rate a).
 
     Attributes
