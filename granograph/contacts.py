@@ -595,37 +595,82 @@ class ContactNetwork(FrozenValue):
         delta = np.maximum(self.overlaps, 0.0)
         return float(np.sum(pair_energy(delta, sigma, self.potential)))
 
-    def graph(self):
-        """The contact graph of the non-rattlers as a ``networkx.Graph`` (a view, built on request).
+    def graph(self, multi: bool = False):
+        """The contact graph of the non-rattlers as a networkx graph (a view, built on request).
 
-        Node attributes: ``position`` (2-tuple, stored coordinates), ``radius``.
-        Edge attributes (one per active contact, ``u < v``): ``force`` (the
-        2-vector ``f_uv``, force u exerts on v), ``normal_force`` (``f . n``,
-        > 0 repulsive), ``contact_point`` (in u's image frame), ``shift``
-        (image of v relative to u), ``contact`` (index into the arrays). Two
-        contacts of the same pair through different images (tiny boxes only)
-        would share one edge: the later one is kept.
+        Parameters
+        ----------
+        multi : bool
+            False (default): a ``networkx.Graph``, one edge per pair of grains.
+            True: a ``networkx.MultiGraph`` with one edge per active contact,
+            keyed by the contact's index into the arrays. They differ only when
+            a pair touches through two images, which a periodic box shorter
+            than two grain diameters allows.
+
+        Returns
+        -------
+        networkx.Graph or networkx.MultiGraph
+            Nodes: the non-rattlers, attributes ``position`` (2-tuple, stored
+            coordinates) and ``radius``. Edges, one per active contact ``c``
+            with ``(u, v) = edges[c]``, ``u < v``: ``force`` (the 2-vector
+            ``f_uv``, force u exerts on v), ``normal_force`` (``f . n``, > 0
+            repulsive), ``contact_point`` (in u's image frame), ``shift``
+            (image of v relative to u) and ``contact`` (``c``).
+
+        Raises
+        ------
+        ValidationError
+            With ``multi=False``, when a pair of grains touches through more
+            than one image (a Graph would keep one of its contacts and drop
+            the others); the message names the pair and its shifts.
+
+        Examples
+        --------
+        Two grains in a box 2 wide touch twice, directly and across the
+        periodic boundary:
+
+        >>> import granograph as gg
+        >>> pk = gg.Packing([[0.5, 1.0], [1.5, 1.0]], [0.55, 0.55], gg.Box(2.0, 10.0))
+        >>> net = gg.ContactNetwork.from_forces(pk, [[0, 1], [0, 1]], [[1.0, 0.0], [-1.0, 0.0]],
+        ...                                     shifts=[[0, 0], [-1, 0]], rattler_threshold=2)
+        >>> g = net.graph(multi=True)
+        >>> sorted((u, v, k, s) for u, v, k, s in g.edges(keys=True, data="shift"))
+        [(0, 1, 0, (0, 0)), (0, 1, 1, (-1, 0))]
+        >>> net.graph()
+        Traceback (most recent call last):
+            ...
+        granograph.errors.ValidationError: grains 0 and 1 touch through 2 images (contacts [0, 1], shifts [[0, 0], [-1, 0]]): a networkx.Graph holds one edge per pair; use graph(multi=True)
         """
         import networkx as nx
 
-        with _no_gc():
-            return self._graph(nx)
-
-    def _graph(self, nx):
-        g = nx.Graph()
+        act = np.flatnonzero(self.active)
+        if not multi and act.size:
+            pairs, first, counts = np.unique(self.edges[act], axis=0, return_index=True, return_counts=True)
+            if np.any(counts > 1):
+                # report the pair that comes first in the contact arrays
+                k = int(np.argmin(np.where(counts > 1, first, act.size)))
+                i, j = pairs[k].tolist()
+                same = act[np.flatnonzero((self.edges[act, 0] == i) & (self.edges[act, 1] == j))]
+                raise ValidationError(
+                    f"grains {i} and {j} touch through {same.size} images (contacts {same.tolist()}, "
+                    f"shifts {self.shifts[same].tolist()}): a networkx.Graph holds one edge per pair; "
+                    "use graph(multi=True)")
+        g = nx.MultiGraph() if multi else nx.Graph()
         nonr = np.flatnonzero(~self.rattlers)
         pos = self.packing.positions[nonr].tolist()
         rad = self.packing.radii[nonr].tolist()
         g.add_nodes_from((i, {"position": tuple(p), "radius": r}) for i, p, r in zip(nonr.tolist(), pos, rad))
-        act = np.flatnonzero(self.active)
         e = self.edges[act].tolist()
         f = self.forces[act].tolist()
         fn = self.normal_forces[act].tolist()
         cp = self.contact_points[act].tolist()
         sh = self.shifts[act].tolist()
-        g.add_edges_from((i, j, {"force": tuple(fv), "normal_force": n, "contact_point": tuple(p), "shift": tuple(s),
-                                 "contact": c})
-                         for (i, j), fv, n, p, s, c in zip(e, f, fn, cp, sh, act.tolist()))
+        attrs = ({"force": tuple(fv), "normal_force": n, "contact_point": tuple(p), "shift": tuple(s), "contact": c}
+                 for fv, n, p, s, c in zip(f, fn, cp, sh, act.tolist()))
+        if multi:
+            g.add_edges_from((i, j, a["contact"], a) for (i, j), a in zip(e, attrs))
+        else:
+            g.add_edges_from((i, j, a) for (i, j), a in zip(e, attrs))
         return g
 
     def __repr__(self):

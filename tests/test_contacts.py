@@ -1,4 +1,5 @@
 """ContactNetwork: contacts from overlaps, rattlers, jammed check, reference data."""
+import networkx as nx
 import numpy as np
 import pytest
 from hypothesis import given, settings, strategies as st
@@ -215,6 +216,45 @@ def test_graph_view_attributes_match_the_arrays():
         assert d["shift"] == tuple(net.shifts[c].tolist())
     assert g.nodes[5]["position"] == tuple(x[5]) and g.nodes[5]["radius"] == 0.505
     assert net.z == 6.0 and net.jammed
+    m = net.graph(multi=True)
+    assert sorted(m.edges(keys=True)) == sorted((u, v, d["contact"]) for u, v, d in g.edges(data=True))
+
+
+def _narrow_lattice(rows=4):
+    """A triangular lattice (spacing 1) two grains wide on a 2 x (rows sqrt(3)/2) torus, unit repulsive
+    forces on every bond: each row's two grains touch twice, directly and across the periodic boundary."""
+    h = np.sqrt(3.0) / 2.0
+    box = gg.Box(2.0, rows * h)
+    pos = np.array([[c + 0.5 * (r % 2), r * h] for r in range(rows) for c in range(2)])
+    edges, shifts, forces = [], [], []
+    for i, p in enumerate(pos):
+        for d in ((1.0, 0.0), (0.5, h), (-0.5, h)):
+            q = p + d
+            wrapped = box.wrap(q[None])[0]
+            j = int(np.argmin(np.hypot(*(pos - wrapped).T)))
+            edges.append((i, j))
+            shifts.append(np.rint((q - pos[j]) / [box.lx, box.ly]).astype(int))
+            forces.append(d)  # i pushes j away along the bond, unit magnitude
+    pk = gg.Packing(pos, [0.5] * len(pos), box)
+    return gg.ContactNetwork.from_forces(pk, edges, forces, shifts=shifts)
+
+
+def test_graph_of_a_pair_touching_through_two_images():
+    net = _narrow_lattice()
+    assert net.n_contacts == 24 and not net.rattlers.any() and net.residual < 1e-12
+    with pytest.raises(gg.ValidationError, match=r"grains 0 and 1 touch through 2 images .*shifts \[\[0, 0\], \[-1, 0\]\]"):
+        net.graph()
+    g = net.graph(multi=True)
+    assert isinstance(g, nx.MultiGraph) and g.number_of_nodes() == 8
+    assert g.number_of_edges() == net.n_contacts  # one edge per contact, none dropped
+    for u, v, k, d in g.edges(keys=True, data=True):
+        assert k == d["contact"] and (u, v) == tuple(net.edges[k].tolist())
+        assert d["shift"] == tuple(net.shifts[k].tolist())
+        np.testing.assert_allclose(d["force"], net.forces[k])
+        assert d["normal_force"] == pytest.approx(1.0)
+    for r in range(4):  # the two grains of every row: two contacts, through images 0 and -1
+        assert sorted(d["shift"] for d in g.get_edge_data(2 * r, 2 * r + 1).values()) == [(-1, 0), (0, 0)]
+    assert all(deg == 6 for _, deg in g.degree())
 
 
 # ---- frictional jammed rule (generalized isostaticity, DESIGN §2) ---------------------------------------------
