@@ -21,7 +21,7 @@ from .generate import FireParams, fixed_phi, jam, relax
 from .generate import make_ensemble
 from .ensemble import Ensemble, GammaSamples, open_ensemble
 from .analysis import Analysis, GroupResult, analyze
-from ._pool import buffer_pool_info, set_buffer_pool_limit
+from ._pool import buffer_pool_info, reuse_buffers, set_buffer_pool_limit
 from . import io, plot, study  # readers and writers (gg.io, docs/io.md); figures (gg.plot)
 from . import stats  # estimators of the stress ensemble (gg.stats, docs/stats.md)
 
@@ -40,5 +40,6 @@ __all__ = [
     "GrainCells", "grain_cells", "grain_stresses", "total_stress", "stress_invariants",
     "Cluster", "ClusterSet", "sample_clusters", "cluster_stresses", "cluster_gamma", "cluster_kappa", "cluster_areas",
     "summarize", "fixed_phi", "jam", "relax", "FireParams",
-    "make_ensemble", "Ensemble", "GammaSamples", "open_ensemble", "Analysis", "GroupResult", "analyze", "set_buffer_pool_limit", "buffer_pool_info",
+    "make_ensemble", "Ensemble", "GammaSamples", "open_ensemble", "Analysis", "GroupResult", "analyze",
+    "reuse_buffers", "set_buffer_pool_limit", "buffer_pool_info",
 ]

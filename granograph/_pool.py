@@ -1,46 +1,52 @@
-"""A cache of large array buffers, reused by the kernels' outputs and scratch space.
+"""Reuse of large array buffers across calls, only inside an explicit scope.
 
 At N ~ 1e5 - 1e6 grains one pass of the graph chain allocates a few hundred
 MB of arrays and drops most of them when its results are dropped. The C
 allocator hands such memory back to the system, so the next call takes every
-page afresh (page faults, pages zeroed by the kernel): about a sixth of the
-chain's time at N = 262144. The pool keeps the buffers instead and hands a
-buffer out again only when nothing references it any more: every array the
-pool gives out is a view of one of its buffers, and any array made from that
-view (a slice, a reshape) references the same buffer, so a buffer whose
-reference count is the pool's own is free. Arrays under ``MIN_BYTES`` come
-from numpy directly.
+page afresh (page faults, pages zeroed by the kernel). Inside
+``with granograph.reuse_buffers():`` the memory of a large array (at least
+``MIN_BYTES``) goes back to the scope when the last array using it is gone,
+and a later allocation of the same size class in that scope takes it again.
 
-:func:`granograph.set_buffer_pool_limit` bounds (or, with 0, switches off)
-what the pool keeps; :func:`granograph.buffer_pool_info` says what it holds.
+How the scope knows a buffer is free: every pooled array is made from a
+``_Lease`` object (through ``__array_interface__``), which every view, slice,
+reshape or frozen copy-less value made from it keeps alive. The lease's
+finalizer runs only when nothing references it any more, and only then is
+its memory offered back to the scope that lent it. No reference count is
+read; a result the caller keeps holds its lease, so its memory is never
+handed out again while it lives.
+
+Scopes are per thread (``threading.local``): each thread that opens one
+reuses only its own buffers; a lease that dies in another thread gives its
+memory back to its own scope under that scope's lock. When a scope ends it
+drops every free buffer it holds, and memory of arrays still alive is freed
+normally when they go. Outside a scope :func:`empty` and :func:`zeros` are
+plain ``numpy.empty`` and ``numpy.zeros``.
+
+The kernels in :mod:`granograph._kernels` take their allocator as an
+argument (``buf``, numpy by default); the modules calling them pass this
+module, whose ``empty`` and ``zeros`` have numpy's signature.
 """
 from __future__ import annotations
 
 import math
-import sys
 import threading
+import warnings
+from contextlib import contextmanager
 
 import numpy as np
 
-__all__ = ["empty", "zeros", "scratch", "set_buffer_pool_limit", "buffer_pool_info", "MIN_BYTES"]
+from .errors import ValidationError
 
-#: Arrays smaller than this (bytes) are not pooled.
+__all__ = ["empty", "zeros", "reuse_buffers", "set_buffer_pool_limit", "buffer_pool_info", "MIN_BYTES",
+           "DEFAULT_LIMIT"]
+
+#: Arrays smaller than this (bytes) are never pooled.
 MIN_BYTES = 1 << 20
-#: Default limit of the memory the pool keeps (bytes).
+#: Default limit of the free memory a scope keeps (bytes).
 DEFAULT_LIMIT = 1 << 30
 
-
-def _count_of_a_free_buffer() -> int:
-    """What ``sys.getrefcount(buffers[k])`` says of a buffer that only its list holds.
-
-    Measured rather than assumed, since whether the call's own argument is
-    counted is an interpreter detail; a buffer any array still uses counts more.
-    """
-    probe = [np.empty(1, np.uint8)]
-    return sys.getrefcount(probe[0])
-
-
-_FREE_COUNT = _count_of_a_free_buffer()
+_local = threading.local()
 
 
 def _size_class(nbytes: int) -> int:
@@ -49,129 +55,221 @@ def _size_class(nbytes: int) -> int:
     return -(-nbytes // step) * step
 
 
-class _Pool:
+class _Scope:
+    """Free buffers of one ``reuse_buffers`` block, by size class, and counts of what it lent."""
+
     def __init__(self, limit: int):
-        self.limit = int(limit)
-        self.buffers: dict[int, list] = {}
+        self.limit = limit
+        self.free: dict[int, list] = {}
         self.held = 0
+        self.lent = 0
         self.reused = 0
         self.allocated = 0
-        self.lock = threading.Lock()
+        self.open = True
+        # re-entrant: a lease finalized by a garbage collection that an allocation in
+        # this thread triggers while the lock is held gives its memory back here
+        self.lock = threading.RLock()
 
-    def _free_index(self, bufs) -> int:
-        for k in range(len(bufs)):
-            if sys.getrefcount(bufs[k]) == _FREE_COUNT:
-                return k
-        return -1
-
-    def _evict(self, need: int) -> None:
-        """Drop free buffers, largest first, until ``need`` more bytes fit under the limit."""
-        for size in sorted(self.buffers, reverse=True):
-            bufs = self.buffers[size]
-            while self.held + need > self.limit:
-                k = self._free_index(bufs)
-                if k < 0:
-                    break
-                del bufs[k]
-                self.held -= size
-            if self.held + need <= self.limit:
-                return
-
-    def take(self, nbytes: int) -> np.ndarray:
-        """A uint8 buffer of at least ``nbytes`` that nothing else references."""
-        size = _size_class(nbytes)
+    def take(self, size: int) -> np.ndarray:
         with self.lock:
-            bufs = self.buffers.setdefault(size, [])
-            k = self._free_index(bufs)
-            if k >= 0:
-                buf = bufs[k]
-                buf.setflags(write=True)  # results made from it earlier were frozen, and are gone
+            bufs = self.free.get(size)
+            mem = bufs.pop() if bufs else None
+            if mem is not None:
+                self.held -= size
                 self.reused += 1
-                return buf
-            self.allocated += 1
-            if self.held + size > self.limit:
-                self._evict(size)
-            buf = np.empty(size, np.uint8)
-            if self.held + size <= self.limit:
-                bufs.append(buf)
+            else:
+                self.allocated += 1
+            self.lent += size
+        return np.empty(size, np.uint8) if mem is None else mem
+
+    def give_back(self, mem: np.ndarray) -> None:
+        size = mem.shape[0]
+        with self.lock:
+            self.lent -= size
+            if self.open and self.held + size <= self.limit:
+                self.free.setdefault(size, []).append(mem)
                 self.held += size
-            return buf
+
+    def trim(self) -> None:
+        """Drop free buffers, largest first, until what is held fits under the limit."""
+        with self.lock:
+            for size in sorted(self.free, reverse=True):
+                bufs = self.free[size]
+                while bufs and self.held > self.limit:
+                    bufs.pop()
+                    self.held -= size
+
+    def close(self) -> None:
+        with self.lock:
+            self.open = False
+            self.free.clear()
+            self.held = 0
 
 
-_POOL = _Pool(DEFAULT_LIMIT)
+class _Lease:
+    """Owner of one pooled buffer while arrays use it; its finalizer returns the buffer to its scope."""
+
+    __slots__ = ("mem", "scope", "interface")
+
+    def __init__(self, mem, scope, shape, dtype):
+        self.mem = mem
+        self.scope = scope
+        self.interface = {"shape": shape, "typestr": dtype.str, "version": 3,
+                          "data": (mem.__array_interface__["data"][0], False)}
+
+    @property
+    def __array_interface__(self):
+        return self.interface
+
+    def __del__(self):
+        self.scope.give_back(self.mem)
 
 
-def _nbytes(shape, dtype) -> int:
-    n = math.prod(shape) if isinstance(shape, (tuple, list)) else int(shape)
-    return n * np.dtype(dtype).itemsize
+def _current():
+    stack = getattr(_local, "scopes", None)
+    return stack[-1] if stack else None
 
 
-def _pooled_view(shape, dtype):
-    """An uninitialised C-order view of a pool buffer, or None for an array the pool does not serve."""
-    nbytes = _nbytes(shape, dtype)
-    if nbytes < MIN_BYTES or _POOL.limit <= 0:
+def _pooled(shape, dtype):
+    """An uninitialised C-order array on a lent buffer, or None where no scope serves it."""
+    scope = _current()
+    if scope is None:
         return None
-    return _POOL.take(nbytes)[:nbytes].view(dtype).reshape(shape)
+    dtype = np.dtype(dtype)
+    shape = tuple(shape) if isinstance(shape, (tuple, list)) else (int(shape),)
+    nbytes = math.prod(shape) * dtype.itemsize
+    if nbytes < MIN_BYTES or scope.limit <= 0:
+        return None
+    return np.asarray(_Lease(scope.take(_size_class(nbytes)), scope, shape, dtype))
 
 
 def empty(shape, dtype=np.float64) -> np.ndarray:
-    """Like ``numpy.empty`` (C order); large arrays are views of a pooled buffer."""
-    out = _pooled_view(shape, dtype)
+    """Like ``numpy.empty`` (C order); inside :func:`reuse_buffers`, large arrays may reuse freed memory."""
+    out = _pooled(shape, dtype)
     return np.empty(shape, dtype) if out is None else out
 
 
 def zeros(shape, dtype=np.float64) -> np.ndarray:
-    """Like ``numpy.zeros``; large arrays are views of a pooled buffer, cleared."""
-    out = _pooled_view(shape, dtype)
+    """Like ``numpy.zeros``; inside :func:`reuse_buffers`, large arrays may reuse freed memory (cleared)."""
+    out = _pooled(shape, dtype)
     if out is None:
         return np.zeros(shape, dtype)
     out.fill(0)
     return out
 
 
-def scratch(dtype, *sizes):
-    """Views of one uninitialised ``dtype`` allocation, of the given lengths, in order.
+def _limit_value(limit) -> int:
+    try:
+        v = int(limit)
+    except (TypeError, ValueError):
+        raise ValidationError(f"limit must be a number of bytes >= 0, got {limit!r}") from None
+    if isinstance(limit, bool) or v != limit or v < 0:
+        raise ValidationError(f"limit must be a whole number of bytes >= 0, got {limit!r}")
+    return v
 
-    One allocation instead of several: one pool buffer (big enough for huge pages).
+
+@contextmanager
+def reuse_buffers(limit: int = DEFAULT_LIMIT):
+    """Reuse the memory of large arrays across calls inside this block, in this thread.
+
+    Every array of at least 1 MiB that the chain's kernels allocate in the
+    block is made from a buffer the block lends; when the last array using a
+    buffer is gone (a dropped result, scratch space at the end of a call),
+    the buffer goes back to the block, which hands it out again to a later
+    allocation of the same size class (sizes rounded up by at most 12.5 %).
+    Results that are kept keep their buffers: nothing they hold is ever
+    overwritten. At most ``limit`` bytes of free buffers are kept; when the
+    block ends all of them are released. Blocks are per thread: other threads
+    are unaffected, and may open their own.
+
+    Worth it at N ~ 1e5 grains and more, in a loop over packings (fresh pages
+    cost a sixth of the chain at N = 262144, docs/graphs.md#speed); at the
+    science sizes (N <= 1e4) almost no array reaches 1 MiB.
+
+    Parameters
+    ----------
+    limit : int
+        Most bytes of free buffers kept between calls; 0 keeps none.
+
+    Yields
+    ------
+    None
+
+    Raises
+    ------
+    ValidationError
+        ``limit`` not a whole number >= 0.
+
+    Examples
+    --------
+    >>> import granograph as gg
+    >>> pk = gg.fixed_phi(n=64, phi=0.9, rng=1)
+    >>> with gg.reuse_buffers(limit=256 << 20):
+    ...     sig = [gg.grain_stresses(gg.height_field(gg.void_graph(gg.contacts(pk)))) for _ in range(2)]
+    >>> bool((sig[0] == sig[1]).all())
+    True
     """
-    buf = empty(int(sum(sizes)), dtype)
-    out = []
-    a = 0
-    for s in sizes:
-        out.append(buf[a:a + s])
-        a += s
-    return out
+    scope = _Scope(_limit_value(limit))
+    stack = getattr(_local, "scopes", None)
+    if stack is None:
+        stack = _local.scopes = []
+    stack.append(scope)
+    try:
+        yield
+    finally:
+        stack.remove(scope)
+        scope.close()
 
 
 def set_buffer_pool_limit(nbytes: int) -> int:
-    """Set how much memory (bytes) the buffer pool may keep; 0 switches it off. Returns the old limit.
+    """Deprecated: set the limit of this thread's innermost :func:`reuse_buffers` block. Returns the old limit.
 
-    Free buffers over the new limit are released at once; buffers still in
-    use stay until their arrays are gone (and are then released on the next
-    allocation that needs room).
+    There is no process-wide pool any more; outside a block nothing is pooled
+    and this has no effect (returns 0). Pass ``limit`` to
+    ``reuse_buffers(limit=...)`` instead. Free buffers over the new limit are
+    released at once.
+
+    Examples
+    --------
+    >>> import warnings, granograph as gg
+    >>> with gg.reuse_buffers(limit=1 << 20), warnings.catch_warnings():
+    ...     warnings.simplefilter("ignore", DeprecationWarning)
+    ...     gg.set_buffer_pool_limit(4 << 20)
+    1048576
     """
-    nbytes = int(nbytes)
-    if nbytes < 0:
-        from .errors import ValidationError
-
-        raise ValidationError(f"buffer pool limit must be >= 0 bytes, got {nbytes}")
-    with _POOL.lock:
-        old = _POOL.limit
-        _POOL.limit = nbytes
-        _POOL._evict(0)
+    warnings.warn("set_buffer_pool_limit is deprecated: buffers are reused only inside "
+                  "`with granograph.reuse_buffers(limit=...)`, which takes the limit", DeprecationWarning, stacklevel=2)
+    nbytes = _limit_value(nbytes)
+    scope = _current()
+    if scope is None:
+        return 0
+    with scope.lock:
+        old = scope.limit
+        scope.limit = nbytes
+    scope.trim()
     return old
 
 
 def buffer_pool_info() -> dict:
-    """What the pool holds: ``limit``, ``held`` (bytes in its buffers), ``buffers``,
-    ``in_use`` (bytes referenced by live arrays), ``reused`` and ``allocated`` (counts of takes)."""
-    with _POOL.lock:
-        in_use = 0
-        count = 0
-        for size, bufs in _POOL.buffers.items():
-            for k in range(len(bufs)):
-                count += 1
-                if sys.getrefcount(bufs[k]) > _FREE_COUNT:
-                    in_use += size
-        return {"limit": _POOL.limit, "held": _POOL.held, "buffers": count, "in_use": in_use,
-                "reused": _POOL.reused, "allocated": _POOL.allocated}
+    """What this thread's innermost :func:`reuse_buffers` block holds; all zeros outside a block.
+
+    Keys: ``limit`` (bytes), ``held`` (bytes of free buffers kept),
+    ``buffers`` (their number), ``in_use`` (bytes lent to arrays still
+    alive), ``reused`` and ``allocated`` (counts of large allocations served
+    from a free buffer and from new memory).
+
+    Examples
+    --------
+    >>> import granograph as gg
+    >>> gg.buffer_pool_info()["held"]
+    0
+    >>> with gg.reuse_buffers(limit=1 << 20):
+    ...     gg.buffer_pool_info()["limit"]
+    1048576
+    """
+    scope = _current()
+    if scope is None:
+        return {"limit": 0, "held": 0, "buffers": 0, "in_use": 0, "reused": 0, "allocated": 0}
+    with scope.lock:
+        return {"limit": scope.limit, "held": scope.held, "buffers": sum(len(b) for b in scope.free.values()),
+                "in_use": scope.lent, "reused": scope.reused, "allocated": scope.allocated}

@@ -12,9 +12,7 @@ Sign conventions (DESIGN §3, stated once in ``docs/conventions.md``):
 """
 from __future__ import annotations
 
-import gc
 import math
-from contextlib import contextmanager
 from dataclasses import dataclass, field
 from typing import Any, Mapping
 
@@ -34,22 +32,6 @@ __all__ = ["ContactNetwork", "contacts", "find_pairs", "FRICTIONLESS_THRESHOLD",
 FRICTIONLESS_THRESHOLD = 3
 #: Rattler threshold for frictional disks (two opposite collinear forces balance).
 FRICTIONAL_THRESHOLD = 2
-
-
-@contextmanager
-def _no_gc():
-    """Pause the cyclic garbage collector while a view builds many small objects (networkx graphs).
-
-    The objects are not garbage; letting the collector rescan the growing
-    heap again and again makes building a 10^4-edge graph several times slower.
-    """
-    was = gc.isenabled()
-    gc.disable()
-    try:
-        yield
-    finally:
-        if was:
-            gc.enable()
 
 
 def _frozen_already(a, dtype) -> bool:
@@ -130,7 +112,7 @@ def _grain_frame(packing: Packing):
     box = packing.box
     pos = packing.positions
     if box.periodic:
-        frame, wrap, moved = wrap_positions(pos, box.origin[0], box.origin[1], box.lx, box.ly)
+        frame, wrap, moved = wrap_positions(pos, box.origin[0], box.origin[1], box.lx, box.ly, buf=_pool)
         return frame, (wrap if moved else None), float(box.lx), float(box.ly)
     lo = pos.min(axis=0)
     frame = np.ascontiguousarray(pos - lo)
@@ -166,7 +148,7 @@ def find_pairs(packing: Packing, extra: float = 0.0):
             f"box {box.lx:g} x {box.ly:g} is smaller than twice the interaction range {cutoff:g}: "
             "pairs would touch through more than one image")
     frame, wrap, lx, ly = _grain_frame(packing)
-    edges, shifts = cell_pairs(frame, packing.radii, lx, ly, box.periodic, float(extra))
+    edges, shifts = cell_pairs(frame, packing.radii, lx, ly, box.periodic, float(extra), buf=_pool)
     if wrap is not None:
         # convert the shift between wrapped images to one between stored positions
         shifts += wrap[edges[:, 1]] - wrap[edges[:, 0]]
@@ -353,7 +335,7 @@ class ContactNetwork(FrozenValue):
         e, f, s = e[order], f[order], s[order]
         if cp is not None:
             cp = cp[order]
-        n_hat, _, _, lens_points, bad = pair_geometry(pk.positions, pk.radii, e, s, pk.box.lx, pk.box.ly)
+        n_hat, _, _, lens_points, bad = pair_geometry(pk.positions, pk.radii, e, s, pk.box.lx, pk.box.ly, buf=_pool)
         if bad >= 0:
             raise ValidationError(f"contact {bad} joins two grains at the same position")
         if cp is None:
@@ -699,9 +681,9 @@ def _rattlers(n, edges, threshold, external_grains=()):
         # an external load is a contact with a grain that is never removed: index n
         loads = np.stack([ext, np.full(ext.size, n, np.int64)], axis=1)
         rat, live = remove_rattlers(n + 1, np.concatenate([np.asarray(edges, np.int64).reshape(-1, 2), loads]),
-                                    threshold)
+                                    threshold, buf=_pool)
         return rat[:n], live[: edges.shape[0]]
-    return remove_rattlers(n, np.asarray(edges, np.int64).reshape(-1, 2), threshold)
+    return remove_rattlers(n, np.asarray(edges, np.int64).reshape(-1, 2), threshold, buf=_pool)
 
 
 def contacts(packing: Packing, potential: str | None = None) -> ContactNetwork:
@@ -734,7 +716,7 @@ def contacts(packing: Packing, potential: str | None = None) -> ContactNetwork:
     edges, shifts = find_pairs(packing, 0.0)
     pk = packing
     forces, cp, bad = contact_forces(pk.positions, pk.radii, edges, shifts, pk.box.lx, pk.box.ly,
-                                     potential_code(potential))
+                                     potential_code(potential), buf=_pool)
     if bad >= 0:
         raise ValidationError(f"grains {edges[bad, 0]} and {edges[bad, 1]} sit at the same position")
     rat, live = _rattlers(pk.n, edges, FRICTIONLESS_THRESHOLD)

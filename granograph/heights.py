@@ -15,6 +15,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from . import _pool
 from ._kernels.csr import shoelace
 from ._kernels.heights import corner_heights, half_edge_torques, height_bfs, loose_edges, unwrap_heights
 from ._value import FrozenValue
@@ -85,7 +86,8 @@ class HeightField(FrozenValue):
     def corner_heights(self) -> np.ndarray:
         """Height of the void of every corner, for the copy next to the corner's grain at its stored position, (H, 2)."""
         v = self.voids
-        return corner_heights(v.void_of, v.corner_images, self.heights, self.jumps[0].copy(), self.jumps[1].copy())
+        return corner_heights(v.void_of, v.corner_images, self.heights, self.jumps[0].copy(), self.jumps[1].copy(),
+                              buf=_pool)
 
     def shifted(self, constant) -> "HeightField":
         """The same field with ``constant`` (2,) added to every height (a gauge change)."""
@@ -184,7 +186,7 @@ def height_field(voids: VoidGraph, origin: int = 0, *, tol: float = CLOSURE_TOLE
         raise ValidationError(f"origin void {origin} out of range 0..{nf - 1}")
     v = voids
     hp, img, reached, tree = height_bfs(v.void_ptr, v.void_corners, v.void_of, v.corner_images, v.half_shifts,
-                                        v.half_forces, origin)
+                                        v.half_forces, origin, buf=_pool)
     if not reached.all():
         raise ValidationError("the void graph is disconnected; build it with void_graph()")
     wrap, resid, worst = loose_edges(v.void_of, v.corner_images, v.half_shifts, v.half_forces, img, hp, tree)
@@ -197,7 +199,7 @@ def height_field(voids: VoidGraph, origin: int = 0, *, tol: float = CLOSURE_TOLE
     mf = net.mean_force
     closure = worst / mf if mf > 0 else (0.0 if worst == 0.0 else float("inf"))
     torque = _torque_residual(v, mf)
-    heights = unwrap_heights(hp, img, jumps[0].copy(), jumps[1].copy())
+    heights = unwrap_heights(hp, img, jumps[0].copy(), jumps[1].copy(), buf=_pool)
     if closure > tol:
         warnings.warn(f"height field is multivalued: closure error {closure:.3g} (relative to the mean force) "
                       f"exceeds the tolerance {tol:g}; some grains are out of force balance",
@@ -214,6 +216,6 @@ def _torque_residual(v: VoidGraph, mean_force: float) -> float:
     n = net.n_grains
     if mean_force == 0.0 or v.n_edges == 0:
         return 0.0
-    tau = half_edge_torques(n, v.half_grains, v.half_points, v.half_forces, net.packing.positions)
+    tau = half_edge_torques(n, v.half_grains, v.half_points, v.half_forces, net.packing.positions, buf=_pool)
     grains = v.rotation_ptr[1:n + 1] > v.rotation_ptr[:n]  # grains with embedded contacts
     return float(np.max(np.abs(tau[grains])) / (mean_force * np.mean(net.packing.radii[grains])))

@@ -18,6 +18,7 @@ from functools import cached_property
 
 import numpy as np
 
+from . import _pool
 from ._kernels.faces import cell_areas, cell_polygons
 from ._kernels.heights import force_stresses, height_stresses
 from ._value import FrozenValue
@@ -56,7 +57,7 @@ def grain_stresses(source) -> np.ndarray:
         v = source.voids
         j = source.jumps
         return height_stresses(v.network.n_grains, v.rotation_ptr, v.rotation, v.rotation_next, v.half_points,
-                               v.void_of, v.corner_images, source.heights, j[0].copy(), j[1].copy())
+                               v.void_of, v.corner_images, source.heights, j[0].copy(), j[1].copy(), buf=_pool)
     if isinstance(source, ContactNetwork):
         net = source
         pk = net.packing
@@ -64,7 +65,7 @@ def grain_stresses(source) -> np.ndarray:
         return force_stresses(net.n_grains, net.edges, net.shifts, net.forces, net.contact_points, net.active,
                               pk.positions, pk.box.lx, pk.box.ly, net.external_grains[keep],
                               np.ascontiguousarray(net.external_points[keep]),
-                              np.ascontiguousarray(net.external_forces[keep]))
+                              np.ascontiguousarray(net.external_forces[keep]), buf=_pool)
     raise ValidationError(f"grain_stresses needs a ContactNetwork or a HeightField, got {type(source).__name__}")
 
 
@@ -123,7 +124,7 @@ class GrainCells(FrozenValue):
         n = v.network.n_grains
         box = v.network.packing.box
         xy = cell_polygons(n, v.rotation_ptr, v.rotation, v.half_points, v.void_of, v.corner_images, v.centers,
-                           box.lx, box.ly)
+                           box.lx, box.ly, buf=_pool)
         return _frozen(xy)
 
     @property
@@ -165,7 +166,7 @@ def grain_cells(voids: VoidGraph) -> GrainCells:
     n = v.network.n_grains
     box = v.network.packing.box
     areas = cell_areas(n, v.rotation_ptr, v.rotation, v.half_points, v.void_of, v.corner_images, v.centers,
-                       box.lx, box.ly)
+                       box.lx, box.ly, buf=_pool)
     ptr = 2 * v.rotation_ptr[: n + 1]
     if box.periodic:
         region = box.area

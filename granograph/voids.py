@@ -19,7 +19,7 @@ from . import _pool
 from ._kernels.csr import flatnonzero, shoelace
 from ._kernels.faces import DUPLICATE_ANGLE, OPEN_FACE, components, half_edges, local_crossings, rotation_system, trace_faces
 from ._value import FrozenValue
-from .contacts import ContactNetwork, _frozen, _no_gc, _ro
+from .contacts import ContactNetwork, _frozen, _ro
 from .errors import TopologyError, ValidationError
 
 __all__ = ["VoidGraph", "void_graph"]
@@ -189,11 +189,10 @@ class VoidGraph(FrozenValue):
 
         if heights is not None and getattr(heights, "voids", None) is not self:
             raise ValidationError("graph(heights=...) needs a HeightField of this VoidGraph")
-        with _no_gc():
-            g = self._graph(nx)
-            if heights is not None:
-                nx.set_node_attributes(g, dict(enumerate(map(tuple, heights.heights.tolist()))), "height")
-            return g
+        g = self._graph(nx)
+        if heights is not None:
+            nx.set_node_attributes(g, dict(enumerate(map(tuple, heights.heights.tolist()))), "height")
+        return g
 
     def _graph(self, nx):
         g = nx.MultiGraph()
@@ -238,7 +237,7 @@ def _check_connected(net, hv, n_vert):
     """Raise TopologyError when the non-rattler network falls apart."""
     node = np.ones(n_vert, bool)
     node[: net.n_grains] = ~net.rattlers
-    count, lab = components(n_vert, hv, node)
+    count, lab = components(n_vert, hv, node, buf=_pool)
     if count <= 1:
         return
     # count > 1: the nodes fall into several components (np.unique finds the same count)
@@ -338,7 +337,7 @@ def void_graph(net: ContactNetwork) -> VoidGraph:
     if k:
         hv1 = hv.copy()
         hv1[2 * m + 1::2] = n + np.arange(k)
-    ptr, rot, nxt, status, badv = rotation_system(n + k, hv1, angle)
+    ptr, rot, nxt, status, badv = rotation_system(n + k, hv1, angle, buf=_pool)
     if status == DUPLICATE_ANGLE:
         around = rot[ptr[badv]:ptr[badv + 1]]
         same = np.flatnonzero(angle[around][1:] == angle[around][:-1])[0]
@@ -346,7 +345,7 @@ def void_graph(net: ContactNetwork) -> VoidGraph:
         names = ["outside" if g == n else str(g) for g in far]
         raise TopologyError(f"contacts {badv}-{names[0]} and {badv}-{names[1]} of grain {badv} point in the same "
                             "direction (they overlap)", [badv] + [g for g in far if g < n])
-    face_of, fptr, corners, image, centre, status, wrap_face = trace_faces(nxt, hs, hp, lx, ly)
+    face_of, fptr, corners, image, centre, status, wrap_face = trace_faces(nxt, hs, hp, lx, ly, buf=_pool)
     boundary = np.zeros(0, np.int64)
     if k:
         loadfaces = face_of[2 * m::2]
@@ -364,7 +363,7 @@ def void_graph(net: ContactNetwork) -> VoidGraph:
         rot = rot.copy()
         rot[ptr[n]:] = order
         ptr = np.append(ptr[:n + 1], ptr[n] + k)
-        face_of, fptr, corners, image, centre, status, wrap_face = trace_faces(nxt, hs, hp, lx, ly)
+        face_of, fptr, corners, image, centre, status, wrap_face = trace_faces(nxt, hs, hp, lx, ly, buf=_pool)
         boundary = face_of[order]
     else:
         ptr = np.append(ptr, ptr[-1])

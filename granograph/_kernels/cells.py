@@ -2,8 +2,7 @@
 import numpy as np
 from numba import njit
 
-from .. import _pool
-from .csr import group_by_into
+from .csr import group_by_into, scratch
 
 
 @njit(cache=True)
@@ -203,23 +202,23 @@ def _fill_pairs(lx, ly, periodic, extra, nx, ny, cell_start, order, ps, rs, star
             shifts[q + 1, 1] = y
 
 
-def cell_pairs(pos, radii, lx, ly, periodic, extra):
+def cell_pairs(pos, radii, lx, ly, periodic, extra, buf=np):
     """All pairs (i < j) with |x_j + s L - x_i| < R_i + R_j + extra, by cell lists.
 
     ``pos`` must be wrapped into [0, lx) x [0, ly) for periodic boxes (for
     open boxes: shifted so that the minimum is >= 0; lx, ly then bound it).
     Returns ``(edges (M, 2), shifts (M, 2))`` int64, sorted by (i, j), then
-    shift; outputs and scratch come from the buffer pool (``granograph._pool``).
+    shift; outputs and scratch come from ``buf``.
     """
     n = pos.shape[0]
-    start, cell_of, order = _pool.scratch(np.int64, n + 1, n, n)
+    start, cell_of, order = scratch(buf, np.int64, n + 1, n, n)
     start[:] = 0
-    ps, rs = _pool.scratch(np.float64, 2 * n, n)
+    ps, rs = scratch(buf, np.float64, 2 * n, n)
     ps = ps.reshape(n, 2)
     nx, ny, cell_start = _count_pairs(pos, radii, lx, ly, periodic, extra, start, cell_of, order, ps, rs)
     m = int(start[-1])
-    edges = _pool.empty((m, 2), np.int64)
-    shifts = _pool.empty((m, 2), np.int64)
+    edges = buf.empty((m, 2), np.int64)
+    shifts = buf.empty((m, 2), np.int64)
     # cell_of is free again after the binning: it serves as the fill pointers
     _fill_pairs(lx, ly, periodic, extra, nx, ny, cell_start, order, ps, rs, start, edges, shifts, cell_of)
     return edges, shifts
@@ -242,7 +241,7 @@ def pairs_within(pos, radii, lx, ly, periodic, extra):
     return edges[:, 0].copy(), edges[:, 1].copy(), shifts[:, 0].copy(), shifts[:, 1].copy()
 
 
-def pair_geometry(pos, radii, edges, shifts, lx, ly):
+def pair_geometry(pos, radii, edges, shifts, lx, ly, buf=np):
     """Branch geometry of contacts: ``b_ij = x_j + shift L - x_i``.
 
     Returns ``(normal (M, 2), delta (M,), sigma (M,), point (M, 2), bad)``:
@@ -250,11 +249,11 @@ def pair_geometry(pos, radii, edges, shifts, lx, ly):
     contact distance ``sigma = R_i + R_j``, contact point ``x_i + (R_i -
     delta / 2) n`` (the middle of the overlap lens, in i's frame); ``bad`` is
     the first contact with ``r = 0`` (-1 if none; its normal is zero).
-    Outputs from the buffer pool.
+    Outputs from ``buf``.
     """
     m = edges.shape[0]
-    delta, sigma = _pool.empty(m), _pool.empty(m)
-    normal, point = _pool.empty((m, 2)), _pool.empty((m, 2))
+    delta, sigma = buf.empty(m), buf.empty(m)
+    normal, point = buf.empty((m, 2)), buf.empty((m, 2))
     bad = _pair_geometry_into(pos, radii, edges, shifts, lx, ly, normal, delta, sigma, point)
     return normal, delta, sigma, point, bad
 
@@ -294,7 +293,7 @@ def _pair_geometry_into(pos, radii, edges, shifts, lx, ly, normal, delta, sigma,
     return bad
 
 
-def contact_forces(pos, radii, edges, shifts, lx, ly, potential):
+def contact_forces(pos, radii, edges, shifts, lx, ly, potential, buf=np):
     """Repulsive contact forces and lens points of the overlapping pairs, in one pass.
 
     ``potential`` is the kernel code (0 soft-sphere: ``|f| = delta / sigma^2``;
@@ -302,10 +301,10 @@ def contact_forces(pos, radii, edges, shifts, lx, ly, potential):
     bad)``: ``f_ij = |f| n_ij`` (the same arithmetic as
     :func:`granograph.potentials.pair_force` times the normal of
     :func:`pair_geometry`), the lens point, and the first contact with
-    ``r = 0`` (-1 if none). Outputs from the buffer pool.
+    ``r = 0`` (-1 if none). Outputs from ``buf``.
     """
     m = edges.shape[0]
-    force, point = _pool.empty((m, 2)), _pool.empty((m, 2))
+    force, point = buf.empty((m, 2)), buf.empty((m, 2))
     bad = _contact_forces_into(pos, radii, edges, shifts, lx, ly, potential, force, point)
     return force, point, bad
 
@@ -325,15 +324,15 @@ def _contact_forces_into(pos, radii, edges, shifts, lx, ly, potential, force, po
     return bad
 
 
-def wrap_positions(pos, ox, oy, lx, ly):
+def wrap_positions(pos, ox, oy, lx, ly, buf=np):
     """Positions moved into [0, lx) x [0, ly) relative to the origin, and the image moved by.
 
     Returns ``(frame (N, 2), wrap (N, 2) int64, moved)``: ``frame = pos - origin
     + wrap * L`` (up to the rounding that puts a point a hair below 0 at 0),
-    ``moved`` whether any ``wrap`` is non-zero. Outputs from the buffer pool.
+    ``moved`` whether any ``wrap`` is non-zero. Outputs from ``buf``.
     """
-    frame = _pool.empty((pos.shape[0], 2), np.float64)
-    wrap = _pool.empty((pos.shape[0], 2), np.int64)
+    frame = buf.empty((pos.shape[0], 2), np.float64)
+    wrap = buf.empty((pos.shape[0], 2), np.int64)
     moved = _wrap_positions_into(pos, ox, oy, lx, ly, frame, wrap)
     return frame, wrap, moved
 

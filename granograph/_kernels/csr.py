@@ -3,6 +3,27 @@ import numpy as np
 from numba import njit
 
 
+def scratch(buf, dtype, *sizes):
+    """Views of one uninitialised ``dtype`` array from ``buf.empty``, of the given lengths, in order.
+
+    ``buf`` is the caller's allocator (anything with numpy's ``empty``, numpy
+    itself by default in the kernels). One allocation instead of several.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> [a.shape for a in scratch(np, np.int64, 3, 2)]
+    [(3,), (2,)]
+    """
+    whole = buf.empty(int(sum(sizes)), dtype)
+    out = []
+    a = 0
+    for s in sizes:
+        out.append(whole[a:a + s])
+        a += s
+    return out
+
+
 @njit(cache=True)
 def shoelace(ptr, xy):
     """Signed areas (counterclockwise positive) of the polygons ``xy[ptr[s]:ptr[s+1]]``.
@@ -55,8 +76,9 @@ def group_by(n_groups, key):
 def group_by_into(n_groups, key, start, order, fill):
     """:func:`group_by` into given arrays (``start`` zeroed, ``order`` of R rows, ``fill`` (n_groups,) scratch).
 
-    Callers on large inputs pass pooled scratch (``granograph._pool``): reused
-    memory, where numba's runtime would ask the system for fresh pages.
+    Callers on large inputs pass scratch from their allocator (see
+    :func:`scratch`): memory they may reuse, where numba's runtime would ask
+    the system for fresh pages.
     """
     for r in range(key.shape[0]):
         start[key[r] + 1] += 1

@@ -10,7 +10,6 @@ on the right of the walk).
 import numpy as np
 from numba import njit
 
-from .. import _pool
 from .csr import group_by_into
 
 #: status codes
@@ -19,8 +18,8 @@ DUPLICATE_ANGLE = 1
 OPEN_FACE = 2
 
 
-def rotation_system(n_vert, half_vertex, angle):
-    """Sort each vertex's half-edges by angle, counterclockwise (outputs from the buffer pool).
+def rotation_system(n_vert, half_vertex, angle, buf=np):
+    """Sort each vertex's half-edges by angle, counterclockwise (outputs from ``buf``).
 
     Returns ``(ptr, rot, nxt, status, bad)``: half-edges of vertex v in
     counterclockwise order are ``rot[ptr[v]:ptr[v+1]]``; ``nxt[h]`` is the next
@@ -28,10 +27,10 @@ def rotation_system(n_vert, half_vertex, angle):
     two half-edges of one vertex point the same way (``bad`` = that vertex).
     """
     nh = half_vertex.shape[0]
-    ptr = _pool.zeros(n_vert + 1, np.int64)
-    rot = _pool.empty(nh, np.int64)
-    nxt = _pool.empty(nh, np.int64)
-    status, bad = _rotation_system_into(n_vert, half_vertex, angle, ptr, rot, nxt, _pool.empty(n_vert, np.int64))
+    ptr = buf.zeros(n_vert + 1, np.int64)
+    rot = buf.empty(nh, np.int64)
+    nxt = buf.empty(nh, np.int64)
+    status, bad = _rotation_system_into(n_vert, half_vertex, angle, ptr, rot, nxt, buf.empty(n_vert, np.int64))
     return ptr, rot, nxt, status, bad
 
 
@@ -76,8 +75,8 @@ def _rotation_system_into(n_vert, half_vertex, angle, ptr, rot, nxt, fill):
     return status, bad
 
 
-def trace_faces(nxt, half_shift, half_point, lx, ly):
-    """Faces of the rotation system ``nxt``, with images and centres (outputs from the buffer pool).
+def trace_faces(nxt, half_shift, half_point, lx, ly, buf=np):
+    """Faces of the rotation system ``nxt``, with images and centres (outputs from ``buf``).
 
     Parameters
     ----------
@@ -106,12 +105,12 @@ def trace_faces(nxt, half_shift, half_point, lx, ly):
         wraps the box: the embedding is not cellular); ``bad`` is that face.
     """
     nh = nxt.shape[0]
-    face_of = _pool.empty(nh, np.int64)
-    seen = _pool.zeros(nh, np.bool_)
-    corners = _pool.empty(nh, np.int64)
-    ptr = _pool.empty(nh + 1, np.int64)
-    image = _pool.empty((nh, 2), np.int64)
-    centre = _pool.empty((nh, 2), np.float64)
+    face_of = buf.empty(nh, np.int64)
+    seen = buf.zeros(nh, np.bool_)
+    corners = buf.empty(nh, np.int64)
+    ptr = buf.empty(nh + 1, np.int64)
+    image = buf.empty((nh, 2), np.int64)
+    centre = buf.empty((nh, 2), np.float64)
     nf, status, bad = _trace_faces_into(nxt, half_shift, half_point, lx, ly, seen, face_of, corners, ptr, image, centre)
     return face_of, ptr[: nf + 1], corners, image, centre[:nf], status, bad
 
@@ -239,7 +238,7 @@ def half_edges(embed, edges, shifts, forces, points, pos, lx, ly, ext_grain, ext
     i = ``edges[embed[c], 0]`` and j give half-edges ``2c`` at i and ``2c + 1``
     at j; external load k gives ``2(M + k)`` at its grain and
     ``2(M + k) + 1`` at the outside (vertex ``n``). The outputs (H = 2 (M + K)
-    rows) are allocated by the caller (from the buffer pool).
+    rows) are allocated by the caller (from ``buf``).
 
     Outputs
     -------
@@ -299,27 +298,27 @@ def half_edges(embed, edges, shifts, forces, points, pos, lx, ly, ext_grain, ext
         angle[a + 1] = 0.0
 
 
-def cell_polygons(n, rot_ptr, rotation, half_point, void_of, corner_image, centre, lx, ly):
+def cell_polygons(n, rot_ptr, rotation, half_point, void_of, corner_image, centre, lx, ly, buf=np):
     """Grain cells: contact points and void centres in turn, counterclockwise.
 
     The cell of grain g is ``xy[2 rot_ptr[g]:2 rot_ptr[g+1]]``: for each
     half-edge h of g in counterclockwise order, its contact point, then the
     centre of the void after it (moved into g's frame by ``-corner_image[h]``).
 
-    Returns ``xy (2 H_g, 2) float64``, from the buffer pool.
+    Returns ``xy (2 H_g, 2) float64``, from ``buf``.
     """
-    xy = _pool.empty((2 * int(rot_ptr[n]), 2))
+    xy = buf.empty((2 * int(rot_ptr[n]), 2))
     _cell_polygons_into(n, rot_ptr, rotation, half_point, void_of, corner_image, centre, lx, ly, xy)
     return xy
 
 
-def cell_areas(n, rot_ptr, rotation, half_point, void_of, corner_image, centre, lx, ly):
+def cell_areas(n, rot_ptr, rotation, half_point, void_of, corner_image, centre, lx, ly, buf=np):
     """Signed areas (counterclockwise positive) of the cells of :func:`cell_polygons`, (n,).
 
     Computed on the fly, without the vertex array; coordinates are taken
     relative to the grain's first contact point for precision.
     """
-    area = _pool.zeros(n)
+    area = buf.zeros(n)
     _cell_areas_into(n, rot_ptr, rotation, half_point, void_of, corner_image, centre, lx, ly, area)
     return area
 
@@ -365,15 +364,15 @@ def _cell_areas_into(n, rot_ptr, rotation, half_point, void_of, corner_image, ce
         area[g] = 0.5 * acc
 
 
-def components(n_vert, half_vertex, node):
+def components(n_vert, half_vertex, node, buf=np):
     """Connected components of the graph (edge e joins ``half_vertex[2e]`` and ``half_vertex[2e + 1]``).
 
     Union-find with path halving. Returns ``(count, label)``: the number of
     components among the vertices with ``node`` true, and a component label
-    (a root vertex) for every vertex. Arrays from the buffer pool.
+    (a root vertex) for every vertex. Arrays from ``buf``.
     """
-    parent = _pool.empty(n_vert, np.int64)
-    count = _components_into(half_vertex, node, parent, _pool.zeros(n_vert, np.bool_))
+    parent = buf.empty(n_vert, np.int64)
+    count = _components_into(half_vertex, node, parent, buf.zeros(n_vert, np.bool_))
     return count, parent
 
 

@@ -2,10 +2,11 @@
 import numpy as np
 from numba import njit
 
-from .. import _pool
+from .csr import scratch
 
 
-def height_bfs(void_ptr, void_corners, void_of, corner_image, half_shift, half_force, origin):
+
+def height_bfs(void_ptr, void_corners, void_of, corner_image, half_shift, half_force, origin, buf=np):
     """Heights of the voids placed by a BFS spanning tree of the dual.
 
     Crossing the edge of half-edge ``h`` counterclockwise around its grain,
@@ -24,17 +25,17 @@ def height_bfs(void_ptr, void_corners, void_of, corner_image, half_shift, half_f
     tree : (E,) bool
         Edges of the spanning tree.
 
-    Outputs and scratch from the buffer pool.
+    Outputs and scratch from ``buf``.
     """
     nf = void_ptr.shape[0] - 1
     # every reached copy is written (the origin here); unreached voids are left undefined
-    height = _pool.empty((nf, 2))
-    image = _pool.empty((nf, 2), np.int64)
+    height = buf.empty((nf, 2))
+    image = buf.empty((nf, 2), np.int64)
     height[origin] = 0.0
     image[origin] = 0
-    reached = _pool.zeros(nf, np.bool_)
-    tree = _pool.zeros(void_of.shape[0] // 2, np.bool_)
-    queue, parent, across = _pool.scratch(np.int64, nf + 1, nf + 1, nf + 1)
+    reached = buf.zeros(nf, np.bool_)
+    tree = buf.zeros(void_of.shape[0] // 2, np.bool_)
+    queue, parent, across = scratch(buf, np.int64, nf + 1, nf + 1, nf + 1)
     _height_bfs_into(void_ptr, void_corners, void_of, corner_image, half_shift, half_force, origin,
                      height, image, reached, tree, queue, parent, across)
     return height, image, reached, tree
@@ -82,12 +83,12 @@ def _height_bfs_into(void_ptr, void_corners, void_of, corner_image, half_shift, 
         height[b, 1] = height[a, 1] - half_force[h, 1]
 
 
-def corner_heights(void_of, corner_image, height, jx, jy):
+def corner_heights(void_of, corner_image, height, jx, jy, buf=np):
     """Height of each corner's void, for the copy next to the corner's grain at its stored position.
 
-    ``height[void_of[h]] - corner_image[h] . (H_x, H_y)``, (H, 2), from the buffer pool.
+    ``height[void_of[h]] - corner_image[h] . (H_x, H_y)``, (H, 2), from ``buf``.
     """
-    out = _pool.empty((void_of.shape[0], 2))
+    out = buf.empty((void_of.shape[0], 2))
     _corner_heights_into(void_of, corner_image, height, jx, jy, out)
     return out
 
@@ -156,9 +157,9 @@ def loose_edges(void_of, corner_image, half_shift, half_force, image, height, tr
     return wrap, resid, np.sqrt(worst2)
 
 
-def unwrap_heights(height, image, jx, jy):
-    """Heights of the reference copies: ``height - image . (H_x, H_y)``, (F, 2), from the buffer pool."""
-    out = _pool.empty((height.shape[0], 2), np.float64)
+def unwrap_heights(height, image, jx, jy, buf=np):
+    """Heights of the reference copies: ``height - image . (H_x, H_y)``, (F, 2), from ``buf``."""
+    out = buf.empty((height.shape[0], 2), np.float64)
     _unwrap_heights_into(height, image, jx, jy, out)
     return out
 
@@ -170,14 +171,14 @@ def _unwrap_heights_into(height, image, jx, jy, out):
             out[mu, c] = height[mu, c] - image[mu, 0] * jx[c] - image[mu, 1] * jy[c]
 
 
-def half_edge_torques(n, half_grain, half_point, half_force, pos):
-    """Net torque (z) on each of the ``n`` grains from its half-edges, (n,), from the buffer pool.
+def half_edge_torques(n, half_grain, half_point, half_force, pos, buf=np):
+    """Net torque (z) on each of the ``n`` grains from its half-edges, (n,), from ``buf``.
 
     Half-edge h acts on grain ``half_grain[h]`` (skipped when ``>= n``, the
     outside) with ``-half_force[h]`` (it carries the force the grain exerts)
     at ``half_point[h]``.
     """
-    out = _pool.zeros(n, np.float64)
+    out = buf.zeros(n, np.float64)
     _half_edge_torques_into(n, half_grain, half_point, half_force, pos, out)
     return out
 
@@ -193,7 +194,7 @@ def _half_edge_torques_into(n, half_grain, half_point, half_force, pos, out):
         out[g] -= dx * half_force[h, 1] - dy * half_force[h, 0]
 
 
-def height_stresses(n, rot_ptr, rotation, rot_next, half_point, void_of, corner_image, height, jx, jy):
+def height_stresses(n, rot_ptr, rotation, rot_next, half_point, void_of, corner_image, height, jx, jy, buf=np):
     """Grain stresses by summation by parts, (n, 2, 2).
 
     ``sigma_g = sum_k (p_{c_k} - p_{c_{k+1}}) (x) h_{mu_k}`` over the corners of
@@ -203,7 +204,7 @@ def height_stresses(n, rot_ptr, rotation, rot_next, half_point, void_of, corner_
     subtracted from all of them first: the same sum, with smaller products
     (heights grow with the box size, the grain stress does not).
     """
-    out = _pool.zeros((n, 2, 2))
+    out = buf.zeros((n, 2, 2))
     _height_stresses_into(n, rot_ptr, rotation, rot_next, half_point, void_of, corner_image, height, jx, jy, out)
     return out
 
@@ -240,15 +241,15 @@ def _height_stresses_into(n, rot_ptr, rotation, rot_next, half_point, void_of, c
         out[g, 1, 1] = s11
 
 
-def force_stresses(n, edges, shifts, forces, points, active, pos, lx, ly, ext_grain, ext_point, ext_force):
+def force_stresses(n, edges, shifts, forces, points, active, pos, lx, ly, ext_grain, ext_point, ext_force, buf=np):
     """Grain stresses from forces, (n, 2, 2): ``sigma_g = sum d (x) f`` over the forces g exerts.
 
     Active contact c (i, j): i exerts ``f`` at lever arm ``d_ij = p - x_i``, j
     exerts ``-f`` at ``d_ji = p - (x_j + shift L)`` (the point is in i's frame).
     External load k on grain g: g exerts ``-F`` at ``p_k - x_g``. Output
-    from the buffer pool.
+    from ``buf``.
     """
-    out = _pool.zeros((n, 2, 2))
+    out = buf.zeros((n, 2, 2))
     _force_stresses_into(edges, shifts, forces, points, active, pos, lx, ly, ext_grain, ext_point, ext_force, out)
     return out
 

@@ -2,10 +2,11 @@
 import numpy as np
 from numba import njit
 
-from .. import _pool
+from .csr import scratch
 
 
-def remove_rattlers(n, edges, threshold):
+
+def remove_rattlers(n, edges, threshold, buf=np):
     """Mark grains with fewer than ``threshold`` live contacts, iteratively.
 
     Parameters
@@ -22,16 +23,16 @@ def remove_rattlers(n, edges, threshold):
     rattler : bool array (N,)
     live : bool array (M,)   contacts whose both grains are non-rattlers
 
-    Outputs and scratch from the buffer pool. The incidence
+    Outputs and scratch from ``buf``. The incidence
     lists are scratch of 32-bit contact numbers when they fit (half the memory
     traffic of their random writes).
     """
     m = edges.shape[0]
-    rattler = _pool.zeros(n, np.bool_)
-    live = _pool.empty(m, np.bool_)
+    rattler = buf.zeros(n, np.bool_)
+    live = buf.empty(m, np.bool_)
     live[:] = True
-    inc = _pool.empty(2 * m, np.int32 if m < 2 ** 31 else np.int64)
-    deg, start, fill, stack = _pool.scratch(np.int64, n, n + 1, n, n)
+    inc = buf.empty(2 * m, np.int32 if m < 2 ** 31 else np.int64)
+    deg, start, fill, stack = scratch(buf, np.int64, n, n + 1, n, n)
     deg[:] = 0
     start[:] = 0
     _remove_rattlers_into(n, edges, threshold, rattler, live, inc, deg, start, fill, stack)
