@@ -10,6 +10,24 @@ settings.load_profile("ci")
 DATA = Path(__file__).parent / "data"
 SHARED = Path(__file__).resolve().parents[1].parent / "shared" / "data"
 
+#: ``GRANOGRAPH_TEST_REUSE_BUFFERS=1 python -m pytest tests`` runs every test inside
+#: ``gg.reuse_buffers()``, with arrays pooled from 256 bytes (so that the small test
+#: packings go through the scope too): the suite must pass with and without it.
+REUSE_BUFFERS = os.environ.get("GRANOGRAPH_TEST_REUSE_BUFFERS", "") not in ("", "0")
+
+
+@pytest.fixture(autouse=True)
+def _reuse_buffers_scope(monkeypatch):
+    if not REUSE_BUFFERS:
+        yield
+        return
+    import granograph as gg
+    from granograph import _pool
+
+    monkeypatch.setattr(_pool, "MIN_BYTES", 256)
+    with gg.reuse_buffers():
+        yield
+
 
 @pytest.fixture
 def data_dir():

@@ -21,12 +21,27 @@ def _address(a):
     return a.__array_interface__["data"][0]
 
 
+def _in_fresh_thread(fn):
+    """``fn()`` run in a new thread, which has no scope (scopes are per thread, and the suite may run in one)."""
+    out = []
+    t = threading.Thread(target=lambda: out.append(fn()))
+    t.start()
+    t.join()
+    assert out, "the function raised in its thread"
+    return out[0]
+
+
 def test_outside_a_scope_arrays_are_plain_numpy(small_arrays):
-    a = _pool.empty((1000, 2), np.int64)
-    assert a.base is None and a.flags.writeable
-    z = _pool.zeros(5000)
-    assert z.base is None and not z.any()
-    assert gg.buffer_pool_info() == {"limit": 0, "held": 0, "buffers": 0, "in_use": 0, "reused": 0, "allocated": 0}
+    def check():
+        a = _pool.empty((1000, 2), np.int64)
+        assert a.base is None and a.flags.writeable
+        z = _pool.zeros(5000)
+        assert z.base is None and not z.any()
+        assert gg.buffer_pool_info() == {"limit": 0, "held": 0, "buffers": 0, "in_use": 0, "reused": 0,
+                                         "allocated": 0}
+        return True
+
+    assert _in_fresh_thread(check)
 
 
 def test_freed_memory_is_reused_and_live_memory_never_is(small_arrays):
@@ -73,7 +88,7 @@ def test_nothing_is_held_after_the_scope_and_later_frees_are_dropped(small_array
     assert scope.held == 0 and not scope.free
     del kept                                           # freed after the block: not kept anywhere
     assert scope.held == 0 and not scope.free and scope.lent == 0
-    assert _pool._current() is None
+    assert _pool._current() is not scope
 
 
 def test_limit_bounds_what_is_kept_and_nested_scopes_are_separate(small_arrays):
@@ -96,8 +111,11 @@ def test_limit_bounds_what_is_kept_and_nested_scopes_are_separate(small_arrays):
 
 
 def test_set_buffer_pool_limit_is_deprecated_and_acts_on_the_current_scope(small_arrays):
-    with pytest.deprecated_call():
-        assert gg.set_buffer_pool_limit(1 << 20) == 0      # outside a scope: nothing to limit
+    def outside():
+        with pytest.deprecated_call():
+            return gg.set_buffer_pool_limit(1 << 20)
+
+    assert _in_fresh_thread(outside) == 0                # outside a scope: nothing to limit
     with gg.reuse_buffers(limit=8 << 20):
         arrays = [_pool.empty(100_000) for _ in range(3)]
         del arrays
@@ -132,7 +150,7 @@ def test_threads_use_their_own_scopes_and_never_share_a_live_buffer(small_arrays
     for t in threads:
         t.join()
     assert len({id(s) for s in inside}) == 4
-    assert _pool._current() is None                    # the threads' scopes are not this thread's
+    assert all(_pool._current() is not s for s in inside)   # the threads' scopes are not this thread's
     assert all(np.all(a == a[0]) for a in live)        # nobody wrote into another live array
     assert len({_address(a) for a in live}) == len(live)
 
@@ -166,7 +184,7 @@ def _arrays(results):
 def test_kept_results_survive_later_chains_and_match_the_chain_outside_a_scope(small_arrays):
     pk = gg.fixed_phi(256, 0.9, rng=3)
     other = gg.fixed_phi(256, 0.95, rng=4)
-    plain = {k: a.copy() for k, a in _arrays(_chain(pk)).items()}
+    plain = _in_fresh_thread(lambda: {k: a.copy() for k, a in _arrays(_chain(pk)).items()})
     with gg.reuse_buffers():
         first = _chain(pk)
         for k, a in _arrays(first).items():
