@@ -119,15 +119,16 @@ def test_open_boundary_heights_rise_by_the_external_loads():
     h = gg.height_field(v)
     assert h.closure_error < 1e-12 and np.all(h.jumps == 0)
     _rule_holds(h, 1e-12)
+    # the loads counterclockwise around the outside (vertex N); boundary void k is the void after load k
+    n = net.n_grains
+    out = v.rotation[v.rotation_ptr[n]:v.rotation_ptr[n + 1]]
+    np.testing.assert_array_equal(v.void_of[out], v.boundary)
+    loads = net.external_forces[v.externals[out // 2 - v.contacts.size]]
+    # from boundary void k to k + 1 the walk crosses load k + 1 counterclockwise around the outside, which
+    # exerts F on its grain: the height rises by +F (h_after - h_before = f_ij, i = the outside)
     hb = h.heights[v.boundary]
-    # going around the outside, from one boundary void to the next, the rise is one load
     steps = np.roll(hb, -1, axis=0) - hb
-    loads = net.external_forces[v.externals]
-    got = sorted(map(tuple, np.round(steps, 9)))
-    want = sorted(map(tuple, np.round(loads, 9))) if np.allclose(sorted(map(tuple, np.round(steps, 9))),
-                                                                  sorted(map(tuple, np.round(loads, 9)))) \
-        else sorted(map(tuple, np.round(-loads, 9)))
-    np.testing.assert_allclose(got, want, atol=1e-9)
+    np.testing.assert_allclose(steps, np.roll(loads, -1, axis=0), atol=1e-12)
     np.testing.assert_allclose(steps.sum(axis=0), 0.0, atol=1e-12)
 
 

@@ -2,7 +2,7 @@
 import networkx as nx
 import numpy as np
 import pytest
-from hypothesis import given, settings, strategies as st
+from hypothesis import example, given, settings, strategies as st
 
 import granograph as gg
 from conftest import lammps_reference
@@ -226,32 +226,90 @@ def test_moved_images_give_the_same_faces():
 _POS, _BOX, _EDGES, _SHIFTS = triangular_lattice(6, 6)
 
 
+def _parts_and_winding_rank(net):
+    """Connected components of the non-rattler contact graph and the rank of the windings of its cycles.
+
+    A spanning forest gives each grain an image offset; each contact closes a cycle that winds
+    ``offset_i + shift - offset_j`` times around the box (zero on the forest). A connected graph on the
+    torus embeds with disk faces (V - E + F = 0) exactly when these windings span both directions
+    (rank 2); otherwise some face wraps around the box.
+    """
+    act = np.flatnonzero(net.active)
+    adj = {int(i): [] for i in np.flatnonzero(~net.rattlers)}
+    for c in act.tolist():
+        i, j = net.edges[c].tolist()
+        adj[i].append((j, net.shifts[c]))
+        adj[j].append((i, -net.shifts[c]))
+    offset, parts = {}, 0
+    for root in adj:
+        if root in offset:
+            continue
+        parts += 1
+        offset[root] = np.zeros(2, np.int64)
+        stack = [root]
+        while stack:
+            u = stack.pop()
+            for w, shift in adj[u]:
+                if w not in offset:
+                    offset[w] = offset[u] + shift
+                    stack.append(w)
+    windings = [offset[i] + net.shifts[c] - offset[j] for c, (i, j) in zip(act, net.edges[act].tolist())]
+    return parts, (np.linalg.matrix_rank(np.array(windings)) if windings else 0)
+
+
+_ROW = np.arange(len(_POS)) // 6
+
+
+def _band(rows):
+    """Keep-mask of the bonds among the given rows that do not cross the box in y."""
+    return (np.isin(_ROW[_EDGES], rows).all(axis=1) & (_SHIFTS[:, 1] == 0)).tolist()
+
+
 @settings(max_examples=40, deadline=None)
 @given(st.lists(st.booleans(), min_size=len(_EDGES), max_size=len(_EDGES)))
+@example([True] * len(_EDGES))  # the whole lattice
+@example([False] * len(_EDGES))  # no contacts
+@example(_band([0, 1]))  # a band around x: connected, but a void wraps around the box
+@example(np.logical_or(_band([0, 1]), _band([3, 4])).tolist())  # two bands: disconnected
 def test_lattice_with_contacts_removed(keep):
     keep = np.array(keep)
     pk = gg.Packing(_POS, np.full(len(_POS), 0.5), _BOX)
     e, s = _EDGES[keep], _SHIFTS[keep]
     net = gg.ContactNetwork.from_forces(pk, e, np.zeros((len(e), 2)), s, rattler_threshold=2)
-    try:
+    # no crossings are possible (a subset of a lattice): the only failures are topological
+    parts, rank = _parts_and_winding_rank(net)
+    if net.n_contacts == 0:
+        with pytest.raises(gg.TopologyError, match="no contacts"):
+            gg.void_graph(net)
+    elif parts > 1:
+        with pytest.raises(gg.TopologyError, match=f"disconnected: {parts} components") as err:
+            gg.void_graph(net)
+        assert len(err.value.grains) > 0
+    elif rank < 2:
+        with pytest.raises(gg.TopologyError, match=r"V - E \+ F = -?\d+, expected 0 for a torus|a void wraps around"):
+            gg.void_graph(net)
+    else:
         v = gg.void_graph(net)
-    except gg.TopologyError as err:
-        assert str(err)
-        return
-    assert v.euler == 0
-    _check_faces(v)
+        assert v.euler == 0 and v.n_vertices == net.n_nonrattlers and v.n_edges == net.n_contacts
+        _check_faces(v)
+
+
+# non-neighbours of the lattice close enough that no periodic image is needed to join them
+_FAR = [(i, j) for i in range(len(_POS)) for j in range(len(_POS))
+        if i != j and 1.2 < np.hypot(*(_POS[j] - _POS[i])) < 3.2]
 
 
 @settings(max_examples=30, deadline=None)
-@given(st.integers(0, 35), st.integers(0, 35))
-def test_any_extra_long_contact_is_caught(i, j):
-    d = np.hypot(*(_POS[j] - _POS[i]))
-    if i == j or not 1.2 < d < 3.2:
-        return  # only non-neighbours that do not need a periodic image
+@given(st.sampled_from(_FAR))
+def test_any_extra_long_contact_is_caught(pair):
+    i, j = pair
     pk = gg.Packing(_POS, np.full(len(_POS), 0.5), _BOX)
     e = np.concatenate([_EDGES, [[min(i, j), max(i, j)]]])
     s = np.concatenate([_SHIFTS, [[0, 0]]])
     net = gg.ContactNetwork.from_forces(pk, e, np.zeros((len(e), 2)), s)
-    with pytest.raises(gg.TopologyError) as err:
+    # lengths 2 and 3 run along a lattice direction, over the bonds in between: the same direction as one
+    # of them at i or j, or (when round-off makes the angles differ) a crossing; any other length crosses
+    along = min(abs(np.hypot(*(_POS[j] - _POS[i])) - k) for k in (2.0, 3.0)) < 1e-9
+    with pytest.raises(gg.TopologyError, match="same direction| cross " if along else " cross ") as err:
         gg.void_graph(net)
     assert {i, j} <= set(err.value.grains)
