@@ -13,6 +13,7 @@ wall clock):
   -> ``grain_stresses(heights)`` -> ``grain_cells``, in three rounds of
   warm blocks per size (so both sizes see the same load from other jobs),
   median and min, with the minor page faults per call;
+- the same inside ``with gg.reuse_buffers():`` (freed large buffers reused);
 - the same for the packing numbered as drawn (``numbering="drawn"``: grains in
   random order, as imported data often are);
 - the same in a child process whose C allocator keeps freed memory
@@ -72,7 +73,7 @@ def chain(pk: gg.Packing) -> None:
     gg.grain_cells(v)
 
 
-def chain_blocks(packings, repeats, rounds: int = 3) -> list:
+def chain_blocks(packings, repeats, rounds: int = 3, scope: bool = False) -> list:
     """Chain times of several packings, in ``rounds`` rounds of blocks.
 
     In each round every packing gets one untimed warm-up call (caches and
@@ -80,8 +81,12 @@ def chain_blocks(packings, repeats, rounds: int = 3) -> list:
     all sizes see the same spells of load from other jobs while each block is
     measured warm. Returns per packing ``(times (s), minor page faults per
     timed call)``; the faults are first touches of memory the allocator had
-    given back to the system.
+    given back to the system. ``scope``: all of it inside one
+    :func:`granograph.reuse_buffers` block.
     """
+    if scope:
+        with gg.reuse_buffers():
+            return chain_blocks(packings, repeats, rounds)
     times = [[] for _ in packings]
     faults = [0] * len(packings)
     for _ in range(rounds):
@@ -173,6 +178,7 @@ def main(argv=None):
     rl = stages(large, max(3, args.repeats // 2))
     rep_l = max(3, args.repeats // 2)
     runs = chain_blocks([small, large, drawn, tiled(drawn, args.tile)], [args.repeats, rep_l, args.repeats, rep_l])
+    scoped = chain_blocks([small, large], [args.repeats, rep_l], scope=True)
     with tempfile.TemporaryDirectory() as tmp:
         path = os.path.join(tmp, "small.npz")
         small.save(path)
@@ -206,13 +212,19 @@ def main(argv=None):
     print(_row("as generated (Hilbert numbering)", runs[0], runs[1]))
     print(_row("numbered as drawn (random order)", runs[2], runs[3]))
     print(_row(f"as generated, child process with MALLOC_TOP_PAD_={TOP_PAD}", *kept))
+    print(_row("as generated, inside gg.reuse_buffers()", *scoped))
     (ts, _), (tl, _) = runs[0], runs[1]
+    (tsc, _), (tlc, _) = scoped
     print()
     print("| goal | measured | target |")
     print("|---|---:|---:|")
     print(f"| chain N=4096 (median) | {1e3 * statistics.median(ts):.1f} ms | <= 50 ms |")
     print(f"| chain ratio N={nl}/N=4096 (N ratio {nl // ns}), median / min | "
           f"{statistics.median(tl) / statistics.median(ts):.1f} / {min(tl) / min(ts):.1f} | <= 80 |")
+    print(f"| the same inside gg.reuse_buffers(), median / min | "
+          f"{statistics.median(tlc) / statistics.median(tsc):.1f} / {min(tlc) / min(tsc):.1f} | <= 80 |")
+    print(f"| chain N={nl} per grain, median: plain / inside reuse_buffers | "
+          f"{1e9 * statistics.median(tl) / nl:.0f} / {1e9 * statistics.median(tlc) / nl:.0f} ns | |")
     print(f"| networkx views N=4096 (graph() + voids.graph()) | {t_nx_c + t_nx_v:.3f} s "
           f"({t_nx_c:.3f} + {t_nx_v:.3f}) | <= 0.5 s |")
 

@@ -198,22 +198,26 @@ class VoidGraph(FrozenValue):
         g = nx.MultiGraph()
         bnd = np.zeros(self.n_voids, bool)
         bnd[self.boundary] = True
-        sizes = self.void_sizes.tolist()
-        g.add_nodes_from((mu, {"center": tuple(c), "n_sides": s, "boundary": b})
-                         for mu, (c, s, b) in enumerate(zip(self.centers.tolist(), sizes, bnd.tolist())))
-        ev = self.edge_voids.tolist()
-        labels = self.edge_labels.tolist()
+        # 2-vectors as tuples zipped from two flat columns: no list per row to build and
+        # drop (fewer container allocations, so fewer and shorter garbage collections)
+        g.add_nodes_from((mu, {"center": c, "n_sides": s, "boundary": b})
+                         for mu, (c, s, b) in enumerate(zip(_pairs(self.centers), self.void_sizes.tolist(),
+                                                            bnd.tolist())))
         hg = self.half_grains.reshape(-1, 2)
-        hg = np.where(hg == self.network.n_grains, -1, hg).tolist()
-        force = self.half_forces[0::2].tolist()
-        point = self.half_points[0::2].tolist()
+        hg = np.where(hg == self.network.n_grains, -1, hg)
         g.add_edges_from(
-            (a, b, lab, {"grains": tuple(gr), "force": tuple(f), "contact_point": tuple(p), "external": lab < 0})
-            for (a, b), lab, gr, f, p in zip(ev, labels, hg, force, point))
+            (a, b, lab, {"grains": gr, "force": f, "contact_point": p, "external": lab < 0})
+            for (a, b), lab, gr, f, p in zip(_pairs(self.edge_voids), self.edge_labels.tolist(), _pairs(hg),
+                                             _pairs(self.half_forces[0::2]), _pairs(self.half_points[0::2])))
         return g
 
     def __repr__(self):
         return f"VoidGraph(n_voids={self.n_voids}, n_edges={self.n_edges}, euler={self.euler})"
+
+
+def _pairs(a):
+    """The rows of an (R, 2) array as 2-tuples of Python numbers."""
+    return zip(*a.T.tolist())
 
 
 def _half_edges(net: ContactNetwork):
