@@ -120,6 +120,37 @@ def test_periodic_images_and_unwrapped_positions(seed, ox, oy):
     assert set(map(tuple, a.edges.tolist())) == want
 
 
+@settings(max_examples=60, deadline=None)
+@given(st.integers(0, 2**31), st.integers(2, 60), st.floats(0.01, 1.5), st.floats(0.0, 2.0), st.booleans())
+def test_find_pairs_with_a_skin_matches_brute_force(seed, n, extra, room, periodic):
+    """find_pairs(extra > 0) finds every pair closer than R_i + R_j + extra and none farther, with the image
+    shift of the nearest copy (brute force over all pairs, minimum images in the stored coordinates)."""
+    rng = np.random.default_rng(seed)
+    radii = rng.uniform(0.3, 0.7, n)
+    # the smallest box find_pairs accepts (twice the interaction range), and up to 3 times that
+    side = 2.0 * (2.0 * radii.max() + extra) * (1.0 + room)
+    box = gg.Box(side, side * rng.uniform(1.0, 1.5), periodic=periodic)
+    pos = rng.uniform(0, 1, (n, 2)) * box.lengths
+    if periodic:
+        pos = pos + rng.integers(-2, 3, (n, 2)) * box.lengths  # stored in other images
+    edges, shifts = gg.find_pairs(gg.Packing(pos, radii, box), extra)
+    assert edges.dtype == shifts.dtype == np.int64 and np.all(edges[:, 0] < edges[:, 1])
+    assert edges.tolist() == sorted(edges.tolist())
+    got = {(i, j): tuple(s) for (i, j), s in zip(edges.tolist(), shifts.tolist())}
+    assert len(got) == len(edges)  # one entry per pair
+    for i in range(n):
+        for j in range(i + 1, n):
+            d = pos[j] - pos[i]
+            s = -np.rint(d / box.lengths).astype(np.int64) if periodic else np.zeros(2, np.int64)
+            gap = np.hypot(*(d + s * box.lengths)) - (radii[i] + radii[j] + extra)
+            if abs(gap) < 1e-9:
+                continue  # at the cutoff to round-off: either answer is right
+            if gap < 0:
+                assert got.get((i, j)) == tuple(s.tolist()), (i, j, gap)
+            else:
+                assert (i, j) not in got, (i, j, gap)
+
+
 def test_open_box_pairs():
     rng = np.random.default_rng(3)
     pos = rng.uniform(-5, 5, (60, 2))
