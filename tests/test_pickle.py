@@ -141,6 +141,10 @@ def test_a_round_trip_keeps_the_chain_working(values):
     cs = gg.sample_clusters(h.voids.network, m=8)
     assert cs == values["ClusterSet"]
     assert np.array_equal(gg.cluster_gamma(h, cs), gg.cluster_gamma(values["HeightField"], values["ClusterSet"]))
+    # sent together, a height field and clusters of its network still share that network
+    h2, cs2 = pickle.loads(pickle.dumps((values["HeightField"], values["ClusterSet"])))
+    assert cs2.network is h2.voids.network
+    assert np.array_equal(gg.cluster_gamma(h2, cs2), gg.cluster_gamma(h, cs))
 
 
 def test_equality_is_by_value():
