@@ -136,7 +136,7 @@ def _pooled(shape, dtype):
     if scope is None:
         return None
     dtype = np.dtype(dtype)
-    shape = tuple(shape) if isinstance(shape, (tuple, list)) else (int(shape),)
+    shape = tuple(map(int, shape)) if isinstance(shape, (tuple, list)) else (int(shape),)
     nbytes = math.prod(shape) * dtype.itemsize
     if nbytes < MIN_BYTES or scope.limit <= 0:
         return None
