@@ -23,7 +23,7 @@ from typing import Any
 
 import numpy as np
 
-__all__ = ["FrozenMap", "FrozenValue", "same_value"]
+__all__ = ["FrozenMap", "FrozenValue", "freeze_fields", "same_value"]
 
 
 class FrozenMap(Mapping):
@@ -67,15 +67,6 @@ class FrozenMap(Mapping):
     __hash__ = None
 
 
-def _freeze_json(obj: Any):
-    """Deep-freeze a JSON-able object: dicts become :class:`FrozenMap`, lists tuples."""
-    if isinstance(obj, Mapping):
-        return FrozenMap({k: _freeze_json(v) for k, v in obj.items()})
-    if isinstance(obj, list):
-        return tuple(_freeze_json(v) for v in obj)
-    return obj
-
-
 def _thaw_json(obj: Any):
     """The plain, mutable deep copy of a frozen JSON-able object (mappings to dicts, tuples to lists)."""
     if isinstance(obj, Mapping):
@@ -83,6 +74,35 @@ def _thaw_json(obj: Any):
     if isinstance(obj, (list, tuple)):
         return [_thaw_json(v) for v in obj]
     return obj
+
+
+def _frozen(obj):
+    """``obj`` made read-only all the way down: arrays not writeable (a copy when they were), mappings as
+    :class:`FrozenMap`, lists as tuples; values (and anything else) as they are."""
+    if isinstance(obj, np.ndarray):
+        if obj.flags.writeable:
+            obj = obj.copy()
+            obj.setflags(write=False)
+        return obj
+    if isinstance(obj, Mapping):
+        return FrozenMap({k: _frozen(v) for k, v in obj.items()})
+    if isinstance(obj, (tuple, list)):
+        return tuple(_frozen(v) for v in obj)
+    return obj
+
+
+#: JSON-able metadata is frozen by the same rule (dicts to FrozenMap, lists to tuples)
+_freeze_json = _frozen
+
+
+def freeze_fields(value, *names):
+    """Replace the named fields of a frozen dataclass ``value`` by read-only versions (:func:`_frozen`).
+
+    For the ``__post_init__`` of values that are built from plain dicts and arrays.
+    """
+    for name in names:
+        # a frozen dataclass refuses setattr; this is still its construction
+        object.__setattr__(value, name, _frozen(getattr(value, name)))
 
 
 def _children(obj):

@@ -27,13 +27,13 @@ import json
 import math
 import os
 from collections import Counter
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, fields
 
 import numpy as np
 
 from . import stats
 from ._parallel import check_workers
-from ._value import FrozenValue
+from ._value import FrozenValue, freeze_fields
 from .ensemble import Ensemble, GammaSamples, open_ensemble, sampling_args
 from .errors import InsufficientDataError, ValidationError
 
@@ -101,10 +101,10 @@ class GroupResult(FrozenValue):
         ``alpha = C + b N' / Gamma_N`` from the pair alphas (NaN unless the group spans Gamma_N).
     b_joint, b_joint_err, C_joint, C_joint_err : float
         The same from the joint fit.
-    skipped : dict
+    skipped : mapping
         Kind of fit (``"pair"``, ``"joint fit"``, ``"scaling fit"`` ...) ->
         how many were left out for lack of data.
-    skip_reasons : dict
+    skip_reasons : mapping
         Kind -> the first reason given (an :class:`InsufficientDataError` message).
     """
 
@@ -143,6 +143,10 @@ class GroupResult(FrozenValue):
     skipped: dict = field(default_factory=dict)
     skip_reasons: dict = field(default_factory=dict)
     scaling_fit: object = None
+
+    def __post_init__(self):
+        # read-only like every value: arrays not writeable, the skip counts a read-only mapping
+        freeze_fields(self, *(f.name for f in fields(self)))
 
     @property
     def n_packings(self) -> int:
@@ -183,9 +187,9 @@ class Analysis(FrozenValue):
     Attributes
     ----------
     ensemble : Ensemble
-    samples : dict of int to GammaSamples
+    samples : mapping of int to GammaSamples
     groups : tuple of GroupResult
-    skipped : dict
+    skipped : mapping
         Table row -> reason, for every packing not analysed.
     method, boundary : str
     """
@@ -196,6 +200,9 @@ class Analysis(FrozenValue):
     skipped: dict
     method: str
     boundary: str
+
+    def __post_init__(self):
+        freeze_fields(self, "samples", "groups", "skipped")
 
     def to_dict(self) -> dict:
         """The JSON object of ``granograph analyze --json``: ``packings`` and ``groups``."""

@@ -23,7 +23,7 @@ from typing import Mapping, Sequence
 import numpy as np
 
 from ._parallel import map_items
-from ._value import FrozenValue
+from ._value import FrozenValue, freeze_fields
 from .clusters import BOUNDARY_RULES, cluster_gamma, cluster_stresses, sample_clusters
 from .contacts import ContactNetwork, contacts
 from .errors import ClosureWarning, GranographError, ValidationError
@@ -114,6 +114,10 @@ class GammaSamples(FrozenValue):
     closure_error: np.ndarray
     skipped: Mapping[int, str] = field(default_factory=dict)
 
+    def __post_init__(self):
+        freeze_fields(self, "packings", "offsets", "gamma", "kappa", "blocks", "n_nonrattlers", "gamma_n",
+                      "closure_error", "skipped")
+
     def __len__(self) -> int:
         return int(self.packings.size)
 
@@ -174,14 +178,17 @@ class Ensemble(FrozenValue):
         ``target_pressure`` (NaN unless made by ``jam``); ``error`` (why a
         file could not be read, else ``""``). Numbers are NaN for unreadable
         files.
-    metadata : tuple of dict
-        Each file's provenance (``Packing.metadata``), ``{}`` when unreadable.
+    metadata : tuple of mapping
+        Each file's provenance (``Packing.metadata``, read-only), empty when unreadable.
     """
 
     files: tuple
     contacts_files: tuple
     table: Mapping[str, np.ndarray]
     metadata: tuple
+
+    def __post_init__(self):
+        freeze_fields(self, "files", "contacts_files", "table", "metadata")
 
     def __len__(self) -> int:
         return len(self.files)

@@ -115,12 +115,27 @@ def test_pickle_and_deepcopy_round_trip(values, name):
     _check_same(name, value, copy.deepcopy(value))
 
 
-def test_core_values_are_read_only_after_a_round_trip(values):
-    # the pipeline values hold only read-only arrays and frozen metadata, before and after
-    for name in ["Packing", "ContactNetwork", "VoidGraph", "HeightField", "GrainCells", "Cluster", "ClusterSet"]:
-        back = pickle.loads(pickle.dumps(values[name]))
-        flags = _arrays(back)
-        assert flags and not any(w for _, w in flags), name
+def _mutable_containers(value):
+    """Paths to the dicts and lists reachable from a value (none should be: values are read-only)."""
+    if isinstance(value, (dict, list)):
+        return [type(value).__name__]
+    if isinstance(value, FrozenValue):
+        items = ((f, getattr(value, f)) for f in value.__dataclass_fields__)
+    elif isinstance(value, Mapping):
+        items = value.items()
+    elif isinstance(value, tuple):
+        items = enumerate(value)
+    else:
+        return []
+    return [f"{k}.{p}" for k, v in items for p in _mutable_containers(v)]
+
+
+@pytest.mark.parametrize("name", NAMES)
+def test_values_are_read_only_before_and_after_a_round_trip(values, name):
+    # every array read-only, every mapping a FrozenMap, before and after
+    for v in (values[name], pickle.loads(pickle.dumps(values[name])), copy.deepcopy(values[name])):
+        assert not any(w for _, w in _arrays(v)), name
+        assert _mutable_containers(v) == [], name
     back = copy.deepcopy(values["Packing"])
     assert isinstance(back.metadata, FrozenMap) and back.metadata == values["Packing"].metadata_dict()
     with pytest.raises(ValueError):
