@@ -8,6 +8,7 @@ from multiprocessing import get_context
 import numpy as np
 
 from .errors import GranographError, ValidationError
+from ._pool import reuse_buffers
 from ._progress import Progress
 
 
@@ -19,7 +20,9 @@ def check_workers(workers) -> int:
 
 
 def _run_chunk(fn, chunk):
-    return [fn(*item) for item in chunk]
+    # one buffer-reuse block per chunk: at large N consecutive packings reuse each other's freed memory
+    with reuse_buffers():
+        return [fn(*item) for item in chunk]
 
 
 def map_items(fn, items, *, workers: int = 1, progress: bool = False, unit: str = "item", desc: str = "",
@@ -29,7 +32,9 @@ def map_items(fn, items, *, workers: int = 1, progress: bool = False, unit: str 
     ``fn`` must be a module-level function (it is pickled to spawned workers)
     and should return errors as values: an exception it raises stops the map.
     Work is sent in chunks (default: about 8 per worker) so that the cost of a
-    task is paid per chunk, not per item.
+    task is paid per chunk, not per item. Each chunk (or the whole serial
+    loop) runs inside :func:`granograph.reuse_buffers`, so that at large N an
+    item reuses the memory the previous one freed; results keep their own.
     """
     check_workers(workers)
     items = list(items)
@@ -37,9 +42,10 @@ def map_items(fn, items, *, workers: int = 1, progress: bool = False, unit: str 
     try:
         if workers == 1 or len(items) <= 1:
             out = []
-            for item in items:
-                out.append(fn(*item))
-                bar.update()
+            with reuse_buffers():
+                for item in items:
+                    out.append(fn(*item))
+                    bar.update()
             return out
         size = chunk or max(1, min(64, len(items) // (8 * workers) or 1))
         chunks = [items[i:i + size] for i in range(0, len(items), size)]
