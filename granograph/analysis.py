@@ -37,7 +37,7 @@ from ._value import FrozenValue, freeze_fields
 from .ensemble import Ensemble, GammaSamples, open_ensemble, sampling_args
 from .errors import InsufficientDataError, ValidationError
 
-__all__ = ["analyze", "Analysis", "GroupResult", "group_key", "group_bins", "DEFAULT_M", "X_NOTE"]
+__all__ = ["analyze", "Analysis", "GroupResult", "group_key", "group_bins", "format_table", "DEFAULT_M", "X_NOTE"]
 
 #: Cluster sizes of ``granograph analyze`` when none are given.
 DEFAULT_M = (8, 24, 128)
@@ -509,3 +509,28 @@ def analyze(source, m=DEFAULT_M, *, method: str = "grow", boundary: str = "half"
             results.append(_analyze_group(key, rows, samples[mm], t, neighbours))
     return Analysis(ensemble=ens, samples=samples, groups=tuple(results), skipped=skipped, method=method,
                     boundary=boundary)
+
+
+def _pm(value, err, fmt="{:.4g}"):
+    if value is None:
+        return "-"
+    return fmt.format(value) + ("" if err is None else " ± " + fmt.format(err))
+
+
+def format_table(result: dict) -> str:
+    """The text table of ``analyze`` from its JSON object."""
+    head = ["group", "m", "packings", "phi", "<z>", "a", "gof", "b", "C"]
+    rows = []
+    for g in result["groups"]:
+        phi = g["phi"]
+        phi = f"{phi[0]:.4g}-{phi[1]:.4g}" if isinstance(phi, list) else _pm(phi, None)
+        rows.append([g["group"], str(g["m"]), str(g["n_packings"]), phi, _pm(g["z"], None),
+                     _pm(g["a"], g["a_err"]), _pm(g["gof"], None, "{:.3g}"), _pm(g.get("b"), g.get("b_err")),
+                     _pm(g.get("C"), g.get("C_err"))])
+    width = [max(len(r[i]) for r in rows + [head]) for i in range(len(head))]
+    lines = ["  ".join(c.ljust(w) for c, w in zip(r, width)).rstrip() for r in [head] + rows]
+    p = result["packings"]
+    reasons = ", ".join(f"{k}: {v}" for k, v in p["reasons"].items())
+    lines.append(f"packings: {p['used']} used, {p['skipped']} skipped" + (f" ({reasons})" if reasons else ""))
+    lines.append(X_NOTE + "; a: P_m(x) ~ x^(m a) exp(-a x); b, C: alpha = C + b N'/Gamma_N")
+    return "\n".join(lines)

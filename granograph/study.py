@@ -31,7 +31,7 @@ import numpy as np
 
 from . import stats
 from ._parallel import check_workers
-from .analysis import Analysis, analyze, group_bins
+from .analysis import Analysis, analyze, format_table, group_bins
 from .errors import ClosureWarning, ConvergenceError, InsufficientDataError, ValidationError
 
 __all__ = ["reproduce", "draw", "draw_all", "load_analysis", "delta_alpha_across_m", "SCALES", "FIGURES", "STUDY",
@@ -407,9 +407,7 @@ def _fmt(v, digits=4):
     return "-" if v is None or (isinstance(v, float) and not math.isfinite(v)) else f"{v:.{digits}g}"
 
 
-def _report(scale_name, scale, analysis, comparison, across_m, figures, params, seconds) -> str:
-    from .cli.analyze import format_table
-
+def _report(scale_name, analysis, comparison, across_m, figures, params, seconds) -> str:
     lines = [f"# granograph reproduce — the stress-ensemble study ({scale_name} scale)", "",
              f"Run time {seconds:.0f} s. Packings: bidisperse 50:50 disks (diameters 1 and 1/1.4), soft-sphere "
              "potential, periodic square box. Near jamming: the jamming protocol at log-spaced target Gamma_N; "
@@ -512,7 +510,7 @@ def reproduce(scale: str = "quick", out_dir="reproduce-out", *, workers: int = 1
         json.dump(_finite(result), fh, indent=1, allow_nan=False)
     os.replace(path + ".tmp", path)
     with open(os.path.join(out_dir, "report.md"), "w") as fh:
-        fh.write(_report(scale, sc, analysis, comparison, across_m, figures, params, seconds))
+        fh.write(_report(scale, analysis, comparison, across_m, figures, params, seconds))
     say(f"done in {seconds:.0f} s: {os.path.join(out_dir, 'report.md')}")
     return result
 

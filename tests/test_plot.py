@@ -203,7 +203,7 @@ def test_ratio_test_draws_points_with_errors_and_the_line_through_the_origin():
         assert len(bars.get_segments()) == res.dgamma.size
     for res in results:
         line, = [ln for ln in ax.get_lines() if len(ln.get_xdata()) == 2 and ln.get_xdata()[1] == res.dgamma.max()]
-        (x0, x1), (y0, y1) = line.get_xdata(), line.get_ydata()
+        (_, x1), (y0, y1) = line.get_xdata(), line.get_ydata()
         assert y0 == 0.0 and x1 == res.dgamma.max() and y1 / x1 == pytest.approx(res.slope)
     texts = _legend_texts(ax)
     assert "1-2" in texts[0] and "0.2" in texts[0] and "0.7" in texts[1]

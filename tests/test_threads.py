@@ -1,7 +1,6 @@
 """Four threads running the whole chain on different packings at once give the serial results, bit for bit."""
 import threading
 
-import numpy as np
 import pytest
 
 import granograph as gg

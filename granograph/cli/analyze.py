@@ -5,7 +5,7 @@ from __future__ import annotations
 import json
 import sys
 
-from ..analysis import DEFAULT_M, X_NOTE
+from ..analysis import DEFAULT_M
 from ..clusters import BOUNDARY_RULES
 from ..ensemble import SAMPLE_METHODS
 
@@ -27,33 +27,8 @@ def register(sub):
     p.set_defaults(func=run)
 
 
-def _pm(value, err, fmt="{:.4g}"):
-    if value is None:
-        return "-"
-    return fmt.format(value) + ("" if err is None else " ± " + fmt.format(err))
-
-
-def format_table(result: dict) -> str:
-    """The text table of ``analyze`` from its JSON object."""
-    head = ["group", "m", "packings", "phi", "<z>", "a", "gof", "b", "C"]
-    rows = []
-    for g in result["groups"]:
-        phi = g["phi"]
-        phi = f"{phi[0]:.4g}-{phi[1]:.4g}" if isinstance(phi, list) else _pm(phi, None)
-        rows.append([g["group"], str(g["m"]), str(g["n_packings"]), phi, _pm(g["z"], None),
-                     _pm(g["a"], g["a_err"]), _pm(g["gof"], None, "{:.3g}"), _pm(g.get("b"), g.get("b_err")),
-                     _pm(g.get("C"), g.get("C_err"))])
-    width = [max(len(r[i]) for r in rows + [head]) for i in range(len(head))]
-    lines = ["  ".join(c.ljust(w) for c, w in zip(r, width)).rstrip() for r in [head] + rows]
-    p = result["packings"]
-    reasons = ", ".join(f"{k}: {v}" for k, v in p["reasons"].items())
-    lines.append(f"packings: {p['used']} used, {p['skipped']} skipped" + (f" ({reasons})" if reasons else ""))
-    lines.append(X_NOTE + "; a: P_m(x) ~ x^(m a) exp(-a x); b, C: alpha = C + b N'/Gamma_N")
-    return "\n".join(lines)
-
-
 def run(args) -> int:
-    from ..analysis import analyze
+    from ..analysis import analyze, format_table
 
     res = analyze(args.dirs, args.m, method=args.method, boundary=args.boundary, workers=args.workers,
                   progress=not args.quiet)
