@@ -492,7 +492,8 @@ def analyze(source, m=DEFAULT_M, *, method: str = "grow", boundary: str = "half"
     else:
         ens = open_ensemble(*source, workers=workers, progress=progress)
     t = ens.table
-    skipped = {k: ens.skip_reason(k) for k in range(len(ens)) if ens.skip_reason(k) is not None}
+    reasons = (ens.skip_reason(k) for k in range(len(ens)))
+    skipped = {k: why for k, why in enumerate(reasons) if why is not None}
     per_m = ens.samples(ms, method=method, boundary=boundary, workers=workers, progress=progress, rng=rng)
     samples = dict(zip(ms, per_m))
     for s in per_m:

@@ -143,16 +143,6 @@ class GammaSamples(FrozenValue):
         counts = np.diff(self.offsets)
         return np.repeat(self.n_nonrattlers / self.gamma_n, counts) * self.gamma
 
-    def select(self, ks) -> "GammaSamples":
-        """The samples of packings ``ks`` (indices into :attr:`packings`), in that order."""
-        ks = np.asarray(ks, dtype=np.int64).reshape(-1)
-        parts = [np.arange(self.offsets[k], self.offsets[k + 1]) for k in ks]
-        take = np.concatenate(parts) if parts else np.zeros(0, np.int64)
-        offsets = np.concatenate([[0], np.cumsum(np.diff(self.offsets)[ks])]).astype(np.int64)
-        return GammaSamples(self.m, self.method, self.boundary, self.packings[ks], offsets, self.gamma[take],
-                            self.kappa[take], self.blocks[take], self.n_nonrattlers[ks], self.gamma_n[ks],
-                            self.closure_error[ks], self.skipped)
-
 
 @dataclass(frozen=True, eq=False)
 class Ensemble(FrozenValue):
@@ -197,6 +187,10 @@ class Ensemble(FrozenValue):
     def usable(self) -> np.ndarray:
         """(P,) bool: readable, jammed, and converged (or imported) packings."""
         return np.array([self.skip_reason(k) is None for k in range(len(self))], dtype=bool)
+
+    def network(self, k: int) -> ContactNetwork:
+        """The contact network of row ``k`` (read from its file, with its contacts file when there is one)."""
+        return _load_network(self.files[k], self.contacts_files[k])
 
     def skip_reason(self, k: int) -> str | None:
         """Why row ``k`` is not analysed (``None`` when it is usable): unreadable, not converged, or unjammed."""
@@ -316,10 +310,15 @@ def _network(obj) -> ContactNetwork:
     return obj if isinstance(obj, ContactNetwork) else contacts(obj)
 
 
+def _load_network(path, contacts_path) -> ContactNetwork:
+    """The contact network of a packing file (its own forces when it has them, else the potential's)."""
+    return _network(_read(path, contacts_path))
+
+
 def _sample_one(path, contacts_path, row, ms, method, boundary, rng, block_size):
     """Per packing: ``[(gamma, kappa, blocks, N', Gamma_N) or reason, ...]`` per m, or a reason string."""
     try:
-        net = _network(_read(path, contacts_path))
+        net = _load_network(path, contacts_path)
         voids = void_graph(net)
         with warnings.catch_warnings():  # reported per packing as GammaSamples.closure_error instead
             warnings.simplefilter("ignore", ClosureWarning)

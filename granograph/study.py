@@ -102,12 +102,9 @@ def _phi_group(analysis, phi=0.95, m=None):
 
 
 def _chain(analysis, row):
-    from . import contacts, height_field, void_graph
-    from .io import read
+    from . import height_field, void_graph
 
-    ens = analysis.ensemble
-    obj = read(ens.files[row], contacts=ens.contacts_files[row])
-    net = obj if hasattr(obj, "edges") else contacts(obj)
+    net = analysis.ensemble.network(row)
     voids = void_graph(net)
     with warnings.catch_warnings():  # near jamming the closure error is reported as the group's closure_error_max
         warnings.simplefilter("ignore", ClosureWarning)

@@ -63,6 +63,7 @@ def test_lammps_dumps_pair_with_their_contacts(tmp_path):
     assert len(ens) == 1 and ens.contacts_files[0].endswith("_contacts.dump")
     net = gg.io.read(ens.files[0], contacts=ens.contacts_files[0])
     assert ens.table["gamma"][0] == net.gamma and bool(ens.table["jammed"][0])
+    assert ens.network(0) == net  # the file's own forces, not the potential's
 
 
 def test_pair_contacts_rule():
