@@ -7,6 +7,8 @@ force delta and V = delta^2 / 2, with delta = sigma - r, sigma = R_i + R_j.
 import numpy as np
 from numba import njit, uint64
 
+from .ddouble import dd_pair
+
 
 @njit(cache=True, error_model="numpy")
 def list_forces(pos, radii, first, second, offx, offy, potential, out):
@@ -69,6 +71,63 @@ def list_forces(pos, radii, first, second, offx, offy, potential, out):
         energy += 0.5 * fm * delta
         fx = s * dx
         fy = s * dy
+        out[i, 0] -= fx
+        out[i, 1] -= fy
+        out[j, 0] += fx
+        out[j, 1] += fy
+        sum_f += fm
+        gamma += r * fm
+        nc += np.int64(delta > 0.0)
+    return energy, sum_f, nc, gamma
+
+
+@njit(cache=True, error_model="numpy")
+def list_forces_dd(pos, pos_lo, radii, first, second, offx, offy, potential, out):
+    """:func:`list_forces` on double-double positions ``pos + pos_lo``.
+
+    Same pair loop, branch vector b_ij = (x_j + shift L) - x_i and returns;
+    every pair's unit normal, distance and overlap come from
+    :func:`granograph._kernels.ddouble.dd_pair` (b, r and delta = sigma - r
+    formed in double-double and rounded once), the force magnitude, the
+    force b / r |f| and the sums stay float64.
+
+    Parameters
+    ----------
+    pos, pos_lo : float64 (N, 2)
+        High and low parts of the positions (length units).
+    radii, first, second, offx, offy, potential, out
+        As for :func:`list_forces`.
+
+    Returns
+    -------
+    energy, sum_f, n_contacts, gamma
+        As for :func:`list_forces`.
+    """
+    n = pos.shape[0]
+    for i in range(n):
+        out[i, 0] = 0.0
+        out[i, 1] = 0.0
+    energy = 0.0
+    sum_f = 0.0
+    gamma = 0.0
+    nc = 0
+    soft = potential == 0
+    for k in range(second.shape[0]):
+        i = uint64(first[k])
+        j = uint64(second[k])
+        sig = radii[i] + radii[j]
+        nx, ny, r, d = dd_pair(pos[i, 0], pos_lo[i, 0], pos[i, 1], pos_lo[i, 1],
+                               pos[j, 0], pos_lo[j, 0], pos[j, 1], pos_lo[j, 1],
+                               offx[k], offy[k], sig)
+        # branch-free, as in list_forces: skin-shell pairs get no force
+        delta = max(d, 0.0)
+        if soft:
+            fm = delta / (sig * sig)
+        else:
+            fm = delta
+        energy += 0.5 * fm * delta
+        fx = fm * nx
+        fy = fm * ny
         out[i, 0] -= fx
         out[i, 1] -= fy
         out[j, 0] += fx
