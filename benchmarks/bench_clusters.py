@@ -15,12 +15,15 @@ caches), wall clock, median and min of the repeats:
   in the order queued), and Gamma_m as the sum of the members' grain virials
   ``trace(sigma_i)`` (the bulk sum, which for the half rule equals the
   boundary sum). Both must give the same clusters and the same Gamma_m to
-  round-off; the table says how far apart they are.
+  round-off; the table says how far apart they are;
+- ``cluster_tile_areas(heights, clusters)`` (the force-tile area A_m of every
+  cluster by its boundary contacts), checked against the sum of the member
+  tiles (``method="tiles"``).
 
 Goals (issue): sample + gamma <= 30 ms at m = 24 and <= 60 ms at m = 128;
->= 100x faster than the naive script at m = 24. The machine is shared: the
-script prints the load average, and the CPU time of the process beside the
-wall clock. Prints markdown tables.
+>= 100x faster than the naive script at m = 24; tile areas of every cluster
+<= 20 ms at m = 24. The machine is shared: the script prints the load average,
+and the CPU time of the process beside the wall clock. Prints markdown tables.
 """
 from __future__ import annotations
 
@@ -102,7 +105,7 @@ def main(argv=None):
           f"contacts = {net.n_contacts}, voids = {voids.n_voids}; load average {os.getloadavg()[0]:.2f} "
           f"on {os.cpu_count()} cores")
     print()
-    rows = []
+    rows, tile_rows = [], []
     for m in args.m:
         both_w, both_c = timed(lambda: gg.cluster_gamma(heights, gg.sample_clusters(voids, m)), args.repeats)
         sample_w, _ = timed(lambda: gg.sample_clusters(voids, m), args.repeats)
@@ -116,6 +119,10 @@ def main(argv=None):
             naive.append(time.perf_counter() - t)
         same = sum(sorted(a) == sorted(b.grains.tolist()) for a, b in zip(members, cs))
         err = float(np.abs(gamma - g_naive).max() / np.abs(g_naive).max())
+        tiles_w, _ = timed(lambda: gg.cluster_tile_areas(heights, cs), args.repeats)
+        area = gg.cluster_tile_areas(heights, cs)
+        area_err = float(np.abs(area - gg.cluster_tile_areas(heights, cs, "tiles")).max() / np.abs(area).max())
+        tile_rows.append((m, tiles_w, area_err))
         rows.append((m, sample_w, gamma_w, both_w, both_c, naive, same, len(cs), err))
 
     print(f"Times in ms, median / min of {args.repeats} calls after a warm-up (wall clock unless said); "
@@ -138,6 +145,14 @@ def main(argv=None):
         if m == 24:
             print(f"| speed-up over the naive script, m = 24 | {statistics.median(nv) / statistics.median(bw):.0f}x "
                   "| >= 100x |")
+    for m, tw, _ in tile_rows:
+        if m == 24:
+            print(f"| cluster_tile_areas, m = 24 | {1e3 * statistics.median(tw):.1f} ms | <= 20 ms |")
+    print()
+    print("| m | cluster_tile_areas (ms, median / min) | max rel. difference boundary vs tiles |")
+    print("|---:|---:|---:|")
+    for m, tw, aerr in tile_rows:
+        print(f"| {m} | {_ms(tw)} | {aerr:.1e} |")
 
 
 if __name__ == "__main__":

@@ -15,7 +15,8 @@ from .potentials import DEFAULT_POTENTIAL, POTENTIALS
 from .voids import VoidGraph, void_graph
 from .heights import HeightField, expected_jumps, height_field
 from .stress import GrainCells, grain_cells, grain_stresses, stress_invariants, total_stress
-from .clusters import Cluster, ClusterSet, cluster_areas, cluster_gamma, cluster_kappa, cluster_stresses, sample_clusters
+from .clusters import (Cluster, ClusterSet, cluster_areas, cluster_gamma, cluster_kappa, cluster_stresses,
+                       cluster_tile_areas, sample_clusters)
 from .summary import summarize
 from .generate import FireParams, fixed_phi, jam, relax
 from .generate import make_ensemble
@@ -39,6 +40,7 @@ __all__ = [
     "VoidGraph", "void_graph", "HeightField", "height_field", "expected_jumps",
     "GrainCells", "grain_cells", "grain_stresses", "total_stress", "stress_invariants",
     "Cluster", "ClusterSet", "sample_clusters", "cluster_stresses", "cluster_gamma", "cluster_kappa", "cluster_areas",
+    "cluster_tile_areas",
     "summarize", "fixed_phi", "jam", "relax", "FireParams",
     "make_ensemble", "Ensemble", "GammaSamples", "open_ensemble", "Analysis", "GroupResult", "analyze",
     "reuse_buffers", "set_buffer_pool_limit", "buffer_pool_info",

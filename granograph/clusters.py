@@ -23,8 +23,8 @@ from functools import cached_property
 import numpy as np
 
 from . import _pool
-from ._kernels.clusters import (OK, OUT_OF_RANGE, RATTLER, boundary_groups, boundary_stresses, check_members,
-                                contact_virials, grow_clusters)
+from ._kernels.clusters import (OK, OUT_OF_RANGE, RATTLER, boundary_groups, boundary_stresses, boundary_tile_areas,
+                                check_members, contact_virials, grow_clusters)
 from ._kernels.csr import group_by
 from ._value import FrozenValue
 from .contacts import ContactNetwork, _frozen, _ro
@@ -35,7 +35,7 @@ from .stress import GrainCells, grain_cells, grain_stresses
 from .voids import VoidGraph
 
 __all__ = ["Cluster", "ClusterSet", "sample_clusters", "cluster_stresses", "cluster_gamma", "cluster_kappa",
-           "cluster_areas", "BOUNDARY_RULES"]
+           "cluster_areas", "cluster_tile_areas", "BOUNDARY_RULES"]
 
 #: How a contact crossing the cluster boundary counts in Gamma_m.
 BOUNDARY_RULES = ("half", "full", "drop")
@@ -599,6 +599,74 @@ def cluster_kappa(heights: HeightField, clusters) -> np.ndarray:
     """
     s = cluster_stresses(heights, clusters, "boundary")
     return s[:, 0, 0] * s[:, 1, 1] - s[:, 0, 1] * s[:, 1, 0]
+
+
+def cluster_tile_areas(heights: HeightField, clusters, method: str = "boundary") -> np.ndarray:
+    """Force-tile area ``A_m`` of every cluster: the signed area of its members' force tiles, (K,) (force^2).
+
+    Each grain's tile is the polygon of the heights of its voids
+    (:meth:`HeightField.tiles`); its edges are the forces the grain exerts.
+    Neighbouring tiles share the edge of their contact, so the members' tiles
+    of a repulsive frictionless cluster tile a region of the height plane
+    whose outline runs through the heights of the cluster's boundary voids:
+
+        A_m = 1/2 sum over contacts c leaving the cluster of h_before(c) x h_after(c)
+
+    (``h_before``, ``h_after``: the heights of the void copies before and
+    after c counterclockwise around its member, ``a x b = a_x b_y - a_y b_x``).
+    A contact inside the cluster is crossed once from each side between the
+    same two void copies, so it drops out, and so do the heights of the
+    internal voids. The periodic images are explicit: the copy of a void
+    moved by ``I`` box vectors has height ``h + I . (H_x, H_y)``
+    (:func:`granograph.expected_jumps`); a cluster that meets one void in two
+    images sees both copies. The sum does not change when a constant is added
+    to every height (the forces on the cluster's boundary add up to zero).
+
+    Frictional networks: the tiles still close (each grain is in force
+    balance) and still share their contact edges, but with tangential forces
+    a tile's edges need not turn counterclockwise, so tiles may be
+    non-convex, self-intersecting and overlap their neighbours. ``A_m`` is
+    then the signed area, the integral over the height plane of the winding
+    number of the cluster's outline (each tile's shoelace, summed), which is
+    what both methods compute; it is additive over a partition, but it is
+    not the area of a region and a single tile may have a negative one. For
+    frictionless repulsive forces every tile is convex and counterclockwise
+    and ``A_m`` is a plain area, > 0.
+
+    Over a partition of a periodic packing the areas add up to the area of
+    one period of the tiling, ``H_x x H_y = det(Sigma) / (Lx Ly)``.
+
+    Parameters
+    ----------
+    heights : HeightField
+    clusters : ClusterSet or sequence of Cluster
+        All of the network of ``heights``.
+    method : {"boundary", "tiles"}
+        ``"boundary"``: the sum over the contacts leaving the cluster (the
+        boundary voids' heights alone); ``"tiles"``: the sum of the members'
+        tile areas (:attr:`HeightField.tile_areas`). They agree to round-off.
+
+    Examples
+    --------
+    >>> import granograph as gg, numpy as np
+    >>> net = gg.contacts(gg.fixed_phi(n=64, phi=0.9, rng=1))
+    >>> h = gg.height_field(gg.void_graph(net))
+    >>> cs = gg.sample_clusters(net, 10, seeds=5, rng=0)
+    >>> a = gg.cluster_tile_areas(h, cs)
+    >>> bool(np.all(a > 0)), bool(np.allclose(a, gg.cluster_tile_areas(h, cs, "tiles"), rtol=1e-10, atol=0))
+    (True, True)
+    """
+    cs = _as_set(heights, clusters)
+    if method not in ("boundary", "tiles"):
+        raise ValidationError(f"method must be 'boundary' or 'tiles', got {method!r}")
+    if len(cs) == 0:
+        return np.zeros(0)
+    if method == "tiles":
+        return np.add.reduceat(heights.tile_areas[cs.members], cs.offsets[:-1])
+    v = heights.voids
+    return boundary_tile_areas(cs.offsets, cs.members, cs.images, v.rotation_ptr, v.rotation, v.half_grains,
+                               v.half_shifts, v.void_of, v.corner_images, heights.heights, heights.jumps[0].copy(),
+                               heights.jumps[1].copy(), v.network.n_grains)
 
 
 def cluster_gamma(heights: HeightField, clusters, boundary: str = "half") -> np.ndarray:

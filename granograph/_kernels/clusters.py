@@ -562,3 +562,69 @@ def contact_virials(cptr, members, images, rot_ptr, rotation, half_grains, half_
                         # the far grain's lever arm, d_far = p - x_far (force it exerts is -f)
                         out[k, 2] -= (half_points[t, 0] - pos[o, 0]) * fx + (half_points[t, 1] - pos[o, 1]) * fy
     return out
+
+
+@njit(cache=True)
+def boundary_tile_areas(offsets, members, images, rot_ptr, rotation, half_grains, half_shifts, void_of,
+                        corner_image, heights, jx, jy, n):
+    """Signed area of the union of every cluster's force tiles, from its boundary contacts alone, (K,).
+
+    The tile of member g at image t is the polygon of its corners' void
+    heights, the copy of corner h's void at ``t - corner_image[h]``; its
+    shoelace is ``1/2 sum_h h_before(h) x h_after(h)`` over g's half-edges
+    (the corners before and after h, counterclockwise). A contact between two
+    members at consistent images is crossed once from each side, between the
+    same two void copies in opposite order, so its two terms cancel exactly:
+    only contacts leaving the cluster (to a non-member, to a member at
+    another image, or to the outside, vertex ``n``) are summed. Heights are
+    taken relative to the first member's first corner copy (image
+    differences as integers), the same floats for the same copy from either
+    side; the sum does not depend on that origin when the cluster is force
+    balanced (its boundary forces add up to zero).
+    """
+    nk = offsets.shape[0] - 1
+    out = np.zeros(nk, np.float64)
+    stamp = np.full(n + 1, -1, np.int64)
+    tx = np.zeros(n + 1, np.int64)
+    ty = np.zeros(n + 1, np.int64)
+    for k in range(nk):
+        a = offsets[k]
+        b = offsets[k + 1]
+        for q in range(a, b):
+            g = members[q]
+            stamp[g] = k
+            tx[g] = images[q, 0]
+            ty[g] = images[q, 1]
+        g0 = members[a]
+        if rot_ptr[g0 + 1] == rot_ptr[g0]:
+            continue  # a member without contacts: no tile (not a cluster of non-rattlers)
+        h0 = rotation[rot_ptr[g0]]
+        mu0 = void_of[h0]
+        ix0 = images[a, 0] - corner_image[h0, 0]
+        iy0 = images[a, 1] - corner_image[h0, 1]
+        acc = 0.0
+        for q in range(a, b):
+            g = members[q]
+            gx = images[q, 0]
+            gy = images[q, 1]
+            lo = rot_ptr[g]
+            hi = rot_ptr[g + 1]
+            for r in range(lo, hi):
+                h = rotation[r]
+                o = half_grains[h ^ 1]
+                if o < n and stamp[o] == k and tx[o] == gx + half_shifts[h, 0] and ty[o] == gy + half_shifts[h, 1]:
+                    continue
+                p = rotation[r - 1] if r > lo else rotation[hi - 1]  # the corner before h ends at h
+                mp = void_of[p]
+                dx = (gx - corner_image[p, 0]) - ix0
+                dy = (gy - corner_image[p, 1]) - iy0
+                ux = (heights[mp, 0] - heights[mu0, 0]) + dx * jx[0] + dy * jy[0]
+                uy = (heights[mp, 1] - heights[mu0, 1]) + dx * jx[1] + dy * jy[1]
+                ma = void_of[h]
+                dx = (gx - corner_image[h, 0]) - ix0
+                dy = (gy - corner_image[h, 1]) - iy0
+                vx = (heights[ma, 0] - heights[mu0, 0]) + dx * jx[0] + dy * jy[0]
+                vy = (heights[ma, 1] - heights[mu0, 1]) + dx * jx[1] + dy * jy[1]
+                acc += ux * vy - uy * vx
+        out[k] = 0.5 * acc
+    return out
