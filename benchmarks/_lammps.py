@@ -7,6 +7,12 @@ masses 1, the ``linear-spring`` contact (V = delta^2 / 2) tabulated with
 tmin 0.02 delaystep 20 dtgrow 1.1 dtshrink 0.5 alpha0 0.25 alphashrink 0.99
 halfstepback yes initialdelay yes dmax 0.1``, dt 0.1), ``norm max`` so that the
 force tolerance is the largest per-grain force, as granograph's.
+
+``pair="harmonic/cut"`` uses LAMMPS's analytic ``pair_style harmonic/cut``
+instead (E = k (r_c - r)^2 with k = 1/2 and r_c = R_i + R_j, the same
+``linear-spring`` potential; LAMMPS 2022 and later), and ``binary`` names
+the executable (default ``lmp``; e.g. the 22 Jul 2025 build of the ``lammps``
+wheel, which ships its own ``lmp``).
 """
 from __future__ import annotations
 
@@ -26,10 +32,7 @@ atom_modify     map array
 read_data       in.data
 set             type 1 mass 1.0
 set             type 2 mass 1.0
-pair_style      table spline {ntab}
-pair_coeff      1 1 harmonic.table SS
-pair_coeff      1 2 harmonic.table SL
-pair_coeff      2 2 harmonic.table LL
+{pair}
 neighbor        0.3 bin
 neigh_modify    delay 0 every 1 check yes
 fix             2d all enforce2d
@@ -46,9 +49,27 @@ write_dump      all custom final.dump id x y modify sort id format float %.17g
 """
 
 
-def available() -> bool:
-    """Whether ``lmp`` is on the PATH."""
-    return shutil.which("lmp") is not None
+TABLE_PAIR = """pair_style      table spline {ntab}
+pair_coeff      1 1 harmonic.table SS
+pair_coeff      1 2 harmonic.table SL
+pair_coeff      2 2 harmonic.table LL"""
+
+HARMONIC_PAIR = """pair_style      harmonic/cut
+pair_coeff      1 1 0.5 {ss:.17g}
+pair_coeff      1 2 0.5 {sl:.17g}
+pair_coeff      2 2 0.5 {ll:.17g}"""
+
+
+def available(binary: str = "lmp") -> bool:
+    """Whether the LAMMPS executable ``binary`` is on the PATH (or is an existing file)."""
+    return shutil.which(binary) is not None
+
+
+def version(binary: str = "lmp") -> str:
+    """The LAMMPS version line of ``binary`` (e.g. ``22 Jul 2025 - Update 4``)."""
+    out = subprocess.run([binary, "-h"], capture_output=True, text=True).stdout
+    m = re.search(r"Simulator - (.+?)\s*$", out, re.M)
+    return m.group(1).strip() if m else "unknown"
 
 
 def _table(path, d_small, d_large, n=65536, rlo=1e-4):
@@ -77,7 +98,8 @@ def _data(path, positions, radii, species, lx, ly):
                      f"{positions[i, 0]:.17g} {positions[i, 1]:.17g} 0.0\n")
 
 
-def minimize(workdir, positions, radii, species, lx, ly, ftol, maxiter=2_000_000, ntab=65536):
+def minimize(workdir, positions, radii, species, lx, ly, ftol, maxiter=2_000_000, ntab=65536, *,
+             pair="table", binary="lmp"):
     """Run LAMMPS FIRE on one rank until max_i |F_i| <= ftol (absolute).
 
     Returns
@@ -91,15 +113,21 @@ def minimize(workdir, positions, radii, species, lx, ly, ftol, maxiter=2_000_000
 
     os.makedirs(workdir, exist_ok=True)
     d = sorted(set(np.round(2 * np.asarray(radii), 15).tolist()))
-    table = os.path.join(workdir, "harmonic.table")
-    if not os.path.exists(table):
-        _table(table, d[0], d[-1], ntab)
+    if pair == "table":
+        table = os.path.join(workdir, "harmonic.table")
+        if not os.path.exists(table):
+            _table(table, d[0], d[-1], ntab)
+        pair_lines = TABLE_PAIR.format(ntab=ntab)
+    elif pair == "harmonic/cut":
+        pair_lines = HARMONIC_PAIR.format(ss=d[0], sl=0.5 * (d[0] + d[-1]), ll=d[-1])
+    else:
+        raise ValueError(f"pair must be 'table' or 'harmonic/cut', got {pair!r}")
     _data(os.path.join(workdir, "in.data"), positions, radii, species, lx, ly)
     with open(os.path.join(workdir, "in.fire"), "w") as fh:
-        fh.write(INPUT.format(ntab=ntab, ftol=ftol, maxiter=maxiter, thermo=maxiter))
+        fh.write(INPUT.format(pair=pair_lines, ftol=ftol, maxiter=maxiter, thermo=maxiter))
     env = dict(os.environ, OMP_NUM_THREADS="1")
     t0 = time.perf_counter()
-    subprocess.run(["lmp", "-in", "in.fire", "-log", "log.lammps", "-screen", "none"], cwd=workdir, env=env,
+    subprocess.run([binary, "-in", "in.fire", "-log", "log.lammps", "-screen", "none"], cwd=workdir, env=env,
                    check=True, stdout=subprocess.DEVNULL)
     wall = time.perf_counter() - t0
     log = open(os.path.join(workdir, "log.lammps")).read()
