@@ -18,6 +18,7 @@ from .stress import GrainCells, grain_cells, grain_stresses, stress_invariants, 
 from .clusters import (Cluster, ClusterSet, cluster_areas, cluster_gamma, cluster_kappa, cluster_stresses,
                        cluster_tile_areas, sample_clusters)
 from .summary import summarize
+from .hessian import Hessian, ZeroModes, hessian
 from .generate import FireParams, fixed_phi, jam, relax
 from .generate import make_ensemble
 from .ensemble import Ensemble, GammaSamples, open_ensemble
@@ -41,7 +42,7 @@ __all__ = [
     "GrainCells", "grain_cells", "grain_stresses", "total_stress", "stress_invariants",
     "Cluster", "ClusterSet", "sample_clusters", "cluster_stresses", "cluster_gamma", "cluster_kappa", "cluster_areas",
     "cluster_tile_areas",
-    "summarize", "fixed_phi", "jam", "relax", "FireParams",
+    "summarize", "Hessian", "ZeroModes", "hessian", "fixed_phi", "jam", "relax", "FireParams",
     "make_ensemble", "Ensemble", "GammaSamples", "open_ensemble", "Analysis", "GroupResult", "analyze",
     "reuse_buffers", "set_buffer_pool_limit", "buffer_pool_info",
 ]
