@@ -1,8 +1,31 @@
-"""An order-keeping parallel map over files for the analysis layer (spawned worker processes)."""
+"""Parallel execution for the whole package, one code path for every engine: :func:`map_items`, :func:`imap_items`.
+
+Work goes to a :class:`concurrent.futures.Executor`: by default a local
+process pool (spawn start method) of ``workers`` processes, built here; or
+any executor the caller passes: a pool of its own, or a dask.distributed
+cluster through its concurrent.futures interface (``client.get_executor()``;
+a ``distributed.Client`` itself is accepted and used that way). Items travel
+in chunks; results come back in item order and do not depend on the engine,
+the number of workers or the order in which tasks finish.
+
+Faults. When a process of the local pool dies (killed, out of memory) every
+task in flight fails with ``BrokenProcessPool``; the pool is rebuilt and the
+chunks not yet finished are submitted again, up to :data:`MAX_RESTARTS`
+times. dask reschedules the tasks of a dead worker on the others itself (up
+to its ``distributed.scheduler.allowed-failures`` deaths per task, 3 by
+default), so a dask run needs nothing from here. An executor passed by the
+caller that breaks is not rebuilt here (it is not ours): the run stops with a
+:class:`~granograph.GranographError`.
+
+:func:`dask_executor` opens the executor of ``--scheduler`` / ``--dask-local``
+for the command line.
+"""
 from __future__ import annotations
 
-from concurrent.futures import ProcessPoolExecutor
-from concurrent.futures.process import BrokenProcessPool
+import logging
+import os
+from concurrent.futures import FIRST_COMPLETED, BrokenExecutor, CancelledError, Executor, ProcessPoolExecutor, wait
+from contextlib import contextmanager
 from multiprocessing import get_context
 
 import numpy as np
@@ -11,12 +34,63 @@ from .errors import GranographError, ValidationError
 from ._pool import reuse_buffers
 from ._progress import Progress
 
+#: Times the local process pool is rebuilt after a worker died, in one call, before the run stops.
+MAX_RESTARTS = 3
+#: Environment variable: seconds to wait for a dask scheduler (default :data:`DASK_TIMEOUT`).
+DASK_TIMEOUT_ENV = "GRANOGRAPH_DASK_TIMEOUT"
+#: Seconds to wait for a dask scheduler when :data:`DASK_TIMEOUT_ENV` is not set.
+DASK_TIMEOUT = 10.0
 
-def check_workers(workers) -> int:
+_GUARD_HINT = ("killed, out of memory, or a script without the `if __name__ == \"__main__\":` guard that the "
+               "spawn start method needs")
+
+
+def check_workers(workers, name: str = "workers") -> int:
     """``workers`` as an int >= 1, or a ValidationError naming it."""
     if isinstance(workers, bool) or not isinstance(workers, (int, np.integer)) or workers < 1:
-        raise ValidationError(f"workers must be an integer >= 1, got {workers!r}")
+        raise ValidationError(f"{name} must be an integer >= 1, got {workers!r}")
     return int(workers)
+
+
+def check_engine(workers, executor):
+    """``(workers, executor)`` checked: the local pool of ``workers`` processes, or one executor.
+
+    ``executor`` may be a :class:`concurrent.futures.Executor` or a
+    ``distributed.Client`` (replaced by ``client.get_executor()``). Giving
+    both an executor and ``workers`` other than 1 is refused: the executor
+    decides how many tasks run at once.
+
+    Raises
+    ------
+    ValidationError
+        Naming ``workers`` and ``executor``.
+    """
+    workers = check_workers(workers)
+    if executor is None:
+        return workers, None
+    if workers != 1:
+        raise ValidationError(f"give workers or executor, not both (workers={workers}, executor="
+                              f"{type(executor).__name__}): the executor decides how many tasks run at once")
+    if not isinstance(executor, Executor) and callable(getattr(executor, "get_executor", None)):
+        executor = executor.get_executor()  # a distributed.Client: its concurrent.futures face
+    if not isinstance(executor, Executor):
+        raise ValidationError("executor must be a concurrent.futures.Executor (for dask: client.get_executor()), "
+                              f"got {type(executor).__name__}")
+    return workers, executor
+
+
+def _width(workers: int, executor) -> int:
+    """How many tasks the engine runs at once (for the chunk size only; never changes a result)."""
+    if executor is None:
+        return workers
+    n = getattr(executor, "_max_workers", None)  # ProcessPoolExecutor, ThreadPoolExecutor
+    client = getattr(executor, "_client", None)  # distributed's ClientExecutor
+    if n is None and client is not None:
+        try:
+            n = sum(client.nthreads().values())
+        except Exception:  # a scheduler that cannot say: the chunk size falls back, nothing else changes
+            n = None
+    return max(1, int(n or os.cpu_count() or 1))
 
 
 def _run_chunk(fn, chunk):
@@ -25,49 +99,227 @@ def _run_chunk(fn, chunk):
         return [fn(*item) for item in chunk]
 
 
-def map_items(fn, items, *, workers: int = 1, progress: bool = False, unit: str = "item", desc: str = "",
-              chunk: int | None = None):
-    """``[fn(*item) for item in items]``, in order, on ``workers`` processes.
+def imap_items(fn, items, *, workers: int = 1, executor=None, progress: bool = False, unit: str = "item",
+               desc: str = "", chunk: int | None = None, total: int | None = None, initial: int = 0):
+    """``(i, fn(*items[i]))`` for every item, in the order they finish, on the chosen engine.
 
-    ``fn`` must be a module-level function (it is pickled to spawned workers)
-    and should return errors as values: an exception it raises stops the map.
-    Work is sent in chunks (default: about 8 per worker) so that the cost of a
-    task is paid per chunk, not per item. Each chunk (or the whole serial
-    loop) runs inside :func:`granograph.reuse_buffers`, so that at large N an
-    item reuses the memory the previous one freed; results keep their own.
+    Parameters
+    ----------
+    fn : callable
+        A module-level function (it is pickled to the workers). It should
+        return errors as values: an exception it raises stops the map.
+    items : iterable of tuple
+        The arguments of each call.
+    workers : int
+        Processes of the local pool (spawn); 1 runs in this process.
+    executor : concurrent.futures.Executor or distributed.Client, optional
+        Run the chunks there instead (then ``workers`` must be 1).
+    progress : bool
+        A progress bar on stderr, counting ``unit``; ``desc`` labels it.
+    chunk : int, optional
+        Items per task (default: about 8 tasks per worker, at most 64 items).
+    total, initial : int
+        For the bar of a resumed run: the whole count and the part already done
+        (default ``len(items)`` and 0).
+
+    Returns
+    -------
+    generator of (int, object)
+        Close it (or let it finish) to stop the workers of the local pool.
+
+    Raises
+    ------
+    GranographError
+        Workers of the local pool died more than :data:`MAX_RESTARTS` times,
+        or an executor passed in broke, lost a task, or cancelled it.
     """
-    check_workers(workers)
+    workers, executor = check_engine(workers, executor)
     items = list(items)
-    bar = Progress(len(items), 0, progress, unit=unit, desc=desc)
-    try:
-        if workers == 1 or len(items) <= 1:
-            out = []
-            with reuse_buffers():
-                for item in items:
-                    out.append(fn(*item))
-                    bar.update()
-            return out
-        size = chunk or max(1, min(64, len(items) // (8 * workers) or 1))
-        chunks = [items[i:i + size] for i in range(0, len(items), size)]
-        results = [None] * len(chunks)
-        ex = ProcessPoolExecutor(max_workers=min(workers, len(chunks)), mp_context=get_context("spawn"))
-        try:
-            futures = {ex.submit(_run_chunk, fn, c): k for k, c in enumerate(chunks)}
-            from concurrent.futures import as_completed
+    bar = Progress(len(items) + initial if total is None else total, initial, progress, unit=unit, desc=desc)
+    if executor is None and (workers == 1 or len(items) <= 1):
+        return _serial(fn, items, bar)
+    width = _width(workers, executor)
+    size = chunk or max(1, min(64, len(items) // (8 * width) or 1))
+    return _parallel(fn, items, size, workers, executor, bar)
 
-            for fut in as_completed(futures):
-                k = futures[fut]
-                try:
-                    results[k] = fut.result()
-                except BrokenProcessPool:
-                    raise GranographError("a worker process died (killed, out of memory, or a script without the "
-                                          "`if __name__ == \"__main__\":` guard that the spawn start method needs)"
-                                          ) from None
-                bar.update(len(chunks[k]))
-        except BaseException:
-            ex.shutdown(wait=False, cancel_futures=True)
-            raise
-        ex.shutdown(wait=True)
-        return [r for part in results for r in part]
+
+def _serial(fn, items, bar):
+    try:
+        with reuse_buffers():
+            for i, item in enumerate(items):
+                yield i, fn(*item)
+                bar.update()
     finally:
         bar.close()
+
+
+def _parallel(fn, items, size, workers, executor, bar):
+    pending = {k: (start, items[start:start + size]) for k, start in enumerate(range(0, len(items), size))}
+    own = executor is None
+    restarts = 0
+    try:
+        while pending:
+            ex = executor or ProcessPoolExecutor(max_workers=min(workers, len(pending)),
+                                                 mp_context=get_context("spawn"))
+            futures = {ex.submit(_run_chunk, fn, part): k for k, (_, part) in pending.items()}
+            broken = False
+            try:
+                waiting = set(futures)
+                while waiting and not broken:
+                    done, waiting = wait(waiting, return_when=FIRST_COMPLETED)
+                    for fut in done:
+                        results = _result(fut, own)
+                        if results is None:  # the local pool broke: keep what finished, rebuild below
+                            broken = True
+                            continue
+                        start, part = pending.pop(futures[fut])
+                        for j, r in enumerate(results):
+                            yield start + j, r
+                        bar.update(len(part))
+                if broken:
+                    # tasks that finished before the pool broke keep their results
+                    for fut in waiting:
+                        if fut.done() and not fut.cancelled() and fut.exception() is None:
+                            start, part = pending.pop(futures[fut])
+                            for j, r in enumerate(fut.result()):
+                                yield start + j, r
+                            bar.update(len(part))
+            except BaseException:  # an error, Ctrl-C, or the caller closed the generator: stop the tasks
+                for fut in futures:
+                    fut.cancel()
+                if own:
+                    ex.shutdown(wait=False, cancel_futures=True)
+                raise
+            if own:
+                ex.shutdown(wait=not broken, cancel_futures=broken)
+            if broken and pending:
+                restarts += 1
+                if restarts > MAX_RESTARTS:
+                    raise GranographError(
+                        f"worker processes died {restarts} times ({_GUARD_HINT}); the finished work is kept, "
+                        "run again to resume")
+                bar.note(f"a worker process died; restarting the pool for {len(pending)} unfinished task(s) "
+                         f"(restart {restarts} of {MAX_RESTARTS})")
+    finally:
+        bar.close()
+
+
+def _result(fut, own):
+    """The result of a finished chunk, None when the local pool broke, or a clear error."""
+    try:
+        return fut.result()
+    except BrokenExecutor:
+        if own:
+            return None
+        raise GranographError(f"a worker process of the executor died ({_GUARD_HINT}); the executor cannot "
+                              "run more tasks: finished work is kept, run again to resume") from None
+    except CancelledError:
+        raise GranographError("the executor cancelled a task (was the dask client closed or the scheduler "
+                              "stopped?); finished work is kept, run again to resume") from None
+    except GranographError:
+        raise
+    except Exception as exc:
+        if type(exc).__name__ == "KilledWorker":  # distributed: the task's workers died allowed-failures times
+            raise GranographError(f"a task killed every dask worker it ran on ({exc}); out of memory? "
+                                  "finished work is kept, run again to resume") from exc
+        raise
+
+
+def map_items(fn, items, *, workers: int = 1, executor=None, progress: bool = False, unit: str = "item",
+              desc: str = "", chunk: int | None = None) -> list:
+    """``[fn(*item) for item in items]``, in order, on ``workers`` processes or on ``executor``.
+
+    The one parallel map of the package (see :func:`imap_items` for the
+    parameters and the fault rules). Each chunk (or the whole serial loop)
+    runs inside :func:`granograph.reuse_buffers`, so that at large N an item
+    reuses the memory the previous one freed; results keep their own.
+    """
+    items = list(items)
+    out = [None] * len(items)
+    for i, r in imap_items(fn, items, workers=workers, executor=executor, progress=progress, unit=unit, desc=desc,
+                           chunk=chunk):
+        out[i] = r
+    return out
+
+
+def dask_timeout(timeout=None) -> float:
+    """Seconds to wait for a dask scheduler: ``timeout``, else ``$GRANOGRAPH_DASK_TIMEOUT``, else 10."""
+    name = "timeout"
+    if timeout is None:
+        text = os.environ.get(DASK_TIMEOUT_ENV)
+        if text is None:
+            return DASK_TIMEOUT
+        name, timeout = DASK_TIMEOUT_ENV, text
+    try:
+        value = float(timeout)
+    except (TypeError, ValueError):
+        value = float("nan")
+    if not (np.isfinite(value) and value > 0):
+        raise ValidationError(f"{name} must be a positive number of seconds, got {timeout!r}")
+    return value
+
+
+def check_scheduler_address(address) -> str:
+    """A dask scheduler address ``SCHEME://HOST:PORT`` (``HOST:PORT`` means tcp), or a ValidationError.
+
+    Examples
+    --------
+    >>> check_scheduler_address("10.0.0.5:8786")
+    'tcp://10.0.0.5:8786'
+    """
+    schemes = ("tcp", "tls", "ws", "wss", "ucx")
+    text = address.strip() if isinstance(address, str) else ""
+    if text and "://" not in text:
+        text = "tcp://" + text
+    scheme, _, location = text.partition("://")
+    host, _, port = location.rpartition(":")
+    if scheme not in schemes or not host.strip("[]") or not port.isdigit() or not 0 < int(port) < 65536:
+        raise ValidationError(f"scheduler address must be SCHEME://HOST:PORT with SCHEME one of {', '.join(schemes)} "
+                              f"(or HOST:PORT for tcp), e.g. tcp://10.0.0.5:8786; got {address!r}")
+    return text
+
+
+@contextmanager
+def dask_executor(scheduler: str | None = None, local: int | None = None, timeout: float | None = None):
+    """The concurrent.futures executor of a dask.distributed cluster, for one run.
+
+    ``scheduler``: the address of a running scheduler; ``local``: start a
+    ``LocalCluster`` of that many worker processes (one thread each), shut
+    down when the block ends. ``timeout``: seconds to wait for the scheduler
+    (default :func:`dask_timeout`).
+
+    Raises
+    ------
+    GranographError
+        dask.distributed is not installed, or the scheduler cannot be reached.
+    ValidationError
+        Not exactly one of ``scheduler`` and ``local``, a malformed address,
+        a bad ``local`` count or timeout.
+    """
+    if (scheduler is None) == (local is None):
+        raise ValidationError("give one of scheduler (an address) and local (a number of workers)")
+    address = None if scheduler is None else check_scheduler_address(scheduler)
+    local = None if local is None else check_workers(local, "dask-local")
+    wait_s = dask_timeout(timeout)
+    try:
+        import distributed
+    except ImportError:
+        raise GranographError("dask.distributed is not installed: pip install 'granograph[dask]'") from None
+    cluster = None
+    try:
+        if local is not None:
+            cluster = distributed.LocalCluster(n_workers=local, threads_per_worker=1, processes=True,
+                                               dashboard_address=None, silence_logs=logging.ERROR)
+            address = cluster.scheduler_address
+        try:
+            client = distributed.Client(address, timeout=wait_s)
+        except (OSError, TimeoutError) as exc:
+            raise GranographError(f"cannot reach the dask scheduler at {address} within {wait_s:g} s "
+                                  f"(set {DASK_TIMEOUT_ENV} to wait longer): {exc}") from None
+        try:
+            yield client.get_executor()
+        finally:
+            client.close()
+    finally:
+        if cluster is not None:
+            cluster.close()

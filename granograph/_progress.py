@@ -58,6 +58,16 @@ class Progress:
         else:
             self._line()
 
+    def note(self, text: str):
+        """One line of news on stderr above the bar (shown only when the bar is)."""
+        if not self.enabled:
+            return
+        if self.bar is not None:
+            self.bar.write(text, file=sys.stderr)
+        else:
+            sys.stderr.write(f"\n{text}\n")
+            self._line()
+
     def close(self):
         if not self.enabled:
             return

@@ -32,7 +32,7 @@ from dataclasses import dataclass, field, fields
 import numpy as np
 
 from . import stats
-from ._parallel import check_workers
+from ._parallel import check_engine
 from ._value import FrozenValue, freeze_fields
 from .ensemble import Ensemble, GammaSamples, open_ensemble, sampling_args
 from .errors import InsufficientDataError, ValidationError
@@ -446,7 +446,7 @@ def _equation_of_state(al, nn, gn, anchor, suffix, skips) -> dict:
 
 
 def analyze(source, m=DEFAULT_M, *, method: str = "grow", boundary: str = "half", workers: int = 1,
-            progress: bool = False, neighbours: int = NEIGHBOURS, rng: int = 0) -> Analysis:
+            executor=None, progress: bool = False, neighbours: int = NEIGHBOURS, rng: int = 0) -> Analysis:
     """Run the stress-ensemble test over an ensemble (see the module text for what is fitted).
 
     Parameters
@@ -459,6 +459,11 @@ def analyze(source, m=DEFAULT_M, *, method: str = "grow", boundary: str = "half"
         Cluster sampling and boundary rule (:meth:`Ensemble.samples`).
     workers : int
         Processes for reading and sampling the packings.
+    executor : concurrent.futures.Executor or distributed.Client, optional
+        Read and sample them there instead (``workers`` must stay 1), e.g. a
+        dask cluster's ``client.get_executor()``; the results are the same.
+        Nothing is kept between calls: a killed run is started again from the
+        packing files (its output files are each replaced atomically).
     progress : bool
         Progress bars on stderr.
     neighbours : int
@@ -484,17 +489,18 @@ def analyze(source, m=DEFAULT_M, *, method: str = "grow", boundary: str = "half"
     if isinstance(neighbours, bool) or not isinstance(neighbours, (int, np.integer)) or neighbours < 1:
         raise ValidationError(f"neighbours must be an integer >= 1, got {neighbours!r}")
     ms = sampling_args(m, method, boundary)
-    check_workers(workers)
+    workers, executor = check_engine(workers, executor)
     if isinstance(source, Ensemble):
         ens = source
     elif isinstance(source, (str, os.PathLike)):
-        ens = open_ensemble(source, workers=workers, progress=progress)
+        ens = open_ensemble(source, workers=workers, executor=executor, progress=progress)
     else:
-        ens = open_ensemble(*source, workers=workers, progress=progress)
+        ens = open_ensemble(*source, workers=workers, executor=executor, progress=progress)
     t = ens.table
     reasons = (ens.skip_reason(k) for k in range(len(ens)))
     skipped = {k: why for k, why in enumerate(reasons) if why is not None}
-    per_m = ens.samples(ms, method=method, boundary=boundary, workers=workers, progress=progress, rng=rng)
+    per_m = ens.samples(ms, method=method, boundary=boundary, workers=workers, executor=executor, progress=progress,
+                        rng=rng)
     samples = dict(zip(ms, per_m))
     for s in per_m:
         for r, why in s.skipped.items():

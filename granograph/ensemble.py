@@ -205,7 +205,7 @@ class Ensemble(FrozenValue):
         return None
 
     def samples(self, m, *, method: str = "grow", boundary: str = "half", packings=None, workers: int = 1,
-                progress: bool = False, rng=0, block_size: float | None = None):
+                executor=None, progress: bool = False, rng=0, block_size: float | None = None):
         """Gamma_m (and kappa_m) of m-grain clusters of every usable packing.
 
         Parameters
@@ -224,6 +224,9 @@ class Ensemble(FrozenValue):
             Rows of :attr:`table` to use (default: the :attr:`usable` ones).
         workers : int
             Processes (spawn); 1 runs here. Results do not depend on it.
+        executor : concurrent.futures.Executor or distributed.Client, optional
+            Run the packings there instead (``workers`` must stay 1), e.g. a
+            dask cluster's ``client.get_executor()``; the same results.
         progress : bool
             A progress bar on stderr.
         rng : int
@@ -255,7 +258,7 @@ class Ensemble(FrozenValue):
             raise ValidationError(f"packings must be table rows 0..{len(self) - 1}")
         items = [(self.files[r], self.contacts_files[r], int(r), tuple(ms), method, boundary, rng, block_size)
                  for r in rows]
-        results = map_items(_sample_one, items, workers=workers, progress=progress, unit="packing",
+        results = map_items(_sample_one, items, workers=workers, executor=executor, progress=progress, unit="packing",
                             desc="clusters m=" + ",".join(map(str, ms)))
         out = tuple(_collect(results, rows, k, mm, method, boundary) for k, mm in enumerate(ms))
         return out if many else out[0]
@@ -416,7 +419,8 @@ def _pair_contacts(names: Sequence[str]) -> tuple[list, dict]:
     return packing_names, contacts_of
 
 
-def open_ensemble(*dirs, pattern: str | None = None, workers: int = 1, progress: bool = False) -> Ensemble:
+def open_ensemble(*dirs, pattern: str | None = None, workers: int = 1, executor=None,
+                  progress: bool = False) -> Ensemble:
     """The packings in one or more folders, with a row of properties per file.
 
     Parameters
@@ -433,6 +437,8 @@ def open_ensemble(*dirs, pattern: str | None = None, workers: int = 1, progress:
         A glob (``fnmatch``) that file names must match, e.g. ``"*.npz"``.
     workers : int
         Processes that read and describe the files.
+    executor : concurrent.futures.Executor or distributed.Client, optional
+        Read them there instead (``workers`` must stay 1).
     progress : bool
         A progress bar on stderr.
 
@@ -471,7 +477,8 @@ def open_ensemble(*dirs, pattern: str | None = None, workers: int = 1, progress:
                   for n in packing_names]
     if not items:
         raise ValidationError(f"no packing files in {', '.join(map(os.fspath, dirs))}")
-    described = map_items(_describe, items, workers=workers, progress=progress, unit="file", desc="reading")
+    described = map_items(_describe, items, workers=workers, executor=executor, progress=progress, unit="file",
+                          desc="reading")
     return Ensemble(files=tuple(p for p, _ in items), contacts_files=tuple(c for _, c in items),
                     table=_table([r for r, _ in described]), metadata=tuple(m for _, m in described))
 

@@ -30,7 +30,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from . import stats
-from ._parallel import check_workers
+from ._parallel import check_engine
 from .analysis import Analysis, analyze, format_table, group_bins
 from .errors import ClosureWarning, ConvergenceError, InsufficientDataError, ValidationError
 
@@ -431,8 +431,8 @@ def _report(scale_name, analysis, comparison, across_m, figures, params, seconds
     return "\n".join(lines)
 
 
-def reproduce(scale: str = "quick", out_dir="reproduce-out", *, workers: int = 1, progress: bool = True,
-              log=None) -> dict:
+def reproduce(scale: str = "quick", out_dir="reproduce-out", *, workers: int = 1, executor=None,
+              progress: bool = True, log=None) -> dict:
     """Generate, analyse, plot and tabulate the stress-ensemble study; returns the ``results.json`` object.
 
     Parameters
@@ -446,6 +446,9 @@ def reproduce(scale: str = "quick", out_dir="reproduce-out", *, workers: int = 1
         Output folder (see the module text); reused to resume.
     workers : int
         Processes for generation and analysis.
+    executor : concurrent.futures.Executor or distributed.Client, optional
+        Generate and analyse there instead (``workers`` must stay 1), e.g. a
+        dask cluster's ``client.get_executor()``; the same files and numbers.
     progress : bool
         Progress bars and step lines on stderr.
     log : callable, optional
@@ -465,7 +468,7 @@ def reproduce(scale: str = "quick", out_dir="reproduce-out", *, workers: int = 1
         sc = SCALES[scale]
     else:
         raise ValidationError(f"scale must be one of {', '.join(SCALES)} or a Scale, got {scale!r}")
-    workers = check_workers(workers)
+    workers, executor = check_engine(workers, executor)
     from .generate import make_ensemble
 
     say = log or ((lambda text: print(text, file=sys.stderr, flush=True)) if progress else (lambda text: None))
@@ -481,13 +484,14 @@ def reproduce(scale: str = "quick", out_dir="reproduce-out", *, workers: int = 1
             d = os.path.join(out_dir, "ensembles", name)
             say(f"ensemble {name}: {count} packings")
             try:
-                make_ensemble(protocol, count, d, seed=sc.seed, n=n, workers=workers, progress=progress, **params)
+                make_ensemble(protocol, count, d, seed=sc.seed, n=n, workers=workers, executor=executor,
+                              progress=progress, **params)
             except ConvergenceError as exc:  # the others are saved; analyze skips what is missing
                 failed[name] = str(exc)
                 say(f"  {exc}")
             dirs.append(d)
     say(f"analysing {len(dirs)} ensembles, m = {', '.join(map(str, sc.m))}")
-    analysis = analyze(dirs, sc.m, workers=workers, progress=progress)
+    analysis = analyze(dirs, sc.m, workers=workers, executor=executor, progress=progress)
     analysis.write(os.path.join(out_dir, "analysis"))
     say("drawing the figures")
     figures = draw_all(analysis, os.path.join(out_dir, "figures"), progress=progress)

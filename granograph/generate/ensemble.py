@@ -13,22 +13,23 @@ jammed at the log-spaced target :func:`member_target` ``(lo, hi, k, K)``.
 Every file is written atomically (:meth:`Packing.save`: temporary file, then
 rename), so a killed run loses only the packings in flight; running the same
 call again skips the files that load and carry the same ensemble record, and
-redoes missing or unreadable ones.
+redoes missing or corrupt ones. The packings may be made in this process, in
+a local process pool, or on any ``concurrent.futures.Executor`` (a dask
+cluster among them) with the same files.
 """
 from __future__ import annotations
 
 import inspect
 import json
 import os
-from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
-from concurrent.futures.process import BrokenProcessPool
-from multiprocessing import get_context
+import sys
+from contextlib import closing
 
 import numpy as np
 
 from ..errors import ConvergenceError, FormatError, GranographError, ValidationError
 from ..packing import Packing
-from .._progress import Progress
+from .._parallel import check_engine, imap_items
 from .minimize import FireParams
 from .protocols import _positive_number, fixed_phi, jam
 
@@ -144,7 +145,9 @@ def _make_one(protocol, params, seed, index, path, record):
 
     ``kind`` is None on success, ``"invalid"`` for a ValidationError (the same
     for every member: the parent stops), ``"failed"`` for other granograph
-    errors (this member only).
+    errors (this member only). The packing depends on ``(protocol, params,
+    seed, index)`` only: nothing of the worker (its identity, what it ran
+    before, the task order) reaches it.
     """
     try:
         pk = PROTOCOLS[protocol](rng=member_seed(seed, index), **params)
@@ -157,24 +160,48 @@ def _make_one(protocol, params, seed, index, path, record):
     return index, None, ""
 
 
-def _finished(path, record) -> bool:
-    """Whether ``path`` holds a member with this record (unreadable files are redone)."""
-    if not os.path.exists(path):
-        return False
+#: Folder inside an ensemble's out_dir where corrupt member files are moved before they are made again.
+CORRUPT_DIR = ".corrupt"
+
+
+def _check_member(path, record) -> str | None:
+    """Whether ``path`` holds the member ``record`` describes: ``"done"``, ``None`` (no file) or ``"corrupt"``.
+
+    Corrupt: the file does not load as a packing (truncated, garbage), or it
+    is a member of this ensemble that claims another index, or whose seed or
+    size is not its record's. A readable member of another ensemble (other
+    protocol, seed or parameters) is refused: it is someone's data, not debris.
+    """
+    if not os.path.lexists(path):
+        return None
     try:
         pk = Packing.load(path)
     except FormatError:
-        return False
-    have = pk.metadata_dict().get("ensemble")
-    if have != record:
-        raise ValidationError(
-            f"{path} holds a packing of another ensemble (its record {have!r}, wanted {record!r}); "
-            "use another out_dir or the same parameters")
-    return True
+        return "corrupt"
+    meta = pk.metadata_dict()
+    have = meta.get("ensemble")
+    if have == record:
+        want_n = record["params"].get("n")
+        ok = meta.get("seed") == member_seed(record["seed"], record["index"]) and (want_n is None or pk.n == want_n)
+        return "done" if ok else "corrupt"
+    if isinstance(have, dict) and {**have, "index": record["index"]} == record:
+        return "corrupt"  # one of ours in the wrong file
+    raise ValidationError(
+        f"{path} holds a packing of another ensemble (its record {have!r}, wanted {record!r}); "
+        "use another out_dir or the same parameters")
 
 
-def make_ensemble(protocol: str, count: int, out_dir, seed: int, *, workers: int = 1, progress: bool = False,
-                  prefix: str = "packing", **params) -> list[str]:
+def _move_aside(path) -> str:
+    """Move a corrupt member to ``out_dir/.corrupt/`` (replacing an older one of that name); returns where."""
+    folder = os.path.join(os.path.dirname(path), CORRUPT_DIR)
+    os.makedirs(folder, exist_ok=True)
+    target = os.path.join(folder, os.path.basename(path))
+    os.replace(path, target)
+    return target
+
+
+def make_ensemble(protocol: str, count: int, out_dir, seed: int, *, workers: int = 1, executor=None,
+                  progress: bool = False, prefix: str = "packing", **params) -> list[str]:
     """Make (or finish) an ensemble of ``count`` packings, one ``.npz`` file each.
 
     Parameters
@@ -193,8 +220,20 @@ def make_ensemble(protocol: str, count: int, out_dir, seed: int, *, workers: int
         method); 1 runs in this process. The files do not depend on it. A
         script that uses ``workers > 1`` needs the usual
         ``if __name__ == "__main__":`` guard of the spawn start method.
+        A worker that dies (killed, out of memory) costs only the packing
+        it was making: the pool is rebuilt and the unfinished ones are made
+        again (up to 3 times per call).
+    executor : concurrent.futures.Executor or distributed.Client, optional
+        Make the packings there instead (``workers`` must then stay 1): a
+        pool of your own, or a dask.distributed cluster
+        (``client.get_executor()``, or the client itself; dask reschedules
+        the packing of a dead worker by itself). Each task makes one
+        packing and writes its file, so ``out_dir`` must be on a filesystem
+        that every worker sees. The files are the same whatever the
+        engine. See the "Running on a cluster" page of the docs.
     progress : bool
-        Show done/total and the rate on stderr (tqdm if installed).
+        Show done/total and the rate on stderr (tqdm if installed), and a
+        line for corrupt files found and for a rebuilt pool.
     prefix : str
         File name prefix.
     **params
@@ -212,6 +251,19 @@ def make_ensemble(protocol: str, count: int, out_dir, seed: int, *, workers: int
         records it). A rerun resumes only files with the same record
         (whether the call came from the library or the CLI).
 
+    Notes
+    -----
+    Resuming: every file already in ``out_dir`` is loaded and checked
+    first. It is kept when it is the member it claims to be (its
+    ``metadata["ensemble"]`` record equals the one this call would write, and
+    its seed and N are that member's). A file that does not load (truncated,
+    garbage), or a member of this ensemble in another member's file, is
+    corrupt: it is moved to ``out_dir/.corrupt/`` and made again (counted on
+    stderr with ``progress``). A readable packing of another ensemble is an
+    error, never overwritten. Files are written atomically (a ``.tmp-*``
+    file beside them, then a rename), so a killed writer leaves at most a
+    ``.tmp-*`` file, which nothing reads and which may be deleted.
+
     Returns
     -------
     list of str
@@ -223,7 +275,8 @@ def make_ensemble(protocol: str, count: int, out_dir, seed: int, *, workers: int
         Bad parameters (before or while making the first packings), or a file
         in ``out_dir`` that belongs to another ensemble.
     GranographError
-        A worker process died (the finished files are kept).
+        Workers kept dying, or an executor passed in broke or lost a task
+        (the finished files are kept; run again to resume).
     ConvergenceError
         When some packings failed (the others are saved; the message lists
         the failed indices and why; running again retries just those).
@@ -244,14 +297,15 @@ def make_ensemble(protocol: str, count: int, out_dir, seed: int, *, workers: int
     """
     if protocol not in PROTOCOLS:
         raise ValidationError(f"unknown protocol {protocol!r}; choose one of {sorted(PROTOCOLS)}")
-    for name, value, low in (("count", count, 1), ("seed", seed, 0), ("workers", workers, 1)):
+    for name, value, low in (("count", count, 1), ("seed", seed, 0)):
         if isinstance(value, bool) or not isinstance(value, (int, np.integer)) or value < low:
             raise ValidationError(f"{name} must be an integer >= {low}, got {value!r}")
+    workers, executor = check_engine(workers, executor)
     if "rng" in params:
         raise ValidationError("make_ensemble derives every packing's rng from seed; do not pass rng")
     if not isinstance(prefix, str) or not prefix or os.sep in prefix:
         raise ValidationError(f"prefix must be a non-empty file name prefix, got {prefix!r}")
-    count, seed, workers = int(count), int(seed), int(workers)
+    count, seed = int(count), int(seed)
     recorded = _json_params(_with_defaults(protocol, params))
     ranged = _ranged(params)
     out_dir = os.fspath(out_dir)
@@ -268,51 +322,29 @@ def make_ensemble(protocol: str, count: int, out_dir, seed: int, *, workers: int
         members = [dict(params, **{name: t}) for t in targets]
         for rec, t in zip(records, targets):
             rec["target"] = {"name": name, "value": t}
-    missing = [k for k in range(count) if not _finished(paths[k], records[k])]
-    bar = Progress(count, count - len(missing), progress, unit="packing")
+    state = [_check_member(paths[k], records[k]) for k in range(count)]
+    missing = [k for k in range(count) if state[k] != "done"]
+    corrupt = [k for k in missing if state[k] == "corrupt"]
+    for k in corrupt:
+        _move_aside(paths[k])
+    if corrupt and progress:
+        names = ", ".join(os.path.basename(paths[k]) for k in corrupt[:5]) + (", ..." if len(corrupt) > 5 else "")
+        print(f"{out_dir}: {len(corrupt)} corrupt file(s) moved to {os.path.join(out_dir, CORRUPT_DIR)} and "
+              f"made again: {names}", file=sys.stderr, flush=True)
+    # the workers get absolute paths: a dask worker's working directory need not be ours
+    tasks = [(protocol, members[k], seed, k, os.path.abspath(paths[k]), records[k]) for k in missing]
     failed = {}
-    try:
-        if workers == 1 or len(missing) <= 1:
-            for k in missing:
-                _collect(_make_one(protocol, members[k], seed, k, paths[k], records[k]), bar, failed)
-        else:
-            _run_pool(protocol, members, seed, missing, paths, records, workers, bar, failed)
-    finally:
-        bar.close()
+    results = imap_items(_make_one, tasks, workers=workers, executor=executor, progress=progress, unit="packing",
+                         desc=f"{len(corrupt)} corrupt redone" if corrupt else "", chunk=1, total=count,
+                         initial=count - len(missing))
+    with closing(results):  # a ValidationError below stops the workers at once
+        for _, (k, kind, msg) in results:
+            if kind == "invalid":
+                raise ValidationError(msg)
+            if kind == "failed":
+                failed[k] = msg
     if failed:
         lines = "; ".join(f"{k}: {msg}" for k, msg in sorted(failed.items())[:5])
         more = "" if len(failed) <= 5 else f"; ... ({len(failed)} in all)"
         raise ConvergenceError(f"{len(failed)} of {count} packings failed (run again to retry them): {lines}{more}")
     return paths
-
-
-def _collect(result, bar, failed):
-    """Account for one :func:`_make_one` result (a ValidationError stops the ensemble)."""
-    k, kind, msg = result
-    if kind == "invalid":
-        raise ValidationError(msg)
-    if kind == "failed":
-        failed[k] = msg
-    else:
-        bar.update()
-
-
-def _run_pool(protocol, members, seed, missing, paths, records, workers, bar, failed):
-    ex = ProcessPoolExecutor(max_workers=min(workers, len(missing)), mp_context=get_context("spawn"))
-    try:
-        pending = {ex.submit(_make_one, protocol, members[k], seed, k, paths[k], records[k]) for k in missing}
-        while pending:
-            done, pending = wait(pending, return_when=FIRST_COMPLETED)
-            for fut in done:
-                try:
-                    result = fut.result()
-                except BrokenProcessPool:
-                    raise GranographError(
-                        "a worker process of the ensemble died (killed, out of memory, or a script without "
-                        "the `if __name__ == \"__main__\":` guard that the spawn start method needs); "
-                        "finished packings are saved, run again to resume") from None
-                _collect(result, bar, failed)
-    except BaseException:
-        ex.shutdown(wait=False, cancel_futures=True)
-        raise
-    ex.shutdown(wait=True)
