@@ -1,5 +1,5 @@
 """``granograph analyze DIR [DIR ...] --m 8 24 128 [--json] [-o OUT] [--workers W] [--method grow|disjoint]
-[--boundary half|full|drop]``: one call of :func:`granograph.analyze`."""
+[--boundary half|full|drop] [--scheduler ADDRESS | --dask-local N]``: one call of :func:`granograph.analyze`."""
 from __future__ import annotations
 
 import json
@@ -8,6 +8,7 @@ import sys
 from ..analysis import DEFAULT_M
 from ..clusters import BOUNDARY_RULES
 from ..ensemble import SAMPLE_METHODS
+from ._engine import add_engine_arguments, engine
 
 
 def register(sub):
@@ -18,7 +19,7 @@ def register(sub):
     p.add_argument("--json", action="store_true", help="print one JSON object on stdout")
     p.add_argument("-o", "--output", metavar="OUT",
                    help="also write results.json and CSV tables (packings, alphas, pairs, histograms) into OUT")
-    p.add_argument("--workers", type=int, default=1, metavar="W", help="worker processes (default 1)")
+    add_engine_arguments(p, workers_default=1)
     p.add_argument("--method", choices=SAMPLE_METHODS, default="grow",
                    help="clusters from every seed (grow, default) or a disjoint partition")
     p.add_argument("--boundary", choices=BOUNDARY_RULES, default="half",
@@ -30,8 +31,8 @@ def register(sub):
 def run(args) -> int:
     from ..analysis import analyze, format_table
 
-    res = analyze(args.dirs, args.m, method=args.method, boundary=args.boundary, workers=args.workers,
-                  progress=not args.quiet)
+    with engine(args, workers_default=1) as how:
+        res = analyze(args.dirs, args.m, method=args.method, boundary=args.boundary, progress=not args.quiet, **how)
     out = res.to_dict()
     if args.output:
         res.write(args.output)

@@ -3,7 +3,9 @@
 Each form is one library call: :func:`granograph.fixed_phi`,
 :func:`granograph.jam` or :func:`granograph.make_ensemble`. An ensemble of
 ``jam`` may span targets: ``--target-gamma LO:HI --count K`` jams packing k at
-``LO (HI/LO)^(k/(K-1))``.
+``LO (HI/LO)^(k/(K-1))``. An ensemble runs on ``--workers W`` local
+processes, on a running dask cluster (``--scheduler ADDRESS``) or on a dask
+``LocalCluster`` started for the run (``--dask-local N``), with the same files.
 """
 from __future__ import annotations
 
@@ -11,6 +13,7 @@ import sys
 
 from ..generate.protocols import NUMBERINGS
 from ..potentials import DEFAULT_POTENTIAL, POTENTIALS
+from ._engine import add_engine_arguments, engine, engine_flags
 
 
 def _common(p):
@@ -21,7 +24,7 @@ def _common(p):
     out.add_argument("-o", "--output", metavar="FILE", help="write one packing to FILE (.npz)")
     out.add_argument("--count", type=int, metavar="K", help="make an ensemble of K packings (needs --out-dir)")
     out.add_argument("--out-dir", metavar="DIR", help="ensemble folder: DIR/packing-00000.npz ...; rerun to resume")
-    out.add_argument("--workers", type=int, default=1, metavar="W", help="ensemble worker processes (default 1)")
+    add_engine_arguments(out, workers_default=1)
     out.add_argument("--quiet", action="store_true", help="no progress bar or summary line")
     out.add_argument("--numbering", default=NUMBERINGS[0], choices=NUMBERINGS,
                      help="grain order of the result: along a Hilbert curve (default; faster graph chain at "
@@ -101,8 +104,9 @@ def run(args) -> int:
     if args.count is None:
         if args.output is None:
             raise ValidationError("give -o FILE for one packing, or --count K --out-dir DIR for an ensemble")
-        if args.out_dir is not None or args.workers != 1:
-            raise ValidationError("--out-dir and --workers go with --count")
+        if args.out_dir is not None or engine_flags(args):
+            raise ValidationError(f"{', '.join((['--out-dir'] if args.out_dir else []) + engine_flags(args))} "
+                                  "go with --count")
         ranged = [k for k in ("target_gamma", "target_pressure") if isinstance(params.get(k), tuple)]
         if ranged:
             option = "--" + ranged[0].replace("_", "-")
@@ -125,8 +129,9 @@ def run(args) -> int:
         raise ValidationError("--count needs --out-dir DIR")
     if args.seed is None:
         raise ValidationError("--count needs --seed (packing k's seed derives from it, so a rerun can resume)")
-    paths = make_ensemble(args.protocol, args.count, args.out_dir, args.seed, workers=args.workers,
-                          progress=not args.quiet, **params)
+    with engine(args, workers_default=1) as how:
+        paths = make_ensemble(args.protocol, args.count, args.out_dir, args.seed, progress=not args.quiet, **how,
+                              **params)
     if not args.quiet:
         print(f"{len(paths)} packings in {args.out_dir}", file=sys.stderr)
     return 0

@@ -1,4 +1,5 @@
-"""``granograph reproduce [--scale quick|paper] [-o DIR] [--workers W]``: one call of :func:`granograph.study.reproduce`."""
+"""``granograph reproduce [--scale quick|paper] [-o DIR] [--workers W | --scheduler ADDRESS | --dask-local N]``:
+one call of :func:`granograph.study.reproduce`."""
 from __future__ import annotations
 
 import sys
@@ -6,6 +7,7 @@ import sys
 
 def register(sub):
     from ..study import SCALES
+    from ._engine import add_engine_arguments
 
     p = sub.add_parser("reproduce", help="the stress-ensemble study in one command: ensembles, analysis, figures, "
                                          "report.md beside the published numbers")
@@ -13,15 +15,17 @@ def register(sub):
                    help="quick (default: N = 512, minutes on 2 cores) or paper (N = 1024 and 4096; about an hour, resumable)")
     p.add_argument("-o", "--output", default="reproduce-out", metavar="DIR",
                    help="output folder (default reproduce-out); rerun to resume")
-    p.add_argument("--workers", type=int, default=2, metavar="W", help="worker processes (default 2)")
+    add_engine_arguments(p, workers_default=2)
     p.add_argument("--quiet", action="store_true", help="no progress output")
     p.set_defaults(func=run)
 
 
 def run(args) -> int:
     from ..study import reproduce
+    from ._engine import engine
 
-    res = reproduce(args.scale, args.output, workers=args.workers, progress=not args.quiet)
+    with engine(args, workers_default=2) as how:
+        res = reproduce(args.scale, args.output, progress=not args.quiet, **how)
     for row in res["comparison"]:
         err = row["error"]
         ours = f"{row['granograph']:.4g}" + (f" ± {err:.2g}" if err is not None else "")
