@@ -24,7 +24,7 @@ import numpy as np
 
 from ._parallel import map_items
 from ._value import FrozenValue, freeze_fields
-from .clusters import BOUNDARY_RULES, cluster_gamma, cluster_stresses, sample_clusters
+from .clusters import BOUNDARY_RULES, cluster_gamma, cluster_stresses, cluster_tile_areas, sample_clusters
 from .contacts import ContactNetwork, contacts
 from .errors import ClosureWarning, GranographError, ValidationError
 from .heights import height_field
@@ -83,6 +83,13 @@ class GammaSamples(FrozenValue):
         Gamma_m (force x length) of every cluster.
     kappa : (T,) float64
         kappa_m = det Sigma_A of every cluster.
+    area : (T,) float64
+        A_m, the force-tile area of every cluster (force^2;
+        :func:`granograph.cluster_tile_areas`, from its boundary heights).
+    shear, normal_diff : (T,) float64
+        The deviatoric parts of Sigma_A (force x length): the shear
+        ``(Sigma_xy + Sigma_yx) / 2`` and the normal difference
+        ``(Sigma_xx - Sigma_yy) / 2`` (:func:`granograph.stats.deviatoric`).
     blocks : (T,) int64
         Spatial block of the cluster's seed (method "grow") or centroid
         ("disjoint") within its packing (an
@@ -108,6 +115,9 @@ class GammaSamples(FrozenValue):
     offsets: np.ndarray
     gamma: np.ndarray
     kappa: np.ndarray
+    area: np.ndarray
+    shear: np.ndarray
+    normal_diff: np.ndarray
     blocks: np.ndarray
     n_nonrattlers: np.ndarray
     gamma_n: np.ndarray
@@ -115,8 +125,8 @@ class GammaSamples(FrozenValue):
     skipped: Mapping[int, str] = field(default_factory=dict)
 
     def __post_init__(self):
-        freeze_fields(self, "packings", "offsets", "gamma", "kappa", "blocks", "n_nonrattlers", "gamma_n",
-                      "closure_error", "skipped")
+        freeze_fields(self, "packings", "offsets", "gamma", "kappa", "area", "shear", "normal_diff", "blocks",
+                      "n_nonrattlers", "gamma_n", "closure_error", "skipped")
 
     def __len__(self) -> int:
         return int(self.packings.size)
@@ -128,6 +138,18 @@ class GammaSamples(FrozenValue):
     def kappa_of(self, k: int) -> np.ndarray:
         """kappa_m of the clusters of the ``k``-th packing."""
         return self.kappa[self.offsets[k]:self.offsets[k + 1]]
+
+    def area_of(self, k: int) -> np.ndarray:
+        """Force-tile areas A_m of the clusters of the ``k``-th packing."""
+        return self.area[self.offsets[k]:self.offsets[k + 1]]
+
+    def shear_of(self, k: int) -> np.ndarray:
+        """Shear ``(Sigma_xy + Sigma_yx) / 2`` of the clusters of the ``k``-th packing."""
+        return self.shear[self.offsets[k]:self.offsets[k + 1]]
+
+    def normal_diff_of(self, k: int) -> np.ndarray:
+        """Normal difference ``(Sigma_xx - Sigma_yy) / 2`` of the clusters of the ``k``-th packing."""
+        return self.normal_diff[self.offsets[k]:self.offsets[k + 1]]
 
     def blocks_of(self, k: int) -> np.ndarray:
         """Spatial block labels of the clusters of the ``k``-th packing."""
@@ -298,6 +320,8 @@ def _collect(results, rows, k, m, method, boundary) -> GammaSamples:
         m=m, method=method, boundary=boundary, packings=_column(keep, np.int64),
         offsets=_column(np.concatenate([[0], np.cumsum(sizes)]), np.int64),
         gamma=_column(cat(0, np.float64), np.float64), kappa=_column(cat(1, np.float64), np.float64),
+        area=_column(cat(6, np.float64), np.float64), shear=_column(cat(7, np.float64), np.float64),
+        normal_diff=_column(cat(8, np.float64), np.float64),
         blocks=_column(cat(2, np.int64), np.int64),
         n_nonrattlers=_column([p[3] for p in parts], np.int64), gamma_n=_column([p[4] for p in parts], np.float64),
         closure_error=_column([p[5] for p in parts], np.float64), skipped=skipped)
@@ -319,7 +343,8 @@ def _load_network(path, contacts_path) -> ContactNetwork:
 
 
 def _sample_one(path, contacts_path, row, ms, method, boundary, rng, block_size):
-    """Per packing: ``[(gamma, kappa, blocks, N', Gamma_N) or reason, ...]`` per m, or a reason string."""
+    """Per packing: ``[(gamma, kappa, blocks, N', Gamma_N, closure, area, shear, normal_diff) or reason, ...]``
+    per m, or a reason string."""
     try:
         net = _load_network(path, contacts_path)
         voids = void_graph(net)
@@ -342,6 +367,7 @@ def _sample_one(path, contacts_path, row, ms, method, boundary, rng, block_size)
             sig = cluster_stresses(heights, cs)  # one boundary pass gives Gamma_m (half rule) and kappa_m
             g = sig[:, 0, 0] + sig[:, 1, 1] if boundary == "half" else cluster_gamma(heights, cs, boundary)
             kap = sig[:, 0, 0] * sig[:, 1, 1] - sig[:, 0, 1] * sig[:, 1, 0]
+            area = cluster_tile_areas(heights, cs)
         except GranographError as exc:
             out.append(f"clusters failed: {exc}")
             continue
@@ -349,7 +375,8 @@ def _sample_one(path, contacts_path, row, ms, method, boundary, rng, block_size)
         # a grown cluster is centred on its seed by construction; a disjoint piece needs its centroid
         where = net.packing.positions[cs.seeds] if method == "grow" else cs.centroids
         out.append((np.asarray(g, np.float64), np.asarray(kap, np.float64), _block_labels(where, box, side), nn,
-                    gamma_n, float(heights.closure_error)))
+                    gamma_n, float(heights.closure_error), area, 0.5 * (sig[:, 0, 1] + sig[:, 1, 0]),
+                    0.5 * (sig[:, 0, 0] - sig[:, 1, 1])))
     return out
 
 

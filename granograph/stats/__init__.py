@@ -8,6 +8,10 @@
 - group: :func:`alphas_from_pairs`, :func:`alphas_joint` (:class:`Alphas`),
   :func:`fit_alpha_gamma` (:class:`AlphaGammaFit`)
 - scaling: :func:`scaling_x`, :func:`fit_gamma_law` (:class:`GammaLawFit`)
+- constraints (Gamma_m and the tile area A_m): :func:`delta_alphas_tilt` (:class:`DeltaAlphas`),
+  :func:`alphas_joint_area` (:class:`AlphasArea`), :func:`constraint_test` (:class:`ConstraintTest`)
+- deviatoric: :func:`deviatoric` (:class:`DeviatoricParts`), :func:`deviatoric_stats`
+  (:class:`DeviatoricStats`, :class:`ComponentStats`)
 
 Formulas, assumptions and how each error is computed: docs/stats.md.
 """
@@ -17,6 +21,9 @@ from .group import AlphaGammaFit, Alphas, alphas_from_pairs, alphas_joint, fit_a
 from .pairs import DeltaAlpha, RatioTest, Rescaling, delta_alpha_binned, delta_alpha_tilt, ratio_test, rescaling_test
 from .resample import bootstrap_counts
 from .scaling import GammaLawFit, fit_gamma_law, scaling_x
+from .constraints import (CONSTRAINTS, AlphasArea, ConstraintTest, DeltaAlphas, alphas_joint_area, constraint_test,
+                          delta_alphas_tilt)
+from .deviatoric import ComponentStats, DeviatoricParts, DeviatoricStats, deviatoric, deviatoric_stats
 
 __all__ = [
     "Histograms", "shared_bins", "histograms", "bin_index",
@@ -24,4 +31,7 @@ __all__ = [
     "RatioTest", "DeltaAlpha", "Rescaling", "ratio_test", "delta_alpha_binned", "delta_alpha_tilt", "rescaling_test",
     "Alphas", "AlphaGammaFit", "alphas_from_pairs", "alphas_joint", "fit_alpha_gamma",
     "GammaLawFit", "scaling_x", "fit_gamma_law",
+    "CONSTRAINTS", "DeltaAlphas", "AlphasArea", "ConstraintTest", "delta_alphas_tilt", "alphas_joint_area",
+    "constraint_test",
+    "DeviatoricParts", "DeviatoricStats", "ComponentStats", "deviatoric", "deviatoric_stats",
 ]

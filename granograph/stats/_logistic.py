@@ -1,10 +1,11 @@
 """The two-packing exponential tilt as a plain logistic regression (the hot path of ``analyze``).
 
 With two packings the softmax model of :mod:`._softmax` is a logistic
-regression of "from p" on G with log-odds c - delta_alpha G. The same
-maximum likelihood and the same cluster-robust sandwich, written for two
-parameters: a 2 x 2 Newton step per iteration instead of the general
-(2P - 2)-parameter machinery, about twenty times faster per fit.
+regression of "from p" on the covariates (G, or G and the tile area A) with
+log-odds c - sum_j delta_j x_j. The same maximum likelihood and the same
+cluster-robust sandwich, written for a handful of parameters: a (k+1) x (k+1)
+Newton step per iteration instead of the general multinomial machinery,
+about twenty times faster per fit.
 """
 from __future__ import annotations
 
@@ -12,7 +13,7 @@ import numpy as np
 
 from ._common import InsufficientDataError
 
-__all__ = ["tilt_fit"]
+__all__ = ["tilt_fit", "logistic_fit"]
 
 _MAX_ITER = 200
 
@@ -22,26 +23,36 @@ def _loglik(t, y):
     return float(y @ t - np.sum(np.logaddexp(0.0, t)))
 
 
-def tilt_fit(xq, xp, lq, lp):
-    """MLE of log P(p | G) / P(q | G) = c - d G and the cluster-robust error of d.
+def logistic_fit(xq, xp, lq, lp):
+    """MLE of log P(p | x) / P(q | x) = c - sum_j d_j x_j and the cluster-robust covariance of (c, d).
 
-    ``xq``, ``xp``: validated samples; ``lq``, ``lp``: their block labels
-    (0..n-1). Returns ``(d, d_err, c)``: d = alpha_p - alpha_q.
+    ``xq`` (n_q, k), ``xp`` (n_p, k): validated covariates of the two
+    packings; ``lq``, ``lp``: their block labels (0..n-1). Returns
+    ``(d (k,), cov_d (k, k), c, loglik)``: d_j = alpha_j,p - alpha_j,q.
+    The covariates are standardised for the fit (a well-conditioned
+    information whatever their units) and the results transformed back.
     """
-    g = np.concatenate([xq, xp])
-    y = np.concatenate([np.zeros(xq.size), np.ones(xp.size)])
-    mu, scale = g.mean(), g.std()
-    z = (g - mu) / scale  # standardised: a well-conditioned 2 x 2 information whatever the units
-    theta = np.array([np.log(xp.size / xq.size), 0.0])
-    t = theta[0] + theta[1] * z
+    x = np.concatenate([xq, xp])
+    n, k = x.shape
+    y = np.concatenate([np.zeros(xq.shape[0]), np.ones(xp.shape[0])])
+    mu, scale = x.mean(axis=0), x.std(axis=0)
+    if np.any(scale == 0):
+        raise InsufficientDataError("a covariate takes one value in both packings: its tilt is not identified")
+    design = np.empty((n, k + 1))
+    design[:, 0] = 1.0
+    design[:, 1:] = (x - mu) / scale
+    theta = np.zeros(k + 1)
+    theta[0] = np.log(xp.shape[0] / xq.shape[0])
+    t = design @ theta
     loglik = _loglik(t, y)
-    for _ in range(_MAX_ITER):
+
+    def information(t):
         pi = 0.5 * (1.0 + np.tanh(0.5 * t))  # the logistic function, overflow-free
-        r = y - pi
-        grad = np.array([r.sum(), r @ z])
-        w = pi * (1.0 - pi)
-        wz = w * z
-        info = np.array([[w.sum(), wz.sum()], [wz.sum(), wz @ z]])
+        return pi, design.T @ (design * (pi * (1.0 - pi))[:, None])
+
+    for _ in range(_MAX_ITER):
+        pi, info = information(t)
+        grad = design.T @ (y - pi)
         try:
             step = np.linalg.solve(info, grad)
         except np.linalg.LinAlgError:
@@ -51,7 +62,7 @@ def tilt_fit(xq, xp, lq, lp):
         s = 1.0
         while True:
             new_theta = theta + s * step
-            new_t = new_theta[0] + new_theta[1] * z
+            new_t = design @ new_theta
             new = _loglik(new_t, y)
             if new >= loglik - 1e-12 * abs(loglik) or s < 1e-10:
                 break
@@ -59,24 +70,31 @@ def tilt_fit(xq, xp, lq, lp):
         theta, t, loglik = new_theta, new_t, new
     else:
         raise InsufficientDataError(f"the tilt fit did not converge in {_MAX_ITER} Newton steps: "
-                                    "the packings' samples are nearly separable in G")
-    pi = 0.5 * (1.0 + np.tanh(0.5 * t))
-    w = pi * (1.0 - pi)
-    wz = w * z
-    info = np.array([[w.sum(), wz.sum()], [wz.sum(), wz @ z]])
-    r = y - pi
-    # cluster sums of the scores (r, r z), centred within each packing (the sample sizes are fixed by design)
-    meat = np.zeros((2, 2))
-    for lab, rows in ((lq, slice(0, xq.size)), (lp, slice(xq.size, g.size))):
+                                    "the packings' samples are nearly separable")
+    pi, info = information(t)
+    score = design * (y - pi)[:, None]
+    # cluster sums of the scores, centred within each packing (the sample sizes are fixed by design)
+    meat = np.zeros((k + 1, k + 1))
+    for lab, rows in ((lq, slice(0, xq.shape[0])), (lp, slice(xq.shape[0], n))):
         n_in = int(lab.max()) + 1
         if n_in < 2:
             raise InsufficientDataError("a packing has a single block: the cluster-robust variance needs "
                                         "at least 2 blocks per packing")
-        s0 = np.bincount(lab, weights=r[rows], minlength=n_in)
-        s1 = np.bincount(lab, weights=(r * z)[rows], minlength=n_in)
-        u = np.stack([s0 - s0.mean(), s1 - s1.mean()], axis=1)
+        u = np.stack([np.bincount(lab, weights=score[rows, j], minlength=n_in) for j in range(k + 1)], axis=1)
+        u -= u.mean(axis=0)
         meat += (n_in / (n_in - 1.0)) * (u.T @ u)
     bread = np.linalg.inv(info)
     cov = bread @ meat @ bread
-    d = -theta[1] / scale
-    return float(d), float(np.sqrt(cov[1, 1]) / scale), float(theta[0] + d * mu)
+    d = -theta[1:] / scale
+    cov_d = cov[1:, 1:] / np.outer(scale, scale)
+    return d, cov_d, float(theta[0] + d @ mu), loglik
+
+
+def tilt_fit(xq, xp, lq, lp):
+    """MLE of log P(p | G) / P(q | G) = c - d G and the cluster-robust error of d.
+
+    ``xq``, ``xp``: validated samples; ``lq``, ``lp``: their block labels
+    (0..n-1). Returns ``(d, d_err, c)``: d = alpha_p - alpha_q.
+    """
+    d, cov, c, _ = logistic_fit(xq[:, None], xp[:, None], lq, lp)
+    return float(d[0]), float(np.sqrt(cov[0, 0])), c

@@ -28,7 +28,7 @@ from scipy.sparse.csgraph import connected_components
 
 from ._common import InsufficientDataError
 
-__all__ = ["overlap_components", "softmax_fit"]
+__all__ = ["overlap_components", "softmax_fit", "softmax_fit_covariates"]
 
 _MAX_ITER = 200
 _GROUPS = 512
@@ -75,6 +75,134 @@ def _gram(a):
     return upper + np.triu(upper, 1).T
 
 
+def _cluster_offsets(blocks):
+    """Cluster number of every pooled sample (packing after packing) and the first cluster of each packing."""
+    offsets = np.concatenate([[0], np.cumsum([int(b.max()) + 1 for b in blocks])])
+    cluster = np.concatenate([b + offsets[p] for p, b in enumerate(blocks)])
+    n_in = np.diff(offsets)
+    if np.any(n_in < 2):
+        bad = int(np.flatnonzero(n_in < 2)[0])
+        raise InsufficientDataError(f"packing {bad} has a single block: the cluster-robust variance needs "
+                                    "at least 2 blocks per packing")
+    return cluster, offsets
+
+
+def _cluster_meat(per_sample, cluster, offsets):
+    """sum_g n_s / (n_s - 1) (S_g - mean_s S)(S_g - mean_s S)^T over the clusters g of every packing s.
+
+    ``per_sample`` (N, k): the score of every sample; ``cluster`` (N,) its
+    cluster, numbered packing after packing from ``offsets``. The cluster
+    scores are centred within their packing: its sample size is fixed by
+    design, so its mean score is not noise.
+    """
+    n_clusters = int(offsets[-1])
+    n = per_sample.shape[0]
+    n_in = np.diff(offsets).astype(np.float64)
+    member = sparse.csr_matrix((np.ones(n), (cluster, np.arange(n))), shape=(n_clusters, n))
+    per_cluster = member @ per_sample
+    stratum = np.repeat(np.arange(n_in.size), np.diff(offsets))
+    means = np.add.reduceat(per_cluster, offsets[:-1], axis=0) / n_in[:, None]
+    centred = (per_cluster - means[stratum]) * np.sqrt(n_in / (n_in - 1.0))[stratum, None]
+    return centred.T @ centred
+
+
+def softmax_fit_covariates(samples, blocks, reference: int = 0):
+    """The softmax model with several covariates: pi_p(x) = exp(eta_p - alpha_p . x) / sum_q exp(eta_q - alpha_q . x).
+
+    ``samples``: a list of validated (n_p, k) arrays (one column per
+    covariate, e.g. Gamma_m and the tile area A_m), whose overlap graph in
+    the first covariate is connected; ``blocks``: each packing's labels.
+    Returns ``(alpha (P, k), eta (P,), cov (P k, P k), loglik)`` in the
+    gauge alpha[reference] = eta[reference] = 0; ``cov`` is ordered
+    covariate by covariate (``alpha[:, 0]`` of every packing, then
+    ``alpha[:, 1]``, ...).
+
+    The same likelihood, Newton iteration and cluster-robust sandwich as
+    :func:`softmax_fit` (which, for one covariate, adds a compressed
+    Hessian), with the information summed over the samples exactly: per
+    pair of columns (j, l) of x = (1, z_1 .. z_k), the block
+    diag(pi^T (x_j x_l)) - (x_j x_l pi)^T pi over the free packings.
+    """
+    n_pk = len(samples)
+    k = samples[0].shape[1]
+    sizes = np.array([s.shape[0] for s in samples])
+    c = np.concatenate(samples)
+    cls = np.repeat(np.arange(n_pk), sizes)
+    mu, scale = c.mean(axis=0), c.std(axis=0)
+    if np.any(scale == 0):
+        raise InsufficientDataError("a covariate takes one value in every packing: its tilt is not identified")
+    x = np.empty((c.shape[0], k + 1))
+    x[:, 0] = 1.0
+    x[:, 1:] = (c - mu) / scale
+    free = np.flatnonzero(np.arange(n_pk) != reference)
+    nf = free.size
+    cluster, offsets = _cluster_offsets(blocks)
+    onehot = np.zeros((c.shape[0], n_pk))
+    onehot[np.arange(c.shape[0]), cls] = 1.0
+    observed = (onehot.T @ x)[free].T.reshape(-1)  # sum over each free packing's samples of x, column by column
+    pairs = [(j, jj) for j in range(k + 1) for jj in range(j, k + 1)]
+    products = {jl: x[:, jl[0]] * x[:, jl[1]] for jl in pairs}
+
+    def unpack(theta):
+        coef = np.zeros((k + 1, n_pk))
+        coef[:, free] = theta.reshape(k + 1, nf)
+        return coef
+
+    def evaluate(theta):
+        scores = x @ unpack(theta)
+        lse, pi = _softmax(scores)
+        loglik = float(scores[np.arange(c.shape[0]), cls].sum() - lse.sum())
+        fitted = (pi[:, free].T @ x).T.reshape(-1)
+        return loglik, observed - fitted, pi
+
+    def information(pi):
+        pf = pi[:, free]
+        info = np.empty(((k + 1) * nf, (k + 1) * nf))
+        for j, jj in pairs:
+            w = products[(j, jj)]
+            d = np.diag(w @ pf) - (pf * w[:, None]).T @ pf
+            info[j * nf:(j + 1) * nf, jj * nf:(jj + 1) * nf] = d
+            info[jj * nf:(jj + 1) * nf, j * nf:(j + 1) * nf] = d.T
+        return info
+
+    theta = np.zeros((k + 1) * nf)
+    theta[:nf] = np.log(sizes[free] / sizes[reference])
+    loglik, grad, pi = evaluate(theta)
+    for _ in range(_MAX_ITER):
+        try:
+            step = np.linalg.solve(information(pi), grad)
+        except np.linalg.LinAlgError:
+            raise InsufficientDataError("the tilt fit is singular: the packings' samples barely overlap") from None
+        if not float(grad @ step) > 1e-12:
+            break
+        t = 1.0
+        while True:
+            new = evaluate(theta + t * step)
+            if new[0] >= loglik - 1e-12 * abs(loglik) or t < 1e-10:
+                break
+            t *= 0.5
+        theta = theta + t * step
+        loglik, grad, pi = new
+    else:
+        raise InsufficientDataError(f"the tilt fit did not converge in {_MAX_ITER} Newton steps: "
+                                    "the packings' samples are nearly separable")
+    info = information(pi)
+    resid = onehot[:, free] - pi[:, free]
+    per_sample = np.concatenate([resid * x[:, [j]] for j in range(k + 1)], axis=1)
+    meat = _cluster_meat(per_sample, cluster, offsets)
+    bread = np.linalg.inv(info)
+    cov_theta = bread @ meat @ bread
+    coef = unpack(theta)
+    alpha = -(coef[1:] / scale[:, None]).T  # (P, k)
+    eta = coef[0] - (coef[1:] * (mu / scale)[:, None]).sum(axis=0)
+    cov = np.zeros((k * n_pk, k * n_pk))
+    for j in range(k):
+        for jj in range(k):
+            block = cov_theta[(j + 1) * nf:(j + 2) * nf, (jj + 1) * nf:(jj + 2) * nf] / (scale[j] * scale[jj])
+            cov[np.ix_(j * n_pk + free, jj * n_pk + free)] = block
+    return alpha, eta, cov, loglik
+
+
 def softmax_fit(samples, blocks, reference: int = 0):
     """Fit the softmax model to ``samples`` (a list of validated 1-D arrays whose overlap graph is connected).
 
@@ -100,13 +228,8 @@ def softmax_fit(samples, blocks, reference: int = 0):
     free = np.flatnonzero(np.arange(n_pk) != reference)
     nf = free.size
     sum_z = np.bincount(cls, weights=z, minlength=n_pk)
-    offsets = np.concatenate([[0], np.cumsum([int(b.max()) + 1 for b in blocks])])
-    cluster = np.concatenate([b + offsets[p] for p, b in enumerate(blocks)])
+    cluster, offsets = _cluster_offsets(blocks)
     n_in = np.diff(offsets).astype(np.float64)
-    if np.any(n_in < 2):
-        bad = int(np.flatnonzero(n_in < 2)[0])
-        raise InsufficientDataError(f"packing {bad} has a single block: the cluster-robust variance needs "
-                                    "at least 2 blocks per packing")
 
     zs = np.sort(z)
     cuts = np.unique(np.linspace(0, z.size, min(z.size, _GROUPS) + 1).astype(np.int64))
@@ -195,13 +318,7 @@ def softmax_fit(samples, blocks, reference: int = 0):
         mine = np.flatnonzero(cls != reference)
         per_sample[mine, col[cls[mine]]] += 1.0
         per_sample[mine, nf + col[cls[mine]]] += z[mine]
-        n_clusters = int(offsets[-1])
-        member = sparse.csr_matrix((np.ones(g.size), (cluster, np.arange(g.size))), shape=(n_clusters, g.size))
-        per_cluster = member @ per_sample
-        stratum = np.repeat(np.arange(n_pk), np.diff(offsets))
-        means = np.add.reduceat(per_cluster, offsets[:-1], axis=0) / n_in[:, None]  # clusters numbered by packing
-        centred = (per_cluster - means[stratum]) * np.sqrt(factor)[stratum, None]
-        meat = centred.T @ centred
+        meat = _cluster_meat(per_sample, cluster, offsets)
     bread = np.linalg.inv(info)
     cov_theta = bread @ meat @ bread
 
