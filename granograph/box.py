@@ -6,6 +6,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from ._kernels.ddouble import renorm_into, wrap_dd_into
 from .errors import ValidationError
 
 __all__ = ["Box"]
@@ -74,17 +75,37 @@ class Box:
         """Box area ``lx * ly``."""
         return self.lx * self.ly
 
-    def wrap(self, positions) -> np.ndarray:
+    def wrap(self, positions, positions_lo=None):
         """Positions wrapped into the box (periodic boxes only; open boxes unchanged).
 
         Parameters
         ----------
         positions : array_like, shape (N, 2)
+        positions_lo : array_like, shape (N, 2), optional
+            Low-order parts of double-double positions (the position is
+            ``positions + positions_lo``; see ``docs/conventions.md``,
+            Precision).
 
         Returns
         -------
         ndarray, shape (N, 2), float64
+            Without ``positions_lo``: the wrapped positions, in ``[o, o + L)``.
+        (hi, lo) : tuple of two ndarrays, shape (N, 2), float64
+            With ``positions_lo``: the double-double positions moved by whole
+            box lengths, exact whenever the wrapped value is a double-double
+            (always for grains already inside, and for grains at least half a
+            box length from the origin), else within ``2^-104 L``. The exact
+            value lies in ``[o, o + L)``; its high part can round onto ``o + L``.
+
+        Examples
+        --------
+        >>> import numpy as np
+        >>> hi, lo = Box(10.0, 10.0).wrap([[12.5, -3.0]], [[2.0**-60, 0.0]])
+        >>> hi.tolist(), bool(lo[0, 0] == 2.0**-60)
+        ([[2.5, 7.0]], True)
         """
+        if positions_lo is not None:
+            return self._wrap_dd(positions, positions_lo)
         p = np.array(positions, dtype=np.float64)
         if not self.periodic:
             return p
@@ -93,6 +114,19 @@ class Box:
         # np.mod can return exactly L for tiny negative inputs.
         p = np.where(p >= o + self.lengths, o, p)
         return p
+
+    def _wrap_dd(self, positions, positions_lo):
+        hi = np.array(positions, dtype=np.float64, order="C")
+        lo = np.array(positions_lo, dtype=np.float64, order="C")
+        if hi.ndim != 2 or hi.shape[1] != 2 or lo.shape != hi.shape:
+            raise ValidationError(f"positions and positions_lo must both have shape (N, 2), got {hi.shape} and {lo.shape}")
+        renorm_into(hi, lo)
+        if not self.periodic:
+            return hi, lo
+        out_hi, out_lo = np.empty_like(hi), np.empty_like(lo)
+        wrap_dd_into(hi, lo, self.origin[0], self.origin[1], self.lx, self.ly, out_hi, out_lo,
+                     np.empty(hi.shape, np.int64))
+        return out_hi, out_lo
 
     def minimum_image(self, vectors) -> tuple[np.ndarray, np.ndarray]:
         """Minimum-image separation vectors and the integer image shifts used.

@@ -19,7 +19,8 @@ from typing import Any, Mapping
 import numpy as np
 
 from . import _pool
-from ._kernels.cells import cell_pairs, contact_forces, pair_geometry, wrap_positions
+from ._kernels.cells import (cell_pairs, contact_forces, contact_forces_dd, pair_branches_dd, pair_geometry,
+                             pair_geometry_dd, wrap_positions)
 from ._kernels.rattlers import remove_rattlers
 from ._value import FrozenValue
 from .errors import ValidationError
@@ -107,7 +108,10 @@ def _grain_frame(packing: Packing):
 
     Periodic: wrapped = positions + wrap * L with wrapped in [0, L) (wrap is
     None when no grain moved). Open: positions shifted so the minimum is 0
-    (wrap None).
+    (wrap None). The frame is float64 from the high parts of double-double
+    positions: it only serves the cell search, whose shifts ``wrap`` carries
+    back to the stored positions as whole images, so the forces, formed
+    from the stored hi + lo, never see a rounded frame.
     """
     box = packing.box
     pos = packing.positions
@@ -335,7 +339,7 @@ class ContactNetwork(FrozenValue):
         e, f, s = e[order], f[order], s[order]
         if cp is not None:
             cp = cp[order]
-        n_hat, _, _, lens_points, bad = pair_geometry(pk.positions, pk.radii, e, s, pk.box.lx, pk.box.ly, buf=_pool)
+        n_hat, _, _, lens_points, bad = _pair_geometry(pk, e, s)
         if bad >= 0:
             raise ValidationError(f"contact {bad} joins two grains at the same position")
         if cp is None:
@@ -454,6 +458,8 @@ class ContactNetwork(FrozenValue):
     def branches(self) -> np.ndarray:
         """Branch vectors ``b_ij = x_j + shift L - x_i``, (M, 2)."""
         pk = self.packing
+        if pk.positions_lo is not None:
+            return _frozen(pair_branches_dd(pk.positions, pk.positions_lo, self.edges, self.shifts, pk.box.lx, pk.box.ly))
         return pk.positions[self.edges[:, 1]] + self.shifts * pk.box.lengths - pk.positions[self.edges[:, 0]]
 
     @property
@@ -470,7 +476,12 @@ class ContactNetwork(FrozenValue):
 
     @property
     def overlaps(self) -> np.ndarray:
-        """``delta = R_i + R_j - r_ij`` (negative for separated grains), (M,)."""
+        """``delta = R_i + R_j - r_ij`` (negative for separated grains), (M,).
+
+        Formed in double-double for a packing with :attr:`~granograph.Packing.positions_lo`.
+        """
+        if self.packing.positions_lo is not None:
+            return _frozen(_pair_geometry(self.packing, self.edges, self.shifts)[1])
         r = self.packing.radii
         return r[self.edges[:, 0]] + r[self.edges[:, 1]] - self.distances
 
@@ -674,6 +685,24 @@ def _friction_coefficient(mu):
     return v
 
 
+def _pair_geometry(pk: Packing, edges, shifts):
+    """:func:`pair_geometry` of the packing's pairs, in double-double when it has a low-order part."""
+    if pk.positions_lo is None:
+        return pair_geometry(pk.positions, pk.radii, edges, shifts, pk.box.lx, pk.box.ly, buf=_pool)
+    return pair_geometry_dd(pk.positions, pk.positions_lo, pk.radii, edges, shifts, pk.box.lx, pk.box.ly, buf=_pool)
+
+
+def _search_margin(pk: Packing) -> float:
+    """How far the float64 pair search may misjudge a pair of double-double positions: 16 eps (|x| + L).
+
+    The search works on wrapped high parts; each of its sums rounds by at
+    most half an ulp of the box scale, and the high parts sit within half
+    an ulp of the exact positions.
+    """
+    scale = float(np.max(np.abs(pk.positions))) + pk.box.lx + pk.box.ly
+    return 16.0 * np.finfo(np.float64).eps * scale
+
+
 def _rattlers(n, edges, threshold, external_grains=()):
     """Rattler mask and live-contact mask. External loads count as contacts."""
     ext = np.asarray(external_grains, dtype=np.int64)
@@ -701,7 +730,11 @@ def contacts(packing: Packing, potential: str | None = None) -> ContactNetwork:
     ContactNetwork
         All overlapping pairs, forces ``f_ij = |f| n_ij`` (i on j), contact
         points in the middle of the overlap lens, rattlers removed iteratively
-        (threshold 3).
+        (threshold 3). For a double-double packing (``packing.positions_lo``)
+        every pair's branch vector, distance and overlap are formed in
+        double-double and rounded once, so the forces carry float64 round-off
+        relative to themselves, not to the box (``docs/conventions.md``,
+        Precision); the rest is float64.
 
     Examples
     --------
@@ -713,10 +746,21 @@ def contacts(packing: Packing, potential: str | None = None) -> ContactNetwork:
     """
     potential = potential or packing.potential or DEFAULT_POTENTIAL
     potential_code(potential)
-    edges, shifts = find_pairs(packing, 0.0)
     pk = packing
-    forces, cp, bad = contact_forces(pk.positions, pk.radii, edges, shifts, pk.box.lx, pk.box.ly,
-                                     potential_code(potential), buf=_pool)
+    if pk.positions_lo is None:
+        edges, shifts = find_pairs(packing, 0.0)
+        forces, cp, bad = contact_forces(pk.positions, pk.radii, edges, shifts, pk.box.lx, pk.box.ly,
+                                         potential_code(potential), buf=_pool)
+    else:
+        # the search may misjudge a pair by round-off of the box scale: search a hair wider, then keep the
+        # pairs whose double-double overlap is positive
+        edges, shifts = find_pairs(packing, _search_margin(pk))
+        forces, cp, delta, bad = contact_forces_dd(pk.positions, pk.positions_lo, pk.radii, edges, shifts, pk.box.lx,
+                                                   pk.box.ly, potential_code(potential), buf=_pool)
+        keep = delta > 0.0
+        if not keep.all():
+            edges, shifts, forces, cp = edges[keep], shifts[keep], forces[keep], cp[keep]
+            bad = -1 if bad < 0 else int(np.count_nonzero(keep[:bad]))
     if bad >= 0:
         raise ValidationError(f"grains {edges[bad, 0]} and {edges[bad, 1]} sit at the same position")
     rat, live = _rattlers(pk.n, edges, FRICTIONLESS_THRESHOLD)

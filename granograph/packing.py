@@ -3,7 +3,9 @@
 A packing is immutable: its arrays are read-only float64 copies and a changed
 packing is a new value (:meth:`Packing.replace`). The native file format is a
 compressed ``.npz`` archive (:meth:`Packing.save`, :meth:`Packing.load`) that
-round-trips every field bit for bit, including the provenance metadata.
+round-trips every field bit for bit, including the provenance metadata and
+the low-order part of double-double positions (``docs/conventions.md``,
+Precision).
 """
 from __future__ import annotations
 
@@ -16,11 +18,15 @@ from typing import Any, Mapping
 import numpy as np
 
 from ._atomic import atomic_open
+from ._kernels.ddouble import renorm_into
 from ._value import FrozenValue, _freeze_json, _thaw_json
 from .box import Box
 from .errors import FormatError, ValidationError
 
-__all__ = ["Packing", "FORMAT_NAME", "FORMAT_VERSION"]
+__all__ = ["Packing", "FORMAT_NAME", "FORMAT_VERSION", "PRECISIONS"]
+
+#: The two precisions of a packing's positions (:attr:`Packing.precision`).
+PRECISIONS = ("float64", "double-double")
 
 FORMAT_NAME = "granograph-packing"
 FORMAT_VERSION = 1
@@ -65,6 +71,24 @@ def _int_value(value, name, what="an integer"):
     return int(a)
 
 
+def _renormalised(pos, positions_lo):
+    """``(hi, lo)``: read-only copies of the positions and their low parts, renormalised (same sums)."""
+    lo = _frozen_array(positions_lo, np.float64, "positions_lo")
+    if lo.shape != pos.shape:
+        raise ValidationError(f"positions_lo must have shape {pos.shape} to match positions, got {lo.shape}")
+    if not np.all(np.isfinite(lo)):
+        bad = int(np.flatnonzero(~np.all(np.isfinite(lo), axis=1))[0])
+        raise ValidationError(f"positions_lo must be finite; grain {bad} has {lo[bad].tolist()}")
+    hi, lo = pos.copy(), lo.copy()
+    renorm_into(hi, lo)
+    if not np.all(np.isfinite(hi)):
+        bad = int(np.flatnonzero(~np.all(np.isfinite(hi), axis=1))[0])
+        raise ValidationError(f"positions + positions_lo must be finite; grain {bad} overflows")
+    hi.setflags(write=False)
+    lo.setflags(write=False)
+    return hi, lo
+
+
 def _json_default(o):
     if isinstance(o, np.integer):
         return int(o)
@@ -99,12 +123,26 @@ class Packing(FrozenValue):
         ``granograph_version``, ``source`` ... Stored read-only (nested
         mappings as :class:`granograph._value.FrozenMap`, lists as tuples), so
         that the packing pickles and deep-copies (see ``docs/conventions.md``).
+    positions_lo : array_like, shape (N, 2), optional
+        Low-order parts of double-double positions: grain i sits exactly at
+        ``positions[i] + positions_lo[i]`` (about 32 significant digits; see
+        ``docs/conventions.md``, Precision). The pair is renormalised on
+        construction, so that ``positions`` is that sum rounded to the nearest
+        float64 and ``|positions_lo| <= ulp(positions) / 2``. Default None:
+        float64 positions, exactly as without the field.
 
     Raises
     ------
     ValidationError
         On wrong shapes, non-finite values, non-positive radii or
         non-JSON-able metadata.
+
+    Examples
+    --------
+    >>> import granograph as gg
+    >>> pk = gg.Packing([[1.0, 1.0], [2.0, 1.0]], [0.5, 0.5], gg.Box(4.0, 4.0), positions_lo=[[1e-20, 0.0], [0.0, 0.0]])
+    >>> pk.precision, float(pk.positions_lo[0, 0]), gg.Packing(pk.positions, pk.radii, pk.box).precision
+    ('double-double', 1e-20, 'float64')
     """
 
     positions: np.ndarray
@@ -112,6 +150,7 @@ class Packing(FrozenValue):
     box: Box
     species: np.ndarray | None = None
     metadata: Mapping[str, Any] = field(default_factory=dict)
+    positions_lo: np.ndarray | None = None
 
     def __post_init__(self):
         if not isinstance(self.box, Box):
@@ -143,6 +182,9 @@ class Packing(FrozenValue):
             meta = json.loads(json.dumps(_thaw_json(dict(self.metadata or {})), default=_json_default, allow_nan=True))
         except (TypeError, ValueError) as exc:
             raise ValidationError(f"metadata must be JSON-serialisable: {exc}") from None
+        if self.positions_lo is not None:
+            pos, lo = _renormalised(pos, self.positions_lo)
+            object.__setattr__(self, "positions_lo", lo)
         object.__setattr__(self, "positions", pos)
         object.__setattr__(self, "radii", rad)
         object.__setattr__(self, "species", spc)
@@ -160,12 +202,22 @@ class Packing(FrozenValue):
         return float(np.pi * np.sum(self.radii**2) / self.box.area)
 
     @property
+    def precision(self) -> str:
+        """``"double-double"`` when the packing carries :attr:`positions_lo`, else ``"float64"``."""
+        return PRECISIONS[self.positions_lo is not None]
+
+    @property
     def potential(self) -> str | None:
         """The pair potential recorded in the metadata, if any."""
         return self.metadata.get("potential")
 
     def wrapped(self) -> np.ndarray:
-        """Positions wrapped into a periodic box, shape (N, 2)."""
+        """Positions wrapped into a periodic box, shape (N, 2), float64.
+
+        For double-double positions these are the high parts, wrapped by the
+        float64 rule; ``box.wrap(positions, positions_lo)`` wraps both parts
+        exactly.
+        """
         return self.box.wrap(self.positions)
 
     def replace(self, **changes) -> "Packing":
@@ -173,6 +225,8 @@ class Packing(FrozenValue):
 
         Pass ``metadata=...`` to update keys; the old keys are kept unless
         overwritten. Use ``replace_metadata=True`` to drop them instead.
+        New ``positions`` without ``positions_lo`` drop the low-order part
+        (it belonged to the old positions).
         """
         replace_meta = changes.pop("replace_metadata", False)
         fields = {
@@ -181,6 +235,7 @@ class Packing(FrozenValue):
             "box": self.box,
             "species": self.species,
             "metadata": self.metadata,
+            "positions_lo": self.positions_lo,
         }
         unknown = set(changes) - set(fields)
         if unknown:
@@ -189,6 +244,8 @@ class Packing(FrozenValue):
             merged = _thaw_json(self.metadata)
             merged.update(_thaw_json(dict(changes["metadata"])))
             changes["metadata"] = merged
+        if "positions" in changes and "positions_lo" not in changes:
+            changes["positions_lo"] = None
         fields.update(changes)
         return Packing(**fields)
 
@@ -234,7 +291,8 @@ class Packing(FrozenValue):
         keys = hilbert_keys(np.ascontiguousarray(frame), float(lx), float(ly), bits)
         order = np.argsort(keys, kind="stable")
         order.setflags(write=False)
-        return Packing(self.positions[order], self.radii[order], box, self.species[order], self.metadata), order
+        lo = None if self.positions_lo is None else self.positions_lo[order]
+        return Packing(self.positions[order], self.radii[order], box, self.species[order], self.metadata, lo), order
 
     def metadata_dict(self) -> dict:
         """A plain, mutable deep copy of the metadata."""
@@ -242,15 +300,18 @@ class Packing(FrozenValue):
 
     def __repr__(self):
         kind = "periodic" if self.box.periodic else "open"
+        precision = "" if self.positions_lo is None else f", precision={self.precision!r}"
         return (f"Packing(n={self.n}, phi={self.phi:.6g}, box={self.box.lx:.6g}x{self.box.ly:.6g} {kind}, "
-                f"potential={self.potential!r})")
+                f"potential={self.potential!r}{precision})")
 
     # ---- native file format ----------------------------------------------
     def save(self, path) -> None:
         """Write the packing to a compressed ``.npz`` file, atomically.
 
         The file is written to a temporary name in the same folder and then
-        renamed, so a killed writer never leaves a truncated file behind.
+        renamed, so a killed writer never leaves a truncated file behind. A
+        double-double packing stores its low-order part as ``positions_lo``
+        (float64 packings write exactly the keys they always did).
         """
         path = os.fspath(path)
         header = {
@@ -259,14 +320,12 @@ class Packing(FrozenValue):
             "box": self.box.to_dict(),
             "metadata": self.metadata_dict(),
         }
+        arrays = {"positions": self.positions, "radii": self.radii, "species": self.species,
+                  "header": np.array(json.dumps(header, allow_nan=True))}
+        if self.positions_lo is not None:
+            arrays["positions_lo"] = self.positions_lo
         with atomic_open(path, "wb", suffix=".npz") as fh:
-            np.savez_compressed(
-                fh,
-                positions=self.positions,
-                radii=self.radii,
-                species=self.species,
-                header=np.array(json.dumps(header, allow_nan=True)),
-            )
+            np.savez_compressed(fh, **arrays)
 
     @classmethod
     def load(cls, path) -> "Packing":
@@ -289,6 +348,7 @@ class Packing(FrozenValue):
                 positions = z["positions"]
                 radii = z["radii"]
                 species = z["species"]
+                positions_lo = z["positions_lo"] if "positions_lo" in names else None
         except FormatError:
             raise
         except FileNotFoundError:
@@ -305,6 +365,6 @@ class Packing(FrozenValue):
             raise FormatError(f"archive format version {header.get('format_version')} is newer than this granograph reads ({FORMAT_VERSION})", path)
         try:
             box = Box.from_dict(header["box"])
-            return cls(positions, radii, box, species, header.get("metadata", {}))
+            return cls(positions, radii, box, species, header.get("metadata", {}), positions_lo)
         except (ValidationError, KeyError, TypeError) as exc:
             raise FormatError(f"invalid packing data: {exc}", path) from None

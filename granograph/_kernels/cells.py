@@ -3,6 +3,7 @@ import numpy as np
 from numba import njit
 
 from .csr import group_by_into, scratch
+from .ddouble import dd_add, dd_pair, two_prod
 
 
 @njit(cache=True)
@@ -321,6 +322,102 @@ def _contact_forces_into(pos, radii, edges, shifts, lx, ly, potential, force, po
         force[c, 1] = ny * fm
         point[c, 0] = px
         point[c, 1] = py
+    return bad
+
+
+@njit(cache=True)
+def _image_of_j_dd(pos, pos_lo, shifts, lx, ly, j, c):
+    """Grain j moved by its image shift, x_j + shift L, in double-double (shift L exact by ``two_prod``)."""
+    px, pxe = two_prod(np.float64(shifts[c, 0]), lx)
+    py, pye = two_prod(np.float64(shifts[c, 1]), ly)
+    xh, xl = dd_add(pos[j, 0], pos_lo[j, 0], px, pxe)
+    yh, yl = dd_add(pos[j, 1], pos_lo[j, 1], py, pye)
+    return xh, xl, yh, yl
+
+
+@njit(cache=True)
+def _contact_geometry_dd(pos, pos_lo, radii, edges, shifts, lx, ly, c):
+    """:func:`_contact_geometry` on double-double positions ``pos + pos_lo``.
+
+    The normal, distance and overlap come from ``dd_pair`` (formed in
+    double-double, rounded once); the lens point ``x_i + (R_i - delta / 2) n``
+    is float64 from the high part of ``x_i``, as the lever arms
+    ``p_c - x_i`` of every later stage take it. Also returns r.
+    """
+    i = edges[c, 0]
+    j = edges[c, 1]
+    xh, xl, yh, yl = _image_of_j_dd(pos, pos_lo, shifts, lx, ly, j, c)
+    sigma = radii[i] + radii[j]
+    nx, ny, r, delta = dd_pair(pos[i, 0], pos_lo[i, 0], pos[i, 1], pos_lo[i, 1], xh, xl, yh, yl, 0.0, 0.0, sigma)
+    if r == 0.0:
+        return 0.0, 0.0, delta, sigma, pos[i, 0], pos[i, 1], r, False
+    a = radii[i] - 0.5 * delta
+    return nx, ny, delta, sigma, pos[i, 0] + a * nx, pos[i, 1] + a * ny, r, True
+
+
+@njit(cache=True)
+def _pair_geometry_dd_into(pos, pos_lo, radii, edges, shifts, lx, ly, normal, delta, sigma, point):
+    bad = -1
+    for c in range(edges.shape[0]):
+        nx, ny, dl, sg, px, py, _, ok = _contact_geometry_dd(pos, pos_lo, radii, edges, shifts, lx, ly, c)
+        if not ok and bad < 0:
+            bad = c
+        normal[c, 0] = nx
+        normal[c, 1] = ny
+        delta[c] = dl
+        sigma[c] = sg
+        point[c, 0] = px
+        point[c, 1] = py
+    return bad
+
+
+def pair_geometry_dd(pos, pos_lo, radii, edges, shifts, lx, ly, buf=np):
+    """:func:`pair_geometry` on double-double positions ``pos + pos_lo`` (same returns)."""
+    m = edges.shape[0]
+    delta, sigma = buf.empty(m), buf.empty(m)
+    normal, point = buf.empty((m, 2)), buf.empty((m, 2))
+    bad = _pair_geometry_dd_into(pos, pos_lo, radii, edges, shifts, lx, ly, normal, delta, sigma, point)
+    return normal, delta, sigma, point, bad
+
+
+@njit(cache=True)
+def pair_branches_dd(pos, pos_lo, edges, shifts, lx, ly):
+    """Branch vectors ``x_j + shift L - x_i`` formed in double-double and rounded, (M, 2)."""
+    m = edges.shape[0]
+    out = np.empty((m, 2), np.float64)
+    for c in range(m):
+        i = edges[c, 0]
+        xh, xl, yh, yl = _image_of_j_dd(pos, pos_lo, shifts, lx, ly, edges[c, 1], c)
+        out[c, 0] = dd_add(xh, xl, -pos[i, 0], -pos_lo[i, 0])[0]
+        out[c, 1] = dd_add(yh, yl, -pos[i, 1], -pos_lo[i, 1])[0]
+    return out
+
+
+def contact_forces_dd(pos, pos_lo, radii, edges, shifts, lx, ly, potential, buf=np):
+    """:func:`contact_forces` on double-double positions, with the overlaps.
+
+    Returns ``(force (M, 2), point (M, 2), delta (M,), bad)``; ``delta`` is
+    the overlap formed in double-double (the caller keeps ``delta > 0``).
+    """
+    m = edges.shape[0]
+    force, point, delta = buf.empty((m, 2)), buf.empty((m, 2)), buf.empty(m)
+    bad = _contact_forces_dd_into(pos, pos_lo, radii, edges, shifts, lx, ly, potential, force, point, delta)
+    return force, point, delta, bad
+
+
+@njit(cache=True)
+def _contact_forces_dd_into(pos, pos_lo, radii, edges, shifts, lx, ly, potential, force, point, delta):
+    bad = -1
+    for c in range(edges.shape[0]):
+        nx, ny, dl, sg, px, py, _, ok = _contact_geometry_dd(pos, pos_lo, radii, edges, shifts, lx, ly, c)
+        if not ok and bad < 0:
+            bad = c
+        fm = dl / (sg * sg) if potential == 0 else dl
+        force[c, 0] = nx * fm
+        force[c, 1] = ny * fm
+        point[c, 0] = px
+        point[c, 1] = py
+        delta[c] = dl
     return bad
 
 

@@ -11,8 +11,10 @@ fused multiply-add so that they are exact on every machine numba targets
 Where things are
 ----------------
 - this module: ``two_sum``, ``fast_two_sum``, ``split``, ``two_prod``,
-  ``renorm``, ``dd_add``, ``dd_add_f``, ``dd_mul``, ``dd_sqrt`` and the pair
-  primitive ``dd_pair``;
+  ``renorm``, ``dd_add``, ``dd_add_f``, ``dd_mul``, ``dd_sqrt``, the branch
+  component ``dd_branch``, the pair primitive ``dd_pair``, and two array
+  kernels: ``renorm_into`` and ``wrap_dd_into`` (whole-box wrapping that keeps
+  hi + lo);
 - ``granograph._kernels.forces.list_forces_dd``: the double-double twin of
   ``list_forces`` (same signature plus ``pos_lo`` after ``pos``, same
   returns and branch vector convention), built on ``dd_pair``.
@@ -114,6 +116,13 @@ def dd_sqrt(hi, lo):
 
 
 @njit(cache=True)
+def dd_branch(xi_hi, xi_lo, xj_hi, xj_lo, off):
+    """One component of the branch vector (x_j + off) - x_i in double-double (off a float64)."""
+    t_hi, t_lo = dd_add_f(xj_hi, xj_lo, off)
+    return dd_add(t_hi, t_lo, -xi_hi, -xi_lo)
+
+
+@njit(cache=True)
 def dd_pair(xi_hi, xi_lo, yi_hi, yi_lo, xj_hi, xj_lo, yj_hi, yj_lo, offx, offy, sigma):
     """Geometry of one pair from double-double positions: unit normal, distance and overlap.
 
@@ -129,10 +138,8 @@ def dd_pair(xi_hi, xi_lo, yi_hi, yi_lo, xj_hi, xj_lo, yj_hi, yj_lo, offx, offy, 
     r : float64, |b| rounded
     delta : float64, sigma - r formed in double-double and rounded once
     """
-    tx_hi, tx_lo = dd_add_f(xj_hi, xj_lo, offx)
-    ty_hi, ty_lo = dd_add_f(yj_hi, yj_lo, offy)
-    bx_hi, bx_lo = dd_add(tx_hi, tx_lo, -xi_hi, -xi_lo)
-    by_hi, by_lo = dd_add(ty_hi, ty_lo, -yi_hi, -yi_lo)
+    bx_hi, bx_lo = dd_branch(xi_hi, xi_lo, xj_hi, xj_lo, offx)
+    by_hi, by_lo = dd_branch(yi_hi, yi_lo, yj_hi, yj_lo, offy)
     px_hi, px_lo = dd_mul(bx_hi, bx_lo, bx_hi, bx_lo)
     py_hi, py_lo = dd_mul(by_hi, by_lo, by_hi, by_lo)
     q_hi, q_lo = dd_add(px_hi, px_lo, py_hi, py_lo)
@@ -145,3 +152,66 @@ def dd_pair(xi_hi, xi_lo, yi_hi, yi_lo, xj_hi, xj_lo, yj_hi, yj_lo, offx, offy, 
         nx = 0.0
         ny = 0.0
     return nx, ny, r_hi, d_hi
+
+
+@njit(cache=True)
+def renorm_into(hi, lo):
+    """Renormalise arrays of pairs in place: every ``(hi, lo)`` becomes ``two_sum(hi, lo)`` (same sum)."""
+    h = hi.reshape(-1)
+    l = lo.reshape(-1)
+    for k in range(h.shape[0]):
+        h[k], l[k] = two_sum(h[k], l[k])
+
+
+@njit(cache=True)
+def _below(ahi, alo, b):
+    """Whether the double-double ahi + alo is below the float64 b (pairs normalised)."""
+    return ahi < b or (ahi == b and alo < 0.0)
+
+
+@njit(cache=True)
+def _minus_multiple(hi, lo, k, length):
+    """(hi + lo) - k length in double-double, with k length formed exactly by ``two_prod``."""
+    p, pe = two_prod(k, length)
+    s, e = two_sum(hi, -p)
+    u, ue = two_sum(lo, -pe)
+    return dd_add(s, e, u, ue)
+
+
+@njit(cache=True)
+def wrap_dd_into(hi, lo, ox, oy, lx, ly, out_hi, out_lo, wrap):
+    """Double-double positions moved by whole box lengths into [o, o + L), and the image moved by.
+
+    Per coordinate ``x = hi + lo``: k = floor((hi - o) / L) from the float64
+    part, then x - k L formed in double-double (k L exact by ``two_prod``)
+    and k corrected by one when the double-double comparison with o or o + L
+    says so. The result is exact whenever x - k L is a double-double (always
+    for k = 0, which leaves the pair as it is, and when |hi - o| >= L / 2,
+    where hi - k L is exact by Sterbenz's lemma), else within 2^-104 L. The
+    exact value lies in [o, o + L); its hi part can round onto o + L.
+    ``wrap[g, d] = -k`` (so that ``wrapped = position + wrap L``). Returns
+    whether any grain moved.
+    """
+    moved = False
+    for g in range(hi.shape[0]):
+        for d in range(2):
+            length = lx if d == 0 else ly
+            o = ox if d == 0 else oy
+            h = hi[g, d]
+            l = lo[g, d]
+            k = np.floor((h - o) / length)
+            if k != 0.0:
+                h, l = _minus_multiple(hi[g, d], lo[g, d], k, length)
+            # the float64 guess of k can be off by one at the edges: settle it in double-double
+            if _below(h, l, o):
+                k -= 1.0
+                h, l = _minus_multiple(hi[g, d], lo[g, d], k, length)
+            elif not _below(h, l, o + length):
+                k += 1.0
+                h, l = _minus_multiple(hi[g, d], lo[g, d], k, length)
+            out_hi[g, d] = h
+            out_lo[g, d] = l
+            wrap[g, d] = np.int64(-k)
+            if k != 0.0:
+                moved = True
+    return moved
