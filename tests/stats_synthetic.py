@@ -22,3 +22,18 @@ def coverage(estimates, errors, truth):
     """Fraction of the 1-sigma intervals estimate +- error that cover the truth."""
     z = (np.asarray(estimates) - np.asarray(truth)) / np.asarray(errors)
     return float(np.mean(np.abs(z) < 1.0))
+
+
+def two_constraint_samples(rng, alpha, alpha_a, n, *, shapes=(4.0, 4.0, 4.0), block=None, share=0.5):
+    """(G (n,), A (n,), labels) from Omega(G, A) exp(-alpha G - alpha_a A), G and A correlated.
+
+    G = U + V and A = U + W with U, V, W of power-law densities u^(s - 1) (``shapes``), one Omega(G, A) for
+    every (alpha, alpha_a): the tilt makes U ~ Gamma(s_u, rate alpha + alpha_a), V ~ Gamma(s_v, alpha),
+    W ~ Gamma(s_w, alpha_a). Each part is correlated within blocks as in :func:`gamma_samples` (labels None
+    without blocks); G and A share U, so they are positively correlated.
+    """
+    su, sv, sw = shapes
+    u, lab = gamma_samples(rng, su, alpha + alpha_a, n, block=block, share=share)
+    v, _ = gamma_samples(rng, sv, alpha, n, block=block, share=share)
+    w, _ = gamma_samples(rng, sw, alpha_a, n, block=block, share=share)
+    return u + v, u + w, lab
