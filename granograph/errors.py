@@ -14,7 +14,8 @@ children say what kind of problem it is:
   (crossing contacts, Euler-characteristic mismatch); names the grains.
 
 Warnings: :class:`PrecisionWarning` for low-precision input (LAMMPS ``%g``
-output, GSD float32), :class:`ClosureWarning` for a multivalued height field.
+output, GSD float32) and for double-double packings written to one-double
+formats, :class:`ClosureWarning` for a multivalued height field.
 """
 from __future__ import annotations
 
@@ -99,7 +100,12 @@ class InsufficientDataError(GranographError):
 
 
 class PrecisionWarning(UserWarning):
-    """Input carries fewer significant digits than float64 analysis needs."""
+    """Input carries fewer significant digits than float64 analysis needs, or output fewer than the packing has.
+
+    Readers warn for low-precision coordinates (LAMMPS ``%g``, GSD float32);
+    writers of formats with one double per coordinate warn when they write a
+    double-double packing (it reads back as float64; ``.npz`` keeps it).
+    """
 
 
 class ClosureWarning(UserWarning):

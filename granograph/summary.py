@@ -48,7 +48,8 @@ def summarize(obj: Packing | ContactNetwork) -> dict:
     (mean contacts per non-rattler), ``phi``, ``gamma`` (Gamma_N),
     ``pressure``, ``energy_per_grain``, ``residual`` (relative), ``jammed``,
     ``potential``, ``mu`` (friction coefficient, null when unknown),
-    ``protocol``, ``seed``, ``box``. ``energy_per_grain`` of
+    ``protocol``, ``seed``, ``box``, ``precision`` (``"float64"`` or
+    ``"double-double"``, :attr:`granograph.Packing.precision`). ``energy_per_grain`` of
     imported forces without a potential is the file's own energy (the LAMMPS
     ``eng`` column, ``net.metadata["energy"]``) when it had one, else null.
 
@@ -97,6 +98,7 @@ def summarize(obj: Packing | ContactNetwork) -> dict:
         "protocol": meta.get("protocol"),
         "seed": meta.get("seed"),
         "box": pk.box.to_dict(),
+        "precision": pk.precision,
     }
     out.update(_graph_summary(net))
     return out

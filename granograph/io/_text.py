@@ -324,6 +324,19 @@ def warn_precision(digits: int, path: str, what: str = "coordinates") -> None:
             PrecisionWarning, stacklevel=4)
 
 
+def warn_double_double_output(packing, path, fmt: str) -> None:
+    """Warn (PrecisionWarning) that a double-double packing is written with one double per coordinate.
+
+    The file gets ``positions`` (hi + lo rounded to the nearest double, since
+    packings are renormalised) and reads back as a float64 packing.
+    """
+    if packing.positions_lo is not None:
+        warnings.warn(
+            f"{path}: {fmt} holds one double per coordinate: the double-double positions are written as "
+            "hi + lo rounded to the nearest double and read back as float64 (save as .npz to keep them)",
+            PrecisionWarning, stacklevel=3)
+
+
 def write_lines(path, lines: Iterable[str]) -> None:
     """Write text lines (each ended by a newline) to ``path``, atomically.
 

@@ -35,7 +35,7 @@ from ..errors import ValidationError
 from ..packing import Packing
 from ..potentials import potential_code
 from ._ids import ids_metadata, indices_of, packing_ids
-from ._text import TextFile, coordinate_digits, warn_precision, write_lines
+from ._text import TextFile, coordinate_digits, warn_double_double_output, warn_precision, write_lines
 
 __all__ = ["read_csv", "write_csv", "parse_box", "contacts_path_for"]
 
@@ -270,9 +270,13 @@ def write_csv(obj: Packing | ContactNetwork, path, contacts_path=None) -> None:
         with ``px py`` (contact point) and ``sx sy`` (image shift), and every
         external load as a ``-1, g`` row, so reading both back gives the
         same network.
+
+    A double-double packing is written as hi + lo rounded to the nearest
+    double, with a :class:`~granograph.errors.PrecisionWarning`.
     """
     net = obj if isinstance(obj, ContactNetwork) else None
     pk = obj.packing if net is not None else obj
+    warn_double_double_output(pk, path, "CSV")
     box = pk.box
     meta = pk.metadata_dict()
     ids = packing_ids(pk)

@@ -30,7 +30,7 @@ from ..box import Box
 from ..errors import FormatError, PrecisionWarning, ValidationError
 from ..packing import Packing
 from ..potentials import potential_code
-from ._text import integer_option, read_bytes
+from ._text import integer_option, read_bytes, warn_double_double_output
 
 __all__ = ["read_gsd", "write_gsd", "check_layout", "GSD_MAGIC"]
 
@@ -276,7 +276,9 @@ def write_gsd(packing: Packing, path) -> None:
 
     HOOMD has no open boxes: an open packing gets the smallest HOOMD box,
     centred on the frame's centre, that holds the frame and every grain; the
-    log chunk keeps the frame and ``periodic = 0``.
+    log chunk keeps the frame and ``periodic = 0``. A double-double packing
+    is written as hi + lo rounded to the nearest double (float64 log chunk),
+    with a :class:`~granograph.errors.PrecisionWarning`.
 
     Raises
     ------
@@ -288,6 +290,7 @@ def write_gsd(packing: Packing, path) -> None:
     path = os.fspath(path)
     hoomd = _gsd_hoomd(path)
     pk = packing
+    warn_double_double_output(pk, path, "GSD")
     if np.any(pk.species < 0):
         raise ValidationError("GSD type ids are the species: species must be >= 0")
     fr = hoomd.Frame()

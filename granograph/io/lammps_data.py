@@ -25,7 +25,7 @@ from ..packing import Packing
 from ..potentials import potential_code
 from ._ids import ids_metadata
 from ._lammps import orthogonal_box
-from ._text import TextFile, coordinate_digits, warn_precision, write_lines
+from ._text import TextFile, coordinate_digits, warn_double_double_output, warn_precision, write_lines
 from .lammps_dump import parse_type_radius, radii_of_types
 
 __all__ = ["read_lammps_data", "write_lammps_data", "ATOM_STYLES"]
@@ -238,8 +238,11 @@ def write_lammps_data(packing: Packing, path, atom_style: str = "sphere", densit
     (LAMMPS remaps atoms outside a periodic box itself), z = 0, box z from
     -0.5 to 0.5, 17 significant digits. Use ``dimension 2`` and
     ``boundary p p p`` (or ``f f p`` for an open packing) in the input.
+    A double-double packing is written as hi + lo rounded to the nearest
+    double, with a :class:`~granograph.errors.PrecisionWarning`.
     """
     pk = packing
+    warn_double_double_output(pk, path, "a LAMMPS data file")
     if atom_style not in ATOM_STYLES:
         raise ValidationError(f"atom_style must be one of {ATOM_STYLES}, got {atom_style!r}")
     if np.any(pk.species < 0):

@@ -22,7 +22,7 @@ from ..packing import Packing
 from ..potentials import potential_code
 from ._ids import ids_metadata
 from ._lammps import choose_frame, frame_box, scan_frames
-from ._text import TextFile, coordinate_digits, warn_precision, write_lines
+from ._text import TextFile, coordinate_digits, warn_double_double_output, warn_precision, write_lines
 
 __all__ = ["read_lammps_dump", "write_lammps_dump", "parse_type_radius"]
 
@@ -222,9 +222,12 @@ def write_lammps_dump(packing: Packing, path, timestep: int = 0) -> None:
 
     Positions are written as stored (unwrapped coordinates, hence ``xu yu``),
     ids 1..N in packing order, type = species + 1; the box is ``pp pp pp``
-    (periodic) or ``ff ff pp`` (open) with z from -0.5 to 0.5.
+    (periodic) or ``ff ff pp`` (open) with z from -0.5 to 0.5. A
+    double-double packing is written as hi + lo rounded to the nearest
+    double, with a :class:`~granograph.errors.PrecisionWarning`.
     """
     pk = packing
+    warn_double_double_output(pk, path, "a LAMMPS dump")
     box = pk.box
     flag = "pp" if box.periodic else "ff"
     (x0, y0), (lx, ly) = box.origin, (box.lx, box.ly)
