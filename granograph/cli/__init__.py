@@ -24,14 +24,14 @@ class _Parser(argparse.ArgumentParser):
 
 def build_parser() -> argparse.ArgumentParser:
     from .. import __version__
-    from . import analyze, convert, generate, info, plot, reproduce
+    from . import analyze, convert, fne, generate, info, plot, reproduce
 
     p = _Parser(prog="granograph", description="Statistical mechanics of static granular packings.")
     p.add_argument("--version", action="version", version=f"granograph {__version__}")
     p.add_argument("--debug", action="store_true", help="show the full traceback on errors")
     sub = p.add_subparsers(dest="command", metavar="COMMAND", parser_class=_Parser)
     sub.required = True
-    for module in (generate, info, convert, analyze, reproduce, plot):
+    for module in (generate, info, convert, analyze, reproduce, plot, fne):
         module.register(sub)
     return p
 
