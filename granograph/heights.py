@@ -24,11 +24,14 @@ from .errors import ClosureWarning, ValidationError
 from .packing import _int_array, _int_value
 from .voids import VoidGraph
 
-__all__ = ["HeightField", "height_field", "expected_jumps", "CLOSURE_TOLERANCE"]
+__all__ = ["HeightField", "height_field", "expected_jumps", "closure_floor", "CLOSURE_TOLERANCE"]
 
 #: Relative closure error (and torque residual, frictional grains) above which
-#: :func:`height_field` warns.
+#: :func:`height_field` warns, unless the precision of the positions explains
+#: more (:func:`closure_floor`).
 CLOSURE_TOLERANCE = 1e-6
+
+_EPS = float(np.finfo(np.float64).eps)
 
 
 @dataclass(frozen=True, eq=False)
@@ -160,8 +163,10 @@ def height_field(voids: VoidGraph, origin: int = 0, *, tol: float = CLOSURE_TOLE
     origin : int
         The void given height 0.
     tol : float
-        Warn (:class:`ClosureWarning`) when the relative closure error, or for
-        frictional data the relative torque residual, exceeds this.
+        Warn (:class:`ClosureWarning`) when the relative closure error
+        exceeds ``max(tol, closure_floor(network))`` (the imbalance that the
+        precision of the positions explains is no reason to warn), or for
+        frictional data when the relative torque residual exceeds ``tol``.
 
     Returns
     -------
@@ -200,14 +205,70 @@ def height_field(voids: VoidGraph, origin: int = 0, *, tol: float = CLOSURE_TOLE
     closure = worst / mf if mf > 0 else (0.0 if worst == 0.0 else float("inf"))
     torque = _torque_residual(v, mf)
     heights = unwrap_heights(hp, img, jumps[0].copy(), jumps[1].copy(), buf=_pool)
-    if closure > tol:
+    limit = max(tol, closure_floor(net)) if closure > tol else tol
+    if closure > limit:
         warnings.warn(f"height field is multivalued: closure error {closure:.3g} (relative to the mean force) "
-                      f"exceeds the tolerance {tol:g}; some grains are out of force balance",
-                      ClosureWarning, stacklevel=2)
+                      f"exceeds the tolerance {limit:.3g} (the larger of tol and what the {net.packing.precision} "
+                      "positions explain); some grains are out of force balance", ClosureWarning, stacklevel=2)
     if net.frictional and torque > tol:
         warnings.warn(f"grains are out of torque balance: torque residual {torque:.3g} (relative to mean force "
                       f"times mean radius) exceeds the tolerance {tol:g}", ClosureWarning, stacklevel=2)
     return HeightField(voids, origin, _frozen(heights), jumps, closure, torque)
+
+
+def closure_floor(network) -> float:
+    """The relative closure error that the precision of the positions explains.
+
+    Forces made from positions by a potential can balance only as well as
+    the positions resolve them. Per grain that floor is
+
+    - float64 positions: ``f_0 = 8 eps max(lx, ly) k``, the minimizer's own
+      floor (:func:`granograph.generate.minimize.default_atol`; k the largest
+      contact stiffness): a coordinate of size L is known to eps L;
+    - double-double positions: ``f_0 = 8 eps max_c |f_c| + eps * (the float64
+      floor)``: the positions are known to about eps^2 L, and what remains
+      is the float64 rounding of each contact's overlap and normal, eps |f|
+      per contact.
+
+    A non-tree edge of the height BFS closes a loop whose mismatch is the
+    sum of the net forces on the grains inside it; with independent
+    round-off per grain that sum grows like the square root of their number,
+    at most ``sqrt(N')``. So the floor is ``sqrt(N') f_0 / <|f|>`` (N' the
+    non-rattlers, ``<|f|>`` the mean contact force), in the units of
+    :attr:`HeightField.closure_error`. Imported forces (``network.potential``
+    None) were not made from the positions: their floor is 0.
+
+    Parameters
+    ----------
+    network : ContactNetwork
+
+    Returns
+    -------
+    float
+        0 for imported forces and for networks without force.
+
+    Examples
+    --------
+    >>> import numpy as np, granograph as gg
+    >>> pk = gg.fixed_phi(64, 0.9, rng=1)
+    >>> f64 = gg.heights.closure_floor(gg.contacts(pk))
+    >>> dd = gg.heights.closure_floor(gg.contacts(pk.replace(positions_lo=np.zeros((64, 2)))))
+    >>> 1e-13 < f64 < 1e-9, dd < f64 / 100
+    (True, True)
+    """
+    # minimize sits above this module (generate -> contacts -> heights): imported on use
+    from .generate.minimize import default_atol
+
+    net = network
+    mf = net.mean_force
+    if net.potential is None or mf == 0.0:
+        return 0.0
+    pk = net.packing
+    f0 = default_atol(pk.box, pk.radii, net.potential)
+    if pk.positions_lo is not None:
+        act = net.forces[net.active]
+        f0 = 8.0 * _EPS * float(np.sqrt(np.max(np.einsum("ij,ij->i", act, act)))) + _EPS * f0
+    return float(np.sqrt(max(net.n_nonrattlers, 1)) * f0 / mf)
 
 
 def _torque_residual(v: VoidGraph, mean_force: float) -> float:

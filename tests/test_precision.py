@@ -188,3 +188,35 @@ def test_renormalisation_and_wrapping_keep_hi_plus_lo(parts):
             assert err == 0  # already inside, or hi - k L exact (Sterbenz)
         else:
             assert err <= F(2) ** -104 * 20
+
+
+# ---- the closure warning follows the precision of the positions ----------------------
+
+def _closure(pk):
+    net = gg.contacts(pk)
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        h = gg.height_field(gg.void_graph(net))
+    return net, h, [w for w in caught if issubclass(w.category, gg.ClosureWarning)]
+
+
+def test_closure_warning_fires_only_beyond_what_the_precision_explains():
+    # a crystal squeezed to overlaps of 1e-10: its float64 positions are off the lattice by half an ulp,
+    # which unbalances the forces by more than CLOSURE_TOLERANCE, all of it explained by float64
+    pk = _lattice(8, 8, delta=1e-10, jitter=0.0)
+    flat = gg.Packing(pk.positions, pk.radii, pk.box, metadata=pk.metadata)
+    net, h, caught = _closure(flat)
+    assert gg.heights.CLOSURE_TOLERANCE < h.closure_error < gg.heights.closure_floor(net)
+    assert caught == []
+    # the same grains with low parts of a third of an ulp: now the positions are known to eps^2 L and
+    # the imbalance those parts make is real, so it is reported
+    net, h, caught = _closure(pk)
+    assert gg.heights.closure_floor(net) < 1e-12 < gg.heights.CLOSURE_TOLERANCE < h.closure_error
+    assert len(caught) == 1 and "double-double" in str(caught[0].message)
+    # an imbalance far beyond round-off warns in float64 too
+    shaken = _lattice(8, 8, delta=1e-10, jitter=1e-12)
+    net, h, caught = _closure(gg.Packing(shaken.positions, shaken.radii, shaken.box, metadata=shaken.metadata))
+    assert h.closure_error > gg.heights.closure_floor(net) and len(caught) == 1
+    # imported forces were not made from positions: the plain tolerance
+    imported = gg.ContactNetwork.from_forces(net.packing, net.edges, net.forces, net.shifts)
+    assert gg.heights.closure_floor(imported) == 0.0
