@@ -10,7 +10,7 @@
 - scaling: :func:`scaling_x`, :func:`fit_gamma_law` (:class:`GammaLawFit`)
 - constraints (Gamma_m and the tile area A_m): :func:`delta_alphas_tilt` (:class:`DeltaAlphas`),
   :func:`alphas_joint_area` (:class:`AlphasArea`), :func:`constraint_test` (:class:`ConstraintTest`)
-- deviatoric: :func:`deviatoric` (:class:`DeviatoricParts`), :func:`deviatoric_stats`
+- tensorial: :func:`deviatoric` (:class:`DeviatoricParts`), :func:`deviatoric_stats`
   (:class:`DeviatoricStats`, :class:`ComponentStats`)
 
 Formulas, assumptions and how each error is computed: docs/stats.md.
@@ -23,7 +23,7 @@ from .resample import bootstrap_counts
 from .scaling import GammaLawFit, fit_gamma_law, scaling_x
 from .constraints import (CONSTRAINTS, AlphasArea, ConstraintTest, DeltaAlphas, alphas_joint_area, constraint_test,
                           delta_alphas_tilt)
-from .deviatoric import ComponentStats, DeviatoricParts, DeviatoricStats, deviatoric, deviatoric_stats
+from .tensorial import ComponentStats, DeviatoricParts, DeviatoricStats, deviatoric, deviatoric_stats
 
 __all__ = [
     "Histograms", "shared_bins", "histograms", "bin_index",

@@ -19,17 +19,18 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
-from scipy import sparse
 from scipy import stats as sps
 
 from .._value import FrozenValue
 from ..packing import _int_value
-from ._common import InsufficientDataError, ValidationError, frozen, labels, n_boot_value, rng_of, sample
+from ._common import InsufficientDataError, ValidationError, frozen, labels, sample
 
 __all__ = ["DeviatoricParts", "DeviatoricStats", "ComponentStats", "deviatoric", "deviatoric_stats"]
 
 #: Fewest samples per Gamma_m bin of :func:`deviatoric_stats`.
 _MIN_PER_BIN = 20
+#: Most jackknife groups: more blocks are dealt into this many groups (a delete-a-group jackknife).
+_MAX_GROUPS = 400
 
 
 @dataclass(frozen=True, eq=False)
@@ -92,20 +93,20 @@ class ComponentStats(FrozenValue):
     Attributes
     ----------
     mean, mean_err : float
-        Mean over all samples and its block-bootstrap error (isotropic
+        Mean over all samples and its jackknife error (isotropic
         packings: 0 within the error).
     sd : float
         Standard deviation over all samples.
     bin_mean, bin_mean_err, bin_var : (B,) float64
-        Mean (with its block-bootstrap error) and variance in each Gamma_m bin.
+        Mean (with its jackknife error) and variance in each Gamma_m bin.
     skewness, skewness_err : float
         Skewness of the component standardised at fixed Gamma_m (below), and
-        its block-bootstrap error; 0 for a Gaussian.
+        its jackknife error; 0 for a Gaussian.
     kurtosis, kurtosis_err : float
         Excess kurtosis of the same, and its error; 0 for a Gaussian.
     statistic : float
         ``m^T C^-1 m`` with m = (skewness, kurtosis) and C their
-        block-bootstrap covariance: chi-square with 2 degrees of freedom for
+        jackknife covariance: chi-square with 2 degrees of freedom for
         a Gaussian component.
     p_value : float
         P(chi2_2 > statistic).
@@ -142,7 +143,7 @@ class DeviatoricStats(FrozenValue):
     shear, normal_diff : ComponentStats
     corr_magnitude, corr_magnitude_err : float
         Pearson correlation of Gamma_m and tau over all samples and its
-        block-bootstrap error.
+        jackknife error.
     n_used, n_blocks : int
         Samples and blocks.
     """
@@ -160,31 +161,43 @@ class DeviatoricStats(FrozenValue):
 
 
 class _Blocks:
-    """Sums per (block, bin) of each sample's powers, and the same for the data and every bootstrap replicate.
+    """Sums per bin of the samples' values, for the data and for every delete-a-group jackknife replicate.
 
-    A replicate draws n_blocks blocks with replacement; its sums are the
-    multiplicities of the blocks times the block sums, so every statistic
-    below is one small matrix product per power.
+    The blocks are dealt into at most ``_MAX_GROUPS`` groups (block b into
+    group b mod G); replicate g leaves group g out, so its sums are the
+    data's minus those of group g, and every statistic below costs one
+    (G, B) table per power of the values.
     """
 
-    def __init__(self, lab, k, n_bins, n_boot, gen):
-        self.lab, self.k, self.n_bins = lab, k, n_bins
-        nb = int(lab.max()) + 1
-        self.n_blocks = nb
-        draws = gen.integers(0, nb, size=(n_boot, nb)) + nb * np.arange(n_boot)[:, None]
-        mult = np.bincount(draws.ravel(), minlength=n_boot * nb).reshape(n_boot, nb).astype(np.float64)
-        # row 0: the data (every block once)
-        self.mult = np.vstack([np.ones(nb), mult])
-        self.onehot = sparse.csr_matrix((np.ones(lab.size), (lab, k)), shape=(nb, n_bins))
+    def __init__(self, lab, k, n_bins):
+        self.k, self.n_bins = k, n_bins
+        self.n_blocks = int(lab.max()) + 1
+        self.n_groups = min(self.n_blocks, _MAX_GROUPS)
+        self.group = lab % self.n_groups
 
     def per_bin(self, v):
-        """(1 + n_boot, B) sums of ``v`` per bin, data and replicates."""
-        table = sparse.csr_matrix((v, (self.lab, self.k)), shape=(self.n_blocks, self.n_bins)).toarray()
-        return self.mult @ table
+        """(1 + G, B) sums of ``v`` per bin, data and replicates."""
+        t = np.bincount(self.group * self.n_bins + self.k, weights=v,
+                        minlength=self.n_groups * self.n_bins).reshape(self.n_groups, self.n_bins)
+        whole = t.sum(axis=0)
+        return np.vstack([whole, whole - t])
 
     def total(self, v):
-        """(1 + n_boot,) sums of ``v``."""
-        return self.mult @ np.bincount(self.lab, weights=v, minlength=self.n_blocks)
+        """(1 + G,) sums of ``v``."""
+        t = np.bincount(self.group, weights=v, minlength=self.n_groups)
+        return np.concatenate([[t.sum()], t.sum() - t])
+
+    def cov(self, values):
+        """Jackknife covariance of the statistics ``values`` (1 + G, q): (G - 1)/G sum_g (t_g - mean)(t_g - mean)^T."""
+        t = np.asarray(values, np.float64)[1:]
+        d = t - t.mean(axis=0)
+        return (self.n_groups - 1.0) / self.n_groups * (d.T @ d)
+
+    def err(self, values):
+        """Jackknife standard error of each column of ``values`` (1 + G, ...), NaN-safe per column."""
+        t = np.asarray(values, np.float64)[1:]
+        d = t - np.nanmean(t, axis=0)
+        return np.sqrt((self.n_groups - 1.0) / self.n_groups * np.nansum(d * d, axis=0))
 
 
 def _moments(blocks: _Blocks, y, count):
@@ -199,12 +212,18 @@ def _moments(blocks: _Blocks, y, count):
         c2 = s2 / count - m ** 2
         c3 = s3 / count - 3 * m * s2 / count + 2 * m ** 3
         c4 = s4 / count - 4 * m * s3 / count + 6 * m ** 2 * s2 / count - 3 * m ** 4
-        ok = count > 1
-        skew_b = np.where(ok, c3 / c2 ** 1.5, 0.0)
-        kurt_b = np.where(ok, c4 / c2 ** 2, 0.0)
-        tot = np.where(ok, count, 0.0).sum(axis=1)
-        skew = (np.where(ok, count, 0.0) * skew_b).sum(axis=1) / tot
-        kurt = (np.where(ok, count, 0.0) * kurt_b).sum(axis=1) / tot - 3.0
+        n = count
+        ok = n > 3
+        # the adjusted Fisher-Pearson estimators G1, G2: the plain moment ratios of a bin of n samples are
+        # biased (the excess kurtosis by -6 / (n + 1)), which over 20 bins of a few hundred samples is a
+        # sizeable fraction of the error of the pooled value
+        g1 = c3 / c2 ** 1.5
+        g2 = c4 / c2 ** 2 - 3.0
+        skew_b = np.where(ok, g1 * np.sqrt(n * (n - 1)) / (n - 2), 0.0)
+        kurt_b = np.where(ok, (n - 1) / ((n - 2) * (n - 3)) * ((n + 1) * g2 + 6.0), 0.0)
+        w = np.where(ok, n, 0.0)
+        skew = (w * skew_b).sum(axis=1) / w.sum(axis=1)
+        kurt = (w * kurt_b).sum(axis=1) / w.sum(axis=1)
     return skew, kurt
 
 
@@ -218,16 +237,15 @@ def _component(blocks: _Blocks, v, r, k, count, n_bins) -> ComponentStats:
         raise InsufficientDataError("a component is constant within a Gamma_m bin: no law to test")
     y = (r - mu[k]) / sd[k]
     skew, kurt = _moments(blocks, y, count)
-    rep = np.stack([skew[1:], kurt[1:]], axis=1)
-    rep = rep[np.all(np.isfinite(rep), axis=1)]
-    if rep.shape[0] < 2:
-        raise InsufficientDataError("fewer than two bootstrap replicates gave finite moments")
-    cov = np.cov(rep, rowvar=False)
-    obs = np.array([skew[0], kurt[0]])
+    both = np.stack([skew, kurt], axis=1)
+    if not np.all(np.isfinite(both)):
+        raise InsufficientDataError("a jackknife replicate has a Gamma_m bin too small for its moments")
+    cov = blocks.cov(both)
+    obs = both[0]
     try:
         stat = float(obs @ np.linalg.solve(cov, obs))
     except np.linalg.LinAlgError:
-        raise InsufficientDataError("the bootstrap covariance of the moments is singular") from None
+        raise InsufficientDataError("the jackknife covariance of the moments is singular") from None
     total = blocks.total(v)
     n_rep = blocks.total(np.ones_like(v))
     means = total / n_rep
@@ -237,15 +255,14 @@ def _component(blocks: _Blocks, v, r, k, count, n_bins) -> ComponentStats:
     with np.errstate(invalid="ignore", divide="ignore"):
         bm = vb / count
         bvar = vb2[0] / count[0] - bm[0] ** 2
-    return ComponentStats(mean=centre, mean_err=float(np.std(means[1:], ddof=1)), sd=float(np.std(v)),
-                          bin_mean=frozen(bm[0] + centre), bin_mean_err=frozen(np.nanstd(bm[1:], axis=0, ddof=1)),
+    return ComponentStats(mean=centre, mean_err=float(blocks.err(means)), sd=float(np.std(v)),
+                          bin_mean=frozen(bm[0] + centre), bin_mean_err=frozen(blocks.err(bm)),
                           bin_var=frozen(bvar * count[0] / np.maximum(count[0] - 1, 1)),
-                          skewness=float(skew[0]), skewness_err=float(np.sqrt(cov[0, 0])), kurtosis=float(kurt[0]),
+                          skewness=float(obs[0]), skewness_err=float(np.sqrt(cov[0, 0])), kurtosis=float(obs[1]),
                           kurtosis_err=float(np.sqrt(cov[1, 1])), statistic=stat, p_value=float(sps.chi2.sf(stat, 2)))
 
 
-def deviatoric_stats(gamma, shear, normal_diff, *, blocks=None, bins: int = 20, n_boot: int = 200,
-                     rng=None) -> DeviatoricStats:
+def deviatoric_stats(gamma, shear, normal_diff, *, blocks=None, bins: int = 20) -> DeviatoricStats:
     """The law of the deviatoric components at fixed Gamma_m, and a Gaussianity test robust to block correlation.
 
     Gamma_m is cut into ``bins`` quantile bins of the pooled samples. Per bin:
@@ -257,18 +274,29 @@ def deviatoric_stats(gamma, shear, normal_diff, *, blocks=None, bins: int = 20, 
     its Gamma_m, r = v / G (the deviatoric scale grows with Gamma_m; at fixed
     G the ratio is Gaussian exactly when v is, and it keeps the spread nearly
     constant inside a bin, so a bin's finite width hardly mixes scales), and
-    standardised within its bin, z = (r - mean_b) / sd_b. The pooled skewness
-    and excess kurtosis of z are 0 for a Gaussian law at fixed G. Their
-    covariance C comes from a block bootstrap (blocks drawn with replacement,
-    the whole standardisation redone on each replicate), so samples that are
-    correlated within blocks do not fake significance:
-    W = m^T C^-1 m ~ chi2(2), m = (skewness, kurtosis). Why moments and not a
-    Kolmogorov–Smirnov or Anderson–Darling distance: those need a null law of
-    the distance for standardised correlated samples, which only a model of
-    the correlation could provide; the bootstrap gives the moments' sampling
-    covariance directly from the data.
+    standardised within its bin, z = (r - mean_b) / sd_b. The skewness and
+    excess kurtosis of z (the adjusted Fisher–Pearson G1, G2 of each bin,
+    weighted by its count) are 0 for a Gaussian law at fixed G. Their
+    covariance C comes from a delete-a-block jackknife (each replicate leaves
+    out one block, or one group of blocks when there are more than 400, and
+    redoes the whole standardisation), so samples correlated within blocks
+    do not fake significance: W = m^T C^-1 m ~ chi2(2), m = (skewness,
+    kurtosis). Why moments and not a Kolmogorov–Smirnov or Anderson–Darling
+    distance: those need the null law of the distance for standardised,
+    correlated samples, which only a model of the correlation could give;
+    the jackknife gives the moments' sampling covariance from the data. Why
+    the jackknife and not a block bootstrap: with correlated blocks the
+    bootstrap understated the spread of the kurtosis by about a fifth
+    (measured on synthetic data; the jackknife matched it), and the test
+    rejected a Gaussian law too often. The chi-square law of W is
+    asymptotic: it needs thousands of effectively independent samples. With
+    a few hundred (say 200 blocks whose samples share 80 % of their
+    variance) the kurtosis is skewed and correlated with its own error, and
+    the test rejects a Gaussian law at the 5 % level about 15-20 % of the
+    time; with 1000 blocks sharing half, about 8 % (measured on synthetic
+    data, tests/test_deviatoric.py).
 
-    Errors: the standard deviation over the block-bootstrap replicates.
+    Errors: delete-a-block jackknife standard errors, the blocks as units.
 
     Parameters
     ----------
@@ -280,9 +308,6 @@ def deviatoric_stats(gamma, shear, normal_diff, *, blocks=None, bins: int = 20, 
         Block labels; None: independent samples.
     bins : int
         Quantile bins of Gamma_m (>= 1; each must hold at least 20 samples).
-    n_boot : int
-        Bootstrap replicates (>= 2).
-    rng : int, numpy Generator or None
 
     Returns
     -------
@@ -300,10 +325,10 @@ def deviatoric_stats(gamma, shear, normal_diff, *, blocks=None, bins: int = 20, 
     >>> from granograph.stats import deviatoric_stats
     >>> rng = np.random.default_rng(0)
     >>> g = rng.gamma(20.0, 1.0, 20000)
-    >>> res = deviatoric_stats(g, 0.1 * g * rng.normal(size=g.size), 0.1 * g * rng.normal(size=g.size), rng=1)
+    >>> res = deviatoric_stats(g, 0.1 * g * rng.normal(size=g.size), 0.1 * g * rng.normal(size=g.size))
     >>> bool(res.shear.p_value > 1e-3), bool(abs(res.shear.mean) < 4 * res.shear.mean_err)
     (True, True)
-    >>> res = deviatoric_stats(g, 0.1 * g * rng.laplace(size=g.size), 0.1 * g * rng.normal(size=g.size), rng=1)
+    >>> res = deviatoric_stats(g, 0.1 * g * rng.laplace(size=g.size), 0.1 * g * rng.normal(size=g.size))
     >>> bool(res.shear.p_value < 1e-6), bool(res.shear.kurtosis > 1.5)   # Laplace: excess kurtosis 3
     (True, True)
     """
@@ -320,11 +345,10 @@ def deviatoric_stats(gamma, shear, normal_diff, *, blocks=None, bins: int = 20, 
     nb = _int_value(bins, "bins")
     if nb < 1:
         raise ValidationError(f"bins must be an integer >= 1, got {bins!r}")
-    n_rep = n_boot_value(n_boot)
     if g.size < _MIN_PER_BIN * nb:
         raise InsufficientDataError(f"{g.size} samples for {nb} bins: at least {_MIN_PER_BIN} per bin are needed")
     if int(lab.max()) + 1 < 2:
-        raise InsufficientDataError("a single block: the block bootstrap needs at least 2")
+        raise InsufficientDataError("a single block: the jackknife needs at least 2")
     edges = np.quantile(g, np.linspace(0.0, 1.0, nb + 1))
     edges = np.unique(edges)
     if edges.size < 2:
@@ -335,7 +359,7 @@ def deviatoric_stats(gamma, shear, normal_diff, *, blocks=None, bins: int = 20, 
     if count0.min() < _MIN_PER_BIN:
         raise InsufficientDataError(f"a Gamma_m bin holds {int(count0.min())} samples (ties): at least "
                                     f"{_MIN_PER_BIN} are needed")
-    bl = _Blocks(lab, k, nb, n_rep, rng_of(rng))
+    bl = _Blocks(lab, k, nb)
     count = bl.per_bin(np.ones(g.size))
     shear_s, diff_s = (_component(bl, v, v / g, k, count, nb) for v in comps)
     tau = np.hypot(comps[0], comps[1])
@@ -349,4 +373,4 @@ def deviatoric_stats(gamma, shear, normal_diff, *, blocks=None, bins: int = 20, 
     tau_bin = np.bincount(k, weights=tau, minlength=nb) / count0
     g_bin = np.bincount(k, weights=g, minlength=nb) / count0
     return DeviatoricStats(frozen(edges), frozen(count0, np.int64), frozen(g_bin), frozen(tau_bin), shear_s, diff_s,
-                           float(corr[0]), float(np.nanstd(corr[1:], ddof=1)), int(g.size), int(bl.n_blocks))
+                           float(corr[0]), float(bl.err(corr)), int(g.size), int(bl.n_blocks))
