@@ -309,7 +309,7 @@ def dask_executor(scheduler: str | None = None, local: int | None = None, timeou
     try:
         if local is not None:
             cluster = distributed.LocalCluster(n_workers=local, threads_per_worker=1, processes=True,
-                                               dashboard_address=None, silence_logs=logging.ERROR)
+                                               dashboard_address=":0", silence_logs=logging.ERROR)
             address = cluster.scheduler_address
         try:
             client = distributed.Client(address, timeout=wait_s)

@@ -1,0 +1,28 @@
+"""Task wrappers that end their worker process, for the fault tests of tests/test_distributed.py.
+
+A module of its own with nothing but ``os`` imported, so that the spawned
+workers that unpickle these functions start fast.
+"""
+import os
+
+
+def crash_once(marker, log, fn, *args):
+    """``fn(*args)``, except that the first call of all (across processes) ends its own process.
+
+    ``marker`` is created by that first call; every call that runs ``fn`` to
+    the end appends the first field of each of its results (the member index
+    of a packing task) to ``log`` as one line.
+    """
+    try:
+        os.close(os.open(marker, os.O_CREAT | os.O_EXCL | os.O_WRONLY))
+    except FileExistsError:
+        out = fn(*args)
+        with open(log, "a") as fh:  # one short append per task: atomic on a local filesystem
+            fh.write(" ".join(str(r[0]) for r in out) + "\n")
+        return out
+    os._exit(17)
+
+
+def crash_always(fn, *args):
+    """End the worker process at once, every time."""
+    os._exit(17)

@@ -1,0 +1,229 @@
+"""Ensembles and analyses on any executor: the local pool, a pool of one's own, dask.distributed; faults on each.
+
+A worker death is made deterministic: :class:`CrashOnce` wraps the tasks of an
+executor in :func:`crash_tasks.crash_once`, so that the first task to start, on
+whatever worker, ends its process with ``os._exit`` (a marker file makes it the
+first attempt only); every task that runs to the end appends its member index
+to a log.
+"""
+import json
+import os
+import socket
+import sys
+from concurrent.futures import Executor, ProcessPoolExecutor
+from multiprocessing import get_context
+
+import numpy as np
+import pytest
+
+import crash_tasks
+import granograph as gg
+from crash_tasks import crash_always, crash_once
+from granograph import _parallel
+from granograph.cli import main
+from granograph.generate.ensemble import CORRUPT_DIR, member_path
+
+distributed = pytest.importorskip("distributed")
+
+PARAMS = dict(n=64, phi=0.9)
+COUNT = 6
+
+
+class CrashOnce(Executor):
+    """Another executor's tasks, wrapped in :func:`crash_tasks.crash_once`."""
+
+    def __init__(self, inner, marker, log):
+        self.inner, self.marker, self.log = inner, str(marker), str(log)
+
+    def submit(self, fn, *args, **kwargs):
+        return self.inner.submit(crash_once, self.marker, self.log, fn, *args, **kwargs)
+
+
+def _logged(log):
+    return sorted(int(k) for line in open(log) for k in line.split())
+
+
+def _arrays(paths):
+    """The arrays of each file, bit for bit, with its ensemble record, seed and FIRE step count.
+
+    (Not the whole metadata: it may hold measured costs, such as timings, that differ from run to run.)
+    """
+    out = []
+    for p in paths:
+        pk = gg.load(p)
+        m = pk.metadata_dict()
+        out.append((pk.positions.tobytes(), pk.radii.tobytes(), pk.species.tobytes(), pk.box.lengths.tobytes(),
+                    json.dumps(m["ensemble"], sort_keys=True), m["seed"], m["steps"]))
+    return out
+
+
+@pytest.fixture(scope="module")
+def client():
+    import cloudpickle
+
+    # the workers need the crash wrapper; send it by value rather than rely on their sys.path
+    cloudpickle.register_pickle_by_value(crash_tasks)
+    with distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=True, dashboard_address=":0",
+                                  silence_logs=40) as cluster, distributed.Client(cluster) as c:
+        yield c
+    cloudpickle.unregister_pickle_by_value(crash_tasks)
+
+
+@pytest.fixture(scope="module")
+def serial(tmp_path_factory):
+    d = tmp_path_factory.mktemp("serial")
+    return _arrays(gg.make_ensemble("fixed-phi", COUNT, d, seed=11, **PARAMS))
+
+
+def test_every_engine_makes_the_serial_files(tmp_path, client, serial):
+    assert _arrays(gg.make_ensemble("fixed-phi", COUNT, tmp_path / "pool", seed=11, workers=2, **PARAMS)) == serial
+    with ProcessPoolExecutor(2, mp_context=get_context("spawn")) as own:
+        got = gg.make_ensemble("fixed-phi", COUNT, tmp_path / "own", seed=11, executor=own, **PARAMS)
+    assert _arrays(got) == serial
+    got = gg.make_ensemble("fixed-phi", COUNT, tmp_path / "dask", seed=11, executor=client.get_executor(), **PARAMS)
+    assert _arrays(got) == serial
+    # the client itself is taken for its executor
+    got = gg.make_ensemble("fixed-phi", COUNT, tmp_path / "client", seed=11, executor=client, **PARAMS)
+    assert _arrays(got) == serial
+
+
+def test_dask_worker_killed_mid_task_loses_only_that_task(tmp_path, client, serial):
+    before = set(client.run(os.getpid).values())
+    ex = CrashOnce(client.get_executor(), tmp_path / "marker", tmp_path / "log")
+    got = gg.make_ensemble("fixed-phi", COUNT, tmp_path / "e", seed=11, executor=ex, **PARAMS)
+    assert (tmp_path / "marker").exists()  # a task did kill its worker
+    assert _arrays(got) == serial
+    # the killed task ran again elsewhere; no finished one was made twice
+    assert _logged(tmp_path / "log") == list(range(COUNT))
+    client.wait_for_workers(2, timeout=60)
+    assert set(client.run(os.getpid).values()) != before  # the nanny replaced the dead worker process
+
+
+class CrashOncePool(ProcessPoolExecutor):
+    """The local pool, its tasks wrapped in :func:`crash_tasks.crash_once` (files named by the test)."""
+
+    files = ()
+
+    def submit(self, fn, *args, **kwargs):
+        return super().submit(crash_once, *self.files, fn, *args, **kwargs)
+
+
+class CrashAlwaysPool(ProcessPoolExecutor):
+    def submit(self, fn, *args, **kwargs):
+        return super().submit(crash_always, fn, *args, **kwargs)
+
+
+def test_local_pool_is_rebuilt_after_a_dead_worker(tmp_path, monkeypatch, capfd, serial):
+    monkeypatch.setattr(CrashOncePool, "files", (str(tmp_path / "marker"), str(tmp_path / "log")))
+    monkeypatch.setattr(_parallel, "ProcessPoolExecutor", CrashOncePool)
+    got = gg.make_ensemble("fixed-phi", COUNT, tmp_path / "e", seed=11, workers=2, progress=True, **PARAMS)
+    assert (tmp_path / "marker").exists()
+    assert "a worker process died; restarting the pool" in capfd.readouterr().err
+    assert _arrays(got) == serial
+    assert set(_logged(tmp_path / "log")) == set(range(COUNT))  # every member came from a finished task
+
+
+def test_local_pool_restarts_are_bounded(monkeypatch):
+    monkeypatch.setattr(_parallel, "MAX_RESTARTS", 1)
+    monkeypatch.setattr(_parallel, "ProcessPoolExecutor", CrashAlwaysPool)
+    with pytest.raises(gg.GranographError, match="worker processes died 2 times"):
+        _parallel.map_items(divmod, [(7, 2), (9, 4)], workers=2, chunk=2)  # one task: a pool of one process
+
+
+def test_a_broken_pool_of_ones_own_stops_the_run(tmp_path):
+    with CrashAlwaysPool(1, mp_context=get_context("spawn")) as own:
+        with pytest.raises(gg.GranographError, match="executor died"):
+            gg.make_ensemble("fixed-phi", 2, tmp_path, seed=1, executor=own, **PARAMS)
+
+
+def test_truncated_garbage_and_misplaced_files_are_redone(tmp_path, capfd, serial):
+    paths = gg.make_ensemble("fixed-phi", COUNT, tmp_path, seed=11, **PARAMS)
+    data = open(paths[1], "rb").read()
+    with open(paths[1], "wb") as fh:
+        fh.write(data[: len(data) // 3])
+    with open(paths[2], "wb") as fh:
+        fh.write(b"\x00garbage" * 100)
+    os.replace(paths[4], paths[3])  # member 4's file where member 3 belongs
+    kept = os.stat(paths[0]).st_mtime_ns
+    got = gg.make_ensemble("fixed-phi", COUNT, tmp_path, seed=11, progress=True, **PARAMS)
+    err = capfd.readouterr().err
+    assert "3 corrupt file(s) moved to" in err and "packing-00003.npz" in err
+    assert sorted(os.listdir(tmp_path / CORRUPT_DIR)) == ["packing-00001.npz", "packing-00002.npz",
+                                                          "packing-00003.npz"]
+    assert _arrays(got) == serial
+    assert os.stat(paths[0]).st_mtime_ns == kept  # good files are not rewritten
+    assert gg.open_ensemble(tmp_path).usable.all()  # the .corrupt folder is not read as packings
+
+
+def test_analysis_on_dask_equals_serial(tmp_path, client):
+    d = tmp_path / "e"
+    gg.make_ensemble("fixed-phi", 4, d, seed=2, n=128, phi=0.92)
+    ref = gg.analyze(d, m=[8, 16])
+    got = gg.analyze(d, m=[8, 16], executor=client.get_executor())
+    assert json.dumps(got.to_dict()) == json.dumps(ref.to_dict())
+    # the samples too, array for array
+    for m in (8, 16):
+        for name in ("gamma", "kappa", "blocks", "offsets", "packings", "gamma_n", "closure_error"):
+            assert np.array_equal(getattr(got.samples[m], name), getattr(ref.samples[m], name)), name
+
+
+def test_cli_on_dask_generate_and_analyze(tmp_path, capsys, client, serial):
+    args = ["generate", "fixed-phi", "--n", "64", "--phi", "0.9", "--seed", "11", "--count", str(COUNT)]
+    assert main(args + ["--out-dir", str(tmp_path / "e"), "--scheduler", client.scheduler.address, "--quiet"]) == 0
+    assert _arrays(member_path(tmp_path / "e", k, COUNT) for k in range(COUNT)) == serial
+    capsys.readouterr()
+    assert main(["analyze", str(tmp_path / "e"), "--m", "8", "--json", "--quiet"]) == 0
+    want = capsys.readouterr().out
+    assert main(["analyze", str(tmp_path / "e"), "--m", "8", "--json", "--quiet", "--dask-local", "2"]) == 0
+    assert capsys.readouterr().out == want
+
+
+def _free_port():
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
+
+
+@pytest.mark.parametrize("extra, env, code, message", [
+    (["--scheduler", "tcp://127.0.0.1:{port}"], {"GRANOGRAPH_DASK_TIMEOUT": "1"}, 1,
+     "cannot reach the dask scheduler at tcp://127.0.0.1:{port} within 1 s (set GRANOGRAPH_DASK_TIMEOUT"),
+    (["--scheduler", "not an address"], {}, 2, "scheduler address must be SCHEME://HOST:PORT"),
+    (["--scheduler", "tcp://host:99999"], {}, 2, "scheduler address must be SCHEME://HOST:PORT"),
+    (["--scheduler", "127.0.0.1:{port}"], {"GRANOGRAPH_DASK_TIMEOUT": "soon"}, 2,
+     "GRANOGRAPH_DASK_TIMEOUT must be a positive number of seconds"),
+    (["--dask-local", "0"], {}, 2, "dask-local must be an integer >= 1"),
+    (["--dask-local", "2", "--workers", "2"], {}, 2, "give one of --workers, --scheduler and --dask-local"),
+])
+def test_cli_engine_errors_are_one_line(tmp_path, capsys, monkeypatch, extra, env, code, message):
+    port = _free_port()
+    for k, v in env.items():
+        monkeypatch.setenv(k, v)
+    extra = [a.format(port=port) for a in extra]
+    assert main(["analyze", str(tmp_path), "--m", "8"] + extra) == code
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and err.startswith("granograph: error: ")
+    assert message.format(port=port) in err
+
+
+def test_missing_extra_is_one_line(tmp_path, capsys, monkeypatch):
+    monkeypatch.setitem(sys.modules, "distributed", None)  # import distributed now raises ImportError
+    args = ["generate", "fixed-phi", "--n", "64", "--phi", "0.9", "--seed", "1", "--count", "2",
+            "--out-dir", str(tmp_path), "--dask-local", "2"]
+    assert main(args) == 1
+    err = capsys.readouterr().err
+    assert err == "granograph: error: dask.distributed is not installed: pip install 'granograph[dask]'\n"
+    assert main(["generate", "fixed-phi", "--n", "64", "--phi", "0.9", "-o", str(tmp_path / "x.npz"),
+                 "--scheduler", "tcp://h:1"]) == 2
+    assert "--scheduler go with --count" in capsys.readouterr().err
+
+
+def test_workers_and_executor_together_are_refused(tmp_path):
+    with ProcessPoolExecutor(1) as own:
+        with pytest.raises(gg.ValidationError, match=r"workers or executor.*workers=2.*ProcessPoolExecutor"):
+            gg.make_ensemble("fixed-phi", 2, tmp_path, seed=1, workers=2, executor=own, **PARAMS)
+        with pytest.raises(gg.ValidationError, match="workers or executor"):
+            gg.analyze(tmp_path, workers=2, executor=own)
+        with pytest.raises(gg.ValidationError, match="workers or executor"):
+            gg.study.reproduce("quick", tmp_path, workers=2, executor=own, progress=False)
+    with pytest.raises(gg.ValidationError, match="executor must be a concurrent.futures.Executor"):
+        gg.make_ensemble("fixed-phi", 2, tmp_path, seed=1, executor="tcp://h:1", **PARAMS)
