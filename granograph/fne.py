@@ -413,9 +413,11 @@ class FNESamples(FrozenValue):
     ess : (n_obs,) float64
         Effective sample size ``K / tau`` of each observable.
     steps : int
-        Chain steps taken, burn-in included.
+        Chain steps taken after the burn-in (``K thin d``).
     seconds : float
-        Wall time of the chain (burn-in included; set-up excluded).
+        Wall time of those steps (the burn-in and the set-up apart).
+    burn_in_seconds : float
+        Wall time of the burn-in.
     mean_chord : float
         Mean chord length ``hi - lo`` of the steps, in units of the mean force.
     min_force : float
@@ -435,6 +437,7 @@ class FNESamples(FrozenValue):
     ess: np.ndarray
     steps: int
     seconds: float
+    burn_in_seconds: float
     mean_chord: float
     min_force: float
     metadata: Mapping = field(default_factory=dict)
@@ -447,7 +450,7 @@ class FNESamples(FrozenValue):
 
     @property
     def seconds_per_step(self) -> float:
-        """Wall time per chain step."""
+        """Wall time per chain step (after the burn-in)."""
         return self.seconds / max(self.steps, 1)
 
     @property
@@ -477,7 +480,8 @@ class FNESamples(FrozenValue):
         return {
             "method": self.method, "samples": len(self), "thin_sweeps": self.thin, "burn_in_sweeps": self.burn_in,
             "n_contacts": p.n_contacts, "dimension": p.dimension, "rank": p.rank, "gamma": p.gamma,
-            "start": p.start_kind, "steps": self.steps, "seconds": self.seconds, "setup_seconds": p.setup_seconds,
+            "start": p.start_kind, "steps": self.steps, "seconds": self.seconds,
+            "burn_in_seconds": self.burn_in_seconds, "setup_seconds": p.setup_seconds,
             "seconds_per_step": self.seconds_per_step, "acceptance": 1.0, "mean_chord": num(self.mean_chord),
             "min_force": num(self.min_force), "min_ess": num(self.min_ess),
             "ess_per_minute": num(60.0 * self.min_ess / self.seconds) if self.seconds > 0 else None,
@@ -654,10 +658,12 @@ def sample_force_network_ensemble(net, n_samples: int, *, gamma: float | None = 
             f = p.particular + y @ p.basis
 
     run(burn_in * d)
+    t1 = time.perf_counter()
+    chord_sum, steps = 0.0, 0  # the statistics of the kept part
     for k in range(n_samples):
         run(steps_per)
         out[k] = f
-    seconds = time.perf_counter() - t0
+    seconds = time.perf_counter() - t1
     fbar = p.mean_force
     values = np.empty((n_samples, len(names)))
     values[:, 0] = out.max(axis=1) / fbar
@@ -671,6 +677,6 @@ def sample_force_network_ensemble(net, n_samples: int, *, gamma: float | None = 
     np.divide(n_samples, tau, out=ess, where=tau > 0)
     meta = {} if seed is None else {"seed": int(seed)}
     return FNESamples(polytope=p, forces=out, method=method, thin=thin, burn_in=burn_in, observables=names,
-                      values=values, tau=tau, ess=ess, steps=steps, seconds=seconds,
+                      values=values, tau=tau, ess=ess, steps=steps, seconds=seconds, burn_in_seconds=t1 - t0,
                       mean_chord=chord_sum / max(steps, 1) / fbar, min_force=float(out.min()) / fbar,
                       metadata=meta)

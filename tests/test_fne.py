@@ -199,7 +199,7 @@ def test_cluster_observables_are_gamma_m_of_the_samples(net64):
     np.testing.assert_allclose(s.values[:, 0], s.forces.max(axis=1) / s.polytope.mean_force)
     d = s.diagnostics()
     json.dumps(d, allow_nan=False)
-    assert d["acceptance"] == 1.0 and d["steps"] == s.steps == (2 + 3) * s.polytope.dimension
+    assert d["acceptance"] == 1.0 and d["steps"] == s.steps == 3 * s.polytope.dimension
     assert set(d["tau"]) == set(s.observables)
 
 
