@@ -68,21 +68,18 @@ def test_dd_add_and_dd_add_f(a, b, c, d):
 
 
 @settings(max_examples=300, deadline=None)
-@given(moderate, moderate, moderate, moderate)
-def test_dd_mul_and_sqrt(a, b, c, d):
-    ahi, alo = dd.renorm(a, b * 2.0 ** -60)
-    bhi, blo = dd.renorm(c, d * 2.0 ** -60)
-    exact = (F(ahi) + F(alo)) * (F(bhi) + F(blo))
-    hi, lo = dd.dd_mul(ahi, alo, bhi, blo)
-    assert abs(F(hi) + F(lo) - exact) <= F(2) ** -100 * abs(exact) + F(2) ** -1000
-    q_hi, q_lo = dd.renorm(abs(ahi), 0.0)
-    q_hi, q_lo = dd.dd_add_f(q_hi, q_lo, abs(alo))
-    r_hi, r_lo = dd.dd_sqrt(q_hi, q_lo)
-    if q_hi > 0.0:
-        with mpmath.workdps(60):
-            root = mpmath.sqrt(mpmath.mpf(q_hi) + mpmath.mpf(q_lo))
-            err = abs(mpmath.mpf(r_hi) + mpmath.mpf(r_lo) - root) / root
-        assert err < 2.0 ** -100
+@given(moderate, moderate, moderate)
+def test_two_sqr_and_dd_branch_are_exact_to_double_double(a, b, c):
+    p, e = dd.two_sqr(a)
+    assert p == a * a and F(p) + F(e) == F(a) * F(a)
+    # branch component: (xj + lo_j + off) - (xi + lo_i), normalised, to within eps^2 of the operands
+    xi, xil = dd.renorm(a, a * 2.0 ** -58)
+    xj, xjl = dd.renorm(b, -b * 2.0 ** -57)
+    hi, lo = dd.dd_branch(xi, xil, xj, xjl, c)
+    exact = F(xj) + F(xjl) + F(c) - F(xi) - F(xil)
+    assert lo == 0.0 or abs(lo) <= np.spacing(abs(hi)) / 2
+    bound = F(2) ** -104 * (abs(F(xi)) + abs(F(xj)) + abs(F(c))) + F(2) ** -1074
+    assert abs(F(hi) + F(lo) - exact) <= bound
 
 
 def _mp_pair(xi, xil, yi, yil, xj, xjl, yj, yjl, offx, offy, sigma):
@@ -116,7 +113,8 @@ def test_dd_pair_overlap_to_round_off(u, v, w, angle, lo_scale, sx, sy):
     offx, offy = sx * length, sy * length
     nx, ny, r, delta = dd.dd_pair(xi, xil, yi, yil, xj, xjl, yj, yjl, offx, offy, sigma)
     enx, eny, er, edelta = _mp_pair(xi, xil, yi, yil, xj, xjl, yj, yjl, offx, offy, sigma)
-    assert abs(mpmath.mpf(delta) - edelta) <= 2.0 ** -52 * abs(edelta)
+    # a few roundings after the double-double part: sigma^2 - r^2, sigma + r, the division
+    assert abs(mpmath.mpf(delta) - edelta) <= 2.0 ** -50 * abs(edelta)
     assert abs(mpmath.mpf(r) - er) <= 2.0 ** -52 * er
     assert abs(mpmath.mpf(nx) - enx) <= 2.0 ** -51
     assert abs(mpmath.mpf(ny) - eny) <= 2.0 ** -51

@@ -3,7 +3,7 @@ import numpy as np
 from numba import njit
 
 from .csr import group_by_into, scratch
-from .ddouble import dd_add, dd_pair, two_prod
+from .ddouble import dd_branch, dd_pair, two_prod
 
 
 @njit(cache=True)
@@ -326,13 +326,12 @@ def _contact_forces_into(pos, radii, edges, shifts, lx, ly, potential, force, po
 
 
 @njit(cache=True)
-def _image_of_j_dd(pos, pos_lo, shifts, lx, ly, j, c):
-    """Grain j moved by its image shift, x_j + shift L, in double-double (shift L exact by ``two_prod``)."""
-    px, pxe = two_prod(np.float64(shifts[c, 0]), lx)
-    py, pye = two_prod(np.float64(shifts[c, 1]), ly)
-    xh, xl = dd_add(pos[j, 0], pos_lo[j, 0], px, pxe)
-    yh, yl = dd_add(pos[j, 1], pos_lo[j, 1], py, pye)
-    return xh, xl, yh, yl
+def _offset_dd(shift, length):
+    """shift * L as a float64 offset and its rounding error (zero for |shift| <= 1, where it is exact)."""
+    off = shift * length
+    if abs(shift) <= 1:
+        return off, 0.0
+    return two_prod(np.float64(shift), length)
 
 
 @njit(cache=True)
@@ -340,26 +339,29 @@ def _contact_geometry_dd(pos, pos_lo, radii, edges, shifts, lx, ly, c):
     """:func:`_contact_geometry` on double-double positions ``pos + pos_lo``.
 
     The normal, distance and overlap come from ``dd_pair`` (formed in
-    double-double, rounded once); the lens point ``x_i + (R_i - delta / 2) n``
-    is float64 from the high part of ``x_i``, as the lever arms
-    ``p_c - x_i`` of every later stage take it. Also returns r.
+    double-double, rounded once; the rounding error of shift L, when there
+    is one, joins the low part of x_j, at a cost of eps^2 L); the lens point
+    ``x_i + (R_i - delta / 2) n`` is float64 from the high part of ``x_i``,
+    as the lever arms ``p_c - x_i`` of every later stage take it.
     """
     i = edges[c, 0]
     j = edges[c, 1]
-    xh, xl, yh, yl = _image_of_j_dd(pos, pos_lo, shifts, lx, ly, j, c)
+    ox, oxe = _offset_dd(shifts[c, 0], lx)
+    oy, oye = _offset_dd(shifts[c, 1], ly)
     sigma = radii[i] + radii[j]
-    nx, ny, r, delta = dd_pair(pos[i, 0], pos_lo[i, 0], pos[i, 1], pos_lo[i, 1], xh, xl, yh, yl, 0.0, 0.0, sigma)
+    nx, ny, r, delta = dd_pair(pos[i, 0], pos_lo[i, 0], pos[i, 1], pos_lo[i, 1],
+                               pos[j, 0], pos_lo[j, 0] + oxe, pos[j, 1], pos_lo[j, 1] + oye, ox, oy, sigma)
     if r == 0.0:
-        return 0.0, 0.0, delta, sigma, pos[i, 0], pos[i, 1], r, False
+        return 0.0, 0.0, delta, sigma, pos[i, 0], pos[i, 1], False
     a = radii[i] - 0.5 * delta
-    return nx, ny, delta, sigma, pos[i, 0] + a * nx, pos[i, 1] + a * ny, r, True
+    return nx, ny, delta, sigma, pos[i, 0] + a * nx, pos[i, 1] + a * ny, True
 
 
 @njit(cache=True)
 def _pair_geometry_dd_into(pos, pos_lo, radii, edges, shifts, lx, ly, normal, delta, sigma, point):
     bad = -1
     for c in range(edges.shape[0]):
-        nx, ny, dl, sg, px, py, _, ok = _contact_geometry_dd(pos, pos_lo, radii, edges, shifts, lx, ly, c)
+        nx, ny, dl, sg, px, py, ok = _contact_geometry_dd(pos, pos_lo, radii, edges, shifts, lx, ly, c)
         if not ok and bad < 0:
             bad = c
         normal[c, 0] = nx
@@ -387,9 +389,11 @@ def pair_branches_dd(pos, pos_lo, edges, shifts, lx, ly):
     out = np.empty((m, 2), np.float64)
     for c in range(m):
         i = edges[c, 0]
-        xh, xl, yh, yl = _image_of_j_dd(pos, pos_lo, shifts, lx, ly, edges[c, 1], c)
-        out[c, 0] = dd_add(xh, xl, -pos[i, 0], -pos_lo[i, 0])[0]
-        out[c, 1] = dd_add(yh, yl, -pos[i, 1], -pos_lo[i, 1])[0]
+        j = edges[c, 1]
+        ox, oxe = _offset_dd(shifts[c, 0], lx)
+        oy, oye = _offset_dd(shifts[c, 1], ly)
+        out[c, 0] = dd_branch(pos[i, 0], pos_lo[i, 0], pos[j, 0], pos_lo[j, 0] + oxe, ox)[0]
+        out[c, 1] = dd_branch(pos[i, 1], pos_lo[i, 1], pos[j, 1], pos_lo[j, 1] + oye, oy)[0]
     return out
 
 
@@ -409,7 +413,7 @@ def contact_forces_dd(pos, pos_lo, radii, edges, shifts, lx, ly, potential, buf=
 def _contact_forces_dd_into(pos, pos_lo, radii, edges, shifts, lx, ly, potential, force, point, delta):
     bad = -1
     for c in range(edges.shape[0]):
-        nx, ny, dl, sg, px, py, _, ok = _contact_geometry_dd(pos, pos_lo, radii, edges, shifts, lx, ly, c)
+        nx, ny, dl, sg, px, py, ok = _contact_geometry_dd(pos, pos_lo, radii, edges, shifts, lx, ly, c)
         if not ok and bad < 0:
             bad = c
         fm = dl / (sg * sg) if potential == 0 else dl

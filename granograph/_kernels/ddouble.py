@@ -11,19 +11,24 @@ fused multiply-add so that they are exact on every machine numba targets
 Where things are
 ----------------
 - this module: ``two_sum``, ``fast_two_sum``, ``split``, ``two_prod``,
-  ``renorm``, ``dd_add``, ``dd_add_f``, ``dd_mul``, ``dd_sqrt``, the branch
-  component ``dd_branch``, the pair primitive ``dd_pair``, and two array
+  ``two_sqr``, ``renorm``, ``dd_add``, ``dd_add_f``, the branch component
+  ``dd_branch``, the pair primitive ``dd_pair``, and two array
   kernels: ``renorm_into`` and ``wrap_dd_into`` (whole-box wrapping that keeps
   hi + lo);
 - ``granograph._kernels.forces.list_forces_dd``: the double-double twin of
   ``list_forces`` (same signature plus ``pos_lo`` after ``pos``, same
   returns and branch vector convention), built on ``dd_pair``.
 
+numba's cache does not follow an edit of this module into the kernels that
+call it (``forces``, ``cells``, ``fire``): after changing it, delete their
+cache files (``granograph/_kernels/__pycache__/<module>.*.nb?``) or they run
+the old primitives.
+
 Why the overlap, not only the displacement, is formed in double-double:
 near jamming delta = sigma - r is about 1e-7 sigma, and ``r = |b|`` rounded
 to float64 already has an absolute error of eps r, 1e-9 of delta. So
-``dd_pair`` forms b, r^2, r and delta in double-double and rounds once, at
-the end.
+``dd_pair`` forms b and sigma^2 - r^2 in double-double and rounds the
+overlap once, at the end (``docs/conventions.md``, Precision).
 """
 import numpy as np
 from numba import njit
@@ -32,7 +37,7 @@ from numba import njit
 _SPLITTER = 134217729.0
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def two_sum(a, b):
     """s + e == a + b exactly, s = fl(a + b) (Knuth; no ordering of a and b needed)."""
     s = a + b
@@ -41,7 +46,7 @@ def two_sum(a, b):
     return s, e
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def fast_two_sum(a, b):
     """s + e == a + b exactly, s = fl(a + b), provided |a| >= |b| or a == 0 (Dekker)."""
     s = a + b
@@ -49,7 +54,7 @@ def fast_two_sum(a, b):
     return s, e
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def split(a):
     """hi + lo == a with hi and lo of 26 significant bits each (Veltkamp), |a| < 2^996."""
     c = _SPLITTER * a
@@ -57,7 +62,7 @@ def split(a):
     return hi, a - hi
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def two_prod(a, b):
     """p + e == a * b exactly, p = fl(a * b) (Dekker, without fma)."""
     p = a * b
@@ -67,13 +72,13 @@ def two_prod(a, b):
     return p, e
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def renorm(hi, lo):
     """The same number hi + lo, exactly, as a normalised pair: |lo| <= ulp(hi) / 2."""
     return two_sum(hi, lo)
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def dd_add(ahi, alo, bhi, blo):
     """(ahi + alo) + (bhi + blo) in double-double (the accurate sum: relative error ~ 2^-104)."""
     s, e = two_sum(ahi, bhi)
@@ -84,7 +89,7 @@ def dd_add(ahi, alo, bhi, blo):
     return fast_two_sum(s, e)
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def dd_add_f(ahi, alo, b):
     """(ahi + alo) + b for a float64 b, in double-double (moves a position by a float64 step)."""
     s, e = two_sum(ahi, b)
@@ -92,69 +97,68 @@ def dd_add_f(ahi, alo, b):
     return fast_two_sum(s, e)
 
 
-@njit(cache=True)
-def dd_mul(ahi, alo, bhi, blo):
-    """(ahi + alo) * (bhi + blo) in double-double (relative error ~ 2^-104)."""
-    p, e = two_prod(ahi, bhi)
-    e += ahi * blo + alo * bhi
-    return fast_two_sum(p, e)
+@njit(cache=True, error_model="numpy")
+def two_sqr(a):
+    """p + e == a * a exactly, p = fl(a * a) (``two_prod`` with one split)."""
+    p = a * a
+    ahi, alo = split(a)
+    e = ((ahi * ahi - p) + 2.0 * ahi * alo) + alo * alo
+    return p, e
 
 
-@njit(cache=True)
-def dd_sqrt(hi, lo):
-    """sqrt(hi + lo) in double-double for hi + lo >= 0: float64 root and one Newton correction.
-
-    x = fl(sqrt(hi)), then x + ((hi + lo) - x^2) / (2 x), with x^2 formed
-    exactly by ``two_prod`` (hi - p is exact by Sterbenz's lemma).
-    """
-    if hi <= 0.0:
-        return 0.0, 0.0
-    x = np.sqrt(hi)
-    p, e = two_prod(x, x)
-    corr = (((hi - p) - e) + lo) / (2.0 * x)
-    return fast_two_sum(x, corr)
-
-
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def dd_branch(xi_hi, xi_lo, xj_hi, xj_lo, off):
-    """One component of the branch vector (x_j + off) - x_i in double-double (off a float64)."""
-    t_hi, t_lo = dd_add_f(xj_hi, xj_lo, off)
-    return dd_add(t_hi, t_lo, -xi_hi, -xi_lo)
+    """One component of the branch vector (x_j + off) - x_i as a normalised double-double (off a float64).
+
+    (xj_hi - xi_hi) + off by two error-free sums; their errors and the low
+    parts go to the low part, whose one rounding costs about eps^2 |x|.
+    """
+    s, e = two_sum(xj_hi, -xi_hi)
+    t, f = two_sum(s, off)
+    # two_sum, not fast_two_sum: for nearly coincident grains the low part can outgrow t
+    return two_sum(t, (e + f) + (xj_lo - xi_lo))
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def dd_pair(xi_hi, xi_lo, yi_hi, yi_lo, xj_hi, xj_lo, yj_hi, yj_lo, offx, offy, sigma):
     """Geometry of one pair from double-double positions: unit normal, distance and overlap.
 
     The branch vector b = (x_j + off) - x_i, with off = shift L exactly as
-    float64, and r^2 = b . b, r = sqrt(r^2) and delta = sigma - r are all
-    formed in double-double; only the results are rounded, once each.
-    ``sigma`` is the pair's float64 contact distance fl(R_i + R_j), the
-    same one the float64 path uses, so that both paths define one energy.
+    float64, is formed in double-double (:func:`dd_branch`); the overlap
+    comes from the difference of squares,
+
+        delta = sigma - r = (sigma^2 - r^2) / (sigma + r),
+
+    with sigma^2 - r^2 formed from error-free squares and sums (its error is
+    about eps^2 sigma^2, so delta carries about eps^2 sigma absolute error
+    before its single rounding), which spares a double-double square root.
+    ``sigma`` is the pair's float64 contact distance fl(R_i + R_j), the same
+    one the float64 path uses, so that both paths define one energy.
 
     Returns
     -------
     nx, ny : float64, the unit normal b / r (from i towards j)
-    r : float64, |b| rounded
-    delta : float64, sigma - r formed in double-double and rounded once
+    r : float64, |b| (within an ulp)
+    delta : float64, sigma - r, accurate to a few ulps of itself
     """
-    bx_hi, bx_lo = dd_branch(xi_hi, xi_lo, xj_hi, xj_lo, offx)
-    by_hi, by_lo = dd_branch(yi_hi, yi_lo, yj_hi, yj_lo, offy)
-    px_hi, px_lo = dd_mul(bx_hi, bx_lo, bx_hi, bx_lo)
-    py_hi, py_lo = dd_mul(by_hi, by_lo, by_hi, by_lo)
-    q_hi, q_lo = dd_add(px_hi, px_lo, py_hi, py_lo)
-    r_hi, r_lo = dd_sqrt(q_hi, q_lo)
-    d_hi, d_lo = dd_add_f(-r_hi, -r_lo, sigma)
-    if r_hi > 0.0:
-        nx = bx_hi / r_hi
-        ny = by_hi / r_hi
-    else:
-        nx = 0.0
-        ny = 0.0
-    return nx, ny, r_hi, d_hi
+    bx, bxl = dd_branch(xi_hi, xi_lo, xj_hi, xj_lo, offx)
+    by, byl = dd_branch(yi_hi, yi_lo, yj_hi, yj_lo, offy)
+    px, ex = two_sqr(bx)
+    py, ey = two_sqr(by)
+    ss, es = two_sqr(sigma)
+    u, ue = two_sum(ss, -px)
+    v, ve = two_sum(u, -py)
+    # sigma^2 - r^2 with r^2 = (bx + bxl)^2 + (by + byl)^2; the bxl^2 terms lie below eps^2 r^2
+    d2 = v + (((ue + ve) + ((es - ex) - ey)) - 2.0 * (bx * bxl + by * byl))
+    r = np.sqrt(px + py)
+    delta = d2 / (sigma + r)
+    if r > 0.0:
+        inv = 1.0 / r
+        return bx * inv, by * inv, r, delta
+    return 0.0, 0.0, r, delta
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def renorm_into(hi, lo):
     """Renormalise arrays of pairs in place: every ``(hi, lo)`` becomes ``two_sum(hi, lo)`` (same sum)."""
     h = hi.reshape(-1)
@@ -163,13 +167,13 @@ def renorm_into(hi, lo):
         h[k], l[k] = two_sum(h[k], l[k])
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def _below(ahi, alo, b):
     """Whether the double-double ahi + alo is below the float64 b (pairs normalised)."""
     return ahi < b or (ahi == b and alo < 0.0)
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def _minus_multiple(hi, lo, k, length):
     """(hi + lo) - k length in double-double, with k length formed exactly by ``two_prod``."""
     p, pe = two_prod(k, length)
@@ -178,7 +182,7 @@ def _minus_multiple(hi, lo, k, length):
     return dd_add(s, e, u, ue)
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def wrap_dd_into(hi, lo, ox, oy, lx, ly, out_hi, out_lo, wrap):
     """Double-double positions moved by whole box lengths into [o, o + L), and the image moved by.
 
