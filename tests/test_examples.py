@@ -22,6 +22,7 @@ OUTPUTS = {
     "ensemble_analysis.py": ["ensemble_collapse.png", "packings.csv", "alphas.csv", "pairs.csv", "histograms.csv",
                              "results.json"],
     "force_network.py": ["force_network.png"],
+    "fne_compare.py": ["fne_compare.png", "fne_compare.json"],
 }
 PNG_MAGIC = b"\x89PNG\r\n\x1a\n"
 
