@@ -220,3 +220,30 @@ def test_closure_warning_fires_only_beyond_what_the_precision_explains():
     # imported forces were not made from positions: the plain tolerance
     imported = gg.ContactNetwork.from_forces(net.packing, net.edges, net.forces, net.shifts)
     assert gg.heights.closure_floor(imported) == 0.0
+
+
+def test_list_forces_dd_matches_the_double_double_network_and_mpmath():
+    from granograph._kernels.forces import list_forces_dd
+
+    pk = _lattice(6, 6, seed=3)
+    net = gg.contacts(pk)
+    edges, shifts = find_pairs(pk, 0.8)  # a Verlet list reaching the second neighbours, which get no force
+    out = np.empty((pk.n, 2))
+    energy, sum_f, nc, gamma = list_forces_dd(
+        pk.positions, pk.positions_lo, pk.radii, edges[:, 0].copy(), edges[:, 1].copy(),
+        shifts[:, 0] * pk.box.lx, shifts[:, 1] * pk.box.ly, 0, out)
+    assert nc == net.n_contacts < edges.shape[0]
+    exact = _mp_forces(pk, net)
+    with mpmath.workdps(50):
+        exact_sum = sum(mpmath.sqrt(x * x + y * y) for x, y in exact)
+    assert abs(sum_f - float(exact_sum)) <= 1e-14 * float(exact_sum)
+    np.testing.assert_allclose(out, net.net_forces(), rtol=0, atol=1e-14 * float(np.max(np.abs(net.forces))))
+
+
+def test_from_forces_on_a_double_double_packing_uses_its_geometry():
+    pk = _lattice(4, 4, seed=4)
+    net = gg.contacts(pk)
+    again = gg.ContactNetwork.from_forces(pk, net.edges, net.forces, net.shifts, potential="soft-sphere")
+    assert np.array_equal(again.contact_points, net.contact_points)
+    assert not again.frictional
+    np.testing.assert_allclose(net.normal_forces, net.overlaps, rtol=1e-14)  # sigma = 1: |f| = delta
