@@ -16,6 +16,14 @@ For every group and cluster size m:
   ``alpha = C + b N' / Gamma_N`` (:func:`granograph.stats.fit_alpha_gamma`),
   the constant fixed by the scaling form's ``alpha = a N' / Gamma_N``.
 
+- the deviatoric parts of Sigma_A (shear, normal difference) at fixed
+  Gamma_m: means and variances in bins of Gamma_m, their correlation with it
+  and a Gaussianity test (:func:`granograph.stats.deviatoric_stats`);
+- with ``constraints="gamma,area"``: the two-constraint tilts
+  (delta-alpha, delta-alpha_A) of the same pairs, the joint two-constraint
+  fit and the model test of one constraint against two
+  (:func:`granograph.stats.constraint_test`).
+
 Unusable packings (unreadable, not converged, unjammed) and fits that lack
 data (pairs that do not overlap, groups of one packing) are skipped and
 counted with their reason, never fitted silently.
@@ -37,7 +45,8 @@ from ._value import FrozenValue, freeze_fields
 from .ensemble import Ensemble, GammaSamples, open_ensemble, sampling_args
 from .errors import InsufficientDataError, ValidationError
 
-__all__ = ["analyze", "Analysis", "GroupResult", "group_key", "group_bins", "format_table", "DEFAULT_M", "X_NOTE"]
+__all__ = ["analyze", "Analysis", "GroupResult", "group_key", "group_bins", "format_table", "constraints_arg",
+           "DEFAULT_M", "X_NOTE"]
 
 #: Cluster sizes of ``granograph analyze`` when none are given.
 DEFAULT_M = (8, 24, 128)
@@ -49,6 +58,12 @@ NEIGHBOURS = 3
 JOINT_MAX = 64
 #: A group "spans a range of Gamma_N" when max/min of Gamma_N / N' exceeds this.
 SPAN = 2.0
+#: The joint two-constraint fit takes at most this many packings (its information is summed exactly).
+JOINT_MAX_AREA = 24
+#: Significance level of the model test's ``preferred``.
+MODEL_TEST_LEVEL = 0.01
+#: Gamma_m bins of the deviatoric statistics (fewer for small groups: at least 50 samples per bin).
+DEVIATORIC_BINS = 10
 
 
 def group_key(table, k: int) -> tuple:
@@ -106,6 +121,13 @@ class GroupResult(FrozenValue):
         how many were left out for lack of data.
     skip_reasons : mapping
         Kind -> the first reason given (an :class:`InsufficientDataError` message).
+    constraints : str
+        ``"gamma"`` or ``"gamma,area"`` (:data:`granograph.stats.CONSTRAINTS`).
+    two_constraints : mapping
+        With ``"gamma,area"``: the JSON-ready two-constraint results
+        (``alpha_A``, ``model_test``; docs/analysis.md); empty otherwise.
+    deviatoric_fit : DeviatoricStats or None
+        The deviatoric statistics of the group's pooled clusters.
     """
 
     key: tuple
@@ -143,6 +165,9 @@ class GroupResult(FrozenValue):
     skipped: dict = field(default_factory=dict)
     skip_reasons: dict = field(default_factory=dict)
     scaling_fit: object = None
+    constraints: str = "gamma"
+    two_constraints: dict = field(default_factory=dict)
+    deviatoric_fit: object = None
 
     def __post_init__(self):
         # read-only like every value: arrays not writeable, the skip counts a read-only mapping
@@ -168,9 +193,42 @@ class GroupResult(FrozenValue):
             d.update(b=_num(self.b), b_err=_num(self.b_err), C=_num(self.C), C_err=_num(self.C_err),
                      b_joint=_num(self.b_joint), b_joint_err=_num(self.b_joint_err), C_joint=_num(self.C_joint),
                      C_joint_err=_num(self.C_joint_err))
+        d["deviatoric"] = _deviatoric_dict(self.deviatoric_fit)
+        if self.constraints != "gamma":
+            d["constraints"] = self.constraints
+            d.update(_thaw(self.two_constraints))
         d["skipped"] = dict(self.skipped)
         d["skip_reasons"] = dict(self.skip_reasons)
         return d
+
+
+def _thaw(obj):
+    """A frozen mapping / tuple / array as plain JSON values (dicts, lists, numbers or None)."""
+    if isinstance(obj, dict) or hasattr(obj, "items"):
+        return {k: _thaw(v) for k, v in obj.items()}
+    if isinstance(obj, (tuple, list, np.ndarray)):
+        return [_thaw(v) for v in obj]
+    if isinstance(obj, (bool, np.bool_)):
+        return bool(obj)
+    if isinstance(obj, (int, np.integer)):
+        return int(obj)
+    if isinstance(obj, (float, np.floating)):
+        return _num(obj)
+    return obj
+
+
+_COMPONENT_KEYS = ("mean", "mean_err", "sd", "skewness", "skewness_err", "kurtosis", "kurtosis_err", "statistic",
+                   "p_value")
+
+
+def _deviatoric_dict(fit):
+    """The ``deviatoric`` object of a group's JSON (None when the statistics could not be computed)."""
+    if fit is None:
+        return None
+    d = {name: {k: _num(getattr(getattr(fit, name), k)) for k in _COMPONENT_KEYS} for name in ("shear", "normal_diff")}
+    d.update(corr_magnitude=_num(fit.corr_magnitude), corr_magnitude_err=_num(fit.corr_magnitude_err),
+             n_bins=int(fit.count.size), n_blocks=fit.n_blocks)
+    return d
 
 
 def _num(x):
@@ -192,6 +250,8 @@ class Analysis(FrozenValue):
     skipped : mapping
         Table row -> reason, for every packing not analysed.
     method, boundary : str
+    constraints : str
+        ``"gamma"`` or ``"gamma,area"``.
     """
 
     ensemble: Ensemble
@@ -200,6 +260,7 @@ class Analysis(FrozenValue):
     skipped: dict
     method: str
     boundary: str
+    constraints: str = "gamma"
 
     def __post_init__(self):
         freeze_fields(self, "samples", "groups", "skipped")
@@ -211,7 +272,8 @@ class Analysis(FrozenValue):
         return {
             "packings": {"total": len(self.ensemble), "used": len(used), "skipped": len(self.skipped),
                          "reasons": dict(sorted(reasons.items()))},
-            "m": sorted(self.samples), "method": self.method, "boundary": self.boundary, "x": X_NOTE,
+            "m": sorted(self.samples), "method": self.method, "boundary": self.boundary,
+            "constraints": self.constraints, "x": X_NOTE,
             "groups": [g.to_dict() for g in self.groups],
         }
 
@@ -224,7 +286,10 @@ class Analysis(FrozenValue):
         ``alpha_joint``, ``alpha_joint_err``, ``closure_error``. ``pairs.csv``: delta-alpha of every
         pair and m. ``histograms.csv``: counts of Gamma_m and of x per
         (group, m, packing) on the bins shared by the group (:func:`group_bins`) (``variable`` is
-        ``gamma`` or ``x``; bins are ``lo``..``hi``). Returns the paths.
+        ``gamma`` or ``x``; bins are ``lo``..``hi``). ``deviatoric.csv``: per
+        (group, m, Gamma_m bin) the count, mean Gamma_m, mean and variance of
+        the shear and the normal difference (means with jackknife errors) and
+        the mean magnitude. Returns the paths.
         """
         out_dir = os.fspath(out_dir)
         os.makedirs(out_dir, exist_ok=True)
@@ -260,6 +325,7 @@ class Analysis(FrozenValue):
                    ([g.label, g.m, files[g.rows[p]], files[g.rows[q]], _cell(d), _cell(e)]
                     for g in self.groups for (p, q), d, e in zip(g.pairs, g.delta_alpha, g.delta_alpha_err)))
         table_file("histograms.csv", ["group", "m", "file", "variable", "lo", "hi", "count"], self._histogram_rows())
+        table_file("deviatoric.csv", list(_DEVIATORIC_COLUMNS), _deviatoric_rows(self.groups))
         path = os.path.join(out_dir, "results.json")
         with open(path + ".tmp", "w") as fh:
             json.dump(self.to_dict(), fh, indent=1, allow_nan=False)
@@ -278,6 +344,22 @@ class Analysis(FrozenValue):
                 for i, r in enumerate(g.rows):
                     for lo, hi, c in zip(edges[:-1], edges[1:], h.counts[i]):
                         yield [g.label, g.m, files[r], variable, _cell(lo), _cell(hi), int(c)]
+
+
+_DEVIATORIC_COLUMNS = ("group", "m", "gamma_lo", "gamma_hi", "count", "gamma_mean", "shear_mean", "shear_mean_err",
+                       "shear_var", "normal_diff_mean", "normal_diff_mean_err", "normal_diff_var", "magnitude_mean")
+
+
+def _deviatoric_rows(groups):
+    for g in groups:
+        f = g.deviatoric_fit
+        if f is None:
+            continue
+        for b in range(f.count.size):
+            yield [g.label, g.m, _cell(f.edges[b]), _cell(f.edges[b + 1]), int(f.count[b]), _cell(f.bin_gamma[b]),
+                   _cell(f.shear.bin_mean[b]), _cell(f.shear.bin_mean_err[b]), _cell(f.shear.bin_var[b]),
+                   _cell(f.normal_diff.bin_mean[b]), _cell(f.normal_diff.bin_mean_err[b]),
+                   _cell(f.normal_diff.bin_var[b]), _cell(f.bin_magnitude[b])]
 
 
 def group_bins(values, bins: int) -> np.ndarray:
@@ -345,7 +427,7 @@ def _pairs(order: np.ndarray, neighbours: int) -> np.ndarray:
     return np.array(out, np.int64).reshape(-1, 2)
 
 
-def _analyze_group(key, rows, s: GammaSamples, table, neighbours: int) -> GroupResult:
+def _analyze_group(key, rows, s: GammaSamples, table, neighbours: int, constraints: str = "gamma") -> GroupResult:
     m = s.m
     skips = _Skips()
     ks = _sample_index(s, rows)
@@ -365,6 +447,7 @@ def _analyze_group(key, rows, s: GammaSamples, table, neighbours: int) -> GroupR
     pooled_blocks = np.concatenate([i * width + b for i, b in enumerate(blocks)])
     pooled = _fit(skips, "scaling fit", stats.fit_gamma_law, np.concatenate(xs), m, blocks=pooled_blocks)
     a = pooled.a if pooled is not None else math.nan
+    extra = {"constraints": constraints, "deviatoric_fit": _deviatoric(s, ks, pooled_blocks, skips)}
     phis = table["phi"][rows]
     res = dict(key=key, label=_label(key), m=m, rows=np.asarray(rows, np.int64), phi=float(np.mean(phis)),
                phi_range=(float(phis.min()), float(phis.max())), z=float(np.mean(table["z"][rows])), a=a,
@@ -377,7 +460,7 @@ def _analyze_group(key, rows, s: GammaSamples, table, neighbours: int) -> GroupR
                delta_alpha_err=np.zeros(0), spans_gamma=bool(P > 1 and (gn / nn).max() > SPAN * (gn / nn).min()))
     if P < 2:
         skips.add("alpha fits", "a group of one packing has no pairs")
-        return GroupResult(**res, skipped=dict(skips.counts), skip_reasons=skips.examples)
+        return GroupResult(**res, **extra, skipped=dict(skips.counts), skip_reasons=skips.examples)
     order = np.argsort(gn / nn, kind="stable")
     pairs, deltas, errs = [], [], []
     for p, q in _pairs(order, neighbours):
@@ -406,7 +489,74 @@ def _analyze_group(key, rows, s: GammaSamples, table, neighbours: int) -> GroupR
         res.update(_gauged(full, anchor, "alpha_joint", skips))
         if res["spans_gamma"]:
             res.update(_equation_of_state(full, nn, gn, anchor, "_joint", skips))
-    return GroupResult(**res, skipped=dict(skips.counts), skip_reasons=skips.examples)
+    if constraints != "gamma":
+        extra["two_constraints"] = _two_constraints(s, ks, rows, order, neighbours, blocks, skips)
+    return GroupResult(**res, **extra, skipped=dict(skips.counts), skip_reasons=skips.examples)
+
+
+def _deviatoric(s: GammaSamples, ks, pooled_blocks, skips):
+    """The deviatoric statistics of the group's clusters pooled at fixed Gamma_m (None when they lack data)."""
+    at = np.concatenate([np.arange(s.offsets[k], s.offsets[k + 1]) for k in ks])
+    g = s.gamma[at]
+    keep = g > 0  # the components are taken relative to Gamma_m (only compressive clusters)
+    bins = int(np.clip(np.count_nonzero(keep) // 50, 1, DEVIATORIC_BINS))
+    return _fit(skips, "deviatoric", stats.deviatoric_stats, g[keep], s.shear[at][keep], s.normal_diff[at][keep],
+                blocks=pooled_blocks[keep], bins=bins)
+
+
+def _in_gauge(alpha, cov, ok, ref):
+    """alpha_p - alpha_ref with its error sqrt(C_pp + C_rr - 2 C_pr) (alpha_A is known up to one constant),
+    as lists with None where ``ok`` is False or the reference is not in the fit."""
+    if not ok[ref]:
+        return [None] * alpha.size, [None] * alpha.size
+    var = np.diag(cov) + cov[ref, ref] - 2.0 * cov[:, ref]
+    value = np.where(ok, alpha - alpha[ref], np.nan)
+    err = np.where(ok, np.sqrt(np.clip(var, 0.0, None)), np.nan)
+    return value.tolist(), err.tolist()
+
+
+def _two_constraints(s: GammaSamples, ks, rows, order, neighbours, blocks, skips) -> dict:
+    """(delta-alpha, delta-alpha_A) of the pairs, alpha_A from them and jointly, and the model test (JSON-ready)."""
+    P = rows.size
+    gammas = [s.gamma_of(k) for k in ks]
+    areas = [s.area_of(k) for k in ks]
+    pairs, est = [], []
+    for p, q in _pairs(order, neighbours):
+        d = _fit(skips, "pair (two constraints)", stats.delta_alphas_tilt, gammas[p], gammas[q], areas[p], areas[q],
+                 blocks_p=blocks[p], blocks_q=blocks[q])
+        if d is not None:
+            pairs.append((p, q))
+            est.append(d)
+    out = {"pairs": [[int(rows[p]), int(rows[q])] for p, q in pairs],
+           "delta_alpha": [e.delta_alpha for e in est], "delta_alpha_err": [e.delta_alpha_err for e in est],
+           "delta_alpha_A": [e.delta_alpha_A for e in est], "delta_alpha_A_err": [e.delta_alpha_A_err for e in est]}
+    # both alpha_A in the gauge of the packing of lowest Gamma_N / N' (the first of the joint fit)
+    ref = int(order[0])
+    alpha_a = {"rows": [int(r) for r in rows], "reference": int(rows[ref]), "pairs": [None] * P,
+               "pairs_err": [None] * P, "joint": [None] * P, "joint_err": [None] * P}
+    if pairs:
+        al = _fit(skips, "alpha_A from pairs", stats.alphas_from_pairs, P, np.array(pairs, np.int64),
+                  [e.delta_alpha_A for e in est], [e.delta_alpha_A_err for e in est])
+        if al is not None:
+            alpha_a["pairs"], alpha_a["pairs_err"] = _in_gauge(al.alpha, al.cov, np.asarray(al.connected, bool), ref)
+    spread = np.unique(np.linspace(0, P - 1, JOINT_MAX_AREA).round().astype(int))
+    joint = order if P <= JOINT_MAX_AREA else order[spread]
+    test = _fit(skips, "model test", stats.constraint_test, [gammas[i] for i in joint], [areas[i] for i in joint],
+                blocks=[blocks[i] for i in joint], level=MODEL_TEST_LEVEL)
+    model = None
+    if test is not None:
+        ok = np.zeros(P, bool)
+        ok[joint] = np.asarray(test.fit.connected, bool)
+        values = np.zeros(P)
+        values[joint] = test.fit.alpha_A
+        cov = np.zeros((P, P))
+        n_j = joint.size
+        cov[np.ix_(joint, joint)] = np.nan_to_num(test.fit.cov[n_j:, n_j:])
+        alpha_a["joint"], alpha_a["joint_err"] = _in_gauge(values, cov, ok, ref)
+        model = {"statistic": test.statistic, "dof": test.dof, "p_value": test.p_value, "lr": test.lr,
+                 "aic_diff": test.aic_diff, "bic_diff": test.bic_diff, "preferred": test.preferred,
+                 "level": test.level, "n_packings": int(np.count_nonzero(ok)), "n_used": test.n_used}
+    return {"pairs_area": out, "alpha_A": alpha_a, "model_test": model}
 
 
 class _Embedded:
@@ -446,7 +596,8 @@ def _equation_of_state(al, nn, gn, anchor, suffix, skips) -> dict:
 
 
 def analyze(source, m=DEFAULT_M, *, method: str = "grow", boundary: str = "half", workers: int = 1,
-            executor=None, progress: bool = False, neighbours: int = NEIGHBOURS, rng: int = 0) -> Analysis:
+            executor=None, progress: bool = False, neighbours: int = NEIGHBOURS, rng: int = 0,
+            constraints: str = "gamma") -> Analysis:
     """Run the stress-ensemble test over an ensemble (see the module text for what is fitted).
 
     Parameters
@@ -471,6 +622,9 @@ def analyze(source, m=DEFAULT_M, *, method: str = "grow", boundary: str = "half"
         Gamma_N / N' (>= 1).
     rng : int
         Seed of the disjoint partitions.
+    constraints : {"gamma", "gamma,area"}
+        ``"gamma,area"`` adds the two-constraint fits (Gamma_m and the tile
+        area A_m) and the model test to every group.
 
     Returns
     -------
@@ -489,6 +643,7 @@ def analyze(source, m=DEFAULT_M, *, method: str = "grow", boundary: str = "half"
     if isinstance(neighbours, bool) or not isinstance(neighbours, (int, np.integer)) or neighbours < 1:
         raise ValidationError(f"neighbours must be an integer >= 1, got {neighbours!r}")
     ms = sampling_args(m, method, boundary)
+    constraints = constraints_arg(constraints)
     workers, executor = check_engine(workers, executor)
     if isinstance(source, Ensemble):
         ens = source
@@ -513,9 +668,23 @@ def analyze(source, m=DEFAULT_M, *, method: str = "grow", boundary: str = "half"
     for key in sorted(groups, key=lambda kk: tuple(str(v) for v in kk)):
         rows = np.array(groups[key], np.int64)
         for mm in ms:
-            results.append(_analyze_group(key, rows, samples[mm], t, neighbours))
+            results.append(_analyze_group(key, rows, samples[mm], t, neighbours, constraints))
     return Analysis(ensemble=ens, samples=samples, groups=tuple(results), skipped=skipped, method=method,
-                    boundary=boundary)
+                    boundary=boundary, constraints=constraints)
+
+
+def constraints_arg(constraints) -> str:
+    """``constraints`` ("gamma", "gamma,area" or "area,gamma"; spaces allowed) as one of :data:`stats.CONSTRAINTS`.
+
+    Raises
+    ------
+    ValidationError
+        Anything else (the message lists the choices).
+    """
+    names = [c.strip() for c in constraints.split(",")] if isinstance(constraints, str) else None
+    if names is None or len(set(names)) != len(names) or set(names) not in ({"gamma"}, {"gamma", "area"}):
+        raise ValidationError(f"constraints must be one of {stats.CONSTRAINTS}, got {constraints!r}")
+    return "gamma" if names == ["gamma"] else "gamma,area"
 
 
 def _pm(value, err, fmt="{:.4g}"):

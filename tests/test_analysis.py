@@ -101,7 +101,7 @@ def test_skips_are_counted_and_groups_of_one_do_not_crash(tmp_path):
 def test_outputs(tmp_path, dense):
     paths = dense.write(tmp_path)
     names = sorted(p.split("/")[-1] for p in paths)
-    assert names == ["alphas.csv", "histograms.csv", "packings.csv", "pairs.csv", "results.json"]
+    assert names == ["alphas.csv", "deviatoric.csv", "histograms.csv", "packings.csv", "pairs.csv", "results.json"]
     assert json.loads((tmp_path / "results.json").read_text()) == json.loads(json.dumps(dense.to_dict()))
     alphas = list(csv.DictReader(open(tmp_path / "alphas.csv")))
     assert len(alphas) == 24 and {r["m"] for r in alphas} == {"8", "24"} and all(r["closure_error"] for r in alphas)

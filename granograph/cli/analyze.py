@@ -1,5 +1,6 @@
 """``granograph analyze DIR [DIR ...] --m 8 24 128 [--json] [-o OUT] [--workers W] [--method grow|disjoint]
-[--boundary half|full|drop] [--scheduler ADDRESS | --dask-local N]``: one call of :func:`granograph.analyze`."""
+[--boundary half|full|drop] [--constraints gamma|gamma,area] [--scheduler ADDRESS | --dask-local N]``: one call of
+:func:`granograph.analyze`."""
 from __future__ import annotations
 
 import json
@@ -8,6 +9,7 @@ import sys
 from ..analysis import DEFAULT_M
 from ..clusters import BOUNDARY_RULES
 from ..ensemble import SAMPLE_METHODS
+from ..stats import CONSTRAINTS
 from ._engine import add_engine_arguments, engine
 
 
@@ -18,12 +20,16 @@ def register(sub):
                    help="cluster sizes (default %(default)s)")
     p.add_argument("--json", action="store_true", help="print one JSON object on stdout")
     p.add_argument("-o", "--output", metavar="OUT",
-                   help="also write results.json and CSV tables (packings, alphas, pairs, histograms) into OUT")
+                   help="also write results.json and CSV tables (packings, alphas, pairs, histograms, deviatoric) "
+                        "into OUT")
     add_engine_arguments(p, workers_default=1)
     p.add_argument("--method", choices=SAMPLE_METHODS, default="grow",
                    help="clusters from every seed (grow, default) or a disjoint partition")
     p.add_argument("--boundary", choices=BOUNDARY_RULES, default="half",
                    help="how contacts crossing a cluster boundary count in Gamma_m (default half)")
+    p.add_argument("--constraints", choices=CONSTRAINTS, default="gamma",
+                   help="gamma (default), or gamma,area: add the two-constraint fits (Gamma_m and the force-tile "
+                        "area) and the model test of one constraint against two")
     p.add_argument("--quiet", action="store_true", help="no progress bars")
     p.set_defaults(func=run)
 
@@ -32,7 +38,8 @@ def run(args) -> int:
     from ..analysis import analyze, format_table
 
     with engine(args, workers_default=1) as how:
-        res = analyze(args.dirs, args.m, method=args.method, boundary=args.boundary, progress=not args.quiet, **how)
+        res = analyze(args.dirs, args.m, method=args.method, boundary=args.boundary, progress=not args.quiet,
+                      constraints=args.constraints, **how)
     out = res.to_dict()
     if args.output:
         res.write(args.output)

@@ -274,6 +274,8 @@ class ConstraintTest(FrozenValue):
         The maximised log-likelihoods.
     n_used : int
         Samples in both fits.
+    fit : AlphasArea
+        The two-constraint fit the test was made on.
     """
 
     statistic: float
@@ -287,6 +289,7 @@ class ConstraintTest(FrozenValue):
     loglik_one: float
     loglik_two: float
     n_used: int
+    fit: AlphasArea
 
 
 def constraint_test(samples, areas, *, blocks=None, level: float = 0.01) -> ConstraintTest:
@@ -357,4 +360,4 @@ def constraint_test(samples, areas, *, blocks=None, level: float = 0.01) -> Cons
     p_value = float(sps.chi2.sf(stat, dof))
     return ConstraintTest(stat, dof, p_value, float(lr), float(2 * dof - lr), float(dof * np.log(n_used) - lr),
                           "gamma,area" if p_value < level else "gamma", float(level), float(loglik_one),
-                          two.loglik, n_used)
+                          two.loglik, n_used, two)
