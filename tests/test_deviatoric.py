@@ -151,3 +151,24 @@ def test_isotropic_jammed_packings_have_no_mean_shear(ensemble):
     # the deviatoric spread is a fraction of Gamma_m, and both components carry about the same (isotropy)
     assert 0.5 < res.shear.sd / res.normal_diff.sd < 2.0
     assert np.all(np.sqrt(res.shear.bin_var) < res.bin_gamma)
+
+
+def test_analyze_reports_the_deviatoric_statistics_and_writes_their_table(ensemble, tmp_path):
+    import csv
+
+    res = gg.analyze(ensemble, m=[8])
+    g = res.to_dict()["groups"][0]
+    s = res.samples[8]
+    width = int(s.blocks.max()) + 1
+    lab = np.concatenate([k * width + s.blocks_of(k) for k in range(len(s))])
+    ref = deviatoric_stats(s.gamma, s.shear, s.normal_diff, blocks=lab, bins=10)
+    dev = g["deviatoric"]
+    assert dev["n_bins"] == 10 and dev["n_blocks"] == ref.n_blocks
+    for name in ("shear", "normal_diff"):
+        for key in ("mean", "mean_err", "skewness", "kurtosis", "p_value"):
+            assert dev[name][key] == pytest.approx(getattr(getattr(ref, name), key), rel=1e-9, abs=1e-15)
+    assert dev["corr_magnitude"] == pytest.approx(ref.corr_magnitude, rel=1e-9)
+    res.write(tmp_path)
+    rows = list(csv.DictReader(open(tmp_path / "deviatoric.csv")))
+    assert len(rows) == 10 and sum(int(r["count"]) for r in rows) == s.gamma.size
+    np.testing.assert_allclose([float(r["shear_var"]) for r in rows], ref.shear.bin_var, rtol=1e-12)

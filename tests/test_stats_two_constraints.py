@@ -150,3 +150,68 @@ def test_bad_arguments():
     res = delta_alphas_tilt(g[0], g[1], g[1], g[0])
     with pytest.raises(ValidationError, match="which"):
         res.confidence_interval(which="kappa")
+
+
+@pytest.fixture(scope="module")
+def folder(tmp_path_factory):
+    import granograph as gg
+
+    d = tmp_path_factory.mktemp("two")
+    gg.make_ensemble("fixed-phi", 3, d, seed=2, n=256, phi=0.92)
+    return d
+
+
+def test_analyze_reports_the_two_constraint_fits_as_the_estimators_give_them(folder):
+    import granograph as gg
+    from granograph.ensemble import open_ensemble
+
+    ens = open_ensemble(folder)
+    one = gg.analyze(ens, m=[8]).to_dict()
+    assert "model_test" not in one["groups"][0] and one["constraints"] == "gamma"
+    res = gg.analyze(ens, m=[8], constraints="area, gamma")
+    d = res.to_dict()
+    g = d["groups"][0]
+    assert d["constraints"] == g["constraints"] == "gamma,area"
+    s = res.samples[8]
+    k = {int(r): i for i, r in enumerate(s.packings)}
+    blocks = [s.blocks_of(i) for i in range(len(s))]
+    # every pair's tilts are delta_alphas_tilt of the samples of the two packings
+    pa = g["pairs_area"]
+    assert len(pa["pairs"]) == g["n_pairs"] == 3
+    for (rp, rq), d_a, d_aa in zip(pa["pairs"], pa["delta_alpha"], pa["delta_alpha_A"]):
+        p, q = k[rp], k[rq]
+        ref = delta_alphas_tilt(s.gamma_of(p), s.gamma_of(q), s.area_of(p), s.area_of(q), blocks_p=blocks[p],
+                                blocks_q=blocks[q])
+        assert d_a == pytest.approx(ref.delta_alpha, rel=1e-12) and d_aa == pytest.approx(ref.delta_alpha_A, rel=1e-12)
+    # the model test is constraint_test of the group (packings in order of Gamma_N / N')
+    order = np.argsort(s.gamma_n / s.n_nonrattlers, kind="stable")
+    t = constraint_test([s.gamma_of(i) for i in order], [s.area_of(i) for i in order],
+                        blocks=[blocks[i] for i in order], level=0.01)
+    mt = g["model_test"]
+    assert mt["statistic"] == pytest.approx(t.statistic, rel=1e-10) and mt["preferred"] == t.preferred
+    assert set(mt) == {"statistic", "dof", "p_value", "lr", "aic_diff", "bic_diff", "preferred", "level",
+                       "n_packings", "n_used"}
+    # alpha_A in the gauge of the reference packing, from pairs and jointly
+    aa = g["alpha_A"]
+    ref_at = aa["rows"].index(aa["reference"])
+    assert aa["joint"][ref_at] == aa["pairs"][ref_at] == 0.0 and aa["joint_err"][ref_at] == 0.0
+    assert all(v is not None for v in aa["joint"] + aa["pairs"])
+
+
+def test_cli_constraints_flag(folder, capsys):
+    from granograph.cli import main
+
+    assert main(["analyze", str(folder), "--m", "8", "--json", "--quiet", "--constraints", "gamma,area"]) == 0
+    g = __import__("json").loads(capsys.readouterr().out)["groups"][0]
+    assert g["model_test"]["preferred"] in ("gamma", "gamma,area") and g["alpha_A"]["rows"]
+    with pytest.raises(SystemExit):
+        main(["analyze", str(folder), "--constraints", "area"])
+
+
+def test_constraints_argument():
+    from granograph.analysis import constraints_arg
+
+    assert constraints_arg("gamma") == "gamma" and constraints_arg(" area ,gamma") == "gamma,area"
+    for bad in ("area", "gamma,gamma", "gamma,kappa", ["gamma"], ""):
+        with pytest.raises(ValidationError, match="constraints"):
+            constraints_arg(bad)
