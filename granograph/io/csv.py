@@ -259,6 +259,9 @@ def contacts_path_for(path) -> str:
 def write_csv(obj: Packing | ContactNetwork, path, contacts_path=None) -> None:
     """Write a packing (and a network's contacts) as CSV tables, 17 significant digits.
 
+    A double-double packing is written as hi + lo rounded to the nearest
+    double, with a :class:`~granograph.errors.PrecisionWarning`.
+
     Parameters
     ----------
     obj : Packing or ContactNetwork
@@ -270,9 +273,6 @@ def write_csv(obj: Packing | ContactNetwork, path, contacts_path=None) -> None:
         with ``px py`` (contact point) and ``sx sy`` (image shift), and every
         external load as a ``-1, g`` row, so reading both back gives the
         same network.
-
-    A double-double packing is written as hi + lo rounded to the nearest
-    double, with a :class:`~granograph.errors.PrecisionWarning`.
     """
     net = obj if isinstance(obj, ContactNetwork) else None
     pk = obj.packing if net is not None else obj
