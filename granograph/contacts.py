@@ -459,7 +459,7 @@ class ContactNetwork(FrozenValue):
         """Branch vectors ``b_ij = x_j + shift L - x_i``, (M, 2)."""
         pk = self.packing
         if pk.positions_lo is not None:
-            return _frozen(pair_branches_dd(pk.positions, pk.positions_lo, self.edges, self.shifts, pk.box.lx, pk.box.ly))
+            return pair_branches_dd(pk.positions, pk.positions_lo, self.edges, self.shifts, pk.box.lx, pk.box.ly)
         return pk.positions[self.edges[:, 1]] + self.shifts * pk.box.lengths - pk.positions[self.edges[:, 0]]
 
     @property
@@ -481,7 +481,7 @@ class ContactNetwork(FrozenValue):
         Formed in double-double for a packing with :attr:`~granograph.Packing.positions_lo`.
         """
         if self.packing.positions_lo is not None:
-            return _frozen(_pair_geometry(self.packing, self.edges, self.shifts)[1])
+            return _pair_geometry(self.packing, self.edges, self.shifts)[1]
         r = self.packing.radii
         return r[self.edges[:, 0]] + r[self.edges[:, 1]] - self.distances
 
