@@ -93,8 +93,9 @@ class Box:
         (hi, lo) : tuple of two ndarrays, shape (N, 2), float64
             With ``positions_lo``: the double-double positions moved by whole
             box lengths, exact whenever the wrapped value is a double-double
-            (always for grains already inside, and for grains at least half a
-            box length from the origin), else within ``2^-104 L``. The exact
+            (always for grains already inside, and, with the origin at 0, for
+            every grain outside except those less than L / 2 below 0), else
+            within ``2^-104 L``. The exact
             value lies in ``[o, o + L)``; its high part can round onto ``o + L``.
 
         Examples

@@ -189,9 +189,11 @@ def wrap_dd_into(hi, lo, ox, oy, lx, ly, out_hi, out_lo, wrap):
     Per coordinate ``x = hi + lo``: k = floor((hi - o) / L) from the float64
     part, then x - k L formed in double-double (k L exact by ``two_prod``)
     and k corrected by one when the double-double comparison with o or o + L
-    says so. The result is exact whenever x - k L is a double-double (always
-    for k = 0, which leaves the pair as it is, and when |hi - o| >= L / 2,
-    where hi - k L is exact by Sterbenz's lemma), else within 2^-104 L. The
+    says so. The result is exact whenever x - k L is a double-double: always
+    for k = 0, which leaves the pair as it is, and when |k| L / 2 <= |hi| <=
+    2 |k| L, where hi - k L is exact by Sterbenz's lemma (with the origin at
+    0: every grain outside the box except those less than L / 2 below 0);
+    else within 2^-104 L. The
     exact value lies in [o, o + L); its hi part can round onto o + L.
     ``wrap[g, d] = -k`` (so that ``wrapped = position + wrap L``). Returns
     whether any grain moved.
