@@ -1,0 +1,164 @@
+"""Ensembles and analyses on 1 and 2 workers: the local process pool and a dask LocalCluster.
+
+    python benchmarks/bench_distributed.py            # 20 packings of N = 1024, analyze over 200 (about 3 min)
+    python benchmarks/bench_distributed.py --quick    # 8 packings of N = 512, analyze over 24 (about 1 min)
+
+Prints one table. Every engine runs through the same code path
+(``granograph._parallel``), on the same work:
+
+- ``make_ensemble("fixed-phi", count, ..., n=N, phi=0.95)`` (each task makes
+  one packing and writes its file);
+- ``analyze(folder, m=[8, 24])`` over an ensemble of ``--analyze-count``
+  packings of the same N and phi (reading, the per-packing chain and the
+  cluster sampling run on the engine; the fits run here);
+- trivial tasks (``divmod``, one per task) through ``map_items(..., chunk=1)``:
+  the cost of one task on the engine, as wall time / tasks.
+
+Engines: ``workers=1`` (this process) and ``workers=2`` (a spawned pool made
+inside the call, its start-up included: what a user gets); the same pool
+kept warm and passed as ``executor=`` (``ProcessPoolExecutor(1)`` and
+``(2)``: the speed-up without the start-up); a dask ``LocalCluster`` of 1 and
+2 worker processes, one thread each, warm (its start-up is reported on its
+own row). Speed-up is the 1-worker time of the same engine over the
+2-worker time. The files of every engine are checked to be identical, array
+for array. Timings are best of ``--repeat`` (default 1).
+"""
+from __future__ import annotations
+
+import argparse
+import os
+import shutil
+import tempfile
+import time
+from concurrent.futures import ProcessPoolExecutor, wait
+from multiprocessing import get_context
+
+os.environ.setdefault("NUMBA_NUM_THREADS", "1")
+os.environ.setdefault("OMP_NUM_THREADS", "1")
+
+import granograph as gg  # noqa: E402
+from granograph._parallel import map_items  # noqa: E402
+
+PHI = 0.95
+M = [8, 24]
+
+
+def _warm(seconds: float = 0.0):
+    """Load granograph's compiled kernels in a worker (generation and the analysis chain)."""
+    pk = gg.fixed_phi(64, 0.9, rng=0)
+    net = gg.contacts(pk)
+    voids = gg.void_graph(net)
+    gg.cluster_stresses(gg.height_field(voids), gg.sample_clusters(voids, 8))
+    time.sleep(seconds)  # holds this process, so that the other tasks of the warm-up go to the others
+    return os.getpid()
+
+
+def _warm_pool(ex, workers):
+    wait([ex.submit(_warm, 1.0) for _ in range(workers)])
+
+
+def _best(fn, repeat):
+    best = float("inf")
+    for _ in range(repeat):
+        t = time.perf_counter()
+        fn()
+        best = min(best, time.perf_counter() - t)
+    return best
+
+
+def _arrays(paths):
+    return [gg.load(p).positions.tobytes() + gg.load(p).radii.tobytes() for p in paths]
+
+
+def main():
+    ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    ap.add_argument("--quick", action="store_true", help="8 packings of N = 512, analyze over 24 packings")
+    ap.add_argument("--n", type=int, help="grains per packing (default 1024, quick 512)")
+    ap.add_argument("--count", type=int, help="packings generated per timing (default 20, quick 8)")
+    ap.add_argument("--analyze-count", type=int, help="packings analysed (default 200, quick 24)")
+    ap.add_argument("--tasks", type=int, default=200, help="trivial tasks for the per-task cost (default 200)")
+    ap.add_argument("--repeat", type=int, default=1, help="best of this many runs per timing (default 1)")
+    args = ap.parse_args()
+    n = args.n or (512 if args.quick else 1024)
+    count = args.count or (8 if args.quick else 20)
+    n_analyze = args.analyze_count or (24 if args.quick else 200)
+    import distributed
+
+    root = tempfile.mkdtemp(prefix="bench-distributed-")
+    rows = []  # (task, engine, workers, items, seconds)
+    files = {}
+    run = [0]
+
+    def generate(label, n_workers, **engine):
+        def once():
+            run[0] += 1
+            d = os.path.join(root, f"gen-{run[0]}")
+            files[label, n_workers] = gg.make_ensemble("fixed-phi", count, d, seed=1, n=n, phi=PHI, **engine)
+        rows.append((f"generate N={n} phi={PHI}", label, n_workers, count, _best(once, args.repeat)))
+
+    data = os.path.join(root, "analyze")
+
+    def analyze(label, n_workers, **engine):
+        rows.append((f"analyze m={','.join(map(str, M))}", label, n_workers, n_analyze,
+                     _best(lambda: gg.analyze(data, m=M, **engine), args.repeat)))
+
+    def trivial(label, n_workers, **engine):
+        items = [(k, 7) for k in range(args.tasks)]
+        rows.append(("trivial task (divmod)", label, n_workers, args.tasks,
+                     _best(lambda: map_items(divmod, items, chunk=1, **engine), args.repeat)))
+
+    try:
+        _warm()
+        generate("this process", 1)
+        generate("local pool, fresh", 2, workers=2)
+        pools = {w: ProcessPoolExecutor(w, mp_context=get_context("spawn")) for w in (1, 2)}
+        try:
+            for w, ex in pools.items():
+                _warm_pool(ex, w)
+            gg.make_ensemble("fixed-phi", n_analyze, data, seed=2, n=n, phi=PHI, executor=pools[2])
+            for w, ex in pools.items():
+                generate("local pool, warm", w, executor=ex)
+            analyze("this process", 1)
+            analyze("local pool, fresh", 2, workers=2)
+            for w, ex in pools.items():
+                analyze("local pool, warm", w, executor=ex)
+            for w, ex in pools.items():
+                trivial("local pool, warm", w, executor=ex)
+        finally:
+            for ex in pools.values():
+                ex.shutdown()
+        for w in (1, 2):
+            t = time.perf_counter()
+            with distributed.LocalCluster(n_workers=w, threads_per_worker=1, processes=True, dashboard_address=":0",
+                                          silence_logs=40) as cluster, distributed.Client(cluster) as client:
+                client.run(_warm)
+                rows.append(("LocalCluster start + warm-up", "dask", w, 0, time.perf_counter() - t))
+                ex = client.get_executor()
+                generate("dask", w, executor=ex)
+                analyze("dask", w, executor=ex)
+                trivial("dask", w, executor=ex)
+        ref = _arrays(files["this process", 1])
+        same = all(_arrays(paths) == ref for paths in files.values())
+    finally:
+        shutil.rmtree(root, ignore_errors=True)
+
+    one = {(task, engine): s for task, engine, w, _, s in rows if w == 1}
+    head = ["task", "engine", "workers", "items", "seconds", "ms/item", "speed-up"]
+    table = []
+    for task, engine, w, items, s in rows:
+        base = one.get((task, engine)) if w == 2 and items else None
+        if base is None and engine == "local pool, fresh":
+            base = one.get((task, "this process"))
+        table.append([task, engine, str(w), str(items) if items else "-", f"{s:.3f}",
+                      f"{1e3 * s / items:.2f}" if items else "-", f"{base / s:.2f}x" if base else "-"])
+    width = [max(len(r[i]) for r in table + [head]) for i in range(len(head))]
+    print("  ".join(h.ljust(wd) for h, wd in zip(head, width)).rstrip())
+    for r in table:
+        print("  ".join(c.ljust(wd) for c, wd in zip(r, width)).rstrip())
+    print(f"cpus: {os.cpu_count()}; files identical on every engine: {same}")
+    print("speed-up: the 1-worker time of the same engine (for the fresh pool: this process) over the 2-worker time;"
+          " targets: >= 1.8x, trivial dask task < 50 ms")
+
+
+if __name__ == "__main__":
+    main()
