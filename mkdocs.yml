@@ -64,6 +64,7 @@ nav:
   - Graphs, heights, stresses: graphs.md
   - Ensembles and analysis: analysis.md
   - Statistics: stats.md
+  - Force network ensemble: fne.md
   - Figures: plot.md
   - File formats: io.md
   - API reference:
@@ -80,5 +81,6 @@ nav:
       - granograph.stats: api/stats.md
       - granograph.ensemble: api/ensemble.md
       - granograph.analysis: api/analysis.md
+      - granograph.fne: api/fne.md
       - granograph.plot: api/plot.md
       - granograph.study: api/study.md
