@@ -86,7 +86,8 @@ def list_forces_dd(pos, pos_lo, radii, first, second, offx, offy, potential, out
     """:func:`list_forces` on double-double positions ``pos + pos_lo``.
 
     Same pair loop, branch vector b_ij = (x_j + shift L) - x_i and returns;
-    every pair's unit normal, distance and overlap come from
+    pairs clearly apart on the high parts are skipped (they carry no force);
+    every other pair's unit normal, distance and overlap come from
     :func:`granograph._kernels.ddouble.dd_pair` (b, r and delta = sigma - r
     formed in double-double and rounded once), the force magnitude, the
     force b / r |f| and the sums stay float64.
@@ -116,6 +117,12 @@ def list_forces_dd(pos, pos_lo, radii, first, second, offx, offy, potential, out
         i = uint64(first[k])
         j = uint64(second[k])
         sig = radii[i] + radii[j]
+        # pairs of the skin shell, separated beyond any round-off of the high parts (1e-10 of sigma^2
+        # covers eps L for boxes up to 1e5 diameters), carry no force: no double-double work for them
+        dx = (pos[j, 0] + offx[k]) - pos[i, 0]
+        dy = (pos[j, 1] + offy[k]) - pos[i, 1]
+        if dx * dx + dy * dy > sig * sig * (1.0 + 1e-10):
+            continue
         nx, ny, r, d = dd_pair(pos[i, 0], pos_lo[i, 0], pos[i, 1], pos_lo[i, 1],
                                pos[j, 0], pos_lo[j, 0], pos[j, 1], pos_lo[j, 1],
                                offx[k], offy[k], sig)
