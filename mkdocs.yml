@@ -63,6 +63,7 @@ nav:
   - Generating packings: generate.md
   - Graphs, heights, stresses: graphs.md
   - Ensembles and analysis: analysis.md
+  - Running on a cluster: cluster.md
   - Statistics: stats.md
   - Force network ensemble: fne.md
   - Figures: plot.md
