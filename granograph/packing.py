@@ -216,7 +216,7 @@ class Packing(FrozenValue):
 
         For double-double positions these are the high parts, wrapped by the
         float64 rule; ``box.wrap(positions, positions_lo)`` wraps both parts
-        exactly.
+        by whole box lengths, keeping their sum (see :meth:`Box.wrap`).
         """
         return self.box.wrap(self.positions)
 
