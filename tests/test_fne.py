@@ -232,3 +232,17 @@ def test_cli_writes_force_sets_that_analyze_reads(tmp_path, capsys):
     # analyze saw the sampled virial, three times the overlaps' one
     np.testing.assert_allclose([float(r["gamma"]) for r in rows], gamma, rtol=1e-12)
     assert all(float(r["residual"]) < 1e-12 for r in rows)
+
+
+def test_samples_travel_read_only(net64):
+    import copy
+    import pickle
+
+    s = sample_force_network_ensemble(net64, 4, rng=3, burn_in=2)
+    for value in (s, pickle.loads(pickle.dumps(s)), copy.deepcopy(s)):
+        assert value == s
+        for a in (value.forces, value.values, value.tau, value.ess, value.polytope.basis, value.polytope.start):
+            assert not a.flags.writeable
+    with pytest.raises(gg.ValidationError, match="k must be"):
+        s.network(4)
+    assert s.network(-1) == s.network(3)
