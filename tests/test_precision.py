@@ -12,8 +12,6 @@ import granograph as gg
 from granograph._kernels.cells import contact_forces
 from granograph.contacts import FRICTIONLESS_THRESHOLD, _rattlers, find_pairs
 
-EPS = np.finfo(np.float64).eps
-
 
 def _lattice(nx=8, ny=8, delta=1e-7, jitter=1e-9, seed=0):
     """A triangular crystal of unit disks (sigma = 1) squeezed to overlaps of about ``delta``, jittered.
