@@ -98,9 +98,9 @@ def test_float64_packings_take_the_float64_path_bit_for_bit():
     assert pk.positions_lo is None and pk.precision == "float64"
     net, ref = gg.contacts(pk), _reference_float64(pk)
     assert net == ref
-    for a, b in ((net.branches, ref.packing.positions[ref.edges[:, 1]] + ref.shifts * pk.box.lengths
-                  - ref.packing.positions[ref.edges[:, 0]]),):
-        assert np.array_equal(a, b)
+    b = pk.positions[net.edges[:, 1]] + net.shifts * pk.box.lengths - pk.positions[net.edges[:, 0]]
+    assert np.array_equal(net.branches, b)
+    assert np.array_equal(net.overlaps, pk.radii[net.edges].sum(axis=1) - np.hypot(b[:, 0], b[:, 1]))
     v, vr = gg.void_graph(net), gg.void_graph(ref)
     assert v == vr
     h, hr = gg.height_field(v), gg.height_field(vr)
