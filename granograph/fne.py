@@ -216,9 +216,10 @@ class ForcePolytope(FrozenValue):
         """A force set (Nc,) as a :class:`~granograph.ContactNetwork` on the same packing.
 
         Active contact ``c`` carries ``f_c n_c``; contacts of rattlers carry
-        no force (the rattlers are those of :attr:`network`: the same
-        contacts give the same rattlers). Contact points and shifts are the
-        network's; ``potential`` is None (the forces come from no potential).
+        no force. Contacts (in their order), shifts, contact points, rattlers
+        and active contacts are those of :attr:`network` (a file of the
+        sample read back finds the same rattlers: they follow from the
+        contacts); ``potential`` is None (the forces come from no potential).
         ``metadata`` (JSON-able) is merged into the packing's metadata, so
         files written from the network carry it, and is the network's own.
         """
@@ -229,9 +230,9 @@ class ForcePolytope(FrozenValue):
         vec = np.zeros((net.edges.shape[0], 2))
         vec[self.contacts] = f[:, None] * net.normals[self.contacts]
         pk = net.packing.replace(metadata=metadata) if metadata else net.packing
-        return ContactNetwork.from_forces(pk, net.edges, vec, net.shifts, net.contact_points,
-                                          frictional=False, rattler_threshold=net.rattler_threshold,
-                                          metadata=metadata or {})
+        return ContactNetwork(pk, net.edges, net.shifts, vec, net.contact_points, net.rattlers, net.active,
+                              potential=None, frictional=False, rattler_threshold=net.rattler_threshold,
+                              metadata=metadata or {})
 
     def __repr__(self):
         return (f"ForcePolytope(n_contacts={self.n_contacts}, dimension={self.dimension}, gamma={self.gamma:.6g}, "
