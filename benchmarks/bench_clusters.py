@@ -119,10 +119,10 @@ def main(argv=None):
             naive.append(time.perf_counter() - t)
         same = sum(sorted(a) == sorted(b.grains.tolist()) for a, b in zip(members, cs))
         err = float(np.abs(gamma - g_naive).max() / np.abs(g_naive).max())
-        tiles_w, _ = timed(lambda: gg.cluster_tile_areas(heights, cs), args.repeats)
+        tiles_w, tiles_c = timed(lambda: gg.cluster_tile_areas(heights, cs), args.repeats)
         area = gg.cluster_tile_areas(heights, cs)
         area_err = float(np.abs(area - gg.cluster_tile_areas(heights, cs, "tiles")).max() / np.abs(area).max())
-        tile_rows.append((m, tiles_w, area_err))
+        tile_rows.append((m, tiles_w, tiles_c, area_err))
         rows.append((m, sample_w, gamma_w, both_w, both_c, naive, same, len(cs), err))
 
     print(f"Times in ms, median / min of {args.repeats} calls after a warm-up (wall clock unless said); "
@@ -145,14 +145,16 @@ def main(argv=None):
         if m == 24:
             print(f"| speed-up over the naive script, m = 24 | {statistics.median(nv) / statistics.median(bw):.0f}x "
                   "| >= 100x |")
-    for m, tw, _ in tile_rows:
+    for m, tw, tc, _ in tile_rows:
         if m == 24:
-            print(f"| cluster_tile_areas, m = 24 | {1e3 * statistics.median(tw):.1f} ms | <= 20 ms |")
+            print(f"| cluster_tile_areas, m = 24 | {1e3 * statistics.median(tw):.1f} / "
+                  f"{1e3 * statistics.median(tc):.1f} ms | <= 20 ms |")
     print()
-    print("| m | cluster_tile_areas (ms, median / min) | max rel. difference boundary vs tiles |")
-    print("|---:|---:|---:|")
-    for m, tw, aerr in tile_rows:
-        print(f"| {m} | {_ms(tw)} | {aerr:.1e} |")
+    print("| m | cluster_tile_areas (ms, median / min) | cluster_tile_areas (CPU) "
+          "| max rel. difference boundary vs tiles |")
+    print("|---:|---:|---:|---:|")
+    for m, tw, tc, aerr in tile_rows:
+        print(f"| {m} | {_ms(tw)} | {_ms(tc)} | {aerr:.1e} |")
 
 
 if __name__ == "__main__":

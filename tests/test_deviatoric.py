@@ -100,7 +100,8 @@ def test_bins_means_variances_and_correlation():
     np.testing.assert_allclose(res.normal_diff.bin_var / res.bin_gamma**2, 0.0025, rtol=0.15)
     # means: 0.3 and 0 within the block-bootstrap errors, bin by bin and overall
     assert np.all(np.abs(res.shear.bin_mean - 0.3) < 4.5 * res.shear.bin_mean_err)
-    assert abs(res.shear.mean - 0.3) < 4 * res.shear.mean_err and abs(res.normal_diff.mean) < 4 * res.normal_diff.mean_err
+    assert abs(res.shear.mean - 0.3) < 4 * res.shear.mean_err
+    assert abs(res.normal_diff.mean) < 4 * res.normal_diff.mean_err
     # the magnitude grows with Gamma_m: a clear positive correlation
     assert res.corr_magnitude > 0.2 and res.corr_magnitude_err < 0.05
     assert np.all(np.diff(res.bin_magnitude) > 0)

@@ -121,7 +121,7 @@ def delta_alphas_tilt(gp, gq, ap, aq, *, blocks_p=None, blocks_q=None) -> DeltaA
     ...     return u + v, u + w
     >>> (gp, ap), (gq, aq) = draw(1.5, 2.5, 4000), draw(1.0, 2.0, 4000)
     >>> res = delta_alphas_tilt(gp, gq, ap, aq)
-    >>> bool(abs(res.delta_alpha - 0.5) < 4 * res.delta_alpha_err), bool(abs(res.delta_alpha_A - 0.5) < 4 * res.delta_alpha_A_err)
+    >>> abs(res.delta_alpha - 0.5) < 4 * res.delta_alpha_err, abs(res.delta_alpha_A - 0.5) < 4 * res.delta_alpha_A_err
     (True, True)
     """
     xp, xq = _pair_covariates(gp, ap, "gp", "ap"), _pair_covariates(gq, aq, "gq", "aq")
@@ -222,7 +222,8 @@ def alphas_joint_area(samples, areas, *, blocks=None) -> AlphasArea:
     >>> from granograph.stats import alphas_joint_area
     >>> rng = np.random.default_rng(1)
     >>> true = [(1.0, 2.0), (1.2, 2.3), (1.4, 1.8)]
-    >>> draws = [(rng.gamma(4, 1 / (a + b), 3000), rng.gamma(4, 1 / a, 3000), rng.gamma(4, 1 / b, 3000)) for a, b in true]
+    >>> draws = [(rng.gamma(4, 1 / (a + b), 3000), rng.gamma(4, 1 / a, 3000), rng.gamma(4, 1 / b, 3000))
+    ...          for a, b in true]
     >>> res = alphas_joint_area([u + v for u, v, _ in draws], [u + w for u, _, w in draws])
     >>> bool(np.all(np.abs(res.alpha_A - np.array([0.0, 0.3, -0.2])) < 4 * res.alpha_A_err + 1e-12))
     True
