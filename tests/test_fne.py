@@ -246,3 +246,11 @@ def test_samples_travel_read_only(net64):
     with pytest.raises(gg.ValidationError, match="k must be"):
         s.network(4)
     assert s.network(-1) == s.network(3)
+
+
+def test_cli_errors_are_one_line(tmp_path, capsys):
+    gg.fixed_phi(64, 0.95, rng=3).save(tmp_path / "pk.npz")
+    assert main(["fne", str(tmp_path / "pk.npz"), "--samples", "0", "-o", str(tmp_path / "o")]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and "n_samples" in err
+    assert not (tmp_path / "o").exists()
