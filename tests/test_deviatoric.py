@@ -173,3 +173,18 @@ def test_analyze_reports_the_deviatoric_statistics_and_writes_their_table(ensemb
     rows = list(csv.DictReader(open(tmp_path / "deviatoric.csv")))
     assert len(rows) == 10 and sum(int(r["count"]) for r in rows) == s.gamma.size
     np.testing.assert_allclose([float(r["shear_var"]) for r in rows], ref.shear.bin_var, rtol=1e-12)
+
+
+def test_results_are_read_only_values_that_travel():
+    import copy
+    import pickle
+
+    rng = np.random.default_rng(7)
+    g, s, d, lab = _synthetic(rng, 2000, 20)
+    res = deviatoric_stats(g, s, d, blocks=lab, bins=5)
+    parts = deviatoric(rng.normal(size=(4, 2, 2)))
+    for value in (res, res.shear, parts):
+        for back in (pickle.loads(pickle.dumps(value)), copy.deepcopy(value)):
+            assert type(back) is type(value) and back == value
+    for arr in (res.edges, res.count, res.shear.bin_var, parts.magnitude):
+        assert not arr.flags.writeable

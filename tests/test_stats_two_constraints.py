@@ -215,3 +215,18 @@ def test_constraints_argument():
     for bad in ("area", "gamma,gamma", "gamma,kappa", ["gamma"], ""):
         with pytest.raises(ValidationError, match="constraints"):
             constraints_arg(bad)
+
+
+def test_results_are_read_only_values_that_travel():
+    import copy
+    import pickle
+
+    rng = np.random.default_rng(12)
+    g, a, b = _group(rng, [1.0, 1.3], [2.0, 2.4], 1000, 10)
+    t = constraint_test(g, a, blocks=b)
+    pair = delta_alphas_tilt(g[1], g[0], a[1], a[0], blocks_p=b[1], blocks_q=b[0])
+    for value in (pair, t.fit, t):
+        for back in (pickle.loads(pickle.dumps(value)), copy.deepcopy(value)):
+            assert type(back) is type(value) and back == value
+    for arr in (pair.cov, t.fit.alpha, t.fit.cov, t.fit.connected):
+        assert not arr.flags.writeable
