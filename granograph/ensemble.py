@@ -4,7 +4,8 @@ An :class:`Ensemble` is a set of packing files (what :func:`make_ensemble`
 writes, or any files :func:`granograph.io.read` takes) with one row per file
 in :attr:`Ensemble.table`. :meth:`Ensemble.samples` runs the per-packing
 chain (contacts, void graph, heights, clusters) on every usable packing and
-returns the Gamma_m (and kappa_m = det Sigma_A) of its clusters as a
+returns the Gamma_m (and kappa_m = det Sigma_A, the force-tile area A_m and
+the deviatoric parts of Sigma_A) of its clusters as a
 :class:`GammaSamples`, arrays keyed by packing, in parallel with ``workers``.
 
 Clusters grown from every seed overlap, so their Gamma_m are correlated; each
