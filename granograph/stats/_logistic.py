@@ -38,21 +38,22 @@ def logistic_fit(xq, xp, lq, lp):
     mu, scale = x.mean(axis=0), x.std(axis=0)
     if np.any(scale == 0):
         raise InsufficientDataError("a covariate takes one value in both packings: its tilt is not identified")
-    design = np.empty((n, k + 1))
-    design[:, 0] = 1.0
-    design[:, 1:] = (x - mu) / scale
+    # one row per column of the design (1, z_1 .. z_k): contiguous rows, products as BLAS calls
+    design = np.empty((k + 1, n))
+    design[0] = 1.0
+    design[1:] = ((x - mu) / scale).T
     theta = np.zeros(k + 1)
     theta[0] = np.log(xp.shape[0] / xq.shape[0])
-    t = design @ theta
+    t = theta @ design
     loglik = _loglik(t, y)
 
     def information(t):
         pi = 0.5 * (1.0 + np.tanh(0.5 * t))  # the logistic function, overflow-free
-        return pi, design.T @ (design * (pi * (1.0 - pi))[:, None])
+        return pi, (design * (pi * (1.0 - pi))) @ design.T
 
     for _ in range(_MAX_ITER):
         pi, info = information(t)
-        grad = design.T @ (y - pi)
+        grad = design @ (y - pi)
         try:
             step = np.linalg.solve(info, grad)
         except np.linalg.LinAlgError:
@@ -62,7 +63,7 @@ def logistic_fit(xq, xp, lq, lp):
         s = 1.0
         while True:
             new_theta = theta + s * step
-            new_t = design @ new_theta
+            new_t = new_theta @ design
             new = _loglik(new_t, y)
             if new >= loglik - 1e-12 * abs(loglik) or s < 1e-10:
                 break
@@ -72,7 +73,7 @@ def logistic_fit(xq, xp, lq, lp):
         raise InsufficientDataError(f"the tilt fit did not converge in {_MAX_ITER} Newton steps: "
                                     "the packings' samples are nearly separable")
     pi, info = information(t)
-    score = design * (y - pi)[:, None]
+    score = design * (y - pi)
     # cluster sums of the scores, centred within each packing (the sample sizes are fixed by design)
     meat = np.zeros((k + 1, k + 1))
     for lab, rows in ((lq, slice(0, xq.shape[0])), (lp, slice(xq.shape[0], n))):
@@ -80,7 +81,7 @@ def logistic_fit(xq, xp, lq, lp):
         if n_in < 2:
             raise InsufficientDataError("a packing has a single block: the cluster-robust variance needs "
                                         "at least 2 blocks per packing")
-        u = np.stack([np.bincount(lab, weights=score[rows, j], minlength=n_in) for j in range(k + 1)], axis=1)
+        u = np.stack([np.bincount(lab, weights=score[j, rows], minlength=n_in) for j in range(k + 1)], axis=1)
         u -= u.mean(axis=0)
         meat += (n_in / (n_in - 1.0)) * (u.T @ u)
     bread = np.linalg.inv(info)
