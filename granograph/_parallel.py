@@ -8,10 +8,14 @@ a ``distributed.Client`` itself is accepted and used that way). Items travel
 in chunks; results come back in item order and do not depend on the engine,
 the number of workers or the order in which tasks finish.
 
+The local pool (:class:`LocalPool`) is started for one map, or, inside
+:func:`engine`, once for several maps in a row (reading and sampling the
+packings of one analysis, the ensembles and the analysis of ``reproduce``).
+
 Faults. When a process of the local pool dies (killed, out of memory) every
 task in flight fails with ``BrokenProcessPool``; the pool is rebuilt and the
 chunks not yet finished are submitted again, up to :data:`MAX_RESTARTS`
-times. dask reschedules the tasks of a dead worker on the others itself (up
+times per map. dask reschedules the tasks of a dead worker on the others itself (up
 to its ``distributed.scheduler.allowed-failures`` deaths per task, 3 by
 default), so a dask run needs nothing from here. An executor passed by the
 caller that breaks is not rebuilt here (it is not ours): the run stops with a
@@ -136,8 +140,9 @@ def imap_items(fn, items, *, workers: int = 1, executor=None, progress: bool = F
     workers, executor = check_engine(workers, executor)
     items = list(items)
     bar = Progress(len(items) + initial if total is None else total, initial, progress, unit=unit, desc=desc)
-    if executor is None and (workers == 1 or len(items) <= 1):
-        return _serial(fn, items, bar)
+    ours = executor is None or isinstance(executor, LocalPool)
+    if (executor is None and workers == 1) or (ours and len(items) <= 1):
+        return _serial(fn, items, bar)  # one item is not worth starting processes for
     width = _width(workers, executor)
     size = chunk or max(1, min(64, len(items) // (8 * width) or 1))
     return _parallel(fn, items, size, workers, executor, bar)
@@ -155,13 +160,13 @@ def _serial(fn, items, bar):
 
 def _parallel(fn, items, size, workers, executor, bar):
     pending = {k: (start, items[start:start + size]) for k, start in enumerate(range(0, len(items), size))}
-    own = executor is None
+    temporary = executor is None  # a pool for this call only
+    pool = LocalPool(workers) if temporary else executor
+    own = isinstance(pool, LocalPool)  # ours to rebuild when a worker dies
     restarts = 0
     try:
         while pending:
-            ex = executor or ProcessPoolExecutor(max_workers=min(workers, len(pending)),
-                                                 mp_context=get_context("spawn"))
-            futures = {ex.submit(_run_chunk, fn, part): k for k, (_, part) in pending.items()}
+            futures = {pool.submit(_run_chunk, fn, part): k for k, (_, part) in pending.items()}
             broken = False
             try:
                 waiting = set(futures)
@@ -187,21 +192,72 @@ def _parallel(fn, items, size, workers, executor, bar):
             except BaseException:  # an error, Ctrl-C, or the caller closed the generator: stop the tasks
                 for fut in futures:
                     fut.cancel()
-                if own:
-                    ex.shutdown(wait=False, cancel_futures=True)
+                if temporary:
+                    pool.shutdown(wait=False, cancel_futures=True)
                 raise
-            if own:
-                ex.shutdown(wait=not broken, cancel_futures=broken)
-            if broken and pending:
-                restarts += 1
-                if restarts > MAX_RESTARTS:
-                    raise GranographError(
-                        f"worker processes died {restarts} times ({_GUARD_HINT}); the finished work is kept, "
-                        "run again to resume")
-                bar.note(f"a worker process died; restarting the pool for {len(pending)} unfinished task(s) "
-                         f"(restart {restarts} of {MAX_RESTARTS})")
+            if broken:
+                pool.restart()
+                if pending:
+                    restarts += 1
+                    if restarts > MAX_RESTARTS:
+                        raise GranographError(
+                            f"worker processes died {restarts} times ({_GUARD_HINT}); the finished work is kept, "
+                            "run again to resume")
+                    bar.note(f"a worker process died; restarting the pool for {len(pending)} unfinished task(s) "
+                             f"(restart {restarts} of {MAX_RESTARTS})")
+        if temporary:
+            pool.shutdown(wait=True)
     finally:
         bar.close()
+
+
+class LocalPool(Executor):
+    """granograph's own process pool (spawn), started on the first task and rebuilt after a dead worker.
+
+    A ``ProcessPoolExecutor`` whose worker dies is broken for good; this
+    wrapper drops it on :meth:`restart` and starts a fresh one on the next
+    :meth:`submit`. :func:`engine` lends one to several maps in a row (an
+    analysis reads and samples with the same processes), so the spawn start-up
+    is paid once.
+    """
+
+    def __init__(self, workers: int):
+        self._max_workers = check_workers(workers)
+        self._pool = None
+
+    def submit(self, fn, /, *args, **kwargs):
+        if self._pool is None:
+            self._pool = ProcessPoolExecutor(max_workers=self._max_workers, mp_context=get_context("spawn"))
+        return self._pool.submit(fn, *args, **kwargs)
+
+    def restart(self):
+        """Drop the (broken) pool: the next task starts a fresh one."""
+        self.shutdown(wait=False, cancel_futures=True)
+
+    def shutdown(self, wait: bool = True, *, cancel_futures: bool = False):
+        if self._pool is not None:
+            self._pool.shutdown(wait=wait, cancel_futures=cancel_futures)
+            self._pool = None
+
+
+@contextmanager
+def engine(workers: int = 1, executor=None):
+    """One engine for several maps: ``executor`` (checked), else a :class:`LocalPool` of ``workers``, else None.
+
+    ``None`` (``workers == 1`` and no executor) runs the maps in this
+    process. A pool made here is shut down when the block ends.
+    """
+    workers, executor = check_engine(workers, executor)
+    if executor is not None or workers == 1:
+        yield executor
+        return
+    pool = LocalPool(workers)
+    try:
+        yield pool
+    except BaseException:
+        pool.shutdown(wait=False, cancel_futures=True)
+        raise
+    pool.shutdown(wait=True)
 
 
 def _result(fut, own):

@@ -40,7 +40,7 @@ from dataclasses import dataclass, field, fields
 import numpy as np
 
 from . import stats
-from ._parallel import check_engine
+from ._parallel import engine
 from ._value import FrozenValue, freeze_fields
 from .ensemble import Ensemble, GammaSamples, open_ensemble, sampling_args
 from .errors import InsufficientDataError, ValidationError
@@ -644,18 +644,17 @@ def analyze(source, m=DEFAULT_M, *, method: str = "grow", boundary: str = "half"
         raise ValidationError(f"neighbours must be an integer >= 1, got {neighbours!r}")
     ms = sampling_args(m, method, boundary)
     constraints = constraints_arg(constraints)
-    workers, executor = check_engine(workers, executor)
-    if isinstance(source, Ensemble):
-        ens = source
-    elif isinstance(source, (str, os.PathLike)):
-        ens = open_ensemble(source, workers=workers, executor=executor, progress=progress)
-    else:
-        ens = open_ensemble(*source, workers=workers, executor=executor, progress=progress)
+    with engine(workers, executor) as ex:  # one local pool (when there is one) reads and samples
+        if isinstance(source, Ensemble):
+            ens = source
+        elif isinstance(source, (str, os.PathLike)):
+            ens = open_ensemble(source, executor=ex, progress=progress)
+        else:
+            ens = open_ensemble(*source, executor=ex, progress=progress)
+        per_m = ens.samples(ms, method=method, boundary=boundary, executor=ex, progress=progress, rng=rng)
     t = ens.table
     reasons = (ens.skip_reason(k) for k in range(len(ens)))
     skipped = {k: why for k, why in enumerate(reasons) if why is not None}
-    per_m = ens.samples(ms, method=method, boundary=boundary, workers=workers, executor=executor, progress=progress,
-                        rng=rng)
     samples = dict(zip(ms, per_m))
     for s in per_m:
         for r, why in s.skipped.items():

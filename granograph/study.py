@@ -30,7 +30,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from . import stats
-from ._parallel import check_engine
+from ._parallel import check_engine, engine
 from .analysis import Analysis, analyze, format_table, group_bins
 from .errors import ClosureWarning, ConvergenceError, InsufficientDataError, ValidationError
 
@@ -476,22 +476,23 @@ def reproduce(scale: str = "quick", out_dir="reproduce-out", *, workers: int = 1
     t0 = time.monotonic()
     say(f"granograph reproduce --scale {scale}: expected run time about {sc.expected_seconds(workers) / 60:.1f} min "
         f"with {workers} worker(s); output in {out_dir}")
-    dirs, failed = [], {}
-    for n in sc.n:
-        jobs = [(f"jam-N{n}", "jam", sc.jam_count, dict(target_gamma=sc.gamma_range))]
-        jobs += [(f"phi{phi:g}-N{n}", "fixed-phi", sc.phi_count, dict(phi=phi)) for phi in sc.phis]
-        for name, protocol, count, params in jobs:
-            d = os.path.join(out_dir, "ensembles", name)
-            say(f"ensemble {name}: {count} packings")
-            try:
-                make_ensemble(protocol, count, d, seed=sc.seed, n=n, workers=workers, executor=executor,
-                              progress=progress, **params)
-            except ConvergenceError as exc:  # the others are saved; analyze skips what is missing
-                failed[name] = str(exc)
-                say(f"  {exc}")
-            dirs.append(d)
-    say(f"analysing {len(dirs)} ensembles, m = {', '.join(map(str, sc.m))}")
-    analysis = analyze(dirs, sc.m, workers=workers, executor=executor, progress=progress)
+    with engine(workers, executor) as ex:  # one local pool for every ensemble and the analysis
+        dirs, failed = [], {}
+        for n in sc.n:
+            jobs = [(f"jam-N{n}", "jam", sc.jam_count, dict(target_gamma=sc.gamma_range))]
+            jobs += [(f"phi{phi:g}-N{n}", "fixed-phi", sc.phi_count, dict(phi=phi)) for phi in sc.phis]
+            for name, protocol, count, params in jobs:
+                d = os.path.join(out_dir, "ensembles", name)
+                say(f"ensemble {name}: {count} packings")
+                try:
+                    make_ensemble(protocol, count, d, seed=sc.seed, n=n, executor=ex, progress=progress,
+                                  **params)
+                except ConvergenceError as exc:  # the others are saved; analyze skips what is missing
+                    failed[name] = str(exc)
+                    say(f"  {exc}")
+                dirs.append(d)
+        say(f"analysing {len(dirs)} ensembles, m = {', '.join(map(str, sc.m))}")
+        analysis = analyze(dirs, sc.m, executor=ex, progress=progress)
     analysis.write(os.path.join(out_dir, "analysis"))
     say("drawing the figures")
     figures = draw_all(analysis, os.path.join(out_dir, "figures"), progress=progress)

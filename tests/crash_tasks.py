@@ -1,4 +1,4 @@
-"""Task wrappers that end their worker process, for the fault tests of tests/test_distributed.py.
+"""Tasks for tests/test_distributed.py: wrappers that end their worker process, and a pid reporter.
 
 A module of its own with nothing but ``os`` imported, so that the spawned
 workers that unpickle these functions start fast.
@@ -26,3 +26,11 @@ def crash_once(marker, log, fn, *args):
 def crash_always(fn, *args):
     """End the worker process at once, every time."""
     os._exit(17)
+
+
+def pid_after(seconds):
+    """This process's id, after a nap (so that the tasks of a map spread over the workers)."""
+    import time
+
+    time.sleep(seconds)
+    return os.getpid()

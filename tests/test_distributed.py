@@ -18,7 +18,7 @@ import pytest
 
 import crash_tasks
 import granograph as gg
-from crash_tasks import crash_always, crash_once
+from crash_tasks import crash_always, crash_once, pid_after
 from granograph import _parallel
 from granograph.cli import main
 from granograph.generate.ensemble import CORRUPT_DIR, member_path
@@ -128,6 +128,17 @@ def test_local_pool_restarts_are_bounded(monkeypatch):
     monkeypatch.setattr(_parallel, "ProcessPoolExecutor", CrashAlwaysPool)
     with pytest.raises(gg.GranographError, match="worker processes died 2 times"):
         _parallel.map_items(divmod, [(7, 2), (9, 4)], workers=2, chunk=2)  # one task: a pool of one process
+
+
+def test_engine_lends_one_pool_to_several_maps():
+    with _parallel.engine(2) as ex:
+        first = _parallel.map_items(pid_after, [(0.1,)] * 4, executor=ex, chunk=1)
+        second = _parallel.map_items(pid_after, [(0.1,)] * 4, executor=ex, chunk=1)
+    assert os.getpid() not in first and set(first) & set(second)  # worker processes, the same ones
+    assert len(set(first) | set(second)) <= 2
+    assert ex._pool is None  # shut down with the block
+    with _parallel.engine(1) as ex:
+        assert ex is None  # one worker: this process
 
 
 def test_a_broken_pool_of_ones_own_stops_the_run(tmp_path):
