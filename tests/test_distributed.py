@@ -189,6 +189,20 @@ def test_cli_on_dask_generate_and_analyze(tmp_path, capsys, client, serial):
     assert capsys.readouterr().out == want
 
 
+def test_cli_reproduce_hands_the_cluster_to_the_study(tmp_path, capsys, monkeypatch, client):
+    seen = {}
+
+    def fake(scale, out_dir, *, workers=1, executor=None, progress=True):
+        seen.update(workers=workers, nthreads=sum(executor._client.nthreads().values()))
+        return {"comparison": []}
+
+    monkeypatch.setattr(gg.study, "reproduce", fake)
+    assert main(["reproduce", "-o", str(tmp_path), "--scheduler", client.scheduler.address, "--quiet"]) == 0
+    assert seen == {"workers": 1, "nthreads": 2}
+    assert main(["reproduce", "-o", str(tmp_path), "--scheduler", client.scheduler.address, "--workers", "2"]) == 2
+    assert "give one of --workers, --scheduler and --dask-local" in capsys.readouterr().err
+
+
 def _free_port():
     with socket.socket() as s:
         s.bind(("127.0.0.1", 0))
