@@ -20,6 +20,7 @@ Status codes: 0 converged, 1 max_steps, 2 stalled (no new lowest max force in
 import numpy as np
 from numba import njit
 
+from .ddouble import dd_add_f
 from .forces import list_forces
 from .neighbors import build_pair_list
 
@@ -161,3 +162,30 @@ def fire_minimize(pos, radii, lx, ly, potential, skin, tol, atol, energy_stop, m
         energy, sum_f, nc, gamma = list_forces(pos, radii, first, nbr, offx, offy, potential, f)
         n_eval += 1
     return status, step, n_eval, n_build, fmax, fmean, energy, gamma, nc
+
+
+@njit(cache=True)
+def newton_move(pos, pos_lo, grains, dx, ref):
+    """Move ``grains`` by ``dx`` ((2 K,) as x0, y0, x1, ...) and return the largest squared displacement
+    of a moved grain from ``ref``.
+
+    With ``pos_lo`` of shape (N, 2) the positions are the double-double
+    ``pos + pos_lo`` and each step is added error-free (``dd_add_f``), so a
+    step far below ulp(pos) is kept in full; with ``pos_lo`` of shape (0, 2)
+    the float64 positions are moved by a plain sum. (A rejected step is
+    undone from a saved copy: neither sum is exactly invertible.)
+    """
+    dd = pos_lo.shape[0] == pos.shape[0]
+    disp2 = 0.0
+    for b in range(grains.shape[0]):
+        g = grains[b]
+        for a in range(2):
+            step = dx[2 * b + a]
+            if dd:
+                pos[g, a], pos_lo[g, a] = dd_add_f(pos[g, a], pos_lo[g, a], step)
+            else:
+                pos[g, a] += step
+        ddx = pos[g, 0] - ref[g, 0]
+        ddy = pos[g, 1] - ref[g, 1]
+        disp2 = max(disp2, ddx * ddx + ddy * ddy)
+    return disp2

@@ -136,3 +136,105 @@ def overlapping_pairs(pos, radii, first, second, offx, offy, potential):
         fmag[t] = k * max(sig - r, 0.0)
         t += 1
     return ci, cj, bx, by, stiffness, fmag
+
+
+@njit(cache=True, error_model="numpy")
+def first_crossing(pos, radii, first, second, offx, offy, block, dx, t_min):
+    """The smallest t in (t_min, 1] at which a pair of a Verlet list starts or stops overlapping
+    along the straight step ``x + t dx``; 2.0 when none does.
+
+    ``block[g]`` is the row of grain g's step in ``dx`` ((2 K,) as x0, y0,
+    x1, ...), -1 for grains that stay put. For a pair with branch vector b
+    and relative step d, the contact distance sigma is crossed where
+    ``|b + t d|^2 = sigma^2``, a quadratic in t; roots at or below ``t_min``
+    are the round-off of pairs already at zero overlap and are ignored.
+    """
+    best = 2.0
+    for p in range(second.shape[0]):
+        i = uint64(first[p])
+        j = uint64(second[p])
+        bi = block[i]
+        bj = block[j]
+        if bi < 0 and bj < 0:
+            continue
+        dxi = dx[2 * bi] if bi >= 0 else 0.0
+        dyi = dx[2 * bi + 1] if bi >= 0 else 0.0
+        dxj = dx[2 * bj] if bj >= 0 else 0.0
+        dyj = dx[2 * bj + 1] if bj >= 0 else 0.0
+        ex = dxj - dxi
+        ey = dyj - dyi
+        a = ex * ex + ey * ey
+        if a == 0.0:
+            continue
+        bx = (pos[j, 0] + offx[p]) - pos[i, 0]
+        by = (pos[j, 1] + offy[p]) - pos[i, 1]
+        sig = radii[i] + radii[j]
+        c = bx * ex + by * ey
+        s0 = bx * bx + by * by - sig * sig
+        disc = c * c - a * s0
+        if disc < 0.0:
+            continue
+        root = np.sqrt(disc)
+        # the two roots, (-c - root) / a <= (-c + root) / a; the first one above t_min counts
+        t1 = (-c - root) / a
+        t2 = (-c + root) / a
+        if t1 > t_min and t1 < best:
+            best = t1
+        elif t2 > t_min and t2 < best:
+            best = t2
+    return best
+
+
+@njit(cache=True, error_model="numpy")
+def rattler_steps(n, ci, cj, bx, by, stiffness, rattler, forces, mu):
+    """Steps that push every touching rattler off its contacts, its neighbours held fixed.
+
+    A rattler (too few contacts to be held) has no stiffness of its own in
+    the Hessian of the non-rattlers; where it overlaps a grain it is moved
+    by ``dx_r = K_r^{-1} F_r`` with ``K_r = sum_c k_c n_c n_c^T + mu I`` over
+    its overlapping pairs: for one contact that is the overlap along the
+    normal, which a free grain gives way by (``mu`` only keeps K_r
+    invertible across it).
+
+    Returns
+    -------
+    grains : int64 (R,)
+        Rattlers with at least one overlap.
+    dx : float64 (2 R,)
+        Their steps (x0, y0, x1, ...).
+    """
+    kxx = np.zeros(n)
+    kxy = np.zeros(n)
+    kyy = np.zeros(n)
+    touched = np.zeros(n, np.bool_)
+    for c in range(ci.shape[0]):
+        r2 = bx[c] * bx[c] + by[c] * by[c]
+        for end in range(2):
+            g = ci[c] if end == 0 else cj[c]
+            if not rattler[g]:
+                continue
+            touched[g] = True
+            k = stiffness[c] / r2
+            kxx[g] += k * bx[c] * bx[c]
+            kxy[g] += k * bx[c] * by[c]
+            kyy[g] += k * by[c] * by[c]
+    count = 0
+    for g in range(n):
+        count += np.int64(touched[g])
+    grains = np.empty(count, np.int64)
+    dx = np.empty(2 * count, np.float64)
+    t = 0
+    for g in range(n):
+        if not touched[g]:
+            continue
+        a = kxx[g] + mu
+        b = kxy[g]
+        d = kyy[g] + mu
+        det = a * d - b * b
+        fx = forces[g, 0]
+        fy = forces[g, 1]
+        grains[t] = g
+        dx[2 * t] = (d * fx - b * fy) / det
+        dx[2 * t + 1] = (a * fy - b * fx) / det
+        t += 1
+    return grains, dx

@@ -19,13 +19,20 @@ from dataclasses import asdict, dataclass
 import numpy as np
 
 from .._kernels.cells import bin_particles
-from .._kernels.fire import CONVERGED, DIVERGED, LOW_ENERGY, MAX_STEPS, STALLED, fire_minimize
-from ..contacts import contacts
+from .._kernels.ddouble import wrap_dd_into
+from .._kernels.fire import CONVERGED, DIVERGED, LOW_ENERGY, MAX_STEPS, STALLED, fire_minimize, newton_move
+from .._kernels.forces import list_forces, list_forces_dd
+from .._kernels.hessian import first_crossing, hessian_triplets, overlapping_pairs, rattler_steps
+from .._kernels.neighbors import build_pair_list, wrap_in_place
+from .._kernels.rattlers import remove_rattlers
+from ..contacts import FRICTIONLESS_THRESHOLD, contacts
 from ..errors import ConvergenceError, ValidationError
-from ..packing import Packing
+from ..hessian import csr_from_triplets
+from ..packing import PRECISIONS, Packing
 from ..potentials import DEFAULT_POTENTIAL, potential_code
 
-__all__ = ["FireParams", "relax", "STATUSES", "default_atol", "check_settings", "minimize_run"]
+__all__ = ["FireParams", "relax", "STATUSES", "default_atol", "check_settings", "minimize_run", "POLISH_SWITCH",
+           "NEWTON_MAX_STEPS"]
 
 #: Kernel status code -> status string recorded in ``metadata["status"]``.
 STATUSES = {
@@ -37,6 +44,18 @@ STATUSES = {
 }
 
 _EPS = np.finfo(np.float64).eps
+
+#: Relative residual ``max_i |F_i| / <|f|>`` below which :func:`relax` hands over from FIRE to Newton
+#: steps (chosen by measurement: docs/generate.md, "The Newton polish").
+POLISH_SWITCH = 1e-6
+#: Newton steps one polish may take before it gives up and hands back to FIRE (near jamming a polish
+#: can cross a few dozen contact changes, each a step).
+NEWTON_MAX_STEPS = 50
+#: A float64 polish that stops within this many float64 floors (:func:`default_atol`) stopped at the
+#: round-off of its positions: the double-double continuation takes over there.
+FLOOR_MARGIN = 16.0
+#: Precisions :func:`relax` accepts: "auto" (double-double only where float64 runs out) or one of PRECISIONS.
+PRECISION_CHOICES = ("auto",) + PRECISIONS
 
 
 @dataclass(frozen=True)
@@ -106,18 +125,33 @@ class FireParams:
         return asdict(self)
 
 
-def default_atol(box, radii, potential: str | None) -> float:
-    """Absolute force floor: 8 * eps * max(lx, ly) * largest contact stiffness.
+def default_atol(box, radii, potential: str | None, precision: str = "float64") -> float:
+    """Absolute force floor: 8 * u * max(lx, ly) * largest contact stiffness.
 
-    Positions are float64 numbers of size up to L, so a grain can only be
-    placed to within eps * L; the net force then cannot be resolved below
-    about (stiffness) * eps * L. The factor 8 leaves room for the several
-    contacts of a grain.
+    Positions are numbers of size up to L, so a grain can only be placed to
+    within u * L; the net force then cannot be resolved below about
+    (stiffness) * u * L. The factor 8 leaves room for the several contacts
+    of a grain. ``u`` is the unit round-off of the positions: ``eps`` for
+    float64 (this is the one definition of the float64 floor), ``eps^2`` for
+    double-double positions (``precision="double-double"``; their net forces
+    are float64 sums, so in practice they stop at ``tol * <|f|>`` long before).
+
+    Examples
+    --------
+    >>> import granograph as gg
+    >>> from granograph.generate.minimize import default_atol
+    >>> f64 = default_atol(gg.Box(10.0, 10.0), [0.5], "linear-spring")
+    >>> dd = default_atol(gg.Box(10.0, 10.0), [0.5], "linear-spring", "double-double")
+    >>> bool(f64 == 8 * 2.0 ** -52 * 10), bool(dd < 1e-28)
+    (True, True)
     """
+    if precision not in PRECISIONS:
+        raise ValidationError(f"precision must be one of {', '.join(PRECISIONS)}; got {precision!r}")
     stiffness = 1.0
     if potential_code(potential) == 0:
         stiffness = 1.0 / (2.0 * float(np.min(radii))) ** 2
-    return 8.0 * _EPS * max(box.lx, box.ly) * stiffness
+    u = _EPS if precision == "float64" else _EPS * _EPS
+    return 8.0 * u * max(box.lx, box.ly) * stiffness
 
 
 def _check_positive(name, value, integer=False):
@@ -153,8 +187,18 @@ def _kernel_frame(packing: Packing):
 
 def relax(packing: Packing, potential: str | None = None, *, tol: float = 1e-12, atol: float | None = None,
           max_steps: int = 1_000_000, stall_steps: int = 50_000, skin: float = 0.3,
-          energy_floor: float = 1e-30, fire: FireParams = FireParams(), strict: bool = True) -> Packing:
+          energy_floor: float = 1e-30, fire: FireParams = FireParams(), strict: bool = True,
+          polish: bool = True, precision: str = "auto") -> Packing:
     """Minimize the pair energy of a packing to a mechanically stable state.
+
+    FIRE 2.0 first; once the relative residual is below
+    :data:`POLISH_SWITCH`, Newton steps on the sparse Hessian
+    (:func:`granograph.hessian`) finish the job in a few solves, falling back
+    to FIRE when a step does not lower the largest net force or changes the
+    contact set. Where float64 positions cannot resolve the target (near
+    jamming: ``tol * <|f|>`` below the float64 floor), the Newton steps go
+    on in double-double positions and the result carries
+    ``positions_lo`` (``docs/generate.md``, "Precision").
 
     Parameters
     ----------
@@ -169,8 +213,9 @@ def relax(packing: Packing, potential: str | None = None, *, tol: float = 1e-12,
     atol : float, optional
         ... or when ``max_i |F_i| <= atol``, the absolute floor. Default
         :func:`default_atol`, the round-off level of the positions
-        (``8 eps max(L) k``): near jamming the relative tolerance alone is
-        below what float64 positions can resolve. Pass 0 to use ``tol`` only.
+        (``8 eps max(L) k`` for float64; the far lower double-double floor
+        where the result has double-double positions). Pass 0 to use ``tol``
+        only.
     max_steps : int
         FIRE step limit (status ``max_steps``).
     stall_steps : int
@@ -188,13 +233,26 @@ def relax(packing: Packing, potential: str | None = None, *, tol: float = 1e-12,
         Raise :class:`ConvergenceError` for status ``max_steps`` or
         ``stalled`` (default; a diverged run always raises). With False the packing is returned and the
         status is in its metadata.
+    polish : bool
+        Newton steps after FIRE (default True); False runs FIRE alone, in
+        float64.
+    precision : {"auto", "float64", "double-double"}
+        ``"auto"`` (default): double-double positions only where float64
+        runs out (the result is float64 otherwise); ``"float64"``: never
+        (near jamming the absolute floor then limits the residual, as
+        without the polish); ``"double-double"``: always. Double-double needs
+        the polish.
 
     Returns
     -------
     Packing
         Positions wrapped into the box, same grain order, radii, species and
-        box; metadata updated with ``potential``, ``status``, ``steps``,
-        ``force_evaluations`` (of this call),
+        box, and ``positions_lo`` when double-double was used; metadata
+        updated with ``potential``, ``status``, ``steps``,
+        ``force_evaluations`` (of this call: FIRE's and the polish's),
+        ``newton_solves``, ``force_evaluation_equivalents`` (force
+        evaluations plus the polish's linear algebra at its measured cost in
+        force evaluations), ``precision``,
         ``residual`` (exactly ``contacts(result).residual``), ``fmax``
         (largest net force), ``energy_per_grain``, ``gamma``, ``tol``,
         ``atol``, ``minimizer`` (variant and FIRE parameters) and
@@ -215,13 +273,20 @@ def relax(packing: Packing, potential: str | None = None, *, tol: float = 1e-12,
     >>> pk = gg.Packing([[0.0, 0.0], [0.9, 0.1], [3.0, 3.0]], [0.5, 0.5, 0.5], gg.Box(6.0, 6.0))
     >>> gg.relax(pk).metadata["status"]
     'unjammed-zero-energy'
+    >>> done = gg.fixed_phi(64, 0.9, rng=1)
+    >>> m = done.metadata
+    >>> m["minimizer"]["polish"], m["precision"], m["newton_solves"] > 0, gg.contacts(done).residual <= 1e-12
+    (True, 'float64', True, True)
     """
     if not isinstance(packing, Packing):
         raise ValidationError(f"relax needs a Packing, got {type(packing).__name__}")
     potential, tol, atol, max_steps, stall_steps, skin = check_settings(
         packing.box, packing.radii, potential or packing.potential, tol, atol, max_steps, stall_steps, skin)
     energy_floor = _check_positive("energy_floor", energy_floor)
-    run = minimize_run(packing, potential, tol, atol, max_steps, stall_steps, skin, energy_floor * packing.n, fire)
+    if precision != "auto" and not polish and _check_precision(precision) == "double-double":
+        raise ValidationError("precision='double-double' needs polish=True (the double-double steps are Newton steps)")
+    run = minimize_run(packing, potential, tol, atol, max_steps, stall_steps, skin, energy_floor * packing.n, fire,
+                       polish=polish, precision=precision)
     result = run.packing.replace(metadata=run.metadata(packing.n))
     if strict and run.status in ("max_steps", "stalled"):
         raise run.error()
@@ -246,6 +311,9 @@ class MinimizeRun:
     tol: float
     atol: float
     settings: dict
+    force_evaluation_equivalents: float = 0.0
+    newton_solves: int = 0
+    precision: str = "float64"
 
     def metadata(self, n) -> dict:
         from .. import __version__
@@ -256,6 +324,9 @@ class MinimizeRun:
             "status": self.status,
             "steps": self.steps,
             "force_evaluations": self.force_evaluations,
+            "newton_solves": self.newton_solves,
+            "force_evaluation_equivalents": self.force_evaluation_equivalents,
+            "precision": self.precision,
             "residual": net.residual,
             "fmax": self.fmax,
             "energy_per_grain": net.energy / n,
@@ -313,9 +384,220 @@ def check_settings(box, radii, potential, tol, atol, max_steps, stall_steps, ski
     return potential, tol, atol, max_steps, stall_steps, skin
 
 
+#: Cost of a sparse LU factorization of the Hessian in force evaluations, per LU non-zero per listed
+#: pair (``lu.nnz / n_pairs``), and of a forward/back solve; plus a fixed part for the assembly. Measured
+#: (one core, docs/generate.md, "The Newton polish"): factor / force evaluation = 5.7-10.2 x nnz / pairs
+#: and solve = 0.29-0.34 x at N = 1024 and 4096, the assembly (overlaps, rattlers, triplets, CSR) 120
+#: evaluations at N = 1024; the upper ends are used. A model, not a clock, so that
+#: the metadata of a packing (and its equality with a remade one) does not depend on the machine's load.
+FACTOR_COST = 10.0
+SOLVE_COST = 0.35
+ASSEMBLY_COST = 120.0
+
+
+class _PolishLog:
+    """What the Newton polish of one minimization did (mutable tally, internal).
+
+    ``cost`` is the polish's linear algebra and extra passes over the pair
+    list (overlaps, crossings) in force-evaluation equivalents: a
+    factorization costs ``FACTOR_COST * nnz / pairs + ASSEMBLY_COST``, a solve
+    ``SOLVE_COST * nnz / pairs``, a pass 1; its force evaluations are counted
+    in ``evals``.
+    """
+
+    def __init__(self):
+        self.steps = 0
+        self.solves = 0
+        self.factorizations = 0
+        self.evals = 0
+        self.cost = 0.0
+        self.outcome = "not needed"
+        self.reason = ""
+        self.contact_changes = 0
+        self.fallbacks = 0
+
+
+def _newton(pos, lo, radii, lx, ly, code, skin, tol, atol, log):
+    """Newton steps on kernel-frame positions, in place; whether ``max|F_i| <= max(tol <|f|>, atol)``.
+
+    Each step solves ``H dx = F`` on the non-rattlers of the current contact
+    set (the Hessian of :mod:`granograph.hessian`; rattlers and their
+    contacts out, their forces on the others kept), with the first
+    non-rattler held fixed: that removes the two translations, the only
+    zero modes of a jammed packing, so the reduced matrix is non-singular
+    and a sparse LU (``scipy.sparse.linalg.splu`` in symmetric mode, minimum
+    degree ordering) solves it. Rattlers that overlap a grain step off it
+    (:func:`granograph._kernels.hessian.rattler_steps`). The factorization
+    is reused for the next step (a chord step: the positions move by
+    ~|F| / k, the matrix by as little) until a step falls short of a 4-fold
+    reduction of ``max|F_i|`` or the contact set changes; then it is rebuilt.
+
+    A step is taken only when ``max|F_i|`` falls (full step, else a half or
+    a quarter of it) and no grain moves more than half the skin. Near
+    jamming, gaps of ~1e-9 sit beside the contacts and a full step along a
+    soft mode closes them: when no shortened step helps, the step stops
+    where the first pair starts or stops touching (the energy is piecewise
+    quadratic; an active-set step), which may raise ``max|F_i|`` up to
+    two-fold while the new contact takes its load. A failed step with a
+    fresh factorization ends the polish (False, the positions of the last
+    accepted step).
+
+    ``lo``: None for float64 positions, else the (N, 2) low parts of
+    double-double positions ``pos + lo`` (forces from ``list_forces_dd``,
+    steps added error-free); the Hessian is formed from ``pos`` alone, which
+    only slows the convergence by its relative error, ~eps L / delta.
+
+    Returns
+    -------
+    reached : bool
+    fmax, fmean : float
+        Largest net force and mean overlap force at the final positions.
+    """
+    from scipy.sparse.linalg import splu
+
+    n = pos.shape[0]
+    dd = lo is not None
+    lo_arr = lo if dd else np.zeros((0, 2))
+    if dd:
+        wrap_dd_into(pos, lo, 0.0, 0.0, lx, ly, pos, lo, np.empty((n, 2), np.int64))
+    ref = np.empty_like(pos)
+    # wraps pos in place; after wrap_dd_into it only moves a high part that rounded onto L (to 0, which
+    # keeps hi + lo the same image)
+    _, first, second, offx, offy = build_pair_list(pos, radii, lx, ly, skin, ref)
+    f = np.empty_like(pos)
+    half_skin2 = 0.25 * skin * skin
+
+    n_pairs = max(second.shape[0], 1)
+
+    def evaluate():
+        if dd:
+            _, sum_f, nc, _ = list_forces_dd(pos, lo, radii, first, second, offx, offy, code, f)
+        else:
+            _, sum_f, nc, _ = list_forces(pos, radii, first, second, offx, offy, code, f)
+        log.evals += 1
+        return math.sqrt(float(np.max(f[:, 0] * f[:, 0] + f[:, 1] * f[:, 1]))), (sum_f / nc if nc else 0.0), nc
+
+    fmax, fmean, nc = evaluate()
+    pairs = overlapping_pairs(pos, radii, first, second, offx, offy, code)
+    lu = None
+    fresh = False
+    steps = 0
+    while True:
+        if nc == 0:
+            log.reason = "no contacts"
+            return False, fmax, fmean
+        if fmax <= max(tol * fmean, atol):
+            return True, fmax, fmean
+        if steps >= NEWTON_MAX_STEPS:
+            log.reason = f"{NEWTON_MAX_STEPS} steps"
+            return False, fmax, fmean
+        ci, cj, bx, by, k, fm = pairs
+        if lu is None:
+            rat, live = remove_rattlers(n, np.stack((ci, cj), axis=1), FRICTIONLESS_THRESHOLD)
+            grains = np.flatnonzero(~rat)
+            if grains.size < 2:
+                log.reason = "no non-rattlers"
+                return False, fmax, fmean
+            # the first non-rattler stays put: the translations are projected out
+            moving = np.ascontiguousarray(grains[1:])
+            block = np.full(n, -1, np.int64)
+            block[moving] = np.arange(moving.size, dtype=np.int64)
+            rows, cols, vals, t = hessian_triplets(block[ci[live]], block[cj[live]], bx[live], by[live], k[live],
+                                                   fm[live], True)
+            h = csr_from_triplets(rows[:t], cols[:t], vals[:t], 2 * moving.size)
+            try:
+                # symmetric mode (no pivoting: H is positive definite at a stable minimum) with a minimum
+                # degree ordering of H + H^T: measured at N = 4096, half the fill and time of COLAMD
+                lu = splu(h.tocsc(), permc_spec="MMD_AT_PLUS_A", diag_pivot_thresh=0.0,
+                          options={"SymmetricMode": True})
+            except RuntimeError:
+                # exactly singular: a floppy mode besides the translations
+                log.cost += ASSEMBLY_COST
+                log.reason = "singular Hessian"
+                return False, fmax, fmean
+            log.factorizations += 1
+            log.cost += FACTOR_COST * lu.nnz / n_pairs + ASSEMBLY_COST
+            fresh = True
+        dx = lu.solve(np.ascontiguousarray(f[moving]).ravel())
+        r_grains, r_dx = rattler_steps(n, ci, cj, bx, by, k, rat, f, 1e-6 * float(np.max(k)))
+        step_grains = np.concatenate((moving, r_grains))
+        step = np.concatenate((dx, r_dx))
+        log.solves += 1
+        log.cost += SOLVE_COST * lu.nnz / n_pairs
+        if not np.all(np.isfinite(step)):
+            log.reason = "non-finite step"
+        else:
+            saved = (pos.copy(), lo.copy() if dd else None, f.copy())
+            scales = [1.0, 0.5, 0.25] if fresh else [1.0]
+            crossing = False
+            f_new = None
+            for scale in scales + ([None] if fresh else []):
+                if scale is None:
+                    # the last resort: stop where the first pair starts or stops touching
+                    sblock = np.full(n, -1, np.int64)
+                    sblock[step_grains] = np.arange(step_grains.size, dtype=np.int64)
+                    t_cross = first_crossing(pos, radii, first, second, offx, offy, sblock, step, 1e-9)
+                    log.cost += 1.0
+                    if t_cross >= 0.25:
+                        break
+                    scale = t_cross * (1.0 + 1e-6)
+                    crossing = True
+                moved = newton_move(pos, lo_arr, step_grains, step * scale if scale != 1.0 else step, ref)
+                if moved > half_skin2:
+                    log.reason = "step longer than half the skin"
+                else:
+                    f_try, fmean_new, nc_new = evaluate()
+                    # rattlers give way: a grain that moved into one pushes it off (a few sweeps, each one
+                    # force evaluation; a rattler caught on three sides joins the next Hessian)
+                    for _sweep in range(3):
+                        if f_try < (2.0 * fmax if crossing else fmax):
+                            break
+                        now = overlapping_pairs(pos, radii, first, second, offx, offy, code)
+                        log.cost += 1.0
+                        rg, rdx = rattler_steps(n, now[0], now[1], now[2], now[3], now[4], rat, f,
+                                                1e-6 * float(np.max(now[4])) if now[4].size else 1.0)
+                        if rg.size == 0:
+                            break
+                        moved = max(moved, newton_move(pos, lo_arr, rg, rdx, ref))
+                        f_try, fmean_new, nc_new = evaluate()
+                    if moved <= half_skin2 and f_try < (2.0 * fmax if crossing else fmax):
+                        f_new = f_try
+                        break
+                    log.reason = "max|F| did not fall"
+                pos[:] = saved[0]
+                if dd:
+                    lo[:] = saved[1]
+                f[:] = saved[2]
+            if f_new is not None:
+                new_pairs = overlapping_pairs(pos, radii, first, second, offx, offy, code)
+                log.cost += 1.0
+                if not (np.array_equal(new_pairs[0], ci) and np.array_equal(new_pairs[1], cj)):
+                    # a contact opened or closed: Newton goes on on the piece of the energy the step landed in
+                    log.contact_changes += 1
+                    lu = None
+                elif not fresh and f_new > 0.25 * fmax:
+                    lu = None  # the reused factorization converges too slowly: rebuild it
+                pairs = new_pairs
+                log.reason = ""
+                fmax, fmean, nc = f_new, fmean_new, nc_new
+                fresh = False
+                steps += 1
+                log.steps += 1
+                continue
+        if fresh:
+            return False, fmax, fmean
+        lu = None  # a reused factorization failed: try once more with the current Hessian
+
+
+def _check_precision(precision):
+    if precision not in PRECISION_CHOICES:
+        raise ValidationError(f"precision must be one of {', '.join(PRECISION_CHOICES)}; got {precision!r}")
+    return precision
+
+
 def minimize_run(packing, potential, tol, atol, max_steps, stall_steps, skin, energy_stop, fire,
-                 renumber=False) -> MinimizeRun:
-    """Validated parameters in, one FIRE minimization (with the final check) out.
+                 renumber=False, *, polish=True, precision="auto", polish_switch=POLISH_SWITCH) -> MinimizeRun:
+    """Validated parameters in, one minimization (FIRE, Newton polish, the final check) out.
 
     ``energy_stop``: total energy below which the run stops with status
     ``unjammed-zero-energy`` (the jamming search uses it as an early exit).
@@ -323,22 +605,43 @@ def minimize_run(packing, potential, tol, atol, max_steps, stall_steps, skin, en
     curve (:meth:`Packing.spatially_sorted`): the net forces are sums whose
     last bits depend on the order of the contacts, and the tolerance must hold
     in the numbering the caller gets.
+
+    ``polish``: once FIRE has brought the relative residual below
+    ``polish_switch``, Newton steps take over (:func:`_newton`); when they
+    do not reach the target FIRE goes on from where they left. ``precision``:
+    ``"auto"`` continues in double-double positions where a float64 polish
+    stopped at the round-off of its positions above the target (then an
+    ``atol`` at the float64 floor, at most 1.5 x :func:`default_atol`, gives
+    way to the double-double floor); ``"float64"`` never does;
+    ``"double-double"`` always returns double-double positions. Without
+    ``polish`` the run is float64 FIRE alone, as before the polish existed.
     """
     box = packing.box
     code = potential_code(potential)
+    precision = _check_precision(precision)
+    if not isinstance(fire, FireParams):
+        raise ValidationError(f"fire must be a FireParams, got {type(fire).__name__}")
+    polish = bool(polish)
+    polish_switch = _check_positive("polish_switch", polish_switch)
     frame = _kernel_frame(packing)
     order = _spatial_order(frame, box.lx, box.ly)
     pos = np.ascontiguousarray(frame[order])
     radii = np.ascontiguousarray(packing.radii[order])
-    if not isinstance(fire, FireParams):
-        raise ValidationError(f"fire must be a FireParams, got {type(fire).__name__}")
+    floor64 = default_atol(box, packing.radii, potential)
+    dd_allowed = polish and precision != "float64"
+    # the float64 floor is no floor for double-double positions: there the default floor follows them
+    atol_dd = default_atol(box, packing.radii, potential, "double-double") if atol <= 1.5 * floor64 else atol
     p = fire
     steps = evals = 0
     internal_tol = tol
     internal_atol = atol
-    for _attempt in range(4):
+    internal_atol_dd = atol_dd
+    log = _PolishLog()
+    lo = None
+    def fire_to(run_tol):
+        nonlocal steps, evals
         status, k_steps, k_evals = fire_minimize(
-            pos, radii, box.lx, box.ly, code, skin, internal_tol, internal_atol, energy_stop, max_steps - steps,
+            pos, radii, box.lx, box.ly, code, skin, run_tol, internal_atol, energy_stop, max_steps - steps,
             stall_steps, p.dt_start, p.dt_max, p.dt_min, p.n_delay, p.f_inc, p.f_dec, p.alpha_start,
             p.f_alpha, p.max_move, p.initial_delay)[:3]
         steps += k_steps
@@ -347,25 +650,89 @@ def minimize_run(packing, potential, tol, atol, max_steps, stall_steps, skin, en
             raise ConvergenceError(
                 f"FIRE diverged after {steps} steps (non-finite forces or energy: grains on top of each "
                 "other, or a time step too large for the stiffness)", status=STATUSES[DIVERGED])
+        return status
+
+    def polish_here(goal_atol):
+        """Newton in float64, then in double-double where float64 stopped at its round-off."""
+        lo = None
+        reached, fmax_n, _ = _newton(pos, None, radii, box.lx, box.ly, code, skin, internal_tol, goal_atol, log)
+        log.outcome = "reached" if reached else "stopped"
+        at_floor = fmax_n <= FLOOR_MARGIN * floor64
+        if dd_allowed and ((not reached and at_floor) or precision == "double-double"):
+            lo = np.zeros_like(pos)
+            saved = pos.copy()
+            reached_dd = _newton(pos, lo, radii, box.lx, box.ly, code, skin, internal_tol, goal_atol, log)[0]
+            if reached_dd or precision == "double-double":
+                reached = reached_dd
+                log.outcome = "reached in double-double" if reached_dd else "stopped in double-double"
+            else:
+                # double-double did not get there either (the contact set changed at its scale)
+                pos[:] = saved
+                lo = None
+        return reached, lo
+
+    for _attempt in range(4):
+        lo = None
+        if not polish:
+            status = fire_to(internal_tol)
+        else:
+            # FIRE to the switch, Newton from there; where Newton stops short, FIRE 100 times further and
+            # Newton again, down to FIRE's own stopping rule (and Newton once more, for double-double)
+            run_tol = max(internal_tol, polish_switch)
+            while True:
+                status = fire_to(run_tol)
+                if status != CONVERGED:
+                    break
+                reached, lo = polish_here(internal_atol_dd if dd_allowed else internal_atol)
+                if reached:
+                    break
+                if run_tol <= internal_tol:
+                    log.outcome = "FIRE"
+                    break
+                log.fallbacks += 1
+                run_tol = max(run_tol * 1e-2, internal_tol)
+            if lo is None:
+                wrap_in_place(pos, box.lx, box.ly)
+            else:
+                wrap_dd_into(pos, lo, 0.0, 0.0, box.lx, box.ly, pos, lo, np.empty(pos.shape, np.int64))
         out = np.empty_like(pos)
         out[order] = pos
         out += np.asarray(box.origin)
-        final = packing.replace(positions=out)
+        if lo is not None:
+            out_lo = np.empty_like(lo)
+            out_lo[order] = lo
+            final = packing.replace(positions=out, positions_lo=out_lo)
+        else:
+            final = packing.replace(positions=out, positions_lo=None)
         if renumber:
             final = final.spatially_sorted()[0]
         net, fmax_true = _final_forces(final, potential)
-        if status != CONVERGED or fmax_true <= max(tol * net.mean_force, atol):
+        applied = atol_dd if lo is not None else atol
+        if status != CONVERGED or fmax_true <= max(tol * net.mean_force, applied):
             break
         # the kernel's mean force counts every overlap (rattlers too), and its net forces are sums in
         # another order (last bits differ near the absolute floor): tighten both and go on
         internal_tol *= 0.5
         internal_atol *= 0.5
+        internal_atol_dd *= 0.5
         if steps >= max_steps:
             status = MAX_STEPS
             break
     else:
         # converged in the kernel's eyes four times, never in the check: no better minimum within reach
         status = STALLED
+    applied = atol_dd if lo is not None else atol
     settings = {"method": "FIRE 2.0 (semi-implicit Euler, half step back)", "skin": skin,
-                "max_steps": max_steps, "stall_steps": stall_steps, **p.to_dict()}
-    return MinimizeRun(final, STATUSES[int(status)], int(steps), int(evals), net, fmax_true, tol, atol, settings)
+                "max_steps": max_steps, "stall_steps": stall_steps, **p.to_dict(),
+                "polish": polish, "polish_switch": polish_switch if polish else None,
+                "newton_steps": log.steps, "newton_solves": log.solves,
+                "newton_factorizations": log.factorizations, "newton_force_evaluations": log.evals,
+                "newton_outcome": log.outcome if polish else "off",
+                "newton_stop_reason": log.reason if polish else "",
+                "newton_contact_changes": log.contact_changes,
+                "newton_fallbacks": log.fallbacks,
+                "precision": final.precision}
+    total = evals + log.evals
+    equivalents = total + log.cost
+    return MinimizeRun(final, STATUSES[int(status)], int(steps), int(total), net, fmax_true, tol, applied,
+                       settings, float(equivalents), int(log.solves), final.precision)
