@@ -178,7 +178,7 @@ def test_analysis_on_dask_equals_serial(tmp_path, client):
             assert np.array_equal(getattr(got.samples[m], name), getattr(ref.samples[m], name)), name
 
 
-def test_cli_on_dask_generate_and_analyze(tmp_path, capsys, client, serial):
+def test_cli_on_dask_generate_and_analyze(tmp_path, capsys, monkeypatch, client, serial):
     args = ["generate", "fixed-phi", "--n", "64", "--phi", "0.9", "--seed", "11", "--count", str(COUNT)]
     assert main(args + ["--out-dir", str(tmp_path / "e"), "--scheduler", client.scheduler.address, "--quiet"]) == 0
     assert _arrays(member_path(tmp_path / "e", k, COUNT) for k in range(COUNT)) == serial
@@ -187,18 +187,24 @@ def test_cli_on_dask_generate_and_analyze(tmp_path, capsys, client, serial):
     want = capsys.readouterr().out
     assert main(["analyze", str(tmp_path / "e"), "--m", "8", "--json", "--quiet", "--dask-local", "2"]) == 0
     assert capsys.readouterr().out == want
+    # relative folders reach remote workers as absolute paths (theirs is another working directory)
+    monkeypatch.chdir(tmp_path)
+    assert main(["analyze", "e", "--m", "8", "--json", "--quiet", "--scheduler", client.scheduler.address]) == 0
+    assert capsys.readouterr().out == want
 
 
 def test_cli_reproduce_hands_the_cluster_to_the_study(tmp_path, capsys, monkeypatch, client):
     seen = {}
 
     def fake(scale, out_dir, *, workers=1, executor=None, progress=True):
-        seen.update(workers=workers, nthreads=sum(executor._client.nthreads().values()))
+        seen.update(out_dir=out_dir, workers=workers, nthreads=sum(executor._client.nthreads().values()))
         return {"comparison": []}
 
     monkeypatch.setattr(gg.study, "reproduce", fake)
-    assert main(["reproduce", "-o", str(tmp_path), "--scheduler", client.scheduler.address, "--quiet"]) == 0
-    assert seen == {"workers": 1, "nthreads": 2}
+    monkeypatch.chdir(tmp_path)
+    assert main(["reproduce", "-o", "out", "--scheduler", client.scheduler.address, "--quiet"]) == 0
+    # a remote worker's working directory is not ours: the study gets an absolute folder
+    assert seen == {"out_dir": str(tmp_path / "out"), "workers": 1, "nthreads": 2}
     assert main(["reproduce", "-o", str(tmp_path), "--scheduler", client.scheduler.address, "--workers", "2"]) == 2
     assert "give one of --workers, --scheduler and --dask-local" in capsys.readouterr().err
 

@@ -2,6 +2,7 @@
 ``--dask-local``; one place that maps them to the library's ``workers=`` / ``executor=``."""
 from __future__ import annotations
 
+import os
 from contextlib import contextmanager
 
 from .._parallel import DASK_TIMEOUT, DASK_TIMEOUT_ENV
@@ -46,3 +47,9 @@ def engine(args, workers_default: int):
         return
     with dask_executor(scheduler=args.scheduler, local=args.dask_local) as executor:
         yield {"workers": 1, "executor": executor}
+
+
+def worker_paths(args, paths) -> list:
+    """``paths`` as the workers must see them: absolute with ``--scheduler`` (a remote worker's working
+    directory is not ours), as given otherwise (local workers share it)."""
+    return [os.path.abspath(p) for p in paths] if args.scheduler is not None else list(paths)

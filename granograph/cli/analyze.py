@@ -10,7 +10,7 @@ from ..analysis import DEFAULT_M
 from ..clusters import BOUNDARY_RULES
 from ..ensemble import SAMPLE_METHODS
 from ..stats import CONSTRAINTS
-from ._engine import add_engine_arguments, engine
+from ._engine import add_engine_arguments, engine, worker_paths
 
 
 def register(sub):
@@ -38,7 +38,7 @@ def run(args) -> int:
     from ..analysis import analyze, format_table
 
     with engine(args, workers_default=1) as how:
-        res = analyze(args.dirs, args.m, method=args.method, boundary=args.boundary, progress=not args.quiet,
+        res = analyze(worker_paths(args, args.dirs), args.m, method=args.method, boundary=args.boundary, progress=not args.quiet,
                       constraints=args.constraints, **how)
     out = res.to_dict()
     if args.output:

@@ -22,10 +22,10 @@ def register(sub):
 
 def run(args) -> int:
     from ..study import reproduce
-    from ._engine import engine
+    from ._engine import engine, worker_paths
 
     with engine(args, workers_default=2) as how:
-        res = reproduce(args.scale, args.output, progress=not args.quiet, **how)
+        res = reproduce(args.scale, worker_paths(args, [args.output])[0], progress=not args.quiet, **how)
     for row in res["comparison"]:
         err = row["error"]
         ours = f"{row['granograph']:.4g}" + (f" ± {err:.2g}" if err is not None else "")
