@@ -562,10 +562,10 @@ def sample_force_network_ensemble(net, n_samples: int, *, gamma: float | None = 
     - ``"coordinate"`` (default): ``v`` is a basis row picked at random
       (random-scan coordinate hit-and-run). A step costs O(Nc).
     - ``"hit-and-run"``: ``v`` is isotropic in the null space
-      (``g @ B / |g|``, ``g`` standard normal). A step costs O(Nc d) for the
-      direction. Per step the two mix alike (measured in
-      ``docs/fne.md``), so coordinate steps give about d times more
-      independent samples per second.
+      (``g @ B / |g|``, ``g`` standard normal). A step costs O(Nc d) for
+      the direction. Per sweep the two mix alike (measured in
+      ``docs/fne.md``), so coordinate steps give more independent samples
+      per second.
 
     A sweep is d steps. The chain keeps the null-space coordinates ``y``
     beside ``f``, and each kept sample is recomputed as

@@ -11,29 +11,34 @@ import numpy as np
 from numba import njit
 
 
-@njit(cache=True)
+# Fast-math without 'nnan'/'ninf' (the chord ends start at +-inf and must stay exact there) and without
+# 'afn': reassociation lets LLVM vectorize the min/max reductions of the chord (3-4x faster steps); the
+# results differ from strict IEEE order only by round-off.
+FASTMATH = {"nsz", "arcp", "contract", "reassoc"}
+
+
+@njit(cache=True, fastmath=FASTMATH)
 def _chord(f, v):
     """End points ``lo <= 0 <= hi`` of ``{t : f + t v >= 0}``.
 
     Forces that round-off left a hair below zero count as zero, so the chord
-    always holds the current point.
+    always holds the current point. Written without branches on the data
+    (selects only), so the loop vectorizes.
     """
     lo = -np.inf
     hi = np.inf
     for c in range(f.size):
         vc = v[c]
         fc = f[c] if f[c] > 0.0 else 0.0
-        # compare -fc / vc with the bounds by multiplying through: a division only for a new bound
-        if vc > 0.0:
-            if -fc > lo * vc:
-                lo = -fc / vc
-        elif vc < 0.0:
-            if -fc > hi * vc:
-                hi = -fc / vc
+        r = -fc / vc if vc != 0.0 else 0.0
+        a = r if vc > 0.0 else -np.inf
+        b = r if vc < 0.0 else np.inf
+        lo = a if a > lo else lo
+        hi = b if b < hi else hi
     return lo, hi
 
 
-@njit(cache=True)
+@njit(cache=True, fastmath=FASTMATH)
 def coordinate_steps(f, y, basis, ks, us, where):
     """Coordinate hit-and-run: step ``s`` moves along basis row ``ks[s]``.
 
@@ -62,7 +67,7 @@ def coordinate_steps(f, y, basis, ks, us, where):
         y[k] += t
 
 
-@njit(cache=True)
+@njit(cache=True, fastmath=FASTMATH)
 def hit_and_run_steps(f, y, basis, gauss, us, where, v):
     """Hit-and-run with isotropic directions: step ``s`` moves along ``gauss[s] @ basis / |gauss[s]|``.
 
@@ -74,6 +79,10 @@ def hit_and_run_steps(f, y, basis, gauss, us, where, v):
         Standard normal numbers: the direction of each step in null-space coordinates.
     v : float64 (Nc,)
         Scratch for the direction.
+
+    The direction is formed here, one step at a time (single-threaded like
+    the coordinate steps; a BLAS product per chunk of steps was no faster on
+    a shared machine).
     """
     d, nc = basis.shape
     for s in range(us.size):
