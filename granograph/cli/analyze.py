@@ -38,7 +38,8 @@ def run(args) -> int:
     from ..analysis import analyze, format_table
 
     with engine(args, workers_default=1) as how:
-        res = analyze(worker_paths(args, args.dirs), args.m, method=args.method, boundary=args.boundary, progress=not args.quiet,
+        res = analyze(worker_paths(args, args.dirs), args.m, method=args.method, boundary=args.boundary,
+                      progress=not args.quiet,
                       constraints=args.constraints, **how)
     out = res.to_dict()
     if args.output:
