@@ -99,6 +99,24 @@ def test_dask_worker_killed_mid_task_loses_only_that_task(tmp_path, client, seri
     assert set(client.run(os.getpid).values()) != before  # the nanny replaced the dead worker process
 
 
+class CrashAlways(Executor):
+    """Another executor's tasks, each ending its worker process."""
+
+    def __init__(self, inner):
+        self.inner = inner
+
+    def submit(self, fn, *args, **kwargs):
+        return self.inner.submit(crash_always, fn, *args, **kwargs)
+
+
+def test_a_task_that_kills_its_dask_workers_stops_the_run(tmp_path, client, monkeypatch):
+    # dask gives up on a task after allowed-failures worker deaths (3 by default; none here, to be quick)
+    monkeypatch.setattr(client.cluster.scheduler, "allowed_failures", 0)
+    with pytest.raises(gg.GranographError, match="a task killed every dask worker it ran on"):
+        gg.make_ensemble("fixed-phi", 1, tmp_path, seed=1, executor=CrashAlways(client.get_executor()), **PARAMS)
+    client.wait_for_workers(2, timeout=60)
+
+
 class CrashOncePool(ProcessPoolExecutor):
     """The local pool, its tasks wrapped in :func:`crash_tasks.crash_once` (files named by the test)."""
 

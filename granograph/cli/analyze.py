@@ -39,8 +39,7 @@ def run(args) -> int:
 
     with engine(args, workers_default=1) as how:
         res = analyze(worker_paths(args, args.dirs), args.m, method=args.method, boundary=args.boundary,
-                      progress=not args.quiet,
-                      constraints=args.constraints, **how)
+                      progress=not args.quiet, constraints=args.constraints, **how)
     out = res.to_dict()
     if args.output:
         res.write(args.output)
