@@ -4,6 +4,7 @@ import json
 
 import numpy as np
 import pytest
+from hypothesis import given, settings, strategies as st
 from scipy import stats
 from scipy.signal import lfilter
 
@@ -59,6 +60,18 @@ def test_every_sample_is_repulsive_balanced_with_the_prescribed_gamma(net64, met
         np.testing.assert_array_equal(sample.active, net64.active)
         np.testing.assert_allclose(sample.normal_forces[p.contacts], s.forces[k], rtol=0, atol=1e-15 * fbar)
         assert sample.packing.metadata["forces"] == "force-network-ensemble"
+
+
+@settings(max_examples=25, deadline=None)
+@given(gamma=st.floats(1e-8, 1e4), seed=st.integers(0, 2**32), method=st.sampled_from(["coordinate", "hit-and-run"]),
+       thin=st.integers(1, 3))
+def test_constraints_hold_for_any_gamma_and_seed(gamma, seed, method, thin):
+    net = _lattice()
+    s = sample_force_network_ensemble(net, 30, gamma=gamma, rng=seed, thin=thin, burn_in=1, method=method)
+    p = s.polytope
+    assert s.forces.min() >= -1e-12 * p.mean_force
+    np.testing.assert_allclose(s.forces @ p.lengths, gamma, rtol=1e-12)
+    assert np.abs(s.forces @ _equilibrium_matrix(net, p.contacts).T).max() <= 1e-12 * p.mean_force
 
 
 def test_the_same_seed_gives_the_same_chain(net64):
