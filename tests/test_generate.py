@@ -295,7 +295,9 @@ def test_jam_target_pressure_and_narrow_window():
 
 
 def test_jam_is_deterministic():
-    assert gg.jam(64, target_gamma=1e-2, rng=1) == gg.jam(64, target_gamma=1e-2, rng=1)
+    a, b = (gg.jam(64, target_gamma=1e-2, rng=1) for _ in range(2))
+    # equal but for the wall time the metadata records
+    assert a.replace(metadata={"wall_time": 0.0}) == b.replace(metadata={"wall_time": 0.0})
 
 
 def test_jam_unreachable_targets():

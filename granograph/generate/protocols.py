@@ -10,6 +10,7 @@ renumbered along a Hilbert curve unless ``numbering="drawn"``.
 from __future__ import annotations
 
 import math
+import time
 
 import numpy as np
 
@@ -29,6 +30,12 @@ NUMBERINGS = ("hilbert", "drawn")
 SEARCH_STALL_STEPS = 20_000
 #: Times the jam search may restart from the jammed side after its bracket shrank to round-off.
 MAX_COLLAPSES = 3
+#: Relative residuals at which a trial minimization of :func:`jam` pauses to ask whether the side of the
+#: window it will end on is already certain (then it goes on to ``search_tol``).
+SEARCH_STAGES = (1e-2, 3e-3, 1e-3)
+#: ``C`` of the early side decision: a jammed trial at relative residual r whose Gamma_N (or P) is more
+#: than ``C r`` (relative) outside the window ends there (derivation in docs/generate.md).
+SIDE_MARGIN = 100.0
 
 
 def resolve_rng(rng):
@@ -266,6 +273,7 @@ def jam(n, target_gamma=None, target_pressure=None, rng=None, *, window=0.1, pot
     >>> abs(pk.metadata["gamma"] / 1e-3 - 1) <= 0.1, gg.contacts(pk).jammed
     (True, True)
     """
+    clock = time.perf_counter()
     if (target_gamma is None) == (target_pressure is None):
         raise ValidationError("give exactly one of target_gamma and target_pressure")
     use_p = target_pressure is not None
@@ -311,33 +319,70 @@ def jam(n, target_gamma=None, target_pressure=None, rng=None, *, window=0.1, pot
     search_stall = min(stall_steps, SEARCH_STALL_STEPS)
 
     steps = evals = 0
-    hi = lo = None          # (phi, value, Packing); lo's value is 0 when it is not jammed
+    trials = []             # one record a minimization of the search, and the final one (metadata["trials"])
+    hi = lo = None          # (phi, value, Packing[, residual if early]); lo's value is 0 when it is not jammed
     jammed_points = []      # (phi, value) of jammed minima, for the secant slope
     current = start
     moves_hi = moves_lo = 0
     last = None
     collapses = 0
-    for iteration in range(1, int(max_iterations) + 1):
-        run = minimize(current, search_tol, search_stall)
-        steps += run.steps
-        evals += run.force_evaluations
-        pk = run.packing
-        if run.status in ("stalled", "max_steps"):
-            # FIRE crawls near phi_J: one restart (fresh dt and alpha) from where it stopped tells a slow
-            # minimization from a packing that is unjamming
-            run = minimize(pk, search_tol, search_stall)
-            steps += run.steps
-            evals += run.force_evaluations
+    origin, from_phi, r_parent = "random", None, math.inf
+
+    def trial(pk, r_above):
+        """One trial minimization in stages: ``(run, steps, evaluations, restarts, early)``.
+
+        It pauses at each of SEARCH_STAGES below ``r_above``/2 and ends there when the trial is jammed and
+        its value is more than SIDE_MARGIN r outside the window (then ``early``), else at search_tol.
+        """
+        todo = [s for s in SEARCH_STAGES if search_tol < s < 0.5 * r_above] + [search_tol]
+        n_steps = n_evals = n_restarts = 0
+        for k, tol_now in enumerate(todo):
+            run = minimize(pk, tol_now, search_stall)
+            n_steps += run.steps
+            n_evals += run.force_evaluations
+            if run.status in ("stalled", "max_steps"):
+                # FIRE crawls near phi_J: one restart (fresh dt and alpha) from where it stopped tells a slow
+                # minimization from a packing that is unjamming
+                run = minimize(run.packing, tol_now, search_stall)
+                n_steps += run.steps
+                n_evals += run.force_evaluations
+                n_restarts += 1
             pk = run.packing
-        net, value = measure(pk)
+            if k == len(todo) - 1 or run.status != "converged":
+                break
+            net = run.network
+            if net.jammed and _early_side(net.pressure if use_p else net.gamma, net.residual, lo_t, hi_t):
+                return run, n_steps, n_evals, n_restarts, True
+        return run, n_steps, n_evals, n_restarts, False
+
+    def record(kind, start_phi, run, net, side, restarts=0, early=False):
+        trials.append({"phi": float(start_phi), "kind": kind, "start": origin, "from_phi": from_phi,
+                       "status": run.status, "restarts": restarts, "early": early, "steps": run_steps,
+                       "force_evaluations": run_evals, "gamma": float(net.gamma), "residual": float(net.residual),
+                       "jammed": bool(net.jammed), "side": side})
+
+    for iteration in range(1, int(max_iterations) + 1):
+        run, run_steps, run_evals, restarts, early = trial(current, r_parent)
+        steps += run_steps
+        evals += run_evals
+        pk, net = run.packing, run.network
+        value = net.pressure if use_p else net.gamma
         jammed = net.jammed and run.status == "converged"
+        # a trial that stopped early starts the next one from a state that is not a minimum yet: its
+        # stages begin below its residual (a looser one would pass at once, unchanged)
+        r_parent = net.residual if early else math.inf
         if jammed and lo_t <= value <= hi_t:
+            record("search", current.phi, run, net, "window", restarts)
             final = minimize(pk, tol, stall_steps, renumber=numbering == "hilbert")
             steps += final.steps
             evals += final.force_evaluations
             pk_f = final.packing
             net_f, value_f = measure(pk_f)
-            if final.status == "converged" and net_f.jammed and lo_t <= value_f <= hi_t:
+            ok = final.status == "converged" and net_f.jammed and lo_t <= value_f <= hi_t
+            origin, from_phi = "last", [float(pk.phi)]
+            run_steps, run_evals = final.steps, final.force_evaluations
+            record("final", pk.phi, final, net_f, "window" if ok else ("above" if value_f > hi_t else "below"))
+            if ok:
                 params = {"n": n, "target_gamma": None if use_p else target, "target_pressure": target if use_p else None,
                           "window": window, "potential": potential, "size_ratio": float(size_ratio),
                           "fraction_small": float(fraction_small), "aspect": float(aspect),
@@ -346,16 +391,21 @@ def jam(n, target_gamma=None, target_pressure=None, rng=None, *, window=0.1, pot
                           "stall_steps": stall_steps, "skin": skin, "fire": fire.to_dict(), "numbering": numbering}
                 meta = {"protocol": "jam", "protocol_params": params, "seed": seed, **final.metadata(n),
                         "steps": steps, "force_evaluations": evals, "iterations": iteration,
-                        "phi_j": pk_f.phi, "pressure": net_f.pressure}
+                        "phi_j": pk_f.phi, "pressure": net_f.pressure, "trials": trials,
+                        "wall_time": time.perf_counter() - clock}
                 return pk_f.replace(metadata=meta)
             pk, net, value, jammed = pk_f, net_f, value_f, net_f.jammed and final.status == "converged"
+        else:
+            record("search", current.phi, run, net, "above" if net.jammed and value > hi_t else "below", restarts,
+                   early)
         phi = pk.phi
         last = (phi, value, jammed)
-        if jammed:
+        if jammed and not early:
+            # the secant runs through minima only: an early value is still above its minimum's by up to C r
             jammed_points.append((phi, value))
         if net.jammed and value > hi_t:
             # above the window (also when not converged: the search only needs the side)
-            hi = (phi, value, pk)
+            hi = (phi, value, pk, r_parent)
             moves_hi += 1
             moves_lo = 0
         else:
@@ -382,6 +432,11 @@ def jam(n, target_gamma=None, target_pressure=None, rng=None, *, window=0.1, pot
             moves_hi = moves_lo = 0
             phi_next = _next_phi(hi, lo, jammed_points, target, moves_hi, moves_lo)
             pk = hi[2]
+            origin = "jammed"
+            r_parent = hi[3]
+        else:
+            origin = "last"
+        from_phi = [float(pk.phi)]
         # go on from the last minimized state, jammed or not (the classic protocol): a packing that
         # unjammed on decompression is compressed again from where it went, and finds its own phi_J
         current = _scaled(pk, phi_next)
@@ -392,12 +447,35 @@ def jam(n, target_gamma=None, target_pressure=None, rng=None, *, window=0.1, pot
         "raise max_iterations or widen the window")
 
 
+def _early_side(value, residual, lo, hi):
+    """The side of the window ``[lo, hi]`` a jammed trial will end on, where its residual already decides.
+
+    A trial minimization stopped at relative residual ``r`` with Gamma_N (or
+    P) ``value`` ends, near its minimum, within ``C r value`` of it
+    (``C = SIDE_MARGIN``; docs/generate.md, "The jamming protocol"):
+    ``"above"`` when ``value (1 - C r) > hi``, ``"below"`` when
+    ``value (1 + C r) < lo``, else None (go on minimizing).
+
+    Examples
+    --------
+    >>> from granograph.generate.protocols import _early_side
+    >>> _early_side(5e-4, 3e-3, 0.9e-4, 1.1e-4), _early_side(5e-4, 1e-2, 0.9e-4, 1.1e-4)
+    ('above', None)
+    """
+    margin = SIDE_MARGIN * residual
+    if value * (1.0 - margin) > hi:
+        return "above"
+    if value * (1.0 + margin) < lo:
+        return "below"
+    return None
+
+
 def _next_phi(hi, lo, jammed_points, target, moves_hi, moves_lo):
     """Next packing fraction of the jamming search (secant, safeguarded by the bracket)."""
     if hi is None:
         # everything so far is below the window: compress, by more each time
         return lo[0] + 0.01 * 2.0 ** min(moves_lo - 1, 5)
-    phi_hi, v_hi, _ = hi
+    phi_hi, v_hi = hi[0], hi[1]
     slope = None
     if jammed_points:
         # secant through the last jammed point and the latest one at a clearly different phi
@@ -412,7 +490,7 @@ def _next_phi(hi, lo, jammed_points, target, moves_hi, moves_lo):
             # one jammed point: assume Gamma ~ (phi - phi_J) with phi_J 0.02 below, then aim
             slope = v_hi / 0.02
         return phi_hi - (v_hi - target) / slope
-    phi_lo, v_lo, _ = lo
+    phi_lo, v_lo = lo[0], lo[1]
     if v_lo > 0.0:
         guess = phi_lo + (target - v_lo) * (phi_hi - phi_lo) / (v_hi - v_lo)
     elif slope is not None:
