@@ -62,6 +62,7 @@ nav:
   - Physics background: physics.md
   - Generating packings: generate.md
   - Graphs, heights, stresses: graphs.md
+  - The Hessian: hessian.md
   - Ensembles and analysis: analysis.md
   - Running on a cluster: cluster.md
   - Statistics: stats.md
@@ -78,6 +79,7 @@ nav:
       - granograph.stress: api/stress.md
       - granograph.clusters: api/clusters.md
       - granograph.generate: api/generate.md
+      - granograph.hessian: api/hessian.md
       - granograph.io: api/io.md
       - granograph.stats: api/stats.md
       - granograph.ensemble: api/ensemble.md

@@ -47,7 +47,7 @@ _EPS = np.finfo(np.float64).eps
 
 #: Relative residual ``max_i |F_i| / <|f|>`` below which :func:`relax` hands over from FIRE to Newton
 #: steps (chosen by measurement: docs/generate.md, "The Newton polish").
-POLISH_SWITCH = 1e-6
+POLISH_SWITCH = 1e-5
 #: Newton steps one polish may take before it gives up and hands back to FIRE (near jamming a polish
 #: can cross a few dozen contact changes, each a step).
 NEWTON_MAX_STEPS = 50
@@ -487,6 +487,7 @@ def _newton(pos, lo, radii, lx, ly, code, skin, tol, atol, log):
             log.reason = "no contacts"
             return False, fmax, fmean
         if fmax <= max(tol * fmean, atol):
+            log.reason = ""
             return True, fmax, fmean
         if steps >= NEWTON_MAX_STEPS:
             log.reason = f"{NEWTON_MAX_STEPS} steps"
