@@ -48,7 +48,8 @@ def test_ensemble_round_trip_and_resume(tmp_path, capsys):
     ref = gg.make_ensemble("jam", 3, tmp_path / "lib", seed=3, n=64, target_gamma=1e-2)
     # the same packings, and the same ensemble record, as the library call
     for f, r in zip(files, ref):
-        assert gg.load(f) == gg.load(r)
+        # the same but for jam's clock (metadata["wall_time"])
+        assert gg.load(f).replace(metadata={"wall_time": 0.0}) == gg.load(r).replace(metadata={"wall_time": 0.0})
     assert main(argv) == 0  # resume: nothing left to do
     assert "3/3" in capsys.readouterr().err
 
@@ -125,7 +126,8 @@ def test_target_range_ensemble_matches_the_library(tmp_path, capsys):
     assert main(argv) == 0
     ref = gg.make_ensemble("jam", 3, tmp_path / "lib", seed=5, n=64, target_gamma=(1e-4, 1e-2))
     files = sorted((tmp_path / "cli").glob("packing-*.npz"))
-    assert [gg.load(f) for f in files] == [gg.load(r) for r in ref]
+    untimed = lambda p: gg.load(p).replace(metadata={"wall_time": 0.0})  # noqa: E731 (jam's clock aside)
+    assert [untimed(f) for f in files] == [untimed(r) for r in ref]
     recs = [gg.load(f).metadata_dict()["ensemble"] for f in files]
     assert [r["params"]["target_gamma"] for r in recs] == [[1e-4, 1e-2]] * 3
     assert [r["target"]["value"] for r in recs] == pytest.approx([1e-4, 1e-3, 1e-2], rel=1e-14)

@@ -42,7 +42,7 @@ def test_one_and_two_workers_give_identical_files(tmp_path):
     one = gg.make_ensemble("jam", 3, tmp_path / "w1", seed=2, n=64, target_gamma=1e-2)
     two = gg.make_ensemble("jam", 3, tmp_path / "w2", seed=2, workers=2, n=64, target_gamma=1e-2)
     for a, b in zip(_load_all(one), _load_all(two)):
-        assert a == b
+        assert a.replace(metadata={"wall_time": 0.0}) == b.replace(metadata={"wall_time": 0.0})  # jam's clock
         assert gg.contacts(a).jammed
 
 
@@ -144,7 +144,9 @@ def test_range_members_are_jammed_at_log_spaced_targets(tmp_path):
     # the member is the single packing jam makes at its own target and seed
     member = gg.load(paths[1])
     alone = gg.jam(target_gamma=member.metadata["protocol_params"]["target_gamma"], rng=member_seed(6, 1), **JAM)
-    assert member == alone.replace(metadata={"ensemble": member.metadata_dict()["ensemble"]})
+    clock = {"wall_time": 0.0}  # jam's clock is the one thing that differs
+    assert member.replace(metadata=clock) == alone.replace(metadata={"ensemble": member.metadata_dict()["ensemble"],
+                                                                     **clock})
 
 
 def test_pressure_range_and_a_single_member(tmp_path):

@@ -208,8 +208,12 @@ def jam(n, target_gamma=None, target_pressure=None, rng=None, *, window=0.1, pot
     the current bracket and replaced by bisection when it stops shrinking the
     bracket. Trial minimizations use the looser ``search_tol`` and stop
     early once the energy proves that Gamma_N must end below the window
-    (Cauchy-Schwarz: Gamma_N <= c sqrt(2 N_c E)); the accepted packing is
-    minimized to ``tol``. A trial that stalls (20 000 steps without
+    (Cauchy-Schwarz: Gamma_N <= c sqrt(2 N_c E)), or, pausing at relative
+    residuals 1e-2, 3e-3 and 1e-3, once the trial is jammed with Gamma_N
+    more than ``C r`` (relative, C = 100, r the residual) outside the window
+    (near a minimum Gamma_N moves by less than that: docs/generate.md, "The
+    jamming protocol"); such an early value is not used for the secant. The
+    accepted packing is minimized to ``tol``. A trial that stalls (20 000 steps without
     progress) or reaches ``max_steps`` is restarted once from where it
     stopped; if it stalls again it counts as not jammed at that phi unless
     it is jammed above the window (near phi_J such a packing is unjamming
@@ -252,8 +256,16 @@ def jam(n, target_gamma=None, target_pressure=None, rng=None, *, window=0.1, pot
     Packing
         Metadata: ``protocol = "jam"``, ``protocol_params``, ``seed``,
         ``phi_j`` (the final packing fraction), ``gamma``, ``pressure``,
-        ``iterations``, ``steps`` and ``force_evaluations`` summed over all
-        minimizations, and the minimizer record of the last one.
+        ``iterations`` (trial minimizations), ``steps`` and
+        ``force_evaluations`` summed over all minimizations, ``wall_time``
+        (seconds of the whole call), ``trials`` (one record a minimization,
+        in order: ``kind`` "search" or "final", ``phi``, ``start`` —
+        "random", "last" (the state the previous one ended in, rescaled) or
+        "jammed" (the last jammed state above the window, after a collapse of
+        the bracket) — and ``from_phi``, ``status``, ``restarts``, ``early``
+        (stopped by the side bound), ``steps``, ``force_evaluations``,
+        ``gamma`` and ``residual`` reached, ``jammed``, ``side`` ("above",
+        "below" or "window")), and the minimizer record of the last one.
 
     Raises
     ------
@@ -272,6 +284,9 @@ def jam(n, target_gamma=None, target_pressure=None, rng=None, *, window=0.1, pot
     >>> pk = gg.jam(64, target_gamma=1e-3, rng=3)
     >>> abs(pk.metadata["gamma"] / 1e-3 - 1) <= 0.1, gg.contacts(pk).jammed
     (True, True)
+    >>> t = pk.metadata["trials"]
+    >>> t[-1]["kind"], t[-1]["side"], pk.metadata["force_evaluations"] == sum(x["force_evaluations"] for x in t)
+    ('final', 'window', True)
     """
     clock = time.perf_counter()
     if (target_gamma is None) == (target_pressure is None):
