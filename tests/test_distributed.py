@@ -52,7 +52,8 @@ def _arrays(paths):
     for p in paths:
         pk = gg.load(p)
         m = pk.metadata_dict()
-        out.append((pk.positions.tobytes(), pk.radii.tobytes(), pk.species.tobytes(), pk.box.lengths.tobytes(),
+        lo = b"" if pk.positions_lo is None else pk.positions_lo.tobytes()  # double-double positions, when kept
+        out.append((pk.positions.tobytes(), lo, pk.radii.tobytes(), pk.species.tobytes(), pk.box.lengths.tobytes(),
                     json.dumps(m["ensemble"], sort_keys=True), m["seed"], m["steps"]))
     return out
 
