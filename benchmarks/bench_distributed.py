@@ -67,7 +67,12 @@ def _best(fn, repeat):
 
 
 def _arrays(paths):
-    return [gg.load(p).positions.tobytes() + gg.load(p).radii.tobytes() for p in paths]
+    out = []
+    for p in paths:
+        pk = gg.load(p)
+        lo = b"" if pk.positions_lo is None else pk.positions_lo.tobytes()
+        out.append(pk.positions.tobytes() + lo + pk.radii.tobytes() + pk.species.tobytes())
+    return out
 
 
 def main():
