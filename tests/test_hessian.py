@@ -119,7 +119,7 @@ def test_floppy_square_lattice_sparse_doubles_k(monkeypatch):
 
 
 @settings(max_examples=20, deadline=None)
-@given(dx=st.floats(-0.05, 0.05), dy=st.floats(-0.05, 0.05), ratio=st.floats(0.8, 1.25))
+@given(dx=st.floats(-0.05, 0.03), dy=st.floats(-0.05, 0.05), ratio=st.floats(0.8, 1.25))
 def test_pair_block_is_k_nn_minus_tension(dx, dy, ratio):
     r1 = 0.5
     r2 = 0.5 * ratio

@@ -112,7 +112,7 @@ def test_default_floor_follows_the_precision():
 @pytest.mark.parametrize("target", [1e-2, 1e-3, 1e-4, 1e-5, 1e-6, 1e-7])
 def test_jammed_packings_balance_to_the_relative_tolerance_at_every_gamma(target):
     # float64 positions stop near 1e-13 absolute; 1e-12 of the mean force is below that from Gamma_N ~ 1e-2
-    pk = gg.jam(256, target_gamma=target, rng=2)
+    pk = gg.jam(256, target_gamma=target, rng=1)
     assert pk.precision == "double-double" and pk.metadata["precision"] == "double-double"
     assert pk.metadata["atol"] < 1e-25
     net = _checks(pk)

@@ -13,6 +13,8 @@ sigma^2 (soft-sphere) or 1 (linear-spring).
 import numpy as np
 from numba import njit, uint64
 
+from .ddouble import dd_pair
+
 
 @njit(cache=True, error_model="numpy")
 def hessian_triplets(bi, bj, bx, by, stiffness, fmag, stressed):
@@ -84,33 +86,44 @@ def hessian_triplets(bi, bj, bx, by, stiffness, fmag, stressed):
 
 
 @njit(cache=True, error_model="numpy")
-def overlapping_pairs(pos, radii, first, second, offx, offy, potential):
+def overlapping_pairs(pos, pos_lo, radii, first, second, offx, offy, potential):
     """The pairs of a Verlet list that overlap (delta > 0), with branch vector, stiffness and force.
 
     The branch vector is formed as :func:`forces.list_forces` forms it,
     b_ij = (x_j + offset) - x_i, so the contact set is exactly the one the
-    force evaluation sees.
+    force evaluation sees. With ``pos_lo`` of shape (N, 2) the positions are
+    double-double and the overlap is the one ``list_forces_dd`` sees
+    (``ddouble.dd_pair``: overlaps of 1e-16 that float64 positions cannot
+    resolve count); ``pos_lo`` of shape (0, 2): float64.
 
     Returns
     -------
     ci, cj : int64 (K,)
         The two grains of every overlapping pair.
     bx, by : float64 (K,)
+        The branch vector (from the high parts).
     stiffness, fmag : float64 (K,)
         k = 1 / sigma^2 (soft-sphere, code 0) or 1 (linear-spring), and
         f = k delta.
     """
     m = second.shape[0]
-    keep = np.empty(m, np.bool_)
+    dd = pos_lo.shape[0] == pos.shape[0]
+    delta = np.empty(m, np.float64)
     count = 0
     for p in range(m):
         i = uint64(first[p])
         j = uint64(second[p])
+        sig = radii[i] + radii[j]
         dx = (pos[j, 0] + offx[p]) - pos[i, 0]
         dy = (pos[j, 1] + offy[p]) - pos[i, 1]
-        sig = radii[i] + radii[j]
-        keep[p] = dx * dx + dy * dy < sig * sig
-        count += np.int64(keep[p])
+        if dd and dx * dx + dy * dy < (sig + 1e-6) * (sig + 1e-6):
+            # close enough for the low parts to matter: the overlap in double-double
+            d = dd_pair(pos[i, 0], pos_lo[i, 0], pos[i, 1], pos_lo[i, 1], pos[j, 0], pos_lo[j, 0],
+                        pos[j, 1], pos_lo[j, 1], offx[p], offy[p], sig)[3]
+        else:
+            d = sig - np.sqrt(dx * dx + dy * dy)
+        delta[p] = d
+        count += np.int64(d > 0.0)
     ci = np.empty(count, np.int64)
     cj = np.empty(count, np.int64)
     bx = np.empty(count, np.float64)
@@ -119,21 +132,18 @@ def overlapping_pairs(pos, radii, first, second, offx, offy, potential):
     fmag = np.empty(count, np.float64)
     t = 0
     for p in range(m):
-        if not keep[p]:
+        if not delta[p] > 0.0:
             continue
         i = uint64(first[p])
         j = uint64(second[p])
-        dx = (pos[j, 0] + offx[p]) - pos[i, 0]
-        dy = (pos[j, 1] + offy[p]) - pos[i, 1]
         sig = radii[i] + radii[j]
-        r = np.sqrt(dx * dx + dy * dy)
         k = 1.0 / (sig * sig) if potential == 0 else 1.0
         ci[t] = first[p]
         cj[t] = second[p]
-        bx[t] = dx
-        by[t] = dy
+        bx[t] = (pos[j, 0] + offx[p]) - pos[i, 0]
+        by[t] = (pos[j, 1] + offy[p]) - pos[i, 1]
         stiffness[t] = k
-        fmag[t] = k * max(sig - r, 0.0)
+        fmag[t] = k * delta[p]
         t += 1
     return ci, cj, bx, by, stiffness, fmag
 
@@ -183,58 +193,3 @@ def first_crossing(pos, radii, first, second, offx, offy, block, dx, t_min):
         elif t2 > t_min and t2 < best:
             best = t2
     return best
-
-
-@njit(cache=True, error_model="numpy")
-def rattler_steps(n, ci, cj, bx, by, stiffness, rattler, forces, mu):
-    """Steps that push every touching rattler off its contacts, its neighbours held fixed.
-
-    A rattler (too few contacts to be held) has no stiffness of its own in
-    the Hessian of the non-rattlers; where it overlaps a grain it is moved
-    by ``dx_r = K_r^{-1} F_r`` with ``K_r = sum_c k_c n_c n_c^T + mu I`` over
-    its overlapping pairs: for one contact that is the overlap along the
-    normal, which a free grain gives way by (``mu`` only keeps K_r
-    invertible across it).
-
-    Returns
-    -------
-    grains : int64 (R,)
-        Rattlers with at least one overlap.
-    dx : float64 (2 R,)
-        Their steps (x0, y0, x1, ...).
-    """
-    kxx = np.zeros(n)
-    kxy = np.zeros(n)
-    kyy = np.zeros(n)
-    touched = np.zeros(n, np.bool_)
-    for c in range(ci.shape[0]):
-        r2 = bx[c] * bx[c] + by[c] * by[c]
-        for end in range(2):
-            g = ci[c] if end == 0 else cj[c]
-            if not rattler[g]:
-                continue
-            touched[g] = True
-            k = stiffness[c] / r2
-            kxx[g] += k * bx[c] * bx[c]
-            kxy[g] += k * bx[c] * by[c]
-            kyy[g] += k * by[c] * by[c]
-    count = 0
-    for g in range(n):
-        count += np.int64(touched[g])
-    grains = np.empty(count, np.int64)
-    dx = np.empty(2 * count, np.float64)
-    t = 0
-    for g in range(n):
-        if not touched[g]:
-            continue
-        a = kxx[g] + mu
-        b = kxy[g]
-        d = kyy[g] + mu
-        det = a * d - b * b
-        fx = forces[g, 0]
-        fy = forces[g, 1]
-        grains[t] = g
-        dx[2 * t] = (d * fx - b * fy) / det
-        dx[2 * t + 1] = (a * fy - b * fx) / det
-        t += 1
-    return grains, dx

@@ -22,7 +22,7 @@ from .._kernels.cells import bin_particles
 from .._kernels.ddouble import wrap_dd_into
 from .._kernels.fire import CONVERGED, DIVERGED, LOW_ENERGY, MAX_STEPS, STALLED, fire_minimize, newton_move
 from .._kernels.forces import list_forces, list_forces_dd
-from .._kernels.hessian import first_crossing, hessian_triplets, overlapping_pairs, rattler_steps
+from .._kernels.hessian import first_crossing, hessian_triplets, overlapping_pairs
 from .._kernels.neighbors import build_pair_list, wrap_in_place
 from .._kernels.rattlers import remove_rattlers
 from ..contacts import FRICTIONLESS_THRESHOLD, contacts
@@ -417,6 +417,39 @@ class _PolishLog:
         self.fallbacks = 0
 
 
+def _rattler_steps(n, pairs, rattler, forces):
+    """Steps that push the touching rattlers off their overlaps, the non-rattlers held fixed.
+
+    Rattlers have no stiffness of their own in the Hessian of the
+    non-rattlers, but a step can push a grain into one (near jamming they
+    rest at zero gap, often two in a row in one cage). They are moved
+    together by one solve of ``(K + mu I) dx = F`` over the rattlers in the
+    overlapping pairs, ``K`` the stiffness part ``k n n^T`` of those pairs
+    (a pair with a non-rattler adds to the rattler's block only), ``mu =
+    1e-6 max k`` keeping K invertible across the contacts: for one contact
+    the step is the overlap along its normal, which a free grain gives way
+    by; for two rattlers pressed together, both move.
+
+    Returns the rattlers moved (int64 (R,)) and their steps ((2 R,), x0, y0, x1, ...).
+    """
+    from scipy.sparse import identity
+    from scipy.sparse.linalg import spsolve
+
+    ci, cj, bx, by, k, fm = pairs
+    near = rattler[ci] | rattler[cj]
+    if not np.any(near):
+        return np.zeros(0, np.int64), np.zeros(0)
+    ends = np.concatenate((ci[near], cj[near]))
+    grains = np.unique(ends[rattler[ends]])
+    block = np.full(n, -1, np.int64)
+    block[grains] = np.arange(grains.size, dtype=np.int64)
+    rows, cols, vals, t = hessian_triplets(block[ci[near]], block[cj[near]], bx[near], by[near], k[near], fm[near],
+                                           False)
+    h = csr_from_triplets(rows[:t], cols[:t], vals[:t], 2 * grains.size)
+    h = (h + 1e-6 * float(np.max(k[near])) * identity(2 * grains.size, format="csr")).tocsc()
+    return grains, np.asarray(spsolve(h, np.ascontiguousarray(forces[grains]).ravel()), dtype=np.float64)
+
+
 def _newton(pos, lo, radii, lx, ly, code, skin, tol, atol, log):
     """Newton steps on kernel-frame positions, in place; whether ``max|F_i| <= max(tol <|f|>, atol)``.
 
@@ -427,7 +460,7 @@ def _newton(pos, lo, radii, lx, ly, code, skin, tol, atol, log):
     zero modes of a jammed packing, so the reduced matrix is non-singular
     and a sparse LU (``scipy.sparse.linalg.splu`` in symmetric mode, minimum
     degree ordering) solves it. Rattlers that overlap a grain step off it
-    (:func:`granograph._kernels.hessian.rattler_steps`). The factorization
+    (:func:`_rattler_steps`). The factorization
     is reused for the next step (a chord step: the positions move by
     ~|F| / k, the matrix by as little) until a step falls short of a 4-fold
     reduction of ``max|F_i|`` or the contact set changes; then it is rebuilt.
@@ -478,7 +511,7 @@ def _newton(pos, lo, radii, lx, ly, code, skin, tol, atol, log):
         return math.sqrt(float(np.max(f[:, 0] * f[:, 0] + f[:, 1] * f[:, 1]))), (sum_f / nc if nc else 0.0), nc
 
     fmax, fmean, nc = evaluate()
-    pairs = overlapping_pairs(pos, radii, first, second, offx, offy, code)
+    pairs = overlapping_pairs(pos, lo_arr, radii, first, second, offx, offy, code)
     lu = None
     fresh = False
     steps = 0
@@ -520,7 +553,7 @@ def _newton(pos, lo, radii, lx, ly, code, skin, tol, atol, log):
             log.cost += FACTOR_COST * lu.nnz / n_pairs + ASSEMBLY_COST
             fresh = True
         dx = lu.solve(np.ascontiguousarray(f[moving]).ravel())
-        r_grains, r_dx = rattler_steps(n, ci, cj, bx, by, k, rat, f, 1e-6 * float(np.max(k)))
+        r_grains, r_dx = _rattler_steps(n, pairs, rat, f)
         step_grains = np.concatenate((moving, r_grains))
         step = np.concatenate((dx, r_dx))
         log.solves += 1
@@ -550,13 +583,12 @@ def _newton(pos, lo, radii, lx, ly, code, skin, tol, atol, log):
                     f_try, fmean_new, nc_new = evaluate()
                     # rattlers give way: a grain that moved into one pushes it off (a few sweeps, each one
                     # force evaluation; a rattler caught on three sides joins the next Hessian)
-                    for _sweep in range(3):
+                    for _sweep in range(4):
                         if f_try < (2.0 * fmax if crossing else fmax):
                             break
-                        now = overlapping_pairs(pos, radii, first, second, offx, offy, code)
+                        now = overlapping_pairs(pos, lo_arr, radii, first, second, offx, offy, code)
                         log.cost += 1.0
-                        rg, rdx = rattler_steps(n, now[0], now[1], now[2], now[3], now[4], rat, f,
-                                                1e-6 * float(np.max(now[4])) if now[4].size else 1.0)
+                        rg, rdx = _rattler_steps(n, now, rat, f)
                         if rg.size == 0:
                             break
                         moved = max(moved, newton_move(pos, lo_arr, rg, rdx, ref))
@@ -570,7 +602,7 @@ def _newton(pos, lo, radii, lx, ly, code, skin, tol, atol, log):
                     lo[:] = saved[1]
                 f[:] = saved[2]
             if f_new is not None:
-                new_pairs = overlapping_pairs(pos, radii, first, second, offx, offy, code)
+                new_pairs = overlapping_pairs(pos, lo_arr, radii, first, second, offx, offy, code)
                 log.cost += 1.0
                 if not (np.array_equal(new_pairs[0], ci) and np.array_equal(new_pairs[1], cj)):
                     # a contact opened or closed: Newton goes on on the piece of the energy the step landed in
