@@ -267,3 +267,9 @@ def test_cli_errors_are_one_line(tmp_path, capsys):
     err = capsys.readouterr().err
     assert err.count("\n") == 1 and "n_samples" in err
     assert not (tmp_path / "o").exists()
+    argv = ["fne", str(tmp_path / "pk.npz"), "--samples", "2", "-o", str(tmp_path / "o"), "--burn-in", "1",
+            "--thin", "1"]
+    assert main(argv) == 0
+    capsys.readouterr()
+    assert main(argv) == 2  # a second run would mix its samples with the first's
+    assert "already holds force sets of pk" in capsys.readouterr().err

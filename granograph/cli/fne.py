@@ -12,6 +12,7 @@ import json
 import os
 import sys
 
+from ..errors import ValidationError
 from ._input import add_input_arguments, read_input
 
 #: Sweeps between the samples written (the library's default of 1 is for diagnostics on long chains).
@@ -45,12 +46,18 @@ def run(args) -> int:
     from ..fne import sample_force_network_ensemble
     from ..io import write_csv
 
+    stem = os.path.splitext(os.path.basename(args.packing))[0]
+    if os.path.isdir(args.output):
+        # samples of an earlier run would be analysed with these ones
+        old = sorted(n for n in os.listdir(args.output) if n.startswith(f"{stem}_fne"))
+        if old:
+            raise ValidationError(f"{args.output} already holds force sets of {stem} ({old[0]}, ...): remove them "
+                                  "or choose another folder")
     obj = read_input(args, args.packing)
     net = obj if isinstance(obj, ContactNetwork) else contacts(obj)
     res = sample_force_network_ensemble(net, args.samples, gamma=args.gamma, rng=args.seed, thin=args.thin,
                                         burn_in=args.burn_in, method=args.method)
     os.makedirs(args.output, exist_ok=True)
-    stem = os.path.splitext(os.path.basename(args.packing))[0]
     for k in range(len(res)):
         write_csv(res.network(k), os.path.join(args.output, f"{stem}_fne{k:04d}.csv"))
     diag = {"packing": os.path.abspath(args.packing), **res.diagnostics()}
