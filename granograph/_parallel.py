@@ -201,8 +201,8 @@ def _parallel(fn, items, size, workers, executor, bar):
                     restarts += 1
                     if restarts > MAX_RESTARTS:
                         raise GranographError(
-                            f"worker processes died {restarts} times ({_GUARD_HINT}); the finished work is kept, "
-                            "run again to resume")
+                            f"worker processes died {restarts} time{'s' if restarts > 1 else ''} ({_GUARD_HINT}); "
+                            "the finished work is kept, run again to resume")
                     bar.note(f"a worker process died; restarting the pool for {len(pending)} unfinished task(s) "
                              f"(restart {restarts} of {MAX_RESTARTS})")
         if temporary:

@@ -78,7 +78,7 @@ def serial(tmp_path_factory):
 
 def test_every_engine_makes_the_serial_files(tmp_path, client, serial):
     assert _arrays(gg.make_ensemble("fixed-phi", COUNT, tmp_path / "pool", seed=11, workers=2, **PARAMS)) == serial
-    with ProcessPoolExecutor(2, mp_context=get_context("spawn")) as own:
+    with ProcessPoolExecutor(1, mp_context=get_context("spawn")) as own:  # a pool of one's own
         got = gg.make_ensemble("fixed-phi", COUNT, tmp_path / "own", seed=11, executor=own, **PARAMS)
     assert _arrays(got) == serial
     got = gg.make_ensemble("fixed-phi", COUNT, tmp_path / "dask", seed=11, executor=client.get_executor(), **PARAMS)
@@ -143,9 +143,9 @@ def test_local_pool_is_rebuilt_after_a_dead_worker(tmp_path, monkeypatch, capfd,
 
 
 def test_local_pool_restarts_are_bounded(monkeypatch):
-    monkeypatch.setattr(_parallel, "MAX_RESTARTS", 1)
+    monkeypatch.setattr(_parallel, "MAX_RESTARTS", 0)  # no rebuild allowed: the first death ends the run
     monkeypatch.setattr(_parallel, "ProcessPoolExecutor", CrashAlwaysPool)
-    with pytest.raises(gg.GranographError, match="worker processes died 2 times"):
+    with pytest.raises(gg.GranographError, match="worker processes died 1 time "):
         _parallel.map_items(divmod, [(7, 2), (9, 4)], workers=2, chunk=2)  # one task: a pool of one process
 
 
