@@ -19,8 +19,10 @@ Two parts, one table each, and one figure:
    protocol gave it.
 2. **The jamming protocol's budget**: every minimization of one ``jam`` call
    (its ``metadata["trials"]``: phi, start, status, force evaluations,
-   Gamma_N reached, side of the window), and the totals split into search and
-   final, with the wall time. Where the minimizer has a Newton polish
+   Gamma_N reached, side of the window, whether the side bound ended it
+   early), and the totals split into search and final, with the force
+   evaluation equivalents of the minimizer's cost model (Newton's linear
+   algebra included) and the wall time. Where the minimizer has a Newton polish
    (``minimize_run(..., polish=)``), the same call runs with and without it.
 
 Counts (steps, force evaluations) do not depend on the machine; the wall
@@ -134,11 +136,14 @@ def main():
                 search = sum(t["force_evaluations"] for t in trials if t["kind"] == "search")
                 final = sum(t["force_evaluations"] for t in trials if t["kind"] == "final")
                 label = f"N = {n}, G_N = {g:g}" + (", polish" if polish and HAS_POLISH else ", FIRE only")
-                budget_rows.append((label, len(trials), m["force_evaluations"], search, final, f"{wall:.2f}",
-                                    f"{m['gamma']:.4g}", f"{m['residual']:.2g}"))
+                # Newton's linear algebra at the minimizer's cost model, where it records one
+                equiv = m.get("force_evaluation_equivalents", m["force_evaluations"])
+                budget_rows.append((label, len(trials), sum(t["early"] for t in trials), m["force_evaluations"],
+                                    equiv, search, final, f"{wall:.2f}", f"{m['gamma']:.4g}", f"{m['residual']:.2g}"))
                 for i, t in enumerate(trials):
                     trial_rows.append((label, i, t["kind"], f"{t['phi']:.10f}", t["start"], t["status"],
-                                       t["restarts"], t["force_evaluations"], f"{t['gamma']:.4g}", t["side"]))
+                                       t["restarts"], "yes" if t["early"] else "", t["force_evaluations"],
+                                       f"{t['gamma']:.4g}", t["side"]))
                 if polish or not HAS_POLISH:
                     continue
                 # FIRE-only run: trace its costliest search trial and the one that landed in the window
@@ -158,9 +163,11 @@ def main():
                             drift_rows.append((f"N = {n}, G_N = {g:g}, {name}", f"{r_max:g}", k, pts[-1][0],
                                                f"{drift:.3g}", f"{drift / r:.3g}"))
     print("\n## The jamming protocol's budget (force evaluations, wall time in s)\n")
-    table(budget_rows, ["case", "minimizations", "evaluations", "search", "final", "wall", "Gamma_N", "residual"])
+    table(budget_rows, ["case", "minimizations", "early", "evaluations", "equivalents", "search", "final", "wall",
+                        "Gamma_N", "residual"])
     print("\n## Every minimization of those calls\n")
-    table(trial_rows, ["case", "#", "kind", "phi", "start", "status", "restarts", "evaluations", "Gamma_N", "side"])
+    table(trial_rows, ["case", "#", "kind", "phi", "start", "status", "restarts", "early", "evaluations", "Gamma_N",
+                       "side"])
     print("\n## Residual against step: steps to reach a relative residual\n")
     rows = []
     for name, pts in curves.items():

@@ -25,6 +25,9 @@ def test_result_contract(potential, n, target, seed):
     trials = m["trials"]
     assert m["force_evaluations"] == sum(t["force_evaluations"] for t in trials)
     assert m["steps"] == sum(t["steps"] for t in trials)
+    assert m["force_evaluation_equivalents"] == pytest.approx(sum(t["force_evaluation_equivalents"] for t in trials))
+    assert m["force_evaluation_equivalents"] >= m["force_evaluations"]
+    assert m["newton_solves"] == sum(t["newton_solves"] for t in trials)
     assert m["iterations"] == sum(t["kind"] == "search" for t in trials)
     assert trials[-1]["kind"] == "final" and trials[-1]["side"] == "window" and trials[-1]["gamma"] == net.gamma
     assert trials[-2]["side"] == "window" and trials[-2]["jammed"]
@@ -115,3 +118,16 @@ def test_same_seed_same_packing():
     ma, mb = a.metadata_dict(), b.metadata_dict()
     assert ma.pop("wall_time") > 0 and mb.pop("wall_time") > 0
     assert ma == mb
+
+
+def test_targets_down_to_1e_7_and_the_resolution_floor():
+    # the search runs in float64 FIRE, which must resolve the overlaps (one unit in the last place of the
+    # positions per contact: Gamma_N >= N eps max(L)); the minimizer's double-double polish takes the
+    # accepted packing to the relative tolerance below where float64 positions stop
+    pk = gg.jam(128, target_gamma=1e-7, rng=1)
+    net = gg.contacts(pk)
+    assert net.jammed and abs(net.gamma / 1e-7 - 1) <= 0.1
+    assert net.residual <= 1e-12
+    floor = 128 * np.finfo(np.float64).eps * pk.box.lx
+    with pytest.raises(gg.ValidationError, match="float64 resolution"):
+        gg.jam(128, target_gamma=0.5 * floor, rng=1)

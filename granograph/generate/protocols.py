@@ -256,16 +256,18 @@ def jam(n, target_gamma=None, target_pressure=None, rng=None, *, window=0.1, pot
     Packing
         Metadata: ``protocol = "jam"``, ``protocol_params``, ``seed``,
         ``phi_j`` (the final packing fraction), ``gamma``, ``pressure``,
-        ``iterations`` (trial minimizations), ``steps`` and
-        ``force_evaluations`` summed over all minimizations, ``wall_time``
+        ``iterations`` (trial minimizations), ``steps``,
+        ``force_evaluations``, ``force_evaluation_equivalents`` and
+        ``newton_solves`` summed over all minimizations, ``wall_time``
         (seconds of the whole call), ``trials`` (one record a minimization,
         in order: ``kind`` "search" or "final", ``phi``, ``start`` —
         "random", "last" (the state the previous one ended in, rescaled) or
         "jammed" (the last jammed state above the window, after a collapse of
         the bracket) — and ``from_phi``, ``status``, ``restarts``, ``early``
         (stopped by the side bound), ``steps``, ``force_evaluations``,
-        ``gamma`` and ``residual`` reached, ``jammed``, ``side`` ("above",
-        "below" or "window")), and the minimizer record of the last one.
+        ``force_evaluation_equivalents``, ``newton_solves``, ``gamma`` and
+        ``residual`` reached, ``jammed``, ``side`` ("above", "below" or
+        "window")), and the minimizer record of the last one.
 
     Raises
     ------
@@ -333,7 +335,7 @@ def jam(n, target_gamma=None, target_pressure=None, rng=None, *, window=0.1, pot
 
     search_stall = min(stall_steps, SEARCH_STALL_STEPS)
 
-    steps = evals = 0
+    totals = _cost()        # over every minimization of the call
     trials = []             # one record a minimization of the search, and the final one (metadata["trials"])
     hi = lo = None          # (phi, value, Packing[, residual if early]); lo's value is 0 when it is not jammed
     jammed_points = []      # (phi, value) of jammed minima, for the secant slope
@@ -344,42 +346,41 @@ def jam(n, target_gamma=None, target_pressure=None, rng=None, *, window=0.1, pot
     origin, from_phi, r_parent = "random", None, math.inf
 
     def trial(pk, r_above):
-        """One trial minimization in stages: ``(run, steps, evaluations, restarts, early)``.
+        """One trial minimization in stages: ``(run, its cost, restarts, early)``.
 
         It pauses at each of SEARCH_STAGES below ``r_above``/2 and ends there when the trial is jammed and
         its value is more than SIDE_MARGIN r outside the window (then ``early``), else at search_tol.
         """
         todo = [s for s in SEARCH_STAGES if search_tol < s < 0.5 * r_above] + [search_tol]
-        n_steps = n_evals = n_restarts = 0
+        runs = []
+        n_restarts = 0
         for k, tol_now in enumerate(todo):
             run = minimize(pk, tol_now, search_stall)
-            n_steps += run.steps
-            n_evals += run.force_evaluations
+            runs.append(run)
             if run.status in ("stalled", "max_steps"):
                 # FIRE crawls near phi_J: one restart (fresh dt and alpha) from where it stopped tells a slow
                 # minimization from a packing that is unjamming
                 run = minimize(run.packing, tol_now, search_stall)
-                n_steps += run.steps
-                n_evals += run.force_evaluations
+                runs.append(run)
                 n_restarts += 1
             pk = run.packing
             if k == len(todo) - 1 or run.status != "converged":
                 break
             net = run.network
             if net.jammed and _early_side(net.pressure if use_p else net.gamma, net.residual, lo_t, hi_t):
-                return run, n_steps, n_evals, n_restarts, True
-        return run, n_steps, n_evals, n_restarts, False
+                return run, _cost(*runs), n_restarts, True
+        return run, _cost(*runs), n_restarts, False
 
-    def record(kind, start_phi, run, net, side, restarts=0, early=False):
+    def record(kind, start_phi, run, cost, net, side, restarts=0, early=False):
+        for key, value in cost.items():
+            totals[key] += value
         trials.append({"phi": float(start_phi), "kind": kind, "start": origin, "from_phi": from_phi,
-                       "status": run.status, "restarts": restarts, "early": early, "steps": run_steps,
-                       "force_evaluations": run_evals, "gamma": float(net.gamma), "residual": float(net.residual),
-                       "jammed": bool(net.jammed), "side": side})
+                       "status": run.status, "restarts": restarts, "early": early, **cost,
+                       "gamma": float(net.gamma), "residual": float(net.residual), "jammed": bool(net.jammed),
+                       "side": side})
 
     for iteration in range(1, int(max_iterations) + 1):
-        run, run_steps, run_evals, restarts, early = trial(current, r_parent)
-        steps += run_steps
-        evals += run_evals
+        run, cost, restarts, early = trial(current, r_parent)
         pk, net = run.packing, run.network
         value = net.pressure if use_p else net.gamma
         jammed = net.jammed and run.status == "converged"
@@ -387,16 +388,14 @@ def jam(n, target_gamma=None, target_pressure=None, rng=None, *, window=0.1, pot
         # stages begin below its residual (a looser one would pass at once, unchanged)
         r_parent = net.residual if early else math.inf
         if jammed and lo_t <= value <= hi_t:
-            record("search", current.phi, run, net, "window", restarts)
+            record("search", current.phi, run, cost, net, "window", restarts)
             final = minimize(pk, tol, stall_steps, renumber=numbering == "hilbert")
-            steps += final.steps
-            evals += final.force_evaluations
             pk_f = final.packing
             net_f, value_f = measure(pk_f)
             ok = final.status == "converged" and net_f.jammed and lo_t <= value_f <= hi_t
             origin, from_phi = "last", [float(pk.phi)]
-            run_steps, run_evals = final.steps, final.force_evaluations
-            record("final", pk.phi, final, net_f, "window" if ok else ("above" if value_f > hi_t else "below"))
+            record("final", pk.phi, final, _cost(final), net_f,
+                   "window" if ok else ("above" if value_f > hi_t else "below"))
             if ok:
                 params = {"n": n, "target_gamma": None if use_p else target, "target_pressure": target if use_p else None,
                           "window": window, "potential": potential, "size_ratio": float(size_ratio),
@@ -405,14 +404,14 @@ def jam(n, target_gamma=None, target_pressure=None, rng=None, *, window=0.1, pot
                           "search_tol": search_tol, "tol": tol, "atol": atol, "max_steps": max_steps,
                           "stall_steps": stall_steps, "skin": skin, "fire": fire.to_dict(), "numbering": numbering}
                 meta = {"protocol": "jam", "protocol_params": params, "seed": seed, **final.metadata(n),
-                        "steps": steps, "force_evaluations": evals, "iterations": iteration,
+                        **totals, "iterations": iteration,
                         "phi_j": pk_f.phi, "pressure": net_f.pressure, "trials": trials,
                         "wall_time": time.perf_counter() - clock}
                 return pk_f.replace(metadata=meta)
             pk, net, value, jammed = pk_f, net_f, value_f, net_f.jammed and final.status == "converged"
         else:
-            record("search", current.phi, run, net, "above" if net.jammed and value > hi_t else "below", restarts,
-                   early)
+            record("search", current.phi, run, cost, net, "above" if net.jammed and value > hi_t else "below",
+                   restarts, early)
         phi = pk.phi
         last = (phi, value, jammed)
         if jammed and not early:
@@ -460,6 +459,14 @@ def jam(n, target_gamma=None, target_pressure=None, rng=None, *, window=0.1, pot
         f"jam: {what} = {target:g} ± {100 * window:g}% not reached in {max_iterations} minimizations "
         f"(last: phi = {last[0]:.10g}, {what} = {last[1]:.3g}, jammed = {last[2]}); "
         "raise max_iterations or widen the window")
+
+
+def _cost(*runs) -> dict:
+    """Steps, force evaluations, their equivalents (Newton's linear algebra included) and Newton solves."""
+    return {"steps": sum(r.steps for r in runs),
+            "force_evaluations": sum(r.force_evaluations for r in runs),
+            "force_evaluation_equivalents": float(sum(r.force_evaluation_equivalents for r in runs)),
+            "newton_solves": sum(r.newton_solves for r in runs)}
 
 
 def _early_side(value, residual, lo, hi):
