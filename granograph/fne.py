@@ -44,6 +44,8 @@ __all__ = ["ForcePolytope", "FNESamples", "force_polytope", "sample_force_networ
 FNE_METHODS = ("coordinate", "hit-and-run")
 #: A start point is strictly inside when its smallest force is at least this times the mean force.
 INTERIOR_MARGIN = 1e-9
+#: Fewer kept samples than this get no tau and ESS (NaN): Sokal's window needs a series to work on.
+MIN_DIAGNOSTIC_SAMPLES = 10
 #: Cluster size of the Gamma_m observables of the diagnostics.
 OBSERVABLE_M = 8
 
@@ -410,7 +412,8 @@ class FNESamples(FrozenValue):
         The observables of every sample.
     tau : (n_obs,) float64
         Integrated autocorrelation time of each observable, in kept samples
-        (:func:`integrated_autocorrelation_time`).
+        (:func:`integrated_autocorrelation_time`); NaN for fewer than
+        ``MIN_DIAGNOSTIC_SAMPLES`` (10) samples.
     ess : (n_obs,) float64
         Effective sample size ``K / tau`` of each observable.
     steps : int
@@ -486,7 +489,7 @@ class FNESamples(FrozenValue):
             "seconds_per_step": self.seconds_per_step, "acceptance": 1.0, "mean_chord": num(self.mean_chord),
             "min_force": num(self.min_force), "min_ess": num(self.min_ess),
             "ess_per_minute": num(60.0 * self.min_ess / self.seconds) if self.seconds > 0 else None,
-            "reliable": bool(np.all(~np.isfinite(self.tau) | (len(self) >= 50 * self.tau))),
+            "reliable": bool(np.isfinite(self.tau).any() and np.all(len(self) >= 50 * self.tau[np.isfinite(self.tau)])),
             "tau": {n: num(t) for n, t in zip(self.observables, self.tau.tolist())},
             "ess": {n: num(e) for n, e in zip(self.observables, self.ess.tolist())},
             **{k: v for k, v in self.metadata.items()},
@@ -669,9 +672,9 @@ def sample_force_network_ensemble(net, n_samples: int, *, gamma: float | None = 
     values = np.empty((n_samples, len(names)))
     values[:, 0] = out.max(axis=1) / fbar
     values[:, 1:] = out @ weights.T
-    if n_samples >= 2:
+    if n_samples >= MIN_DIAGNOSTIC_SAMPLES:
         tau = np.atleast_1d(integrated_autocorrelation_time(values))
-    else:
+    else:  # a handful of samples has no autocorrelation time to speak of
         tau = np.full(len(names), np.nan)
     # Sokal's estimate can come out <= 0 on a short series: no effective sample size then
     ess = np.full(tau.shape, np.nan)

@@ -214,6 +214,9 @@ def test_cluster_observables_are_gamma_m_of_the_samples(net64):
     json.dumps(d, allow_nan=False)
     assert d["acceptance"] == 1.0 and d["steps"] == s.steps == 3 * s.polytope.dimension
     assert set(d["tau"]) == set(s.observables)
+    assert np.isnan(s.tau).all() and d["min_ess"] is None and not d["reliable"]  # 3 samples: no tau
+    long = sample_force_network_ensemble(_lattice(), 400, rng=1, thin=5).diagnostics()
+    assert long["reliable"] and long["min_ess"] > 100
 
 
 # ---- the command line ---------------------------------------------------------------
