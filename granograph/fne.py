@@ -34,7 +34,7 @@ import numpy as np
 from ._kernels.fne import coordinate_steps, hit_and_run_steps
 from ._value import FrozenValue, freeze_fields
 from .contacts import ContactNetwork
-from .errors import InsufficientDataError, ValidationError
+from .errors import GranographError, InsufficientDataError, ValidationError
 from .packing import _int_value
 
 __all__ = ["ForcePolytope", "FNESamples", "force_polytope", "sample_force_network_ensemble",
@@ -519,9 +519,14 @@ def _observables(p: ForcePolytope, n_contacts: int = 4, n_clusters: int = 4, n_p
         names.append(f"force[{int(p.contacts[c])}]")
         rows.append(w)
     nonr = np.flatnonzero(~net.rattlers)
+    cs = None
     if nonr.size >= OBSERVABLE_M:
         seeds = nonr[np.unique(np.linspace(0, nonr.size - 1, min(n_clusters, nonr.size)).astype(np.int64))]
-        cs = sample_clusters(net, OBSERVABLE_M, seeds=seeds)
+        try:
+            cs = sample_clusters(net, OBSERVABLE_M, seeds=seeds)
+        except GranographError:  # a seed in a piece of fewer than m grains: the other observables do
+            pass
+    if cs is not None:
         arm_i = np.hypot(*(net.lever_arms[p.contacts]).T)
         arm_j = np.hypot(*(net.lever_arms[p.contacts] - net.branches[p.contacts]).T)
         e = net.edges[p.contacts]
