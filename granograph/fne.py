@@ -46,6 +46,8 @@ FNE_METHODS = ("coordinate", "hit-and-run")
 INTERIOR_MARGIN = 1e-9
 #: Fewer kept samples than this get no tau and ESS (NaN): Sokal's window needs a series to work on.
 MIN_DIAGNOSTIC_SAMPLES = 10
+#: Sweeps between the chain's returns onto the constraints (each kept sample is recomputed exactly anyway).
+SYNC_SWEEPS = 16
 #: Cluster size of the Gamma_m observables of the diagnostics.
 OBSERVABLE_M = 8
 
@@ -576,9 +578,10 @@ def sample_force_network_ensemble(net, n_samples: int, *, gamma: float | None = 
       per second.
 
     A sweep is d steps. The chain keeps the null-space coordinates ``y``
-    beside ``f``, and each kept sample is recomputed as
-    ``particular + y @ basis``, so round-off does not accumulate: every
-    sample is balanced and has the prescribed virial to round-off.
+    beside ``f``; ``f`` returns to ``particular + y @ basis`` every 16
+    sweeps and each kept sample is recomputed so (one matrix product for
+    all of them), so round-off does not accumulate: every sample is
+    balanced and has the prescribed virial to round-off.
 
     Parameters
     ----------
@@ -642,7 +645,6 @@ def sample_force_network_ensemble(net, n_samples: int, *, gamma: float | None = 
     names, weights = _observables(p)
     f = p.start.copy()
     y = p.basis @ (p.start - p.particular)
-    out = np.empty((n_samples, nc))
     steps_per = thin * d
     # random numbers are drawn in chunks of at most about 2**22 numbers (32 MiB)
     chunk = max(1, min(steps_per + burn_in * d, (1 << 22) // (d if method == "hit-and-run" else 2)))
@@ -651,8 +653,10 @@ def sample_force_network_ensemble(net, n_samples: int, *, gamma: float | None = 
     chord_sum, steps = 0.0, 0
     t0 = time.perf_counter()
 
+    since_sync = 0
+
     def run(n):
-        nonlocal f, chord_sum, steps
+        nonlocal f, chord_sum, steps, since_sync
         while n > 0:
             m = min(n, chunk)
             us = gen.random(m)
@@ -663,15 +667,21 @@ def sample_force_network_ensemble(net, n_samples: int, *, gamma: float | None = 
             chord_sum += float(chord[:m].sum())
             steps += m
             n -= m
-            # back onto the constraints exactly (the incremental updates carry round-off)
-            f = p.particular + y @ p.basis
+            since_sync += m
+            if since_sync >= SYNC_SWEEPS * d:
+                # back onto the constraints exactly (the incremental updates carry round-off, ~1e-16 a step)
+                f = p.particular + y @ p.basis
+                since_sync = 0
 
     run(burn_in * d)
     t1 = time.perf_counter()
     chord_sum, steps = 0.0, 0  # the statistics of the kept part
+    ys = np.empty((n_samples, d))
     for k in range(n_samples):
         run(steps_per)
-        out[k] = f
+        ys[k] = y
+    # every kept sample exactly on the constraints, in one matrix product
+    out = p.forces_of(ys)
     seconds = time.perf_counter() - t1
     fbar = p.mean_force
     values = np.empty((n_samples, len(names)))
