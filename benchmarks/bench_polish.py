@@ -1,6 +1,6 @@
 """The Newton polish and the double-double continuation of relax, against FIRE alone and LAMMPS.
 
-    python benchmarks/bench_polish.py                      # 3 seeds (about 3 minutes on a quiet core)
+    python benchmarks/bench_polish.py                      # 3 seeds (about 5 minutes on a quiet core)
     python benchmarks/bench_polish.py --quick              # 1 seed, no LAMMPS 2021 run (about 1 minute)
     python benchmarks/bench_polish.py --lmp2025 /path/to/lmp   # the lmp of the lammps 2025.7.22 wheel
 
