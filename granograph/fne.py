@@ -600,7 +600,8 @@ def sample_force_network_ensemble(net, n_samples: int, *, gamma: float | None = 
         Sweeps before the first sample (default 200: the chain starts at the
         real forces, a point the FNE does not favour, and forgets it within a
         few autocorrelation times; the slowest observables of N = 256
-        networks at phi = 0.95 have tau of about 100 sweeps, see ``docs/fne.md``).
+        networks at phi = 0.95 have tau of about 150 sweeps, of N = 1024
+        ones more than 400, see ``docs/fne.md``: raise it for large N).
     method : {"coordinate", "hit-and-run"}
 
     Returns
