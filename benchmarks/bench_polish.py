@@ -26,7 +26,6 @@ Prints one table. Rows (medians over the seeds, one core, NUMBA_NUM_THREADS=1):
 from __future__ import annotations
 
 import argparse
-import functools
 import os
 import statistics
 import sys
@@ -36,7 +35,6 @@ import time
 os.environ.setdefault("NUMBA_NUM_THREADS", "1")
 os.environ.setdefault("OMP_NUM_THREADS", "1")
 
-import numpy as np  # noqa: E402
 
 import granograph as gg  # noqa: E402
 from granograph.generate import minimize as _minimize  # noqa: E402
@@ -145,7 +143,8 @@ def main():
     for label, goal in (("lmp2025", ">= 4x"), ("lmp2021", ">= 5x")):
         if label in lmps:
             lt = med(relax_rows, f"{label}_time")
-            line(f"  LAMMPS {label[3:]} loop time (s), speed-up of the polished relax", f"{lt:.3f} {lt / med(relax_rows, 'polish_time'):.2f}x", goal)
+            speed_up = lt / med(relax_rows, "polish_time")
+            line(f"  LAMMPS {label[3:]} loop time (s), speed-up of the polished relax", f"{lt:.3f} {speed_up:.2f}x", goal)
     for target in (1e-4, 1e-5):
         p, f = jams[target, "polish"], jams[target, "fire"]
         line(f"jam N = 1024 G_N = {target:g}: force-eval. equivalents, polished", f"{med(p, 'equivalents'):.0f}",

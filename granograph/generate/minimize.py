@@ -671,6 +671,7 @@ def minimize_run(packing, potential, tol, atol, max_steps, stall_steps, skin, en
     internal_atol_dd = atol_dd
     log = _PolishLog()
     lo = None
+
     def fire_to(run_tol):
         nonlocal steps, evals
         status, k_steps, k_evals = fire_minimize(
