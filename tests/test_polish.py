@@ -133,3 +133,12 @@ def test_relax_continues_in_double_double_near_jamming():
 def test_one_large_packing_near_jamming():
     pk = gg.jam(1024, target_gamma=1e-5, rng=2)
     _checks(pk)
+
+
+def test_fixed_phi_near_jamming_balances_in_double_double():
+    pk = gg.fixed_phi(256, 0.845, rng=1)
+    assert pk.metadata["status"] == "converged" and pk.precision == "double-double"
+    assert pk.metadata["minimizer"]["newton_outcome"] == "reached in double-double"
+    # saved and loaded, the low parts and the balance stay
+    net = _checks(pk)
+    assert net.jammed
