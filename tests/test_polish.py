@@ -135,10 +135,12 @@ def test_one_large_packing_near_jamming():
     _checks(pk)
 
 
-def test_fixed_phi_near_jamming_balances_in_double_double():
+def test_fixed_phi_near_jamming_balances_in_double_double(tmp_path):
     pk = gg.fixed_phi(256, 0.845, rng=1)
     assert pk.metadata["status"] == "converged" and pk.precision == "double-double"
     assert pk.metadata["minimizer"]["newton_outcome"] == "reached in double-double"
     # saved and loaded, the low parts and the balance stay
-    net = _checks(pk)
-    assert net.jammed
+    pk.save(tmp_path / "p.npz")
+    back = gg.load(tmp_path / "p.npz")
+    assert back == pk
+    assert _checks(back).jammed
