@@ -22,7 +22,9 @@ compiled FIRE loop, every call of the ``fire_minimize`` kernel inside
 :func:`granograph.relax` (which includes its first neighbour list and force
 evaluation), without the Python around it (validation, the spatial sort,
 the final :func:`granograph.contacts` of the result). The whole
-``relax()`` call is reported in its own row.
+``relax()`` call is reported in its own row. ``relax`` runs with
+``polish=False`` here (FIRE against FIRE; the kernel clock would not see the
+Newton polish): ``benchmarks/bench_polish.py`` times the polished ``relax``.
 
 Rows:
 - time per minimizer step at N = 1024 and 4096, phi = 0.95 (loop time over
@@ -106,7 +108,9 @@ def minimize_both(n, seed, workdir, use_lammps, repeats):
     for _ in range(repeats):
         t0 = time.perf_counter()
         with KernelClock() as clock:
-            pk = gg.relax(start, "linear-spring", tol=1e-12, atol=0.0)
+            # FIRE against FIRE: the kernel clock does not see the Newton polish's linear algebra
+            # (benchmarks/bench_polish.py times the polished relax as a whole)
+            pk = gg.relax(start, "linear-spring", tol=1e-12, atol=0.0, polish=False)
         walls.append(time.perf_counter() - t0)
         times.append(clock.seconds)
         if ftol is None:
