@@ -77,10 +77,11 @@ def trace(packing, args, total_steps, ratio=1.35):
     run_fn = _minimize.minimize_run
     if HAS_POLISH:
         run_fn = functools.partial(run_fn, polish=False)
-    ks = sorted({int(round(k)) for k in np.geomspace(5, max(total_steps, 10) * 1.05, 200)})
+    last = int(max(total_steps, 10) * 1.05) + 10
+    ks = sorted({int(round(k)) for k in np.geomspace(5, last, 200)})
     pts, k_prev = [], 0
     for k in ks:
-        if pts and k < k_prev * ratio:
+        if pts and k < k_prev * ratio and k != ks[-1]:
             continue
         run = run_fn(packing, potential, tol, atol, k, stall, skin, e_stop, fire)
         net = run.network
@@ -139,19 +140,31 @@ def main():
                 # Newton's linear algebra at the minimizer's cost model, where it records one
                 equiv = m.get("force_evaluation_equivalents", m["force_evaluations"])
                 budget_rows.append((label, len(trials), sum(t["early"] for t in trials), m["force_evaluations"],
-                                    equiv, search, final, f"{wall:.2f}", f"{m['gamma']:.4g}", f"{m['residual']:.2g}"))
+                                    f"{equiv:.0f}", search, final, f"{wall:.2f}", f"{m['gamma']:.4g}",
+                                    f"{m['residual']:.2g}"))
                 for i, t in enumerate(trials):
                     trial_rows.append((label, i, t["kind"], f"{t['phi']:.10f}", t["start"], t["status"],
                                        t["restarts"], "yes" if t["early"] else "", t["force_evaluations"],
                                        f"{t['gamma']:.4g}", t["side"]))
                 if polish or not HAS_POLISH:
                     continue
-                # FIRE-only run: trace its costliest search trial and the one that landed in the window
-                search_calls = [c for c in calls if c[1][1] != m["tol"]]
-                costly = max(search_calls, key=lambda c: c[3])
-                window = [c for c in search_calls if c[4] == "converged"][-1]
-                for name, c in (("costliest trial", costly), ("window trial", window)):
-                    pts = trace(c[0], c[1], c[3])
+                # FIRE-only run: trace its costliest search trial and the one that landed in the window, each
+                # as one uninterrupted minimization to search_tol from the start the protocol gave it (a trial
+                # is the run of calls at one phi: its stages and restarts)
+                search_tol = m["protocol_params"]["search_tol"]
+                groups = []
+                for c in calls[:-1] if calls[-1][1][1] == m["tol"] else calls:
+                    if groups and c[0].phi == groups[-1][0][0].phi and c[1][1] != m["tol"]:
+                        groups[-1].append(c)
+                    elif c[1][1] != m["tol"]:
+                        groups.append([c])
+                cost = [sum(c[3] for c in grp) for grp in groups]
+                costly = groups[int(np.argmax(cost))]
+                window = groups[-1]
+                for name, grp in (("costliest trial", costly), ("window trial", window)):
+                    first = grp[0]
+                    targs = (first[1][0], search_tol) + tuple(first[1][2:])
+                    pts = trace(first[0], targs, sum(c[3] for c in grp))
                     curves[f"jam N = {n}, G_N = {g:g}: {name}"] = pts
                     g_end = pts[-1][2]
                     # how far Gamma_N still moves after a trial reached residual r (the early-stop question)
