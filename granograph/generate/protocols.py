@@ -274,7 +274,12 @@ def jam(n, target_gamma=None, target_pressure=None, rng=None, *, window=0.1, pot
     ValidationError
         Bad parameters (including both or neither target), or a target so
         small that its overlaps are below the float64 resolution of the
-        positions (Gamma_N < N eps max(lx, ly), about 1e-13 for N = 64).
+        positions (Gamma_N < N eps max(lx, ly), about 1e-13 for N = 64 and
+        6e-12 for N = 1024). The floor stays float64's with double-double
+        positions: the search runs in float64 FIRE, which must resolve the
+        overlaps it bisects on; the minimizer's double-double polish then
+        takes the accepted packing to ``tol`` (targets down to 1e-7 for N up
+        to about 5e5).
     ConvergenceError
         When the target is out of reach (above Gamma_N at ``phi_max``), the
         bracket on phi shrank to round-off without hitting the window, or
@@ -312,6 +317,8 @@ def jam(n, target_gamma=None, target_pressure=None, rng=None, *, window=0.1, pot
     reach = 2.0 * float(np.max(start.radii)) + skin
     phi_cap = min(phi_max, start.phi * (min(start.box.lx, start.box.ly) / (2.0 * reach)) ** 2)
     scale = target * 2.0 * start.box.area if use_p else target
+    # Gamma_N ~ N_c delta / sigma: below N eps L the overlaps are under one ulp of the positions, where the
+    # float64 search cannot tell a jammed packing from an unjammed one (double-double helps only the polish)
     floor = n * np.finfo(np.float64).eps * max(start.box.lx, start.box.ly)
     if scale < floor:
         what = "target_pressure" if use_p else "target_gamma"
