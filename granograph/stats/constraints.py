@@ -18,7 +18,6 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
-from scipy import stats as sps
 
 from .._value import FrozenValue
 from ._common import InsufficientDataError, ValidationError, frozen, label_list, labels, sample, sample_list
@@ -342,6 +341,7 @@ def constraint_test(samples, areas, *, blocks=None, level: float = 0.01) -> Cons
     >>> constraint_test([u + v for u, v, _ in draws], [u + w for u, _, w in draws]).preferred
     'gamma'
     """
+    from scipy import stats as sps
     if not (isinstance(level, (float, int)) and 0.0 < level < 1.0):
         raise ValidationError(f"level must lie in (0, 1), got {level!r}")
     gs, ars, labs, members = _group(samples, areas, blocks)

@@ -15,8 +15,6 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
-from scipy import optimize, stats as sps
-from scipy import special
 
 from .._value import FrozenValue
 from ._common import InsufficientDataError, ValidationError, edges_array, frozen, labels, n_boot_value, rng_of, sample
@@ -31,6 +29,7 @@ _MIN_BINS = 3
 
 
 def _z(level: float) -> float:
+    from scipy import stats as sps
     if not 0.0 < level < 1.0:
         raise ValidationError(f"level must lie in (0, 1), got {level!r}")
     return float(sps.norm.ppf(0.5 + 0.5 * level))
@@ -160,6 +159,7 @@ class _Binned:
 
     def _binomial_fit(self):
         """Binomial maximum likelihood of c_p given c_p + c_q in each bin, logit = intercept + slope x (IRLS)."""
+        from scipy import special
         a, t, x = self.cp, self.t, self.x
         use = t > 0
         # start: empirical logits (finite in every bin) weighted by their inverse variance
@@ -181,6 +181,7 @@ class _Binned:
 
     def fitted_variance(self):
         """Binomial variance of log(c_p / c_q) per bin from the fitted probabilities, 1 / (t pi (1 - pi))."""
+        from scipy import special
         pi = special.expit(self.intercept[..., None] + self.slope[..., None] * self.x)
         with np.errstate(divide="ignore"):
             return np.where(self.both, 1.0 / (self.t * pi * (1.0 - pi)), np.inf)
@@ -461,6 +462,8 @@ def rescaling_test(gp, gq, edges, delta_alpha=None) -> Rescaling:
     >>> bool(rescaling_test(gp, gq, edges, delta_alpha=0.0).distance > 3 * fit.distance)
     True
     """
+    from scipy import optimize  # imported on use, as scipy.stats: `import granograph` stays light for workers
+
     e = edges_array(edges)
     xp, xq = sample(gp, "gp"), sample(gq, "gq")
     kq = bin_index(xq, e)

@@ -13,7 +13,6 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
-from scipy import optimize, special, stats as sps
 
 from .._value import FrozenValue
 from ._common import InsufficientDataError, ValidationError, labels, sample
@@ -99,14 +98,17 @@ class GammaLawFit(FrozenValue):
 
     def pdf(self, x) -> np.ndarray:
         """The fitted density P_m(x) = a^{m a + 1} x^{m a} exp(-a x) / Gamma(m a + 1)."""
+        from scipy import stats as sps
         return sps.gamma.pdf(np.asarray(x, dtype=np.float64), self.shape, scale=1.0 / self.a)
 
     def cdf(self, x) -> np.ndarray:
         """The fitted cumulative distribution."""
+        from scipy import stats as sps
         return sps.gamma.cdf(np.asarray(x, dtype=np.float64), self.shape, scale=1.0 / self.a)
 
     def confidence_interval(self, level: float = 0.6827) -> tuple[float, float]:
         """The normal-approximation interval a -/+ z a_err at ``level``."""
+        from scipy import stats as sps
         if not 0.0 < level < 1.0:
             raise ValidationError(f"level must lie in (0, 1), got {level!r}")
         h = float(sps.norm.ppf(0.5 + 0.5 * level)) * self.a_err
@@ -158,6 +160,8 @@ def fit_gamma_law(x, m, *, blocks=None) -> GammaLawFit:
     >>> bool(abs(fit.a - a) < 4 * fit.a_err), bool(fit.gof < 0.03)
     (True, True)
     """
+    from scipy import optimize, special, stats as sps  # imported on use: scipy.stats alone costs ~0.6 s
+
     v = sample(x, "x")
     if not np.all(v > 0):
         raise ValidationError(f"x must be > 0; element {int(np.flatnonzero(v <= 0)[0])} is not")

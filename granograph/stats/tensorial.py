@@ -19,7 +19,6 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
-from scipy import stats as sps
 
 from .._value import FrozenValue
 from ..packing import _int_value
@@ -229,6 +228,7 @@ def _moments(blocks: _Blocks, y, count):
 
 def _component(blocks: _Blocks, v, r, k, count, n_bins) -> ComponentStats:
     """ComponentStats of values ``v`` (their ratios r = v / G standardised for the moments)."""
+    from scipy import stats as sps
     # data standardisation of r per bin, to keep the power sums well scaled
     c0 = np.bincount(k, minlength=n_bins).astype(np.float64)
     mu = np.bincount(k, weights=r, minlength=n_bins) / c0
