@@ -3,6 +3,7 @@
     python benchmarks/bench_convergence.py            # N = 1024 and 4096 (several minutes)
     python benchmarks/bench_convergence.py --quick    # N = 1024 only (about a minute)
     python benchmarks/bench_convergence.py --png docs/convergence.png
+    python benchmarks/bench_convergence.py --early-stop   # jam(..., early_stop=True)
 
 Two parts, one table each, and one figure:
 
@@ -92,10 +93,10 @@ def trace(packing, args, total_steps, ratio=1.35):
     return pts
 
 
-def jam_budget(n, g, seed, polish=True):
+def jam_budget(n, g, seed, polish=True, early_stop=False):
     with Recorder(polish) as rec:
         t0 = time.perf_counter()
-        pk = gg.jam(n, target_gamma=g, rng=seed)
+        pk = gg.jam(n, target_gamma=g, rng=seed, early_stop=early_stop)
         wall = time.perf_counter() - t0
     return pk, wall, rec.calls
 
@@ -113,11 +114,13 @@ def main():
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("--quick", action="store_true", help="N = 1024 only")
     ap.add_argument("--seed", type=int, default=2)
+    ap.add_argument("--early-stop", action="store_true", help="jam with early_stop=True")
     ap.add_argument("--png", default="convergence.png", help="figure of the curves (default convergence.png)")
     args = ap.parse_args()
     sizes = [1024] if args.quick else [1024, 4096]
     targets = [1e-4, 1e-5]
-    print(f"granograph {gg.__version__}; seed {args.seed}; polish in the minimizer: {HAS_POLISH}")
+    print(f"granograph {gg.__version__}; seed {args.seed}; polish in the minimizer: {HAS_POLISH}; "
+          f"jam early_stop={args.early_stop}")
     curves = {}
     budget_rows, trial_rows, drift_rows = [], [], []
     for n in sizes:
@@ -131,7 +134,7 @@ def main():
         curves[f"fixed phi 0.95, N = {n}"] = trace(start, fire_args, full.steps)
         for g in targets:
             for polish in ([True, False] if HAS_POLISH else [True]):
-                pk, wall, calls = jam_budget(n, g, args.seed, polish)
+                pk, wall, calls = jam_budget(n, g, args.seed, polish, args.early_stop)
                 m = pk.metadata
                 trials = m["trials"]
                 search = sum(t["force_evaluations"] for t in trials if t["kind"] == "search")

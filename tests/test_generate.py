@@ -306,7 +306,9 @@ def test_jam_unreachable_targets():
     with pytest.raises(gg.ValidationError, match="float64 resolution"):
         gg.jam(64, target_gamma=1e-300, rng=3)
     with pytest.raises(gg.ConvergenceError, match="widen the window"):
-        gg.jam(64, target_gamma=1e-3, rng=3, window=1e-9)
+        # below what one unit in the last place of phi can resolve (~5e-12 of Gamma_N here); 1e-9 is reached
+        # now that the trials' Gamma_N are polished to their last digits
+        gg.jam(64, target_gamma=1e-3, rng=3, window=1e-14)
 
 
 @pytest.mark.parametrize("kwargs, match", [

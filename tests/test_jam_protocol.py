@@ -8,12 +8,12 @@ from granograph.generate.minimize import FireParams, check_settings, minimize_ru
 from granograph.generate.protocols import SIDE_MARGIN, _early_side, _scaled
 
 
-@pytest.mark.parametrize("potential, n, target, seed", [
-    ("soft-sphere", 64, 1e-3, 1), ("soft-sphere", 128, 1e-4, 2), ("soft-sphere", 256, 1e-3, 3),
-    ("linear-spring", 64, 1e-4, 4), ("linear-spring", 128, 1e-3, 5), ("linear-spring", 256, 1e-4, 6),
+@pytest.mark.parametrize("potential, n, target, seed, early_stop", [
+    ("soft-sphere", 64, 1e-3, 1, False), ("soft-sphere", 128, 1e-4, 2, True), ("soft-sphere", 256, 1e-3, 3, False),
+    ("linear-spring", 64, 1e-4, 4, True), ("linear-spring", 128, 1e-3, 5, False), ("linear-spring", 256, 1e-4, 6, True),
 ])
-def test_result_contract(potential, n, target, seed):
-    pk = gg.jam(n, target_gamma=target, rng=seed, potential=potential)
+def test_result_contract(potential, n, target, seed, early_stop):
+    pk = gg.jam(n, target_gamma=target, rng=seed, potential=potential, early_stop=early_stop)
     m = pk.metadata
     net = gg.contacts(pk, potential)
     # jammed, in the window, converged to tol (or the float64 floor) in the numbering returned
@@ -32,6 +32,8 @@ def test_result_contract(potential, n, target, seed):
     assert trials[-1]["kind"] == "final" and trials[-1]["side"] == "window" and trials[-1]["gamma"] == net.gamma
     assert trials[-2]["side"] == "window" and trials[-2]["jammed"]
     assert m["wall_time"] > 0.0
+    assert any(t["early"] for t in trials) if early_stop else not any(t["early"] for t in trials)
+    assert m["protocol_params"]["early_stop"] is early_stop
 
 
 def _stages_from(start, potential="soft-sphere"):
@@ -86,7 +88,7 @@ def test_early_side_rule():
 
 
 def test_trials_record_the_chain_of_starts():
-    pk = gg.jam(256, target_gamma=1e-4, rng=2)
+    pk = gg.jam(256, target_gamma=1e-4, rng=2, early_stop=True)
     trials = pk.metadata["trials"]
     assert trials[0]["start"] == "random" and trials[0]["from_phi"] is None
     ends = []
@@ -110,9 +112,10 @@ def test_trials_record_the_chain_of_starts():
         assert trials[i + 1]["from_phi"][0] == t["phi"]
 
 
-def test_same_seed_same_packing():
-    a = gg.jam(96, target_gamma=1e-4, rng=7)
-    b = gg.jam(96, target_gamma=1e-4, rng=7)
+@pytest.mark.parametrize("early_stop", [False, True])
+def test_same_seed_same_packing(early_stop):
+    a = gg.jam(96, target_gamma=1e-4, rng=7, early_stop=early_stop)
+    b = gg.jam(96, target_gamma=1e-4, rng=7, early_stop=early_stop)
     assert a.positions.tobytes() == b.positions.tobytes()
     assert a.box == b.box and a.radii.tobytes() == b.radii.tobytes()
     ma, mb = a.metadata_dict(), b.metadata_dict()
@@ -131,3 +134,8 @@ def test_targets_down_to_1e_7_and_the_resolution_floor():
     floor = 128 * np.finfo(np.float64).eps * pk.box.lx
     with pytest.raises(gg.ValidationError, match="float64 resolution"):
         gg.jam(128, target_gamma=0.5 * floor, rng=1)
+
+
+def test_early_stop_must_be_a_bool():
+    with pytest.raises(gg.ValidationError, match="early_stop"):
+        gg.jam(64, target_gamma=1e-3, rng=1, early_stop="yes")

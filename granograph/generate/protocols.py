@@ -195,8 +195,8 @@ def _scaled(packing: Packing, phi: float) -> Packing:
 
 def jam(n, target_gamma=None, target_pressure=None, rng=None, *, window=0.1, potential="soft-sphere",
         size_ratio=1.4, fraction_small=0.5, aspect=1.0, phi_start=0.86, phi_max=1.5, max_iterations=60,
-        search_tol=1e-6, tol=1e-12, atol=None, max_steps=1_000_000, stall_steps=50_000, skin=0.3,
-        fire: FireParams = FireParams(), numbering="hilbert") -> Packing:
+        search_tol=1e-6, early_stop=False, tol=1e-12, atol=None, max_steps=1_000_000, stall_steps=50_000,
+        skin=0.3, fire: FireParams = FireParams(), numbering="hilbert") -> Packing:
     """A packing just above jamming, at a target Gamma_N or pressure.
 
     From a uniform random start at ``phi_start`` the packing is minimized,
@@ -208,12 +208,12 @@ def jam(n, target_gamma=None, target_pressure=None, rng=None, *, window=0.1, pot
     the current bracket and replaced by bisection when it stops shrinking the
     bracket. Trial minimizations use the looser ``search_tol`` and stop
     early once the energy proves that Gamma_N must end below the window
-    (Cauchy-Schwarz: Gamma_N <= c sqrt(2 N_c E)), or, pausing at relative
-    residuals 1e-2, 3e-3 and 1e-3, once the trial is jammed with Gamma_N
-    more than ``C r`` (relative, C = 100, r the residual) outside the window
-    (near a minimum Gamma_N moves by less than that: docs/generate.md, "The
-    jamming protocol"); such an early value is not used for the secant. The
-    accepted packing is minimized to ``tol``. A trial that stalls (20 000 steps without
+    (Cauchy-Schwarz: Gamma_N <= c sqrt(2 N_c E)); with ``early_stop``, also
+    when, pausing at relative residuals 1e-2, 3e-3 and 1e-3, the trial is
+    jammed with Gamma_N more than ``C r`` (relative, C = 100, r the
+    residual) outside the window (near a minimum Gamma_N moves by less than
+    that: docs/generate.md, "The jamming protocol"); such an early value is
+    not used for the secant. The accepted packing is minimized to ``tol``. A trial that stalls (20 000 steps without
     progress) or reaches ``max_steps`` is restarted once from where it
     stopped; if it stalls again it counts as not jammed at that phi unless
     it is jammed above the window (near phi_J such a packing is unjamming
@@ -246,6 +246,11 @@ def jam(n, target_gamma=None, target_pressure=None, rng=None, *, window=0.1, pot
         Re-minimizations allowed before :class:`ConvergenceError`.
     search_tol : float
         Relative tolerance of the trial minimizations.
+    early_stop : bool
+        Stop trials whose side of the window is certain before
+        ``search_tol`` (False). Measured (docs/generate.md, "Where the steps
+        go"): within the spread between seeds at N = 1024, 1.4-2.4 times the
+        evaluations at N = 4096 (more trials), so off by default.
     tol, atol, max_steps, stall_steps, skin, fire
         Minimizer settings of every minimization, see :func:`granograph.relax`.
     numbering : {"hilbert", "drawn"}
@@ -305,6 +310,9 @@ def jam(n, target_gamma=None, target_pressure=None, rng=None, *, window=0.1, pot
         raise ValidationError(f"window is relative and must be in (0, 1), got {window!r}")
     max_iterations = _check_positive("max_iterations", max_iterations, integer=True)
     search_tol = _positive_number("search_tol", search_tol)
+    if not isinstance(early_stop, (bool, np.bool_)):
+        raise ValidationError(f"early_stop must be True or False, got {early_stop!r}")
+    stages = tuple(s for s in SEARCH_STAGES if s > search_tol) if early_stop else ()
     phi_max = _positive_number("phi_max", phi_max)
     numbering = _check_numbering(numbering)
     start, seed = _initial(n, phi_start, rng, size_ratio, fraction_small, aspect)
@@ -355,10 +363,11 @@ def jam(n, target_gamma=None, target_pressure=None, rng=None, *, window=0.1, pot
     def trial(pk, r_above):
         """One trial minimization in stages: ``(run, its cost, restarts, early)``.
 
-        It pauses at each of SEARCH_STAGES below ``r_above``/2 and ends there when the trial is jammed and
-        its value is more than SIDE_MARGIN r outside the window (then ``early``), else at search_tol.
+        With early_stop it pauses at each of SEARCH_STAGES below ``r_above``/2 and ends there when the trial
+        is jammed and its value is more than SIDE_MARGIN r outside the window (then ``early``); else, and
+        otherwise, it ends at search_tol.
         """
-        todo = [s for s in SEARCH_STAGES if search_tol < s < 0.5 * r_above] + [search_tol]
+        todo = [s for s in stages if s < 0.5 * r_above] + [search_tol]
         runs = []
         n_restarts = 0
         for k, tol_now in enumerate(todo):
@@ -408,7 +417,7 @@ def jam(n, target_gamma=None, target_pressure=None, rng=None, *, window=0.1, pot
                           "window": window, "potential": potential, "size_ratio": float(size_ratio),
                           "fraction_small": float(fraction_small), "aspect": float(aspect),
                           "phi_start": float(phi_start), "phi_max": phi_max, "max_iterations": int(max_iterations),
-                          "search_tol": search_tol, "tol": tol, "atol": atol, "max_steps": max_steps,
+                          "search_tol": search_tol, "early_stop": bool(early_stop), "tol": tol, "atol": atol, "max_steps": max_steps,
                           "stall_steps": stall_steps, "skin": skin, "fire": fire.to_dict(), "numbering": numbering}
                 meta = {"protocol": "jam", "protocol_params": params, "seed": seed, **final.metadata(n),
                         **totals, "iterations": iteration,
