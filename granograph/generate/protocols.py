@@ -341,12 +341,16 @@ def jam(n, target_gamma=None, target_pressure=None, rng=None, *, window=0.1, pot
         net = contacts(pk, potential)
         return net, (net.pressure if use_p else net.gamma)
 
-    def minimize(pk, tol_now, stall, renumber=False):
+    def minimize(pk, tol_now, stall, renumber=False, polish=False):
         # a run that stalls or hits max_steps is not raised: near phi_J it is a packing that unjams
-        # slowly along a floppy mode, and the search treats it as not jammed
+        # slowly along a floppy mode, and the search treats it as not jammed.
+        # Trials run FIRE alone: near phi_J their states are rarely in Newton's basin (contacts open and
+        # close, the Hessian has negative modes), and at N = 4096 the polish's factorizations in the
+        # trials cost 2.3x the whole FIRE-only search; only the final minimization is polished.
         gamma_lo = lo_t * 2.0 * pk.box.area if use_p else lo_t
         e_stop = (gamma_lo / c) ** 2 / (6.0 * n)
-        return minimize_run(pk, potential, tol_now, atol_v, max_steps, stall, skin, e_stop, fire, renumber)
+        return minimize_run(pk, potential, tol_now, atol_v, max_steps, stall, skin, e_stop, fire, renumber,
+                            polish=polish)
 
     search_stall = min(stall_steps, SEARCH_STALL_STEPS)
 
@@ -405,7 +409,7 @@ def jam(n, target_gamma=None, target_pressure=None, rng=None, *, window=0.1, pot
         r_parent = net.residual if early else math.inf
         if jammed and lo_t <= value <= hi_t:
             record("search", current.phi, run, cost, net, "window", restarts)
-            final = minimize(pk, tol, stall_steps, renumber=numbering == "hilbert")
+            final = minimize(pk, tol, stall_steps, renumber=numbering == "hilbert", polish=True)
             pk_f = final.packing
             net_f, value_f = measure(pk_f)
             ok = final.status == "converged" and net_f.jammed and lo_t <= value_f <= hi_t
