@@ -130,9 +130,12 @@ def test_relax_continues_in_double_double_near_jamming():
     _checks(done)
 
 
-def test_one_large_packing_near_jamming():
-    pk = gg.jam(1024, target_gamma=1e-5, rng=2)
-    _checks(pk)
+@pytest.mark.parametrize("target, seed", [(1e-2, 2), (1e-5, 2), (1e-7, 3)])
+def test_large_packings_balance_from_far_to_very_near_jamming(target, seed):
+    # at 1e-7 the float64 floor is ~1e-3 of the mean force: the search's trials run in double-double too
+    pk = gg.jam(1024, target_gamma=target, rng=seed)
+    assert pk.precision == "double-double"
+    assert _checks(pk).jammed
 
 
 def test_fixed_phi_near_jamming_balances_in_double_double(tmp_path):

@@ -18,7 +18,7 @@ from ..box import Box
 from ..contacts import contacts
 from ..errors import ConvergenceError, ValidationError
 from ..packing import Packing
-from .minimize import FireParams, _check_positive, check_settings, minimize_run
+from .minimize import FireParams, _check_positive, check_settings, default_atol, minimize_run
 
 __all__ = ["fixed_phi", "jam", "bidisperse", "resolve_rng", "NUMBERINGS"]
 
@@ -28,6 +28,10 @@ NUMBERINGS = ("hilbert", "drawn")
 
 #: Stall limit of the trial minimizations of :func:`jam` (at most its ``stall_steps``).
 SEARCH_STALL_STEPS = 20_000
+#: Trials are polished (double-double) when the float64 force floor exceeds this fraction of the target's
+#: mean contact force: near 1e-3 the side of the window is no longer certain at the floor (Gamma_N moves by
+#: up to ~40 residuals after a trial first reaches it).
+TRIAL_POLISH_FLOOR = 1e-4
 #: Times the jam search may restart from the jammed side after its bracket shrank to round-off.
 MAX_COLLAPSES = 3
 #: Relative residuals at which a trial minimization of :func:`jam` pauses to ask whether the side of the
@@ -206,7 +210,10 @@ def jam(n, target_gamma=None, target_pressure=None, rng=None, *, window=0.1, pot
     the target. The next phi is a secant step on Gamma_N(phi), which is close
     to linear just above jamming for both (harmonic) potentials, kept inside
     the current bracket and replaced by bisection when it stops shrinking the
-    bracket. Trial minimizations use the looser ``search_tol`` and stop
+    bracket. Trial minimizations run FIRE alone (polished in double-double
+    only when the float64 force floor exceeds ``TRIAL_POLISH_FLOOR`` of the
+    target's mean contact force, where float64 cannot tell the side of the
+    window), use the looser ``search_tol`` and stop
     early once the energy proves that Gamma_N must end below the window
     (Cauchy-Schwarz: Gamma_N <= c sqrt(2 N_c E)); with ``early_stop``, also
     when, pausing at relative residuals 1e-2, 3e-3 and 1e-3, the trial is
@@ -336,21 +343,28 @@ def jam(n, target_gamma=None, target_pressure=None, rng=None, *, window=0.1, pot
     # Gamma_N <= c * sum(delta/sigma) <= c * sqrt(N_c * 2E) with N_c <= 3N (six contacts a grain)
     c = 1.0 if potential == "soft-sphere" else 2.0 * float(np.max(start.radii))
     lo_t, hi_t = target * (1.0 - window), target * (1.0 + window)
+    # The float64 floor of the net force against the target's mean contact force (about 2N contacts of
+    # length ~sigma carry Gamma_N): far below jamming-scale targets (N = 1024 at Gamma_N 1e-7: 1.6e-3) a
+    # float64 trial stops at a residual where Gamma_N still moves by ~40 r and the side of the window is a
+    # guess, so there the trials are polished too (double-double); elsewhere they run FIRE alone.
+    f_target = scale / (2.0 * n * 2.0 * float(np.mean(start.radii)))
+    trial_polish = default_atol(start.box, start.radii, potential) > TRIAL_POLISH_FLOOR * f_target
 
     def measure(pk):
         net = contacts(pk, potential)
         return net, (net.pressure if use_p else net.gamma)
 
-    def minimize(pk, tol_now, stall, renumber=False, polish=False):
+    def minimize(pk, tol_now, stall, renumber=False, polish=None):
         # a run that stalls or hits max_steps is not raised: near phi_J it is a packing that unjams
         # slowly along a floppy mode, and the search treats it as not jammed.
         # Trials run FIRE alone: near phi_J their states are rarely in Newton's basin (contacts open and
         # close, the Hessian has negative modes), and at N = 4096 the polish's factorizations in the
-        # trials cost 2.3x the whole FIRE-only search; only the final minimization is polished.
+        # trials cost 2.3x the whole FIRE-only search; only the final minimization is polished, unless
+        # float64 cannot resolve the target (trial_polish).
         gamma_lo = lo_t * 2.0 * pk.box.area if use_p else lo_t
         e_stop = (gamma_lo / c) ** 2 / (6.0 * n)
         return minimize_run(pk, potential, tol_now, atol_v, max_steps, stall, skin, e_stop, fire, renumber,
-                            polish=polish)
+                            polish=trial_polish if polish is None else polish)
 
     search_stall = min(stall_steps, SEARCH_STALL_STEPS)
 
