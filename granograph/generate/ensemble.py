@@ -179,7 +179,7 @@ def _check_member(path, record) -> str | None:
     except FormatError:
         return "corrupt"
     meta = pk.metadata_dict()
-    have = meta.get("ensemble")
+    have = _with_new_defaults(meta.get("ensemble"), record)
     if have == record:
         want_n = record["params"].get("n")
         ok = meta.get("seed") == member_seed(record["seed"], record["index"]) and (want_n is None or pk.n == want_n)
@@ -189,6 +189,25 @@ def _check_member(path, record) -> str | None:
     raise ValidationError(
         f"{path} holds a packing of another ensemble (its record {have!r}, wanted {record!r}); "
         "use another out_dir or the same parameters")
+
+
+def _with_new_defaults(have, record):
+    """A stored record with the keywords the protocol gained since the file was made, at their defaults.
+
+    A file made before a protocol had a keyword (e.g. ``jam``'s ``early_stop``) ran as that keyword's
+    default does; when the wanted record asks for exactly the default, the file is still a member.
+    """
+    if not (isinstance(have, dict) and isinstance(have.get("params"), dict) and have.get("protocol") in PROTOCOLS):
+        return have
+    missing = set(record["params"]) - set(have["params"])
+    if not missing:
+        return have
+    defaults = _json_params(_with_defaults(have["protocol"], {}))
+    params = dict(have["params"])
+    for key in missing:
+        if key in defaults and defaults[key] == record["params"][key]:
+            params[key] = defaults[key]
+    return {**have, "params": params}
 
 
 def _move_aside(path) -> str:
