@@ -40,7 +40,7 @@ from dataclasses import dataclass, field, fields
 import numpy as np
 
 from . import stats
-from ._parallel import engine
+from ._parallel import engine, map_items
 from ._value import FrozenValue, freeze_fields
 from .ensemble import Ensemble, GammaSamples, open_ensemble, sampling_args
 from .errors import InsufficientDataError, ValidationError
@@ -652,22 +652,23 @@ def analyze(source, m=DEFAULT_M, *, method: str = "grow", boundary: str = "half"
         else:
             ens = open_ensemble(*source, executor=ex, progress=progress)
         per_m = ens.samples(ms, method=method, boundary=boundary, executor=ex, progress=progress, rng=rng)
-    t = ens.table
-    reasons = (ens.skip_reason(k) for k in range(len(ens)))
-    skipped = {k: why for k, why in enumerate(reasons) if why is not None}
-    samples = dict(zip(ms, per_m))
-    for s in per_m:
-        for r, why in s.skipped.items():
-            skipped.setdefault(int(r), why)
-    groups = {}
-    for k in range(len(ens)):
-        if k not in skipped:
-            groups.setdefault(group_key(t, k), []).append(k)
-    results = []
-    for key in sorted(groups, key=lambda kk: tuple(str(v) for v in kk)):
-        rows = np.array(groups[key], np.int64)
-        for mm in ms:
-            results.append(_analyze_group(key, rows, samples[mm], t, neighbours, constraints))
+        t = ens.table
+        reasons = (ens.skip_reason(k) for k in range(len(ens)))
+        skipped = {k: why for k, why in enumerate(reasons) if why is not None}
+        samples = dict(zip(ms, per_m))
+        for s in per_m:
+            for r, why in s.skipped.items():
+                skipped.setdefault(int(r), why)
+        groups = {}
+        for k in range(len(ens)):
+            if k not in skipped:
+                groups.setdefault(group_key(t, k), []).append(k)
+        # the fits of each (group, m) are independent and deterministic: they run on the same engine, one
+        # task each (on one worker they are ~half of the command; kept here they capped the speed-up at 1.3x)
+        tasks = [(key, np.array(groups[key], np.int64), samples[mm], t, neighbours, constraints)
+                 for key in sorted(groups, key=lambda kk: tuple(str(v) for v in kk)) for mm in ms]
+        results = map_items(_analyze_group, tasks, executor=ex, progress=progress and len(tasks) > 1,
+                            unit="fit", desc="fits", chunk=1)
     return Analysis(ensemble=ens, samples=samples, groups=tuple(results), skipped=skipped, method=method,
                     boundary=boundary, constraints=constraints)
 
