@@ -24,6 +24,11 @@ def _checks(pk, tol=1e-12):
     assert net.residual <= tol
     assert h.closure_error <= 1e-10
     assert np.trace(sig, axis1=1, axis2=2).sum() == pytest.approx(net.gamma, rel=1e-12)
+    # Sigma_A of clusters from their boundary heights equals the sum of their grain stresses (bulk), up to
+    # the force imbalance the tolerance allows
+    cs = gg.sample_clusters(net, 8, rng=0, seeds=64)
+    bulk, edge = gg.cluster_stresses(h, cs, "bulk"), gg.cluster_stresses(h, cs, "boundary")
+    assert np.max(np.abs(bulk - edge)) <= max(1e-12, 10 * tol) * np.max(np.abs(bulk))
     return net
 
 
