@@ -20,10 +20,10 @@ from dataclasses import dataclass
 import numpy as np
 
 from .._value import FrozenValue
-from ._common import InsufficientDataError, ValidationError, frozen, label_list, labels, sample, sample_list
+from ._common import InsufficientDataError, ValidationError, frozen, labels, sample, sample_list
 from ._logistic import logistic_fit
-from ._softmax import overlap_components, softmax_fit, softmax_fit_covariates
-from .group import _largest
+from ._softmax import softmax_fit, softmax_fit_covariates
+from .group import _joint_members
 from .pairs import _z
 
 __all__ = ["DeltaAlphas", "AlphasArea", "ConstraintTest", "delta_alphas_tilt", "alphas_joint_area",
@@ -176,12 +176,7 @@ def _group(samples, areas, blocks):
     for k, (g, a) in enumerate(zip(gs, ars)):
         if a.shape != g.shape:
             raise ValidationError(f"areas[{k}] must have one value per sample, shape {g.shape}, got {a.shape}")
-    if len(gs) < 2:
-        raise InsufficientDataError("a group of one packing: alpha differences need at least two")
-    labs = label_list(blocks, [g.size for g in gs])
-    members = np.flatnonzero(_largest(overlap_components(gs)))
-    if members.size < 2:
-        raise InsufficientDataError("no two packings of the group have overlapping samples")
+    labs, members = _joint_members(gs, blocks)
     return gs, ars, labs, members
 
 

@@ -62,6 +62,20 @@ def _largest(labels_: np.ndarray) -> np.ndarray:
     return labels_ == best
 
 
+def _joint_members(arrays, blocks):
+    """Block labels per packing and the packings of the largest overlap component, for a joint fit.
+
+    Raises InsufficientDataError for a group of one packing or one without two overlapping packings.
+    """
+    if len(arrays) < 2:
+        raise InsufficientDataError("a group of one packing: alpha differences need at least two")
+    labs = label_list(blocks, [a.size for a in arrays])
+    members = np.flatnonzero(_largest(overlap_components(arrays)))
+    if members.size < 2:
+        raise InsufficientDataError("no two packings of the group have overlapping samples")
+    return labs, members
+
+
 def _gauge_result(n, members, reference, alpha_sub, cov_sub, method) -> Alphas:
     """Embed the fit of the ``members`` into P packings: NaN for the others."""
     alpha = np.full(n, np.nan)
@@ -224,12 +238,7 @@ def alphas_joint(samples, *, blocks=None) -> Alphas:
     (True, 0)
     """
     arrays = sample_list(samples)
-    if len(arrays) < 2:
-        raise InsufficientDataError("a group of one packing: alpha differences need at least two")
-    labs = label_list(blocks, [a.size for a in arrays])
-    members = np.flatnonzero(_largest(overlap_components(arrays)))
-    if members.size < 2:
-        raise InsufficientDataError("no two packings of the group have overlapping samples")
+    labs, members = _joint_members(arrays, blocks)
     alpha_sub, _, cov_sub, _ = softmax_fit([arrays[p] for p in members], [labs[p] for p in members], reference=0)
     return _gauge_result(len(arrays), members, int(members[0]), alpha_sub, cov_sub, "joint")
 
