@@ -20,7 +20,7 @@ import numpy as np
 
 from . import _pool
 from ._kernels.cells import (cell_pairs, contact_forces, contact_forces_dd, pair_branches_dd, pair_geometry,
-                             pair_geometry_dd, wrap_positions)
+                             wrap_positions)
 from ._kernels.rattlers import remove_rattlers
 from ._value import FrozenValue
 from .errors import ValidationError
@@ -687,9 +687,7 @@ def _friction_coefficient(mu):
 
 def _pair_geometry(pk: Packing, edges, shifts):
     """:func:`pair_geometry` of the packing's pairs, in double-double when it has a low-order part."""
-    if pk.positions_lo is None:
-        return pair_geometry(pk.positions, pk.radii, edges, shifts, pk.box.lx, pk.box.ly, buf=_pool)
-    return pair_geometry_dd(pk.positions, pk.positions_lo, pk.radii, edges, shifts, pk.box.lx, pk.box.ly, buf=_pool)
+    return pair_geometry(pk.positions, pk.radii, edges, shifts, pk.box.lx, pk.box.ly, buf=_pool, pos_lo=pk.positions_lo)
 
 
 def _search_margin(pk: Packing) -> float:

@@ -242,7 +242,7 @@ def pairs_within(pos, radii, lx, ly, periodic, extra):
     return edges[:, 0].copy(), edges[:, 1].copy(), shifts[:, 0].copy(), shifts[:, 1].copy()
 
 
-def pair_geometry(pos, radii, edges, shifts, lx, ly, buf=np):
+def pair_geometry(pos, radii, edges, shifts, lx, ly, buf=np, pos_lo=None):
     """Branch geometry of contacts: ``b_ij = x_j + shift L - x_i``.
 
     Returns ``(normal (M, 2), delta (M,), sigma (M,), point (M, 2), bad)``:
@@ -250,39 +250,66 @@ def pair_geometry(pos, radii, edges, shifts, lx, ly, buf=np):
     contact distance ``sigma = R_i + R_j``, contact point ``x_i + (R_i -
     delta / 2) n`` (the middle of the overlap lens, in i's frame); ``bad`` is
     the first contact with ``r = 0`` (-1 if none; its normal is zero).
-    Outputs from ``buf``.
+    With ``pos_lo``, on double-double positions ``pos + pos_lo`` (see
+    :func:`_contact_geometry`). Outputs from ``buf``.
     """
     m = edges.shape[0]
     delta, sigma = buf.empty(m), buf.empty(m)
     normal, point = buf.empty((m, 2)), buf.empty((m, 2))
-    bad = _pair_geometry_into(pos, radii, edges, shifts, lx, ly, normal, delta, sigma, point)
+    bad = _pair_geometry_into(pos, pos_lo, radii, edges, shifts, lx, ly, normal, delta, sigma, point)
     return normal, delta, sigma, point, bad
 
 
 @njit(cache=True)
-def _contact_geometry(pos, radii, edges, shifts, lx, ly, c):
+def _offset_dd(shift, length):
+    """shift * L as a float64 offset and its rounding error (zero for |shift| <= 1, where it is exact)."""
+    off = shift * length
+    if abs(shift) <= 1:
+        return off, 0.0
+    return two_prod(np.float64(shift), length)
+
+
+@njit(cache=True)
+def _contact_geometry(pos, pos_lo, radii, edges, shifts, lx, ly, c):
     """Unit normal, overlap, contact distance and lens point of contact c; the normal is (0, 0) and
-    the point ``x_i`` when the two centres coincide (``ok`` False)."""
+    the point ``x_i`` when the two centres coincide (``ok`` False).
+
+    ``pos_lo`` None: float64 positions (numba compiles that branch alone).
+    Otherwise positions ``pos + pos_lo``: the normal, distance and overlap
+    come from ``dd_pair`` (formed in double-double, rounded once; the
+    rounding error of shift L, when there is one, joins the low part of x_j,
+    at a cost of eps^2 L); the lens point ``x_i + (R_i - delta / 2) n`` is
+    float64 from the high part of ``x_i``, as the lever arms ``p_c - x_i`` of
+    every later stage take it.
+    """
     i = edges[c, 0]
     j = edges[c, 1]
-    bx = pos[j, 0] + shifts[c, 0] * lx - pos[i, 0]
-    by = pos[j, 1] + shifts[c, 1] * ly - pos[i, 1]
-    d = np.sqrt(bx * bx + by * by)
     sigma = radii[i] + radii[j]
-    delta = sigma - d
-    if d == 0.0:
-        return 0.0, 0.0, delta, sigma, pos[i, 0], pos[i, 1], False
-    nx = bx / d
-    ny = by / d
+    if pos_lo is None:
+        bx = pos[j, 0] + shifts[c, 0] * lx - pos[i, 0]
+        by = pos[j, 1] + shifts[c, 1] * ly - pos[i, 1]
+        d = np.sqrt(bx * bx + by * by)
+        delta = sigma - d
+        if d == 0.0:
+            return 0.0, 0.0, delta, sigma, pos[i, 0], pos[i, 1], False
+        nx = bx / d
+        ny = by / d
+    else:
+        ox, oxe = _offset_dd(shifts[c, 0], lx)
+        oy, oye = _offset_dd(shifts[c, 1], ly)
+        nx, ny, r, delta = dd_pair(pos[i, 0], pos_lo[i, 0], pos[i, 1], pos_lo[i, 1],
+                                   pos[j, 0], pos_lo[j, 0] + oxe, pos[j, 1], pos_lo[j, 1] + oye, ox, oy, sigma)
+        if r == 0.0:
+            return 0.0, 0.0, delta, sigma, pos[i, 0], pos[i, 1], False
     a = radii[i] - 0.5 * delta
     return nx, ny, delta, sigma, pos[i, 0] + a * nx, pos[i, 1] + a * ny, True
 
 
 @njit(cache=True)
-def _pair_geometry_into(pos, radii, edges, shifts, lx, ly, normal, delta, sigma, point):
+def _pair_geometry_into(pos, pos_lo, radii, edges, shifts, lx, ly, normal, delta, sigma, point):
     bad = -1
     for c in range(edges.shape[0]):
-        nx, ny, dl, sg, px, py, ok = _contact_geometry(pos, radii, edges, shifts, lx, ly, c)
+        nx, ny, dl, sg, px, py, ok = _contact_geometry(pos, pos_lo, radii, edges, shifts, lx, ly, c)
         if not ok and bad < 0:
             bad = c
         normal[c, 0] = nx
@@ -306,15 +333,28 @@ def contact_forces(pos, radii, edges, shifts, lx, ly, potential, buf=np):
     """
     m = edges.shape[0]
     force, point = buf.empty((m, 2)), buf.empty((m, 2))
-    bad = _contact_forces_into(pos, radii, edges, shifts, lx, ly, potential, force, point)
+    bad = _contact_forces_into(pos, None, radii, edges, shifts, lx, ly, potential, force, point, None)
     return force, point, bad
 
 
+def contact_forces_dd(pos, pos_lo, radii, edges, shifts, lx, ly, potential, buf=np):
+    """:func:`contact_forces` on double-double positions, with the overlaps.
+
+    Returns ``(force (M, 2), point (M, 2), delta (M,), bad)``; ``delta`` is
+    the overlap formed in double-double (the caller keeps ``delta > 0``).
+    """
+    m = edges.shape[0]
+    force, point, delta = buf.empty((m, 2)), buf.empty((m, 2)), buf.empty(m)
+    bad = _contact_forces_into(pos, pos_lo, radii, edges, shifts, lx, ly, potential, force, point, delta)
+    return force, point, delta, bad
+
+
 @njit(cache=True)
-def _contact_forces_into(pos, radii, edges, shifts, lx, ly, potential, force, point):
+def _contact_forces_into(pos, pos_lo, radii, edges, shifts, lx, ly, potential, force, point, delta):
+    """Forces and lens points of every contact (``delta``, when not None, gets the overlaps)."""
     bad = -1
     for c in range(edges.shape[0]):
-        nx, ny, dl, sg, px, py, ok = _contact_geometry(pos, radii, edges, shifts, lx, ly, c)
+        nx, ny, dl, sg, px, py, ok = _contact_geometry(pos, pos_lo, radii, edges, shifts, lx, ly, c)
         if not ok and bad < 0:
             bad = c
         fm = dl / (sg * sg) if potential == 0 else dl
@@ -322,64 +362,9 @@ def _contact_forces_into(pos, radii, edges, shifts, lx, ly, potential, force, po
         force[c, 1] = ny * fm
         point[c, 0] = px
         point[c, 1] = py
+        if delta is not None:
+            delta[c] = dl
     return bad
-
-
-@njit(cache=True)
-def _offset_dd(shift, length):
-    """shift * L as a float64 offset and its rounding error (zero for |shift| <= 1, where it is exact)."""
-    off = shift * length
-    if abs(shift) <= 1:
-        return off, 0.0
-    return two_prod(np.float64(shift), length)
-
-
-@njit(cache=True)
-def _contact_geometry_dd(pos, pos_lo, radii, edges, shifts, lx, ly, c):
-    """:func:`_contact_geometry` on double-double positions ``pos + pos_lo``.
-
-    The normal, distance and overlap come from ``dd_pair`` (formed in
-    double-double, rounded once; the rounding error of shift L, when there
-    is one, joins the low part of x_j, at a cost of eps^2 L); the lens point
-    ``x_i + (R_i - delta / 2) n`` is float64 from the high part of ``x_i``,
-    as the lever arms ``p_c - x_i`` of every later stage take it.
-    """
-    i = edges[c, 0]
-    j = edges[c, 1]
-    ox, oxe = _offset_dd(shifts[c, 0], lx)
-    oy, oye = _offset_dd(shifts[c, 1], ly)
-    sigma = radii[i] + radii[j]
-    nx, ny, r, delta = dd_pair(pos[i, 0], pos_lo[i, 0], pos[i, 1], pos_lo[i, 1],
-                               pos[j, 0], pos_lo[j, 0] + oxe, pos[j, 1], pos_lo[j, 1] + oye, ox, oy, sigma)
-    if r == 0.0:
-        return 0.0, 0.0, delta, sigma, pos[i, 0], pos[i, 1], False
-    a = radii[i] - 0.5 * delta
-    return nx, ny, delta, sigma, pos[i, 0] + a * nx, pos[i, 1] + a * ny, True
-
-
-@njit(cache=True)
-def _pair_geometry_dd_into(pos, pos_lo, radii, edges, shifts, lx, ly, normal, delta, sigma, point):
-    bad = -1
-    for c in range(edges.shape[0]):
-        nx, ny, dl, sg, px, py, ok = _contact_geometry_dd(pos, pos_lo, radii, edges, shifts, lx, ly, c)
-        if not ok and bad < 0:
-            bad = c
-        normal[c, 0] = nx
-        normal[c, 1] = ny
-        delta[c] = dl
-        sigma[c] = sg
-        point[c, 0] = px
-        point[c, 1] = py
-    return bad
-
-
-def pair_geometry_dd(pos, pos_lo, radii, edges, shifts, lx, ly, buf=np):
-    """:func:`pair_geometry` on double-double positions ``pos + pos_lo`` (same returns)."""
-    m = edges.shape[0]
-    delta, sigma = buf.empty(m), buf.empty(m)
-    normal, point = buf.empty((m, 2)), buf.empty((m, 2))
-    bad = _pair_geometry_dd_into(pos, pos_lo, radii, edges, shifts, lx, ly, normal, delta, sigma, point)
-    return normal, delta, sigma, point, bad
 
 
 @njit(cache=True)
@@ -395,34 +380,6 @@ def pair_branches_dd(pos, pos_lo, edges, shifts, lx, ly):
         out[c, 0] = dd_branch(pos[i, 0], pos_lo[i, 0], pos[j, 0], pos_lo[j, 0] + oxe, ox)[0]
         out[c, 1] = dd_branch(pos[i, 1], pos_lo[i, 1], pos[j, 1], pos_lo[j, 1] + oye, oy)[0]
     return out
-
-
-def contact_forces_dd(pos, pos_lo, radii, edges, shifts, lx, ly, potential, buf=np):
-    """:func:`contact_forces` on double-double positions, with the overlaps.
-
-    Returns ``(force (M, 2), point (M, 2), delta (M,), bad)``; ``delta`` is
-    the overlap formed in double-double (the caller keeps ``delta > 0``).
-    """
-    m = edges.shape[0]
-    force, point, delta = buf.empty((m, 2)), buf.empty((m, 2)), buf.empty(m)
-    bad = _contact_forces_dd_into(pos, pos_lo, radii, edges, shifts, lx, ly, potential, force, point, delta)
-    return force, point, delta, bad
-
-
-@njit(cache=True)
-def _contact_forces_dd_into(pos, pos_lo, radii, edges, shifts, lx, ly, potential, force, point, delta):
-    bad = -1
-    for c in range(edges.shape[0]):
-        nx, ny, dl, sg, px, py, ok = _contact_geometry_dd(pos, pos_lo, radii, edges, shifts, lx, ly, c)
-        if not ok and bad < 0:
-            bad = c
-        fm = dl / (sg * sg) if potential == 0 else dl
-        force[c, 0] = nx * fm
-        force[c, 1] = ny * fm
-        point[c, 0] = px
-        point[c, 1] = py
-        delta[c] = dl
-    return bad
 
 
 def wrap_positions(pos, ox, oy, lx, ly, buf=np):
