@@ -10,7 +10,7 @@ Prints one table. Every engine runs through the same code path
   one packing and writes its file);
 - ``analyze(folder, m=[8, 24])`` over an ensemble of ``--analyze-count``
   packings of the same N and phi (reading, the per-packing chain and the
-  cluster sampling run on the engine; the fits run here);
+  cluster sampling in one pass, then the fits, all on the engine);
 - trivial tasks (``divmod``, one per task) through ``map_items(..., chunk=1)``:
   the cost of one task on the engine, as wall time / tasks.
 
@@ -19,7 +19,7 @@ inside the call, its start-up included: what a user gets); the same pool
 kept warm and passed as ``executor=`` (``ProcessPoolExecutor(1)`` and
 ``(2)``: the speed-up without the start-up); a dask ``LocalCluster`` of 1 and
 2 worker processes, one thread each, warm (its start-up is reported on its
-own row). Speed-up is the 1-worker time of the same engine over the
+own row), made as ``--dask-local N`` makes it (``dask_executor``). Speed-up is the 1-worker time of the same engine over the
 2-worker time. The files of every engine are checked to be identical, array
 for array. Timings are best of ``--repeat`` (default 1).
 """
@@ -37,7 +37,7 @@ os.environ.setdefault("NUMBA_NUM_THREADS", "1")
 os.environ.setdefault("OMP_NUM_THREADS", "1")
 
 import granograph as gg  # noqa: E402
-from granograph._parallel import map_items  # noqa: E402
+from granograph._parallel import dask_executor, map_items  # noqa: E402
 
 PHI = 0.95
 M = [8, 24]
@@ -87,8 +87,6 @@ def main():
     n = args.n or (512 if args.quick else 1024)
     count = args.count or (8 if args.quick else 20)
     n_analyze = args.analyze_count or (24 if args.quick else 200)
-    import distributed
-
     root = tempfile.mkdtemp(prefix="bench-distributed-")
     rows = []  # (task, engine, workers, items, seconds)
     files = {}
@@ -134,11 +132,10 @@ def main():
                 ex.shutdown()
         for w in (1, 2):
             t = time.perf_counter()
-            with distributed.LocalCluster(n_workers=w, threads_per_worker=1, processes=True, dashboard_address=":0",
-                                          silence_logs=40) as cluster, distributed.Client(cluster) as client:
-                client.run(_warm)
+            # the cluster `--dask-local N` makes (granograph's worker settings), warmed on every worker
+            with dask_executor(local=w) as ex:
+                _warm_pool(ex, w)
                 rows.append(("LocalCluster start + warm-up", "dask", w, 0, time.perf_counter() - t))
-                ex = client.get_executor()
                 generate("dask", w, executor=ex)
                 analyze("dask", w, executor=ex)
                 trivial("dask", w, executor=ex)

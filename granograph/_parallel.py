@@ -80,7 +80,25 @@ def check_engine(workers, executor):
     if not isinstance(executor, Executor):
         raise ValidationError("executor must be a concurrent.futures.Executor (for dask: client.get_executor()), "
                               f"got {type(executor).__name__}")
-    return workers, executor
+    return workers, _impure(executor)
+
+
+def _impure(executor):
+    """A dask ``ClientExecutor`` that submits with ``pure=False``; any other executor as it is.
+
+    dask names a task submitted with the default ``pure=True`` by a hash of
+    its function and arguments, and hands back the stored result of an equal
+    task still held instead of running it: a packing file deleted and made
+    again in the same session would not be written, and a repeated timing
+    would time nothing. Our tasks have effects (files), so every submission
+    must run. The executor's other options are kept.
+    """
+    client = getattr(executor, "_client", None)
+    options = getattr(executor, "_kwargs", None)
+    if client is None or not isinstance(options, dict) or options.get("pure") is False:
+        return executor
+    get_executor = getattr(client, "get_executor", None)
+    return get_executor(**{**options, "pure": False}) if callable(get_executor) else executor
 
 
 def _width(workers: int, executor) -> int:
@@ -121,7 +139,7 @@ def imap_items(fn, items, *, workers: int = 1, executor=None, progress: bool = F
     progress : bool
         A progress bar on stderr, counting ``unit``; ``desc`` labels it.
     chunk : int, optional
-        Items per task (default: about 8 tasks per worker, at most 64 items).
+        Items per task (default: :func:`guided_chunks`, shrinking toward the end).
     total, initial : int
         For the bar of a resumed run: the whole count and the part already done
         (default ``len(items)`` and 0).
@@ -143,9 +161,38 @@ def imap_items(fn, items, *, workers: int = 1, executor=None, progress: bool = F
     ours = executor is None or isinstance(executor, LocalPool)
     if (executor is None and workers == 1) or (ours and len(items) <= 1):
         return _serial(fn, items, bar)  # one item is not worth starting processes for
-    width = _width(workers, executor)
-    size = chunk or max(1, min(64, len(items) // (8 * width) or 1))
-    return _parallel(fn, items, size, workers, executor, bar)
+    if chunk is not None:
+        starts = range(0, len(items), chunk)
+        bounds = [(a, min(a + chunk, len(items))) for a in starts]
+    else:
+        bounds = guided_chunks(len(items), _width(workers, executor))
+    return _parallel(fn, items, bounds, workers, executor, bar)
+
+
+def guided_chunks(n_items: int, width: int) -> list[tuple[int, int]]:
+    """``(start, stop)`` of the chunks of ``n_items`` items for ``width`` workers: large first, small last.
+
+    About 8 chunks a worker of at most 64 items while much work remains,
+    then each chunk at most 1/(2 ``width``) of what is left, down to one
+    item ("guided" scheduling): the tasks are queued in this order, so the
+    last ones to finish are short and the workers run out of work at nearly
+    the same time. Results never depend on the chunks.
+
+    Examples
+    --------
+    >>> [b - a for a, b in guided_chunks(20, 2)]
+    [1, 1, 1, 1, 1, 1, 1, 1, 1, 1, 1, 1, 1, 1, 1, 1, 1, 1, 1, 1]
+    >>> [b - a for a, b in guided_chunks(200, 2)][-12:]
+    [12, 11, 9, 6, 5, 4, 3, 2, 1, 1, 1, 1]
+    """
+    size_max = max(1, min(64, n_items // (8 * width)))
+    out, start = [], 0
+    while start < n_items:
+        remaining = n_items - start
+        size = max(1, min(size_max, -(-remaining // (2 * width))))
+        out.append((start, start + size))
+        start += size
+    return out
 
 
 def _serial(fn, items, bar):
@@ -158,8 +205,8 @@ def _serial(fn, items, bar):
         bar.close()
 
 
-def _parallel(fn, items, size, workers, executor, bar):
-    pending = {k: (start, items[start:start + size]) for k, start in enumerate(range(0, len(items), size))}
+def _parallel(fn, items, bounds, workers, executor, bar):
+    pending = {k: (a, items[a:b]) for k, (a, b) in enumerate(bounds)}
     temporary = executor is None  # a pool for this call only
     pool = LocalPool(workers) if temporary else executor
     own = isinstance(pool, LocalPool)  # ours to rebuild when a worker dies
@@ -335,6 +382,32 @@ def check_scheduler_address(address) -> str:
     return text
 
 
+#: The variable dask's nannies set in a worker's environment that :func:`dask_executor` leaves out.
+DASK_MALLOC_VARIABLE = "MALLOC_TRIM_THRESHOLD_"
+
+
+@contextmanager
+def _default_malloc():
+    """dask's configuration for the workers of a ``LocalCluster`` made here, without ``MALLOC_TRIM_THRESHOLD_``.
+
+    dask sets it (65536) so that long-lived workers give freed memory back
+    to the system; setting it also switches off glibc's adaptive mmap
+    threshold, so every array above 128 KiB is mapped and unmapped afresh.
+    The chain makes and frees many such arrays per packing: measured, the
+    workers spend ~10% more time (``analyze`` over 200 packings of N = 1024,
+    1 worker, 5.21 s with it and 4.73 s without; docs/cluster.md). Our
+    workers live for one command, so they keep glibc's defaults; only the
+    clusters made by :func:`dask_executor` are affected.
+    """
+    import dask
+
+    key = "distributed.nanny.pre-spawn-environ"
+    environ = dict(dask.config.get(key, {}) or {})
+    environ.pop(DASK_MALLOC_VARIABLE, None)
+    with dask.config.set({key: environ}):
+        yield
+
+
 @contextmanager
 def dask_executor(scheduler: str | None = None, local: int | None = None, timeout: float | None = None):
     """The concurrent.futures executor of a dask.distributed cluster, for one run.
@@ -364,8 +437,9 @@ def dask_executor(scheduler: str | None = None, local: int | None = None, timeou
     cluster = None
     try:
         if local is not None:
-            cluster = distributed.LocalCluster(n_workers=local, threads_per_worker=1, processes=True,
-                                               dashboard_address=":0", silence_logs=logging.ERROR)
+            with _default_malloc():
+                cluster = distributed.LocalCluster(n_workers=local, threads_per_worker=1, processes=True,
+                                                   dashboard_address=":0", silence_logs=logging.ERROR)
             address = cluster.scheduler_address
         try:
             client = distributed.Client(address, timeout=wait_s)
@@ -373,7 +447,7 @@ def dask_executor(scheduler: str | None = None, local: int | None = None, timeou
             raise GranographError(f"cannot reach the dask scheduler at {address} within {wait_s:g} s "
                                   f"(set {DASK_TIMEOUT_ENV} to wait longer): {exc}") from None
         try:
-            yield client.get_executor()
+            yield client.get_executor(pure=False)
         finally:
             client.close()
     finally:

@@ -277,3 +277,68 @@ def test_workers_and_executor_together_are_refused(tmp_path):
             gg.study.reproduce("quick", tmp_path, workers=2, executor=own, progress=False)
     with pytest.raises(gg.ValidationError, match="executor must be a concurrent.futures.Executor"):
         gg.make_ensemble("fixed-phi", 2, tmp_path, seed=1, executor="tcp://h:1", **PARAMS)
+
+
+def test_guided_chunks_cover_the_items_once_in_order():
+    from hypothesis import given, strategies as st
+
+    @given(st.integers(0, 5000), st.integers(1, 64))
+    def check(n, width):
+        bounds = _parallel.guided_chunks(n, width)
+        assert [a for a, _ in bounds] == ([0] + [b for _, b in bounds[:-1]] if bounds else [])
+        assert (bounds[-1][1] if bounds else 0) == n
+        sizes = [b - a for a, b in bounds]
+        assert all(1 <= s <= 64 for s in sizes)
+        # shrinking toward the end: the last chunks are single items whenever there are many items
+        if n >= 4 * width:
+            assert sizes[-1] == 1 and sizes == sorted(sizes, reverse=True)
+
+    check()
+
+
+def test_dask_tasks_always_run_even_when_equal_to_one_held(tmp_path, client):
+    # dask's default (pure=True) names a task by its arguments and hands back the result of an equal task
+    # still held, without running it: a packing file deleted and made again would never be written
+    ex = client.get_executor()
+    paths = gg.make_ensemble("fixed-phi", 2, tmp_path, seed=3, executor=ex, **PARAMS)
+    held = [client.submit(os.getpid)]  # keep the client busy holding something, as a session would
+    os.remove(paths[1])
+    again = gg.make_ensemble("fixed-phi", 2, tmp_path, seed=3, executor=ex, **PARAMS)
+    assert os.path.exists(paths[1]) and _arrays(again) == _arrays(paths)
+    del held
+    calls = []
+    wrapped = _parallel.check_engine(1, ex)[1]
+    assert wrapped._kwargs.get("pure") is False and wrapped._client is client
+    assert _parallel.check_engine(1, wrapped)[1] is wrapped  # already impure: kept as it is
+    for _ in range(2):
+        calls.append(_parallel.map_items(os.urandom, [(8,)], executor=ex))
+    assert calls[0] != calls[1]  # the same call, run twice
+
+
+def test_dask_local_workers_keep_glibc_malloc_defaults():
+    # in a fresh process, as `--dask-local` runs (a dask nanny writes its worker settings into the
+    # environment of the process that starts it, so after the module's cluster this one carries them)
+    import subprocess
+
+    code = ("import os\n"
+            "from granograph import _parallel as p\n"
+            "if __name__ == '__main__':\n"
+            "    with p.dask_executor(local=1) as ex:\n"
+            "        env = ex._client.run(lambda: (os.environ.get(p.DASK_MALLOC_VARIABLE),"
+            " os.environ.get('OMP_NUM_THREADS')))\n"
+            "    print(repr(list(env.values())))\n")
+    env = {k: v for k, v in os.environ.items() if k != _parallel.DASK_MALLOC_VARIABLE}
+    out = subprocess.run([sys.executable, "-c", code], env=env, capture_output=True, text=True, timeout=120)
+    assert out.returncode == 0, out.stderr[-2000:]
+    # dask's other worker settings are kept
+    assert out.stdout.strip().splitlines()[-1] == "[(None, '1')]"
+
+
+def test_fits_in_pieces_of_any_size_give_the_same_analysis(tmp_path, monkeypatch):
+    from granograph import analysis
+
+    d = tmp_path / "e"
+    gg.make_ensemble("fixed-phi", 6, d, seed=4, n=128, phi=0.92)
+    ref = json.dumps(gg.analyze(d, m=[8], constraints="gamma,area").to_dict())
+    monkeypatch.setattr(analysis, "PAIRS_PER_TASK", 1)
+    assert json.dumps(gg.analyze(d, m=[8], constraints="gamma,area", workers=2).to_dict()) == ref
