@@ -42,7 +42,7 @@ import numpy as np
 from . import stats
 from ._parallel import engine, map_items
 from ._value import FrozenValue, freeze_fields
-from .ensemble import Ensemble, GammaSamples, open_ensemble, sampling_args
+from .ensemble import Ensemble, GammaSamples, open_and_sample, sampling_args
 from .errors import InsufficientDataError, ValidationError
 
 __all__ = ["analyze", "Analysis", "GroupResult", "group_key", "group_bins", "format_table", "constraints_arg",
@@ -411,6 +411,12 @@ class _Skips:
         self.counts[kind] += 1
         self.examples.setdefault(kind, why)
 
+    def merge(self, other: "_Skips"):
+        """Add ``other``'s counts and first reasons, as if its fits had been counted here."""
+        for kind, count in other.counts.items():
+            self.counts[kind] += count
+            self.examples.setdefault(kind, other.examples[kind])
+
 
 def _fit(skips: _Skips, kind: str, fn, *args, **kw):
     """``fn(*args, **kw)``, or None with the reason it lacks data counted under ``kind``."""
@@ -427,16 +433,115 @@ def _pairs(order: np.ndarray, neighbours: int) -> np.ndarray:
     return np.array(out, np.int64).reshape(-1, 2)
 
 
-def _analyze_group(key, rows, s: GammaSamples, table, neighbours: int, constraints: str = "gamma") -> GroupResult:
-    m = s.m
+#: Pair fits per task of the fits stage (a few hundredths of a second each at N = 1024).
+PAIRS_PER_TASK = 100
+
+
+class _GroupPlan:
+    """One (group, m) of an analysis, split into independent fits (``pieces``) and their assembly.
+
+    The pieces are ``(function, args)`` of module-level functions, each with
+    only the arrays it needs, so that they travel to the engine's workers
+    and run there in any order; :meth:`assemble` puts their results
+    together here, in the order a single loop would have made them (the
+    skipped fits and their first reasons included), so the result does not
+    depend on how the pieces were run.
+    """
+
+    def __init__(self, key, rows, s: GammaSamples, table, neighbours: int, constraints: str):
+        self.key, self.rows, self.s, self.table = key, rows, s, table
+        self.neighbours, self.constraints = neighbours, constraints
+        ks = _sample_index(s, rows)
+        self.ks = ks
+        self.nn = s.n_nonrattlers[ks].astype(np.float64)
+        self.gn = s.gamma_n[ks]
+        P = rows.size
+        xs = [s.x_of(k) for k in ks]
+        blocks = [s.blocks_of(k) for k in ks]
+        gammas = [s.gamma_of(k) for k in ks]
+        at = np.concatenate([np.arange(s.offsets[k], s.offsets[k + 1]) for k in ks])
+        self.pieces = [(_scaling_piece, (s.m, xs, blocks, s.gamma[at], s.shear[at], s.normal_diff[at]))]
+        self.order = np.argsort(self.gn / self.nn, kind="stable")
+        self.n_pair_pieces = 0
+        if P >= 2:
+            pairs = _pairs(self.order, neighbours)
+            for start in range(0, len(pairs), PAIRS_PER_TASK):
+                part = pairs[start:start + PAIRS_PER_TASK]
+                used = np.unique(part)
+                self.pieces.append((_pairs_piece, (part, {int(i): (gammas[i], blocks[i]) for i in used})))
+                self.n_pair_pieces += 1
+            joint = self.order if P <= JOINT_MAX else self.order[
+                np.unique(np.linspace(0, P - 1, JOINT_MAX).round().astype(int))]
+            self.joint = joint
+            self.pieces.append((_joint_piece, ([gammas[i] for i in joint], [blocks[i] for i in joint])))
+            if constraints != "gamma":
+                self.pieces.append((_two_constraints_piece, (s, ks, rows, self.order, neighbours, blocks)))
+
+    def assemble(self, results) -> GroupResult:
+        """The group's result from the pieces' ``(skips, value)``, in the order of :attr:`pieces`."""
+        rows, s, t = self.rows, self.s, self.table
+        nn, gn, P = self.nn, self.gn, rows.size
+        skips = _Skips()
+        results = list(results)
+        (scaling_skips, (a_p, a_p_err, pooled, deviatoric)) = results.pop(0)
+        skips.merge(scaling_skips)
+        a = pooled.a if pooled is not None else math.nan
+        extra = {"constraints": self.constraints, "deviatoric_fit": deviatoric}
+        phis = t["phi"][rows]
+        xs_mean = np.array([s.x_of(k).mean() for k in self.ks])
+        res = dict(key=self.key, label=_label(self.key), m=s.m, rows=np.asarray(rows, np.int64),
+                   phi=float(np.mean(phis)), phi_range=(float(phis.min()), float(phis.max())),
+                   z=float(np.mean(t["z"][rows])), a=a, a_err=pooled.a_err if pooled is not None else math.nan,
+                   gof=pooled.gof if pooled is not None else math.nan, scaling_fit=pooled, a_p=a_p, a_p_err=a_p_err,
+                   x_mean=xs_mean, gamma_n=gn, n_nonrattlers=nn.astype(np.int64),
+                   closure_error=s.closure_error[self.ks],
+                   alpha=np.full(P, np.nan), alpha_err=np.full(P, np.nan), alpha_joint=np.full(P, np.nan),
+                   alpha_joint_err=np.full(P, np.nan), pairs=np.zeros((0, 2), np.int64), delta_alpha=np.zeros(0),
+                   delta_alpha_err=np.zeros(0),
+                   spans_gamma=bool(P > 1 and (gn / nn).max() > SPAN * (gn / nn).min()))
+        if P < 2:
+            skips.add("alpha fits", "a group of one packing has no pairs")
+            return GroupResult(**res, **extra, skipped=dict(skips.counts), skip_reasons=skips.examples)
+        fitted = []
+        for _ in range(self.n_pair_pieces):
+            pair_skips, part = results.pop(0)
+            skips.merge(pair_skips)
+            fitted += part
+        pairs = [(p, q) for p, q, _, _ in fitted]
+        res.update(pairs=np.array(pairs, np.int64).reshape(-1, 2), delta_alpha=np.array([d for *_, d, _ in fitted]),
+                   delta_alpha_err=np.array([e for *_, e in fitted]))
+        anchor = a * nn / gn
+        if pairs:
+            al = _fit(skips, "alphas from pairs", stats.alphas_from_pairs, P, res["pairs"], res["delta_alpha"],
+                      res["delta_alpha_err"])
+            if al is not None:
+                res.update(_gauged(al, anchor, "alpha", skips))
+                if res["spans_gamma"]:
+                    res.update(_equation_of_state(al, nn, gn, anchor, "", skips))
+        else:
+            skips.add("alphas from pairs", "no pair of packings overlaps")
+        joint_skips, al = results.pop(0)
+        skips.merge(joint_skips)
+        if al is not None:
+            full = _Embedded(al, self.joint, P)
+            res.update(_gauged(full, anchor, "alpha_joint", skips))
+            if res["spans_gamma"]:
+                res.update(_equation_of_state(full, nn, gn, anchor, "_joint", skips))
+        if self.constraints != "gamma":
+            two_skips, extra["two_constraints"] = results.pop(0)
+            skips.merge(two_skips)
+        return GroupResult(**res, **extra, skipped=dict(skips.counts), skip_reasons=skips.examples)
+
+
+def _run_piece(fn, args):
+    """One piece of a :class:`_GroupPlan`: ``(skips, value)``."""
     skips = _Skips()
-    ks = _sample_index(s, rows)
-    nn = s.n_nonrattlers[ks].astype(np.float64)
-    gn = s.gamma_n[ks]
-    P = rows.size
-    xs = [s.x_of(k) for k in ks]
-    blocks = [s.blocks_of(k) for k in ks]
-    gammas = [s.gamma_of(k) for k in ks]
+    return skips, fn(skips, *args)
+
+
+def _scaling_piece(skips, m, xs, blocks, gamma, shear, normal_diff):
+    """Scaling fits of every packing and pooled, and the deviatoric statistics of a group."""
+    P = len(xs)
     a_p, a_p_err = np.full(P, np.nan), np.full(P, np.nan)
     for i in range(P):
         fit = _fit(skips, "scaling fit of a packing", stats.fit_gamma_law, xs[i], m, blocks=blocks[i])
@@ -446,61 +551,42 @@ def _analyze_group(key, rows, s: GammaSamples, table, neighbours: int, constrain
     width = int(max((b.max() for b in blocks), default=0)) + 1
     pooled_blocks = np.concatenate([i * width + b for i, b in enumerate(blocks)])
     pooled = _fit(skips, "scaling fit", stats.fit_gamma_law, np.concatenate(xs), m, blocks=pooled_blocks)
-    a = pooled.a if pooled is not None else math.nan
-    extra = {"constraints": constraints, "deviatoric_fit": _deviatoric(s, ks, pooled_blocks, skips)}
-    phis = table["phi"][rows]
-    res = dict(key=key, label=_label(key), m=m, rows=np.asarray(rows, np.int64), phi=float(np.mean(phis)),
-               phi_range=(float(phis.min()), float(phis.max())), z=float(np.mean(table["z"][rows])), a=a,
-               a_err=pooled.a_err if pooled is not None else math.nan,
-               gof=pooled.gof if pooled is not None else math.nan, scaling_fit=pooled, a_p=a_p, a_p_err=a_p_err,
-               x_mean=np.array([x.mean() for x in xs]), gamma_n=gn, n_nonrattlers=nn.astype(np.int64),
-               closure_error=s.closure_error[ks],
-               alpha=np.full(P, np.nan), alpha_err=np.full(P, np.nan), alpha_joint=np.full(P, np.nan),
-               alpha_joint_err=np.full(P, np.nan), pairs=np.zeros((0, 2), np.int64), delta_alpha=np.zeros(0),
-               delta_alpha_err=np.zeros(0), spans_gamma=bool(P > 1 and (gn / nn).max() > SPAN * (gn / nn).min()))
-    if P < 2:
-        skips.add("alpha fits", "a group of one packing has no pairs")
-        return GroupResult(**res, **extra, skipped=dict(skips.counts), skip_reasons=skips.examples)
-    order = np.argsort(gn / nn, kind="stable")
-    pairs, deltas, errs = [], [], []
-    for p, q in _pairs(order, neighbours):
-        d = _fit(skips, "pair", stats.delta_alpha_tilt, gammas[p], gammas[q], blocks_p=blocks[p], blocks_q=blocks[q])
-        if d is None:
-            continue
-        pairs.append((p, q))
-        deltas.append(d.delta_alpha)
-        errs.append(d.delta_alpha_err)
-    res.update(pairs=np.array(pairs, np.int64).reshape(-1, 2), delta_alpha=np.array(deltas),
-               delta_alpha_err=np.array(errs))
-    anchor = a * nn / gn
-    if pairs:
-        al = _fit(skips, "alphas from pairs", stats.alphas_from_pairs, P, res["pairs"], res["delta_alpha"],
-                  res["delta_alpha_err"])
-        if al is not None:
-            res.update(_gauged(al, anchor, "alpha", skips))
-            if res["spans_gamma"]:
-                res.update(_equation_of_state(al, nn, gn, anchor, "", skips))
-    else:
-        skips.add("alphas from pairs", "no pair of packings overlaps")
-    joint = order if P <= JOINT_MAX else order[np.unique(np.linspace(0, P - 1, JOINT_MAX).round().astype(int))]
-    al = _fit(skips, "joint fit", stats.alphas_joint, [gammas[i] for i in joint], blocks=[blocks[i] for i in joint])
-    if al is not None:
-        full = _Embedded(al, joint, P)
-        res.update(_gauged(full, anchor, "alpha_joint", skips))
-        if res["spans_gamma"]:
-            res.update(_equation_of_state(full, nn, gn, anchor, "_joint", skips))
-    if constraints != "gamma":
-        extra["two_constraints"] = _two_constraints(s, ks, rows, order, neighbours, blocks, skips)
-    return GroupResult(**res, **extra, skipped=dict(skips.counts), skip_reasons=skips.examples)
+    return a_p, a_p_err, pooled, _deviatoric(gamma, shear, normal_diff, pooled_blocks, skips)
 
 
-def _deviatoric(s: GammaSamples, ks, pooled_blocks, skips):
+def _pairs_piece(skips, pairs, data):
+    """``[(p, q, delta_alpha, error)]`` of the pairs whose fit has data (``data[i] = (gamma, blocks)``)."""
+    out = []
+    for p, q in pairs:
+        (gp, bp), (gq, bq) = data[int(p)], data[int(q)]
+        d = _fit(skips, "pair", stats.delta_alpha_tilt, gp, gq, blocks_p=bp, blocks_q=bq)
+        if d is not None:
+            out.append((int(p), int(q), d.delta_alpha, d.delta_alpha_err))
+    return out
+
+
+def _joint_piece(skips, gammas, blocks):
+    return _fit(skips, "joint fit", stats.alphas_joint, gammas, blocks=blocks)
+
+
+def _two_constraints_piece(skips, s, ks, rows, order, neighbours, blocks):
+    return _two_constraints(s, ks, rows, order, neighbours, blocks, skips)
+
+
+_PIECE_RANK = {_joint_piece: 0, _two_constraints_piece: 0, _scaling_piece: 1, _pairs_piece: 2}
+
+
+def _analyze_group(key, rows, s: GammaSamples, table, neighbours: int, constraints: str = "gamma") -> GroupResult:
+    """All the fits of one (group, m), here (the pieces of :class:`_GroupPlan` in a row)."""
+    plan = _GroupPlan(key, rows, s, table, neighbours, constraints)
+    return plan.assemble(_run_piece(fn, args) for fn, args in plan.pieces)
+
+
+def _deviatoric(g, shear, normal_diff, pooled_blocks, skips):
     """The deviatoric statistics of the group's clusters pooled at fixed Gamma_m (None when they lack data)."""
-    at = np.concatenate([np.arange(s.offsets[k], s.offsets[k + 1]) for k in ks])
-    g = s.gamma[at]
     keep = g > 0  # the components are taken relative to Gamma_m (only compressive clusters)
     bins = int(np.clip(np.count_nonzero(keep) // 50, 1, DEVIATORIC_BINS))
-    return _fit(skips, "deviatoric", stats.deviatoric_stats, g[keep], s.shear[at][keep], s.normal_diff[at][keep],
+    return _fit(skips, "deviatoric", stats.deviatoric_stats, g[keep], shear[keep], normal_diff[keep],
                 blocks=pooled_blocks[keep], bins=bins)
 
 
@@ -647,11 +733,12 @@ def analyze(source, m=DEFAULT_M, *, method: str = "grow", boundary: str = "half"
     with engine(workers, executor) as ex:  # one local pool (when there is one) reads and samples
         if isinstance(source, Ensemble):
             ens = source
-        elif isinstance(source, (str, os.PathLike)):
-            ens = open_ensemble(source, executor=ex, progress=progress)
+            per_m = ens.samples(ms, method=method, boundary=boundary, executor=ex, progress=progress, rng=rng)
         else:
-            ens = open_ensemble(*source, executor=ex, progress=progress)
-        per_m = ens.samples(ms, method=method, boundary=boundary, executor=ex, progress=progress, rng=rng)
+            # one pass over the files: each is read and its network made once
+            dirs = (source,) if isinstance(source, (str, os.PathLike)) else tuple(source)
+            ens, per_m = open_and_sample(*dirs, m=ms, method=method, boundary=boundary, rng=rng, executor=ex,
+                                         progress=progress)
         t = ens.table
         reasons = (ens.skip_reason(k) for k in range(len(ens)))
         skipped = {k: why for k, why in enumerate(reasons) if why is not None}
@@ -663,12 +750,19 @@ def analyze(source, m=DEFAULT_M, *, method: str = "grow", boundary: str = "half"
         for k in range(len(ens)):
             if k not in skipped:
                 groups.setdefault(group_key(t, k), []).append(k)
-        # the fits of each (group, m) are independent and deterministic: they run on the same engine, one
-        # task each (on one worker they are ~half of the command; kept here they capped the speed-up at 1.3x)
-        tasks = [(key, np.array(groups[key], np.int64), samples[mm], t, neighbours, constraints)
+        # the fits are independent and deterministic: they run on the same engine, in pieces (on one
+        # worker they are ~half of the command; one task per (group, m) left most workers idle)
+        plans = [_GroupPlan(key, np.array(groups[key], np.int64), samples[mm], t, neighbours, constraints)
                  for key in sorted(groups, key=lambda kk: tuple(str(v) for v in kk)) for mm in ms]
-        results = map_items(_analyze_group, tasks, executor=ex, progress=progress and len(tasks) > 1,
-                            unit="fit", desc="fits", chunk=1)
+        pieces = [(plan_k, j, piece) for plan_k, plan in enumerate(plans) for j, piece in enumerate(plan.pieces)]
+        # the longest first (joint fits, then scaling fits, then pair fits), so that the last to finish are short
+        pieces.sort(key=lambda x: _PIECE_RANK[x[2][0]])
+        done = map_items(_run_piece, [piece for _, _, piece in pieces], executor=ex,
+                         progress=progress and len(pieces) > 1, unit="fit", desc="fits", chunk=1)
+        by_plan = [[None] * len(plan.pieces) for plan in plans]
+        for (plan_k, j, _), out in zip(pieces, done):
+            by_plan[plan_k][j] = out
+        results = [plan.assemble(outs) for plan, outs in zip(plans, by_plan)]
     return Analysis(ensemble=ens, samples=samples, groups=tuple(results), skipped=skipped, method=method,
                     boundary=boundary, constraints=constraints)
 

@@ -218,14 +218,7 @@ class Ensemble(FrozenValue):
     def skip_reason(self, k: int) -> str | None:
         """Why row ``k`` is not analysed (``None`` when it is usable): unreadable, not converged, or unjammed."""
         t = self.table
-        if t["error"][k]:
-            return f"unreadable: {t['error'][k]}"
-        status = t["status"][k] or None
-        if status not in GOOD_STATUS:
-            return f"status {status}"
-        if not t["jammed"][k]:
-            return "unjammed"
-        return None
+        return _skip_reason(t["error"][k], t["status"][k], t["jammed"][k])
 
     def samples(self, m, *, method: str = "grow", boundary: str = "half", packings=None, workers: int = 1,
                 executor=None, progress: bool = False, rng=0, block_size: float | None = None):
@@ -285,6 +278,18 @@ class Ensemble(FrozenValue):
                             desc="clusters m=" + ",".join(map(str, ms)))
         out = tuple(_collect(results, rows, k, mm, method, boundary) for k, mm in enumerate(ms))
         return out if many else out[0]
+
+
+def _skip_reason(error, status, jammed) -> str | None:
+    """Why a table row is not analysed, from its ``error``, ``status`` and ``jammed`` (None: usable)."""
+    if error:
+        return f"unreadable: {error}"
+    status = status or None
+    if status not in GOOD_STATUS:
+        return f"status {status}"
+    if not jammed:
+        return "unjammed"
+    return None
 
 
 def sampling_args(m, method: str, boundary: str) -> list[int]:
@@ -348,6 +353,14 @@ def _sample_one(path, contacts_path, row, ms, method, boundary, rng, block_size)
     per m, or a reason string."""
     try:
         net = _load_network(path, contacts_path)
+    except (GranographError, OSError) as exc:
+        return f"chain failed: {exc}"
+    return _sample_network(net, row, ms, method, boundary, rng, block_size)
+
+
+def _sample_network(net, row, ms, method, boundary, rng, block_size):
+    """:func:`_sample_one` on a contact network already made."""
+    try:
         voids = void_graph(net)
         with warnings.catch_warnings():  # reported per packing as GammaSamples.closure_error instead
             warnings.simplefilter("ignore", ClosureWarning)
@@ -388,7 +401,20 @@ def _block_labels(points, box, side) -> np.ndarray:
 
 
 def _describe(path, contacts_path):
-    """One table row for ``path`` (a dict), never raising for a bad file."""
+    """One table row for ``path`` (a dict) and its metadata, never raising for a bad file."""
+    return _describe_network(path, contacts_path)[:2]
+
+
+def _describe_and_sample(path, contacts_path, row, ms, method, boundary, rng, block_size):
+    """:func:`_describe` and, for a usable packing, :func:`_sample_one`, from one reading of the file."""
+    described, meta, net = _describe_network(path, contacts_path)
+    if net is None or _skip_reason(described["error"], described["status"], described["jammed"]) is not None:
+        return described, meta, None
+    return described, meta, _sample_network(net, row, ms, method, boundary, rng, block_size)
+
+
+def _describe_network(path, contacts_path):
+    """The table row, the metadata and the contact network (None when unreadable) of ``path``."""
     row = dict.fromkeys(TABLE_COLUMNS)
     row.update(file=path, error="", status="", protocol="", potential="", jammed=False)
     try:
@@ -396,7 +422,7 @@ def _describe(path, contacts_path):
         net = _network(obj)
     except (GranographError, OSError) as exc:
         row["error"] = str(exc) or type(exc).__name__
-        return row, {}
+        return row, {}, None
     pk = net.packing
     meta = pk.metadata_dict()
     params = meta.get("protocol_params") or {}
@@ -406,7 +432,7 @@ def _describe(path, contacts_path):
                protocol=meta.get("protocol") or "", seed=seed if isinstance(seed, int) else None,
                potential=net.potential or meta.get("potential") or "",
                target_gamma=params.get("target_gamma"), target_pressure=params.get("target_pressure"))
-    return row, meta
+    return row, meta, net
 
 
 _DTYPES = {"file": object, "n": np.float64, "n_nonrattlers": np.float64, "phi": np.float64,
@@ -484,6 +510,46 @@ def open_ensemble(*dirs, pattern: str | None = None, workers: int = 1, executor=
     >>> len(ens), ens.table["protocol"].tolist(), bool(ens.usable.all())
     (2, ['fixed-phi', 'fixed-phi'], True)
     """
+    items = _ensemble_files(dirs, pattern)
+    described = map_items(_describe, items, workers=workers, executor=executor, progress=progress, unit="file",
+                          desc="reading")
+    return _ensemble(items, described)
+
+
+def open_and_sample(*dirs, m, method: str = "grow", boundary: str = "half", rng=0, pattern: str | None = None,
+                    workers: int = 1, executor=None, progress: bool = False):
+    """:func:`open_ensemble` and :meth:`Ensemble.samples` of its usable packings in one pass over the files.
+
+    Each file is read, and its contact network made, once (the two steps
+    apart read it twice); the results are the same as
+    ``ens = open_ensemble(*dirs, pattern=pattern); ens.samples(m, ...)``.
+
+    Returns
+    -------
+    (Ensemble, GammaSamples or tuple of GammaSamples)
+        The second as :meth:`Ensemble.samples` returns it for ``m``.
+    """
+    many = np.ndim(m) > 0
+    ms = sampling_args(m, method, boundary)
+    rng = _int_value(rng, "rng")
+    items = _ensemble_files(dirs, pattern)
+    work = [(path, contacts, k, tuple(ms), method, boundary, rng, None) for k, (path, contacts) in enumerate(items)]
+    done = map_items(_describe_and_sample, work, workers=workers, executor=executor, progress=progress,
+                     unit="packing", desc="reading, clusters m=" + ",".join(map(str, ms)))
+    ens = _ensemble(items, [(row, meta) for row, meta, _ in done])
+    rows = np.flatnonzero(ens.usable)
+    results = [done[r][2] for r in rows]
+    out = tuple(_collect(results, rows, k, mm, method, boundary) for k, mm in enumerate(ms))
+    return ens, (out if many else out[0])
+
+
+def _ensemble(items, described) -> Ensemble:
+    return Ensemble(files=tuple(p for p, _ in items), contacts_files=tuple(c for _, c in items),
+                    table=_table([r for r, _ in described]), metadata=tuple(m for _, m in described))
+
+
+def _ensemble_files(dirs, pattern):
+    """``(packing file, contacts file or None)`` of every packing in ``dirs`` (folders or files), in order."""
     import fnmatch
 
     if not dirs:
@@ -505,10 +571,7 @@ def open_ensemble(*dirs, pattern: str | None = None, workers: int = 1, executor=
                   for n in packing_names]
     if not items:
         raise ValidationError(f"no packing files in {', '.join(map(os.fspath, dirs))}")
-    described = map_items(_describe, items, workers=workers, executor=executor, progress=progress, unit="file",
-                          desc="reading")
-    return Ensemble(files=tuple(p for p, _ in items), contacts_files=tuple(c for _, c in items),
-                    table=_table([r for r, _ in described]), metadata=tuple(m for _, m in described))
+    return items
 
 
 _NOT_PACKINGS = (".json", ".md", ".txt", ".log", ".in", ".png", ".pdf", ".csv.gz", ".table")

@@ -122,3 +122,29 @@ def test_bad_arguments(ens_dir, tmp_path):
             ens.samples(**kw)
     s = ens.samples(10_000)
     assert len(s) == 0 and all(why.startswith("m > N'") for why in s.skipped.values())
+
+
+def _same_samples(a, b):
+    names = ("gamma", "kappa", "area", "shear", "normal_diff", "blocks", "offsets", "packings", "gamma_n",
+             "n_nonrattlers", "closure_error")
+    return all(np.array_equal(getattr(a, n), getattr(b, n)) for n in names) and a.skipped == b.skipped
+
+
+@pytest.mark.parametrize("method", ["grow", "disjoint"])
+def test_open_and_sample_is_open_ensemble_then_samples(tmp_path, ens_dir, method):
+    # unreadable and unjammed rows are described but not sampled, as with the two steps apart
+    for p in Path(ens_dir).glob("*.npz"):
+        shutil.copy(p, tmp_path / p.name)
+    (tmp_path / "broken.npz").write_bytes(b"PK\x03\x04 not a zip")
+    loose = gg.Packing(np.random.default_rng(0).uniform(0, 20, (16, 2)), [0.3] * 16, gg.Box(20.0, 20.0))
+    loose.save(tmp_path / "loose.npz")
+    ens = gg.open_ensemble(tmp_path)
+    ref = ens.samples([8, 200], method=method, rng=5)
+    got_ens, got = gg.open_and_sample(tmp_path, m=[8, 200], method=method, rng=5)
+    assert got_ens.files == ens.files and got_ens.metadata == ens.metadata
+    for c in TABLE_COLUMNS:
+        assert np.array_equal(got_ens.table[c], ens.table[c], equal_nan=ens.table[c].dtype.kind == "f"), c
+    assert len(got) == 2 and all(_same_samples(a, b) for a, b in zip(got, ref))
+    assert got[1].skipped and set(got[1].skipped) == set(ref[1].skipped)  # m = 200 > N' for every packing
+    one = gg.open_and_sample(tmp_path, m=8, method=method, rng=5)[1]
+    assert _same_samples(one, ref[0])
