@@ -790,6 +790,10 @@ def _pm(value, err, fmt="{:.4g}"):
 def format_table(result: dict) -> str:
     """The text table of ``analyze`` from its JSON object."""
     head = ["group", "m", "packings", "phi", "<z>", "a", "gof", "b", "C"]
+    # with --constraints gamma,area: the model test of each group (Wald, block-robust)
+    tested = any("model_test" in g for g in result["groups"])
+    if tested:
+        head.append("constraints (p)")
     rows = []
     for g in result["groups"]:
         phi = g["phi"]
@@ -797,10 +801,16 @@ def format_table(result: dict) -> str:
         rows.append([g["group"], str(g["m"]), str(g["n_packings"]), phi, _pm(g["z"], None),
                      _pm(g["a"], g["a_err"]), _pm(g["gof"], None, "{:.3g}"), _pm(g.get("b"), g.get("b_err")),
                      _pm(g.get("C"), g.get("C_err"))])
+        if tested:
+            test = g.get("model_test")
+            rows[-1].append("-" if not test else f"{test['preferred']} ({test['p_value']:.2g})")
     width = [max(len(r[i]) for r in rows + [head]) for i in range(len(head))]
     lines = ["  ".join(c.ljust(w) for c, w in zip(r, width)).rstrip() for r in [head] + rows]
     p = result["packings"]
     reasons = ", ".join(f"{k}: {v}" for k, v in p["reasons"].items())
     lines.append(f"packings: {p['used']} used, {p['skipped']} skipped" + (f" ({reasons})" if reasons else ""))
     lines.append(X_NOTE + "; a: P_m(x) ~ x^(m a) exp(-a x); b, C: alpha = C + b N'/Gamma_N")
+    if tested:
+        lines.append("constraints: the model the test prefers (gamma: one, gamma,area: two) and its p-value "
+                     "(Wald, block-robust; two preferred below the level)")
     return "\n".join(lines)

@@ -204,6 +204,14 @@ def test_cli_constraints_flag(folder, capsys):
     assert main(["analyze", str(folder), "--m", "8", "--json", "--quiet", "--constraints", "gamma,area"]) == 0
     g = __import__("json").loads(capsys.readouterr().out)["groups"][0]
     assert g["model_test"]["preferred"] in ("gamma", "gamma,area") and g["alpha_A"]["rows"]
+    # the text table shows the test's verdict and p-value per group
+    assert main(["analyze", str(folder), "--m", "8", "--quiet", "--constraints", "gamma,area"]) == 0
+    text = capsys.readouterr().out
+    head, row = text.splitlines()[:2]
+    assert "constraints (p)" in head
+    assert row.rstrip().endswith(f"{g['model_test']['preferred']} ({g['model_test']['p_value']:.2g})")
+    assert main(["analyze", str(folder), "--m", "8", "--quiet"]) == 0
+    assert "constraints (p)" not in capsys.readouterr().out
     with pytest.raises(SystemExit):
         main(["analyze", str(folder), "--constraints", "area"])
 
