@@ -11,6 +11,11 @@ the number of workers or the order in which tasks finish.
 The local pool (:class:`LocalPool`) is started for one map, or, inside
 :func:`engine`, once for several maps in a row (reading and sampling the
 packings of one analysis, the ensembles and the analysis of ``reproduce``).
+Of its ``workers`` processes one is the calling process: it spawns
+``workers - 1`` and runs chunks itself whenever it has no result to
+collect, so the spawned processes' start-up (importing granograph and
+loading its compiled kernels, ~1.5 s) costs no time, and a short map on
+``workers = 2`` is not slower than the serial one.
 
 Faults. When a process of the local pool dies (killed, out of memory) every
 task in flight fails with ``BrokenProcessPool``; the pool is rebuilt and the
@@ -29,6 +34,7 @@ from __future__ import annotations
 import logging
 import os
 from concurrent.futures import FIRST_COMPLETED, BrokenExecutor, CancelledError, Executor, ProcessPoolExecutor, wait
+from collections import deque
 from contextlib import contextmanager
 from multiprocessing import get_context
 
@@ -133,7 +139,8 @@ def imap_items(fn, items, *, workers: int = 1, executor=None, progress: bool = F
     items : iterable of tuple
         The arguments of each call.
     workers : int
-        Processes of the local pool (spawn); 1 runs in this process.
+        Processes of the local pool: this one and ``workers - 1`` spawned ones (:class:`LocalPool`); 1
+        runs in this process alone.
     executor : concurrent.futures.Executor or distributed.Client, optional
         Run the chunks there instead (then ``workers`` must be 1).
     progress : bool
@@ -210,29 +217,47 @@ def _parallel(fn, items, bounds, workers, executor, bar):
     temporary = executor is None  # a pool for this call only
     pool = LocalPool(workers) if temporary else executor
     own = isinstance(pool, LocalPool)  # ours to rebuild when a worker dies
+    # our pool spawns one process fewer than it counts: this process takes chunks too, so its spawned
+    # workers' start-up (~1.5 s) is not time lost, and a short map is never slower than the serial one
+    helps = own
     restarts = 0
     try:
         while pending:
-            futures = {pool.submit(_run_chunk, fn, part): k for k, (_, part) in pending.items()}
+            todo = deque(sorted(pending))  # chunks to hand out, in order: the largest first
+            futures = {}
+            # on our pool two chunks a spawned worker are queued at a time, the rest stay here for this process
+            feed = 2 * pool.spawned if helps else len(todo)
             broken = False
             try:
-                waiting = set(futures)
-                while waiting and not broken:
-                    done, waiting = wait(waiting, return_when=FIRST_COMPLETED)
+                while (todo or futures) and not broken:
+                    while todo and len(futures) < feed:
+                        k = todo.popleft()
+                        futures[pool.submit(_run_chunk, fn, pending[k][1])] = k
+                    done = {f for f in futures if f.done()}
+                    if not done and helps and todo:
+                        # nothing to collect: this process runs the smallest chunk left
+                        start, part = pending.pop(todo.pop())
+                        for j, r in enumerate(_run_chunk(fn, part)):
+                            yield start + j, r
+                        bar.update(len(part))
+                        continue
+                    if not done:
+                        done = wait(set(futures), return_when=FIRST_COMPLETED)[0]
                     for fut in done:
+                        k = futures.pop(fut)
                         results = _result(fut, own)
                         if results is None:  # the local pool broke: keep what finished, rebuild below
                             broken = True
                             continue
-                        start, part = pending.pop(futures[fut])
+                        start, part = pending.pop(k)
                         for j, r in enumerate(results):
                             yield start + j, r
                         bar.update(len(part))
                 if broken:
                     # tasks that finished before the pool broke keep their results
-                    for fut in waiting:
+                    for fut, k in futures.items():
                         if fut.done() and not fut.cancelled() and fut.exception() is None:
-                            start, part = pending.pop(futures[fut])
+                            start, part = pending.pop(k)
                             for j, r in enumerate(fut.result()):
                                 yield start + j, r
                             bar.update(len(part))
@@ -261,20 +286,23 @@ def _parallel(fn, items, bounds, workers, executor, bar):
 class LocalPool(Executor):
     """granograph's own process pool (spawn), started on the first task and rebuilt after a dead worker.
 
-    A ``ProcessPoolExecutor`` whose worker dies is broken for good; this
-    wrapper drops it on :meth:`restart` and starts a fresh one on the next
-    :meth:`submit`. :func:`engine` lends one to several maps in a row (an
-    analysis reads and samples with the same processes), so the spawn start-up
-    is paid once.
+    Of ``workers`` processes it spawns ``workers - 1`` (:attr:`spawned`):
+    the maps of this module run chunks in the calling process as well,
+    whenever it has no result to collect. A ``ProcessPoolExecutor`` whose
+    worker dies is broken for good; this wrapper drops it on
+    :meth:`restart` and starts a fresh one on the next :meth:`submit`.
+    :func:`engine` lends one to several maps in a row (an analysis reads and
+    samples with the same processes), so the spawn start-up is paid once.
     """
 
     def __init__(self, workers: int):
         self._max_workers = check_workers(workers)
+        self.spawned = max(1, self._max_workers - 1)
         self._pool = None
 
     def submit(self, fn, /, *args, **kwargs):
         if self._pool is None:
-            self._pool = ProcessPoolExecutor(max_workers=self._max_workers, mp_context=get_context("spawn"))
+            self._pool = ProcessPoolExecutor(max_workers=self.spawned, mp_context=get_context("spawn"))
         return self._pool.submit(fn, *args, **kwargs)
 
     def restart(self):

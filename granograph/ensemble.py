@@ -239,7 +239,7 @@ class Ensemble(FrozenValue):
         packings : array_like of int, optional
             Rows of :attr:`table` to use (default: the :attr:`usable` ones).
         workers : int
-            Processes (spawn); 1 runs here. Results do not depend on it.
+            Processes (this one and ``workers - 1`` spawned); 1 runs here. Results do not depend on it.
         executor : concurrent.futures.Executor or distributed.Client, optional
             Run the packings there instead (``workers`` must stay 1), e.g. a
             dask cluster's ``client.get_executor()``; the same results.

@@ -34,3 +34,15 @@ def pid_after(seconds):
 
     time.sleep(seconds)
     return os.getpid()
+
+
+def logged_chunk(log, fn, chunk):
+    """``granograph._parallel._run_chunk`` that also appends the first field of each result to ``log``.
+
+    Put in its place in the calling process, it records the chunks that this
+    process runs itself as well as those it sends to the pool.
+    """
+    out = [fn(*item) for item in chunk]
+    with open(log, "a") as fh:
+        fh.write(" ".join(str(r[0]) for r in out) + "\n")
+    return out

@@ -133,8 +133,12 @@ class CrashAlwaysPool(ProcessPoolExecutor):
 
 
 def test_local_pool_is_rebuilt_after_a_dead_worker(tmp_path, monkeypatch, capfd, serial):
+    import functools
+
     monkeypatch.setattr(CrashOncePool, "files", (str(tmp_path / "marker"), str(tmp_path / "log")))
     monkeypatch.setattr(_parallel, "ProcessPoolExecutor", CrashOncePool)
+    # the chunks this process runs itself are logged too (the pool's are, by crash_once)
+    monkeypatch.setattr(_parallel, "_run_chunk", functools.partial(crash_tasks.logged_chunk, str(tmp_path / "log")))
     got = gg.make_ensemble("fixed-phi", COUNT, tmp_path / "e", seed=11, workers=2, progress=True, **PARAMS)
     assert (tmp_path / "marker").exists()
     assert "a worker process died; restarting the pool" in capfd.readouterr().err
@@ -153,8 +157,10 @@ def test_engine_lends_one_pool_to_several_maps():
     with _parallel.engine(2) as ex:
         first = _parallel.map_items(pid_after, [(0.1,)] * 4, executor=ex, chunk=1)
         second = _parallel.map_items(pid_after, [(0.1,)] * 4, executor=ex, chunk=1)
-    assert os.getpid() not in first and set(first) & set(second)  # worker processes, the same ones
-    assert len(set(first) | set(second)) <= 2
+    # one spawned worker, the same for both maps, and this process, which takes chunks too
+    spawned = (set(first) | set(second)) - {os.getpid()}
+    assert len(spawned) == 1 and spawned <= set(first) and spawned <= set(second)
+    assert os.getpid() in set(first) | set(second)
     assert ex._pool is None  # shut down with the block
     with _parallel.engine(1) as ex:
         assert ex is None  # one worker: this process

@@ -10,7 +10,7 @@ from .._parallel import DASK_TIMEOUT, DASK_TIMEOUT_ENV
 
 def add_engine_arguments(p, workers_default: int) -> None:
     """Add the engine flags to parser (or group) ``p``; ``--workers`` defaults to ``workers_default``."""
-    p.add_argument("--workers", type=int, metavar="W", help=f"local worker processes (default {workers_default})")
+    p.add_argument("--workers", type=int, metavar="W", help=f"local worker processes, this one included (default {workers_default})")
     p.add_argument("--scheduler", metavar="ADDRESS",
                    help="run the tasks on a running dask.distributed cluster, e.g. tcp://10.0.0.5:8786 "
                         f"(needs granograph[dask]; waits ${DASK_TIMEOUT_ENV} s for it, default {DASK_TIMEOUT:g})")

@@ -235,8 +235,10 @@ def make_ensemble(protocol: str, count: int, out_dir, seed: int, *, workers: int
     seed : int
         Ensemble seed, >= 0; packing ``k`` uses :func:`member_seed` ``(seed, k)``.
     workers : int
-        Processes (``concurrent.futures.ProcessPoolExecutor``, spawn start
-        method); 1 runs in this process. The files do not depend on it. A
+        Processes: this one and ``workers - 1`` spawned ones
+        (``concurrent.futures.ProcessPoolExecutor``, spawn start method),
+        this one making packings while the others start; 1 runs in this
+        process alone. The files do not depend on it. A
         script that uses ``workers > 1`` needs the usual
         ``if __name__ == "__main__":`` guard of the spawn start method.
         A worker that dies (killed, out of memory) costs only the packing
