@@ -14,8 +14,10 @@ packings of one analysis, the ensembles and the analysis of ``reproduce``).
 Of its ``workers`` processes one is the calling process: it spawns
 ``workers - 1`` and runs chunks itself whenever it has no result to
 collect, so the spawned processes' start-up (importing granograph and
-loading its compiled kernels, ~1.5 s) costs no time, and a short map on
-``workers = 2`` is not slower than the serial one.
+loading its compiled kernels, ~1.5 s) is spent working here: a short map on
+``workers = 2`` costs about what the serial one costs (measured: 20 packings
+of N = 1024, 1.39 s against 1.24 s serially and 1.79 s with two spawned
+workers), a long one gets both processes.
 
 Faults. When a process of the local pool dies (killed, out of memory) every
 task in flight fails with ``BrokenProcessPool``; the pool is rebuilt and the
@@ -218,7 +220,7 @@ def _parallel(fn, items, bounds, workers, executor, bar):
     pool = LocalPool(workers) if temporary else executor
     own = isinstance(pool, LocalPool)  # ours to rebuild when a worker dies
     # our pool spawns one process fewer than it counts: this process takes chunks too, so its spawned
-    # workers' start-up (~1.5 s) is not time lost, and a short map is never slower than the serial one
+    # workers' start-up (~1.5 s) is not time lost
     helps = own
     restarts = 0
     try:
