@@ -576,12 +576,6 @@ def _two_constraints_piece(skips, s, ks, rows, order, neighbours, blocks):
 _PIECE_RANK = {_joint_piece: 0, _two_constraints_piece: 0, _scaling_piece: 1, _pairs_piece: 2}
 
 
-def _analyze_group(key, rows, s: GammaSamples, table, neighbours: int, constraints: str = "gamma") -> GroupResult:
-    """All the fits of one (group, m), here (the pieces of :class:`_GroupPlan` in a row)."""
-    plan = _GroupPlan(key, rows, s, table, neighbours, constraints)
-    return plan.assemble(_run_piece(fn, args) for fn, args in plan.pieces)
-
-
 def _deviatoric(g, shear, normal_diff, pooled_blocks, skips):
     """The deviatoric statistics of the group's clusters pooled at fixed Gamma_m (None when they lack data)."""
     keep = g > 0  # the components are taken relative to Gamma_m (only compressive clusters)
