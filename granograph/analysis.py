@@ -437,6 +437,29 @@ def _pairs(order: np.ndarray, neighbours: int) -> np.ndarray:
 PAIRS_PER_TASK = 100
 
 
+class _Ragged:
+    """A list of 1-D arrays kept as one array and its bounds (it travels as two arrays, not many).
+
+    dask serializes every array of a task's arguments as a frame of its own:
+    the per-packing lists of a group (hundreds of arrays) cost the client
+    several milliseconds each fit task, one array each costs nothing.
+    """
+
+    def __init__(self, arrays):
+        arrays = list(arrays)
+        self.bounds = np.concatenate([[0], np.cumsum([a.size for a in arrays])]).astype(np.int64)
+        self.flat = np.concatenate(arrays) if arrays else np.zeros(0)
+
+    def __len__(self):
+        return self.bounds.size - 1
+
+    def __getitem__(self, i):
+        return self.flat[self.bounds[i]:self.bounds[i + 1]]
+
+    def __iter__(self):
+        return (self[i] for i in range(len(self)))
+
+
 class _GroupPlan:
     """One (group, m) of an analysis, split into independent fits (``pieces``) and their assembly.
 
@@ -460,7 +483,8 @@ class _GroupPlan:
         blocks = [s.blocks_of(k) for k in ks]
         gammas = [s.gamma_of(k) for k in ks]
         at = np.concatenate([np.arange(s.offsets[k], s.offsets[k + 1]) for k in ks])
-        self.pieces = [(_scaling_piece, (s.m, xs, blocks, s.gamma[at], s.shear[at], s.normal_diff[at]))]
+        self.pieces = [(_scaling_piece, (s.m, _Ragged(xs), _Ragged(blocks), s.gamma[at], s.shear[at],
+                                         s.normal_diff[at]))]
         self.order = np.argsort(self.gn / self.nn, kind="stable")
         self.n_pair_pieces = 0
         if P >= 2:
@@ -468,12 +492,13 @@ class _GroupPlan:
             for start in range(0, len(pairs), PAIRS_PER_TASK):
                 part = pairs[start:start + PAIRS_PER_TASK]
                 used = np.unique(part)
-                self.pieces.append((_pairs_piece, (part, {int(i): (gammas[i], blocks[i]) for i in used})))
+                self.pieces.append((_pairs_piece, (part, used, _Ragged(gammas[i] for i in used),
+                                                   _Ragged(blocks[i] for i in used))))
                 self.n_pair_pieces += 1
             joint = self.order if P <= JOINT_MAX else self.order[
                 np.unique(np.linspace(0, P - 1, JOINT_MAX).round().astype(int))]
             self.joint = joint
-            self.pieces.append((_joint_piece, ([gammas[i] for i in joint], [blocks[i] for i in joint])))
+            self.pieces.append((_joint_piece, (_Ragged(gammas[i] for i in joint), _Ragged(blocks[i] for i in joint))))
             if constraints != "gamma":
                 self.pieces.append((_two_constraints_piece, (s, ks, rows, self.order, neighbours, blocks)))
 
@@ -550,23 +575,25 @@ def _scaling_piece(skips, m, xs, blocks, gamma, shear, normal_diff):
     # pooled over packings: (packing, block) labels, so packings and blocks are resampled independently
     width = int(max((b.max() for b in blocks), default=0)) + 1
     pooled_blocks = np.concatenate([i * width + b for i, b in enumerate(blocks)])
-    pooled = _fit(skips, "scaling fit", stats.fit_gamma_law, np.concatenate(xs), m, blocks=pooled_blocks)
+    pooled = _fit(skips, "scaling fit", stats.fit_gamma_law, xs.flat, m, blocks=pooled_blocks)
     return a_p, a_p_err, pooled, _deviatoric(gamma, shear, normal_diff, pooled_blocks, skips)
 
 
-def _pairs_piece(skips, pairs, data):
-    """``[(p, q, delta_alpha, error)]`` of the pairs whose fit has data (``data[i] = (gamma, blocks)``)."""
+def _pairs_piece(skips, pairs, used, gammas, blocks):
+    """``[(p, q, delta_alpha, error)]`` of the pairs whose fit has data (packing ``used[j]``: ``gammas[j]``...)."""
     out = []
+    at = {int(i): j for j, i in enumerate(used)}
     for p, q in pairs:
-        (gp, bp), (gq, bq) = data[int(p)], data[int(q)]
-        d = _fit(skips, "pair", stats.delta_alpha_tilt, gp, gq, blocks_p=bp, blocks_q=bq)
+        jp, jq = at[int(p)], at[int(q)]
+        d = _fit(skips, "pair", stats.delta_alpha_tilt, gammas[jp], gammas[jq], blocks_p=blocks[jp],
+                 blocks_q=blocks[jq])
         if d is not None:
             out.append((int(p), int(q), d.delta_alpha, d.delta_alpha_err))
     return out
 
 
 def _joint_piece(skips, gammas, blocks):
-    return _fit(skips, "joint fit", stats.alphas_joint, gammas, blocks=blocks)
+    return _fit(skips, "joint fit", stats.alphas_joint, list(gammas), blocks=list(blocks))
 
 
 def _two_constraints_piece(skips, s, ks, rows, order, neighbours, blocks):
