@@ -473,13 +473,14 @@ class _GroupPlan:
 
     def __init__(self, key, rows, s: GammaSamples, table, neighbours: int, constraints: str):
         self.key, self.rows, self.s, self.table = key, rows, s, table
-        self.neighbours, self.constraints = neighbours, constraints
+        self.constraints = constraints
         ks = _sample_index(s, rows)
         self.ks = ks
         self.nn = s.n_nonrattlers[ks].astype(np.float64)
         self.gn = s.gamma_n[ks]
         P = rows.size
         xs = [s.x_of(k) for k in ks]
+        self.x_mean = np.array([x.mean() for x in xs])
         blocks = [s.blocks_of(k) for k in ks]
         gammas = [s.gamma_of(k) for k in ks]
         at = np.concatenate([np.arange(s.offsets[k], s.offsets[k + 1]) for k in ks])
@@ -513,12 +514,11 @@ class _GroupPlan:
         a = pooled.a if pooled is not None else math.nan
         extra = {"constraints": self.constraints, "deviatoric_fit": deviatoric}
         phis = t["phi"][rows]
-        xs_mean = np.array([s.x_of(k).mean() for k in self.ks])
         res = dict(key=self.key, label=_label(self.key), m=s.m, rows=np.asarray(rows, np.int64),
                    phi=float(np.mean(phis)), phi_range=(float(phis.min()), float(phis.max())),
                    z=float(np.mean(t["z"][rows])), a=a, a_err=pooled.a_err if pooled is not None else math.nan,
                    gof=pooled.gof if pooled is not None else math.nan, scaling_fit=pooled, a_p=a_p, a_p_err=a_p_err,
-                   x_mean=xs_mean, gamma_n=gn, n_nonrattlers=nn.astype(np.int64),
+                   x_mean=self.x_mean, gamma_n=gn, n_nonrattlers=nn.astype(np.int64),
                    closure_error=s.closure_error[self.ks],
                    alpha=np.full(P, np.nan), alpha_err=np.full(P, np.nan), alpha_joint=np.full(P, np.nan),
                    alpha_joint_err=np.full(P, np.nan), pairs=np.zeros((0, 2), np.int64), delta_alpha=np.zeros(0),

@@ -276,8 +276,7 @@ class Ensemble(FrozenValue):
                  for r in rows]
         results = map_items(_sample_one, items, workers=workers, executor=executor, progress=progress, unit="packing",
                             desc="clusters m=" + ",".join(map(str, ms)))
-        out = tuple(_collect(results, rows, k, mm, method, boundary) for k, mm in enumerate(ms))
-        return out if many else out[0]
+        return _samples_per_m(results, rows, ms, method, boundary, many)
 
 
 def _skip_reason(error, status, jammed) -> str | None:
@@ -308,6 +307,12 @@ def sampling_args(m, method: str, boundary: str) -> list[int]:
     if boundary not in BOUNDARY_RULES:
         raise ValidationError(f"boundary must be one of {BOUNDARY_RULES}, got {boundary!r}")
     return ms
+
+
+def _samples_per_m(results, rows, ms, method, boundary, many):
+    """The GammaSamples of each m from the per-packing results of ``rows`` (a tuple, or one when not ``many``)."""
+    out = tuple(_collect(results, rows, k, mm, method, boundary) for k, mm in enumerate(ms))
+    return out if many else out[0]
 
 
 def _collect(results, rows, k, m, method, boundary) -> GammaSamples:
@@ -408,7 +413,8 @@ def _describe(path, contacts_path):
 def _describe_and_sample(path, contacts_path, row, ms, method, boundary, rng, block_size):
     """:func:`_describe` and, for a usable packing, :func:`_sample_one`, from one reading of the file."""
     described, meta, net = _describe_network(path, contacts_path)
-    if net is None or _skip_reason(described["error"], described["status"], described["jammed"]) is not None:
+    # an unreadable file has its error in the row, so the skip reason covers it
+    if _skip_reason(described["error"], described["status"], described["jammed"]) is not None:
         return described, meta, None
     return described, meta, _sample_network(net, row, ms, method, boundary, rng, block_size)
 
@@ -539,8 +545,7 @@ def open_and_sample(*dirs, m, method: str = "grow", boundary: str = "half", rng=
     ens = _ensemble(items, [(row, meta) for row, meta, _ in done])
     rows = np.flatnonzero(ens.usable)
     results = [done[r][2] for r in rows]
-    out = tuple(_collect(results, rows, k, mm, method, boundary) for k, mm in enumerate(ms))
-    return ens, (out if many else out[0])
+    return ens, _samples_per_m(results, rows, ms, method, boundary, many)
 
 
 def _ensemble(items, described) -> Ensemble:
