@@ -13,7 +13,7 @@ other jobs), the median and the minimum of:
   ``grain_stresses(heights)`` -> ``grain_cells``;
 - ``contacts`` alone;
 - one force evaluation over the Verlet list of the packing's overlapping
-  pairs (``list_forces`` against ``list_forces_dd``, the minimizer's kernels).
+  pairs (``list_forces`` without and with ``pos_lo``, the minimizer's kernel).
 
 Goal (issue 11): chain(double-double) / chain(float64) <= 1.2. Prints a
 markdown table.
@@ -27,7 +27,7 @@ import time
 import numpy as np
 
 import granograph as gg
-from granograph._kernels.forces import list_forces, list_forces_dd
+from granograph._kernels.forces import list_forces
 from granograph.contacts import find_pairs
 from granograph.generate import fixed_phi
 
@@ -57,7 +57,7 @@ def force_call(pk: gg.Packing, dd: bool):
     pos = np.ascontiguousarray(pk.positions)
     if dd:
         lo = np.ascontiguousarray(pk.positions_lo)
-        return lambda: list_forces_dd(pos, lo, pk.radii, first, second, offx, offy, 0, out)
+        return lambda: list_forces(pos, pk.radii, first, second, offx, offy, 0, out, lo)
     return lambda: list_forces(pos, pk.radii, first, second, offx, offy, 0, out)
 
 

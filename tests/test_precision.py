@@ -220,16 +220,16 @@ def test_closure_warning_fires_only_beyond_what_the_precision_explains():
     assert gg.heights.closure_floor(imported) == 0.0
 
 
-def test_list_forces_dd_matches_the_double_double_network_and_mpmath():
-    from granograph._kernels.forces import list_forces_dd
+def test_double_double_list_forces_match_the_network_and_mpmath():
+    from granograph._kernels.forces import list_forces
 
     pk = _lattice(6, 6, seed=3)
     net = gg.contacts(pk)
     edges, shifts = find_pairs(pk, 0.8)  # a Verlet list reaching the second neighbours, which get no force
     out = np.empty((pk.n, 2))
-    energy, sum_f, nc, gamma = list_forces_dd(
-        pk.positions, pk.positions_lo, pk.radii, edges[:, 0].copy(), edges[:, 1].copy(),
-        shifts[:, 0] * pk.box.lx, shifts[:, 1] * pk.box.ly, 0, out)
+    energy, sum_f, nc, gamma = list_forces(
+        pk.positions, pk.radii, edges[:, 0].copy(), edges[:, 1].copy(),
+        shifts[:, 0] * pk.box.lx, shifts[:, 1] * pk.box.ly, 0, out, pk.positions_lo)
     assert nc == net.n_contacts < edges.shape[0]
     exact = _mp_forces(pk, net)
     with mpmath.workdps(50):

@@ -6,7 +6,7 @@ import numpy as np
 from hypothesis import given, settings, strategies as st
 
 from granograph._kernels import ddouble as dd
-from granograph._kernels.forces import list_forces, list_forces_dd
+from granograph._kernels.forces import list_forces
 
 finite = st.floats(min_value=-1e30, max_value=1e30, allow_nan=False, allow_infinity=False)
 # products of these stay clear of underflow, where error-free transformations stop being exact
@@ -120,7 +120,7 @@ def test_dd_pair_overlap_to_round_off(u, v, w, angle, lo_scale, sx, sy):
     assert abs(mpmath.mpf(ny) - eny) <= 2.0 ** -51
 
 
-def test_list_forces_dd_without_lo_matches_list_forces():
+def test_list_forces_with_zero_lo_matches_float64():
     rng = np.random.default_rng(4)
     n = 40
     pos = rng.uniform(0.0, 5.0, (n, 2))
@@ -129,7 +129,7 @@ def test_list_forces_dd_without_lo_matches_list_forces():
     off = np.zeros(first.size)
     out, out_dd = np.empty((n, 2)), np.empty((n, 2))
     ref = list_forces(pos, radii, first, second, off, off, 1, out)
-    got = list_forces_dd(pos, np.zeros_like(pos), radii, first, second, off, off, 1, out_dd)
+    got = list_forces(pos, radii, first, second, off, off, 1, out_dd, np.zeros_like(pos))
     assert got[2] == ref[2] > 0
     np.testing.assert_allclose(got[:2] + got[3:], ref[:2] + ref[3:], rtol=1e-13)
     np.testing.assert_allclose(out_dd, out, rtol=1e-12, atol=1e-15)

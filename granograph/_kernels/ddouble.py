@@ -15,9 +15,9 @@ Where things are
   ``dd_branch``, the pair primitive ``dd_pair``, and two array
   kernels: ``renorm_into`` and ``wrap_dd_into`` (whole-box wrapping that keeps
   hi + lo);
-- ``granograph._kernels.forces.list_forces_dd``: the double-double twin of
-  ``list_forces`` (same signature plus ``pos_lo`` after ``pos``, same
-  returns and branch vector convention), built on ``dd_pair``.
+- ``granograph._kernels.forces.list_forces`` with ``pos_lo``: the
+  double-double case of the force evaluation (same returns and branch
+  vector convention), built on ``dd_pair``.
 
 numba's cache does not follow an edit of this module into the kernels that
 call it (``forces``, ``cells``, ``fire``): after changing it, delete their

@@ -11,7 +11,7 @@ from .ddouble import dd_pair
 
 
 @njit(cache=True, error_model="numpy")
-def list_forces(pos, radii, first, second, offx, offy, potential, out):
+def list_forces(pos, radii, first, second, offx, offy, potential, out, pos_lo=None):
     """Net force on every grain (written to ``out``) and contact sums, over a flat pair list.
 
     One loop over the pairs, without inner loops per grain (their exits
@@ -22,10 +22,19 @@ def list_forces(pos, radii, first, second, offx, offy, potential, out):
     order (as :func:`granograph.contacts` does); the force grain i exerts on
     j is +|f| b_ij / r_ij.
 
+    With ``pos_lo`` the positions are the double-double ``pos + pos_lo``:
+    pairs clearly apart on the high parts are skipped (they carry no force);
+    every other pair's unit normal, distance and overlap come from
+    :func:`granograph._kernels.ddouble.dd_pair` (b, r and delta = sigma - r
+    formed in double-double and rounded once); the force magnitude, the
+    force and the sums stay float64. numba compiles the two cases apart
+    (``pos_lo is None`` is decided at compile time), so the float64 loop is
+    the one FIRE has always run.
+
     Parameters
     ----------
     pos : float64 (N, 2)
-        Positions (length units).
+        Positions (length units; the high parts with ``pos_lo``).
     radii : float64 (N,)
     first, second : int64 (M,)
         The two grains i and j of every listed pair.
@@ -35,6 +44,8 @@ def list_forces(pos, radii, first, second, offx, offy, potential, out):
         0 soft-sphere, 1 linear-spring.
     out : float64 (N, 2)
         Overwritten with the net force on every grain.
+    pos_lo : float64 (N, 2), optional
+        Low parts of double-double positions.
 
     Returns
     -------
@@ -58,83 +69,35 @@ def list_forces(pos, radii, first, second, offx, offy, potential, out):
         dx = (pos[j, 0] + offx[k]) - pos[i, 0]
         dy = (pos[j, 1] + offy[k]) - pos[i, 1]
         sig = radii[i] + radii[j]
-        r = np.sqrt(dx * dx + dy * dy)
-        # branch-free: pairs of the skin shell get delta = 0 and no force
-        delta = max(sig - r, 0.0)
-        # one division a pair: s = |f| / r
-        if soft:
-            s = delta / (sig * sig * r)
-            fm = s * r
+        if pos_lo is None:
+            r = np.sqrt(dx * dx + dy * dy)
+            # branch-free: pairs of the skin shell get delta = 0 and no force
+            delta = max(sig - r, 0.0)
+            # one division a pair: s = |f| / r
+            if soft:
+                s = delta / (sig * sig * r)
+                fm = s * r
+            else:
+                s = delta / r
+                fm = delta
+            fx = s * dx
+            fy = s * dy
         else:
-            s = delta / r
-            fm = delta
+            # pairs of the skin shell, separated beyond any round-off of the high parts (1e-10 of sigma^2
+            # covers eps L for boxes up to 1e5 diameters), carry no force: no double-double work for them
+            if dx * dx + dy * dy > sig * sig * (1.0 + 1e-10):
+                continue
+            nx, ny, r, d = dd_pair(pos[i, 0], pos_lo[i, 0], pos[i, 1], pos_lo[i, 1],
+                                   pos[j, 0], pos_lo[j, 0], pos[j, 1], pos_lo[j, 1],
+                                   offx[k], offy[k], sig)
+            delta = max(d, 0.0)
+            if soft:
+                fm = delta / (sig * sig)
+            else:
+                fm = delta
+            fx = fm * nx
+            fy = fm * ny
         energy += 0.5 * fm * delta
-        fx = s * dx
-        fy = s * dy
-        out[i, 0] -= fx
-        out[i, 1] -= fy
-        out[j, 0] += fx
-        out[j, 1] += fy
-        sum_f += fm
-        gamma += r * fm
-        nc += np.int64(delta > 0.0)
-    return energy, sum_f, nc, gamma
-
-
-@njit(cache=True, error_model="numpy")
-def list_forces_dd(pos, pos_lo, radii, first, second, offx, offy, potential, out):
-    """:func:`list_forces` on double-double positions ``pos + pos_lo``.
-
-    Same pair loop, branch vector b_ij = (x_j + shift L) - x_i and returns;
-    pairs clearly apart on the high parts are skipped (they carry no force);
-    every other pair's unit normal, distance and overlap come from
-    :func:`granograph._kernels.ddouble.dd_pair` (b, r and delta = sigma - r
-    formed in double-double and rounded once), the force magnitude, the
-    force b / r |f| and the sums stay float64.
-
-    Parameters
-    ----------
-    pos, pos_lo : float64 (N, 2)
-        High and low parts of the positions (length units).
-    radii, first, second, offx, offy, potential, out
-        As for :func:`list_forces`.
-
-    Returns
-    -------
-    energy, sum_f, n_contacts, gamma
-        As for :func:`list_forces`.
-    """
-    n = pos.shape[0]
-    for i in range(n):
-        out[i, 0] = 0.0
-        out[i, 1] = 0.0
-    energy = 0.0
-    sum_f = 0.0
-    gamma = 0.0
-    nc = 0
-    soft = potential == 0
-    for k in range(second.shape[0]):
-        i = uint64(first[k])
-        j = uint64(second[k])
-        sig = radii[i] + radii[j]
-        # pairs of the skin shell, separated beyond any round-off of the high parts (1e-10 of sigma^2
-        # covers eps L for boxes up to 1e5 diameters), carry no force: no double-double work for them
-        dx = (pos[j, 0] + offx[k]) - pos[i, 0]
-        dy = (pos[j, 1] + offy[k]) - pos[i, 1]
-        if dx * dx + dy * dy > sig * sig * (1.0 + 1e-10):
-            continue
-        nx, ny, r, d = dd_pair(pos[i, 0], pos_lo[i, 0], pos[i, 1], pos_lo[i, 1],
-                               pos[j, 0], pos_lo[j, 0], pos[j, 1], pos_lo[j, 1],
-                               offx[k], offy[k], sig)
-        # branch-free, as in list_forces: skin-shell pairs get no force
-        delta = max(d, 0.0)
-        if soft:
-            fm = delta / (sig * sig)
-        else:
-            fm = delta
-        energy += 0.5 * fm * delta
-        fx = fm * nx
-        fy = fm * ny
         out[i, 0] -= fx
         out[i, 1] -= fy
         out[j, 0] += fx

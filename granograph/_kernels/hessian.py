@@ -92,7 +92,7 @@ def overlapping_pairs(pos, pos_lo, radii, first, second, offx, offy, potential):
     The branch vector is formed as :func:`forces.list_forces` forms it,
     b_ij = (x_j + offset) - x_i, so the contact set is exactly the one the
     force evaluation sees. With ``pos_lo`` of shape (N, 2) the positions are
-    double-double and the overlap is the one ``list_forces_dd`` sees
+    double-double and the overlap is the one ``list_forces`` with ``pos_lo`` sees
     (``ddouble.dd_pair``: overlaps of 1e-16 that float64 positions cannot
     resolve count); ``pos_lo`` of shape (0, 2): float64.
 

@@ -21,7 +21,7 @@ import numpy as np
 from .._kernels.cells import bin_particles
 from .._kernels.ddouble import wrap_dd_into
 from .._kernels.fire import CONVERGED, DIVERGED, LOW_ENERGY, MAX_STEPS, STALLED, fire_minimize, newton_move
-from .._kernels.forces import list_forces, list_forces_dd
+from .._kernels.forces import list_forces
 from .._kernels.hessian import first_crossing, hessian_triplets, overlapping_pairs
 from .._kernels.neighbors import build_pair_list, wrap_in_place
 from .._kernels.rattlers import remove_rattlers
@@ -476,7 +476,7 @@ def _newton(pos, lo, radii, lx, ly, code, skin, tol, atol, log):
     accepted step).
 
     ``lo``: None for float64 positions, else the (N, 2) low parts of
-    double-double positions ``pos + lo`` (forces from ``list_forces_dd``,
+    double-double positions ``pos + lo`` (forces from ``list_forces`` with ``pos_lo``,
     steps added error-free); the Hessian is formed from ``pos`` alone, which
     only slows the convergence by its relative error, ~eps L / delta.
 
@@ -503,10 +503,7 @@ def _newton(pos, lo, radii, lx, ly, code, skin, tol, atol, log):
     n_pairs = max(second.shape[0], 1)
 
     def evaluate():
-        if dd:
-            _, sum_f, nc, _ = list_forces_dd(pos, lo, radii, first, second, offx, offy, code, f)
-        else:
-            _, sum_f, nc, _ = list_forces(pos, radii, first, second, offx, offy, code, f)
+        _, sum_f, nc, _ = list_forces(pos, radii, first, second, offx, offy, code, f, lo)
         log.evals += 1
         return math.sqrt(float(np.max(f[:, 0] * f[:, 0] + f[:, 1] * f[:, 1]))), (sum_f / nc if nc else 0.0), nc
 
