@@ -53,12 +53,13 @@ def force_call(pk: gg.Packing, dd: bool):
     first, second = np.ascontiguousarray(edges[:, 0]), np.ascontiguousarray(edges[:, 1])
     offx = np.ascontiguousarray(shifts[:, 0] * pk.box.lx)
     offy = np.ascontiguousarray(shifts[:, 1] * pk.box.ly)
+    sigma = pk.radii[first] + pk.radii[second]
     out = np.empty((pk.n, 2))
     pos = np.ascontiguousarray(pk.positions)
     if dd:
         lo = np.ascontiguousarray(pk.positions_lo)
-        return lambda: list_forces(pos, pk.radii, first, second, offx, offy, 0, out, lo)
-    return lambda: list_forces(pos, pk.radii, first, second, offx, offy, 0, out)
+        return lambda: list_forces(pos, sigma, first, second, offx, offy, 0, out, lo)
+    return lambda: list_forces(pos, sigma, first, second, offx, offy, 0, out)
 
 
 def timed(fn, repeats: int) -> list:

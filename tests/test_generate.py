@@ -40,10 +40,11 @@ def test_kernel_forces_match_contacts(potential, n, aspect):
     pk = _random_packing(n, 0.9, 5, aspect, potential)
     pos = pk.positions.copy()
     ref = np.empty_like(pos)
-    _, first, second, offx, offy = build_pair_list(pos, pk.radii, pk.box.lx, pk.box.ly, 0.3, ref)
+    _, first, second, offx, offy, sigma = build_pair_list(pos, pk.radii, pk.box.lx, pk.box.ly, 0.3, ref)
+    np.testing.assert_array_equal(sigma, pk.radii[first] + pk.radii[second])
     out = np.empty_like(pos)
     code = gg.POTENTIALS[potential]
-    energy, sum_f, nc, gamma = list_forces(pos, pk.radii, first, second, offx, offy, code, out)
+    energy, sum_f, nc, gamma = list_forces(pos, sigma, first, second, offx, offy, code, out)
     net = gg.contacts(pk, potential)
     np.testing.assert_allclose(out, net.net_forces(), rtol=0, atol=1e-13)
     assert nc == net.edges.shape[0]
@@ -58,7 +59,7 @@ def test_neighbor_list_holds_every_pair_within_skin(n, aspect):
     pos = pk.positions.copy()
     ref = np.empty_like(pos)
     skin = 0.3
-    start, _, nbr, _, _ = build_pair_list(pos, pk.radii, pk.box.lx, pk.box.ly, skin, ref)
+    start, _, nbr, _, _, _ = build_pair_list(pos, pk.radii, pk.box.lx, pk.box.ly, skin, ref)
     ci, cj, _, _ = pairs_within(pos, pk.radii, pk.box.lx, pk.box.ly, True, skin)
     got = set()
     for i in range(n):
@@ -74,10 +75,10 @@ def test_flat_pair_list_is_the_csr_list(n):
     pk = _random_packing(n, 0.9, 4)
     pos = pk.positions.copy()
     ref = np.empty_like(pos)
-    start, first, second, offx, offy = build_pair_list(pos, pk.radii, pk.box.lx, pk.box.ly, 0.3, ref)
+    start, first, second, offx, offy, sigma = build_pair_list(pos, pk.radii, pk.box.lx, pk.box.ly, 0.3, ref)
     assert np.array_equal(first, np.repeat(np.arange(n), np.diff(start)))
     out = np.empty_like(pos)
-    energy, _, nc, _ = list_forces(pos, pk.radii, first, second, offx, offy, 0, out)
+    energy, _, nc, _ = list_forces(pos, sigma, first, second, offx, offy, 0, out)
     net = gg.contacts(pk, "soft-sphere")
     np.testing.assert_allclose(out, net.net_forces(), rtol=0, atol=1e-13)
     assert nc == net.edges.shape[0] and energy == pytest.approx(net.energy, rel=1e-12)

@@ -127,9 +127,10 @@ def test_list_forces_with_zero_lo_matches_float64():
     radii = rng.choice([0.5, 0.7], n)
     first, second = (a.astype(np.int64) for a in np.triu_indices(n, 1))
     off = np.zeros(first.size)
+    sigma = radii[first] + radii[second]
     out, out_dd = np.empty((n, 2)), np.empty((n, 2))
-    ref = list_forces(pos, radii, first, second, off, off, 1, out)
-    got = list_forces(pos, radii, first, second, off, off, 1, out_dd, np.zeros_like(pos))
+    ref = list_forces(pos, sigma, first, second, off, off, 1, out)
+    got = list_forces(pos, sigma, first, second, off, off, 1, out_dd, np.zeros_like(pos))
     assert got[2] == ref[2] > 0
     np.testing.assert_allclose(got[:2] + got[3:], ref[:2] + ref[3:], rtol=1e-13)
     np.testing.assert_allclose(out_dd, out, rtol=1e-12, atol=1e-15)

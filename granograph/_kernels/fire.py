@@ -49,10 +49,10 @@ def fire_minimize(pos, radii, lx, ly, potential, skin, tol, atol, energy_stop, m
     v = np.zeros((n, 2), np.float64)
     f = np.empty((n, 2), np.float64)
     ref = np.empty((n, 2), np.float64)
-    start, first, nbr, offx, offy = build_pair_list(pos, radii, lx, ly, skin, ref)
+    start, first, nbr, offx, offy, sigma = build_pair_list(pos, radii, lx, ly, skin, ref)
     n_build = 1
     half_skin2 = 0.25 * skin * skin
-    energy, sum_f, nc, gamma = list_forces(pos, radii, first, nbr, offx, offy, potential, f)
+    energy, sum_f, nc, gamma = list_forces(pos, sigma, first, nbr, offx, offy, potential, f)
     n_eval = 1
     fresh = True
     dt = dt_start
@@ -96,9 +96,9 @@ def fire_minimize(pos, radii, lx, ly, potential, skin, tol, atol, energy_stop, m
                 status = CONVERGED
                 break
             # confirm on wrapped positions with a fresh list before stopping
-            start, first, nbr, offx, offy = build_pair_list(pos, radii, lx, ly, skin, ref)
+            start, first, nbr, offx, offy, sigma = build_pair_list(pos, radii, lx, ly, skin, ref)
             n_build += 1
-            energy, sum_f, nc, gamma = list_forces(pos, radii, first, nbr, offx, offy, potential, f)
+            energy, sum_f, nc, gamma = list_forces(pos, sigma, first, nbr, offx, offy, potential, f)
             n_eval += 1
             fresh = True
             continue
@@ -156,10 +156,10 @@ def fire_minimize(pos, radii, lx, ly, potential, skin, tol, atol, energy_stop, m
         step += 1
         fresh = False
         if disp2 > half_skin2:
-            start, first, nbr, offx, offy = build_pair_list(pos, radii, lx, ly, skin, ref)
+            start, first, nbr, offx, offy, sigma = build_pair_list(pos, radii, lx, ly, skin, ref)
             n_build += 1
             fresh = True
-        energy, sum_f, nc, gamma = list_forces(pos, radii, first, nbr, offx, offy, potential, f)
+        energy, sum_f, nc, gamma = list_forces(pos, sigma, first, nbr, offx, offy, potential, f)
         n_eval += 1
     return status, step, n_eval, n_build, fmax, fmean, energy, gamma, nc
 

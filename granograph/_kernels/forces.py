@@ -11,7 +11,7 @@ from .ddouble import dd_pair
 
 
 @njit(cache=True, error_model="numpy")
-def list_forces(pos, radii, first, second, offx, offy, potential, out, pos_lo=None):
+def list_forces(pos, sigma, first, second, offx, offy, potential, out, pos_lo=None):
     """Net force on every grain (written to ``out``) and contact sums, over a flat pair list.
 
     One loop over the pairs, without inner loops per grain (their exits
@@ -35,7 +35,9 @@ def list_forces(pos, radii, first, second, offx, offy, potential, out, pos_lo=No
     ----------
     pos : float64 (N, 2)
         Positions (length units; the high parts with ``pos_lo``).
-    radii : float64 (N,)
+    sigma : float64 (M,)
+        Contact distance R_i + R_j of every listed pair (read with the pair,
+        not gathered from the two radii: two loads a pair fewer).
     first, second : int64 (M,)
         The two grains i and j of every listed pair.
     offx, offy : float64 (M,)
@@ -68,7 +70,7 @@ def list_forces(pos, radii, first, second, offx, offy, potential, out, pos_lo=No
         j = uint64(second[k])
         dx = (pos[j, 0] + offx[k]) - pos[i, 0]
         dy = (pos[j, 1] + offy[k]) - pos[i, 1]
-        sig = radii[i] + radii[j]
+        sig = sigma[k]
         if pos_lo is None:
             r = np.sqrt(dx * dx + dy * dy)
             # branch-free: pairs of the skin shell get delta = 0 and no force

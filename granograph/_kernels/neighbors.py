@@ -3,10 +3,12 @@
 Built from the cell-list pair search of :mod:`cells` with a skin; a list stays
 valid while no grain has moved more than half the skin since the build.
 """
-import numpy as np
-from numba import njit, uint64
+from collections import namedtuple
 
-from .cells import bin_particles, pairs_within
+import numpy as np
+from numba import njit
+
+from .cells import _bin_particles_into, pairs_within
 
 
 @njit(cache=True)
@@ -26,7 +28,7 @@ def wrap_in_place(pos, lx, ly):
 
 
 @njit(cache=True)
-def _csr_from_pairs(n, ci, cj, sx, sy, lx, ly):
+def _csr_from_pairs(n, ci, cj, sx, sy, radii, lx, ly):
     """CSR half list from (i < j)-sorted pairs (small boxes: the all-pairs path)."""
     m = ci.shape[0]
     start = np.zeros(n + 1, np.int64)
@@ -36,10 +38,12 @@ def _csr_from_pairs(n, ci, cj, sx, sy, lx, ly):
         start[i + 1] += start[i]
     offx = np.empty(m, np.float64)
     offy = np.empty(m, np.float64)
+    sigma = np.empty(m, np.float64)
     for k in range(m):
         offx[k] = sx[k] * lx
         offy[k] = sy[k] * ly
-    return start, ci.copy(), cj.copy(), offx, offy
+        sigma[k] = radii[ci[k]] + radii[cj[k]]
+    return start, ci.copy(), cj.copy(), offx, offy, sigma
 
 
 @njit(cache=True)
@@ -62,6 +66,13 @@ def build_pair_list(pos, radii, lx, ly, skin, ref):
     :func:`cells.pairs_within`. Grain i's row lists j > i only within its own
     cell; rows need not have j > i otherwise.
 
+    The candidates are read from copies of the positions and radii in cell
+    order, and the cells of the stencil that lie side by side in that order
+    are scanned as one run (this cell and the next; the three cells of the
+    row above): two loops a grain instead of five, whose exits the processor
+    mispredicts, over contiguous memory. The list is the same, pair for pair
+    and in the same order, as five scans of the cells one by one.
+
     Parameters
     ----------
     pos : float64 (N, 2), modified in place (wrapped into the box)
@@ -78,6 +89,7 @@ def build_pair_list(pos, radii, lx, ly, skin, ref):
     first, second : int64 (M,)  the two grains of each pair
     offx, offy : float64 (M,)  image offset of the second grain relative to the
         first (shift * L)
+    sigma : float64 (M,)  contact distance R_i + R_j of each pair
     """
     wrap_in_place(pos, lx, ly)
     n = pos.shape[0]
@@ -93,8 +105,19 @@ def build_pair_list(pos, radii, lx, ly, skin, ref):
     ny = int(np.floor(ly / cutoff))
     if nx < 3 or ny < 3:
         ci, cj, sx, sy = pairs_within(pos, radii, lx, ly, True, skin)
-        return _csr_from_pairs(n, ci, cj, sx, sy, lx, ly)
-    cell_start, order = bin_particles(pos, lx, ly, nx, ny)
+        return _csr_from_pairs(n, ci, cj, sx, sy, radii, lx, ly)
+    cell_of = np.empty(n, np.int64)
+    cell_start = np.zeros(nx * ny + 1, np.int64)
+    order = np.empty(n, np.int64)
+    _bin_particles_into(pos, lx, ly, nx, ny, cell_of, cell_start, order)
+    xs = np.empty(n, np.float64)
+    ys = np.empty(n, np.float64)
+    rs = np.empty(n, np.float64)
+    for b in range(n):
+        g = order[b]
+        xs[b] = pos[g, 0]
+        ys[b] = pos[g, 1]
+        rs[b] = radii[g]
     # upper bound on the list length: candidates of the half stencil
     cap = 1
     for cy in range(ny):
@@ -105,35 +128,72 @@ def build_pair_list(pos, radii, lx, ly, skin, ref):
             for h in range(1, 5):
                 others += _cell_count(cell_start, cx, cy, h, nx, ny)
             cap += own * (own + others)
-    nbr = np.empty(cap, np.int64)
-    offx = np.empty(cap, np.float64)
-    offy = np.empty(cap, np.float64)
+    out = _PairBuffers(np.empty(cap, np.int64), np.empty(cap, np.float64), np.empty(cap, np.float64),
+                       np.empty(cap, np.float64))
     start = np.empty(n + 1, np.int64)
     m = 0
     for i in range(n):
         start[i] = m
         xi = pos[i, 0]
         yi = pos[i, 1]
-        ri = radii[i] + skin
-        cx = min(max(int(xi / lx * nx), 0), nx - 1)
-        cy = min(max(int(yi / ly * ny), 0), ny - 1)
-        for h in range(5):
-            ox, oy, shx, shy = _half_stencil(cx, cy, h, nx, ny, lx, ly)
-            c = ox + nx * oy
-            for b in range(cell_start[c], cell_start[c + 1]):
-                j = order[b]
-                u = uint64(j)  # unsigned: no negative-index wrap per access
-                dx = (pos[u, 0] + shx) - xi
-                dy = (pos[u, 1] + shy) - yi
-                cut = ri + radii[u]
-                # branch-free append: write always, advance only for a real pair
-                nbr[m] = j
-                offx[m] = shx
-                offy[m] = shy
-                keep = (dx * dx + dy * dy < cut * cut) & ((h > 0) | (j > i))
-                m += np.int64(keep)
+        c = cell_of[i]
+        cy = c // nx
+        cx = c - nx * cy
+        own_end = cell_start[c + 1]
+        if cx + 1 < nx:
+            m = _scan(cell_start[c], cell_start[c + 2], own_end, i, xi, yi, radii[i], skin, 0.0, 0.0,
+                      xs, ys, rs, order, out, m)
+        else:
+            # the next cell is the row's first, one box length to the right
+            m = _scan(cell_start[c], own_end, own_end, i, xi, yi, radii[i], skin, 0.0, 0.0, xs, ys, rs, order,
+                      out, m)
+            c1 = nx * cy
+            m = _scan(cell_start[c1], cell_start[c1 + 1], 0, i, xi, yi, radii[i], skin, lx, 0.0, xs, ys, rs,
+                      order, out, m)
+        oy = cy + 1
+        shy = 0.0
+        if oy >= ny:
+            oy -= ny
+            shy = ly
+        row = nx * oy
+        if cx >= 1 and cx + 1 < nx:
+            m = _scan(cell_start[row + cx - 1], cell_start[row + cx + 2], 0, i, xi, yi, radii[i], skin, 0.0, shy,
+                      xs, ys, rs, order, out, m)
+        else:
+            for h in range(2, 5):
+                ox, _, shx, _ = _half_stencil(cx, cy, h, nx, ny, lx, ly)
+                c2 = row + ox
+                m = _scan(cell_start[c2], cell_start[c2 + 1], 0, i, xi, yi, radii[i], skin, shx, shy, xs, ys, rs,
+                          order, out, m)
     start[n] = m
-    return start, row_of_pairs(start), nbr[:m].copy(), offx[:m].copy(), offy[:m].copy()
+    return (start, row_of_pairs(start), out.second[:m].copy(), out.offx[:m].copy(), out.offy[:m].copy(),
+            out.sigma[:m].copy())
+
+
+_PairBuffers = namedtuple("_PairBuffers", ("second", "offx", "offy", "sigma"))
+
+
+@njit(cache=True, inline="always")
+def _scan(b0, b1, own_end, i, xi, yi, ri, skin, shx, shy, xs, ys, rs, order, out, m):
+    """Append grain i's pairs among the cell-ordered candidates b0:b1 (shifted by shx, shy) at slot m.
+
+    Candidates before ``own_end`` are in grain i's own cell, where only
+    j > i is kept (the half stencil). Returns the next free slot.
+    """
+    cut_i = ri + skin
+    for b in range(b0, b1):
+        j = order[b]
+        dx = (xs[b] + shx) - xi
+        dy = (ys[b] + shy) - yi
+        cut = cut_i + rs[b]
+        # branch-free append: write always, advance only for a real pair
+        out.second[m] = j
+        out.offx[m] = shx
+        out.offy[m] = shy
+        out.sigma[m] = ri + rs[b]
+        keep = (dx * dx + dy * dy < cut * cut) & ((b >= own_end) | (j > i))
+        m += np.int64(keep)
+    return m
 
 
 @njit(cache=True, inline="always")

@@ -496,14 +496,14 @@ def _newton(pos, lo, radii, lx, ly, code, skin, tol, atol, log):
     ref = np.empty_like(pos)
     # wraps pos in place; after wrap_dd_into it only moves a high part that rounded onto L (to 0, which
     # keeps hi + lo the same image)
-    _, first, second, offx, offy = build_pair_list(pos, radii, lx, ly, skin, ref)
+    _, first, second, offx, offy, sigma = build_pair_list(pos, radii, lx, ly, skin, ref)
     f = np.empty_like(pos)
     half_skin2 = 0.25 * skin * skin
 
     n_pairs = max(second.shape[0], 1)
 
     def evaluate():
-        _, sum_f, nc, _ = list_forces(pos, radii, first, second, offx, offy, code, f, lo)
+        _, sum_f, nc, _ = list_forces(pos, sigma, first, second, offx, offy, code, f, lo)
         log.evals += 1
         return math.sqrt(float(np.max(f[:, 0] * f[:, 0] + f[:, 1] * f[:, 1]))), (sum_f / nc if nc else 0.0), nc
 
