@@ -17,8 +17,10 @@ Prints one table. Rows (medians over the seeds, one core, NUMBA_NUM_THREADS=1):
   ``minimize.FACTOR_COST``...) summed over every minimization of ``jam``,
   wall time, and the final relative residual; polished (default,
   double-double where float64 runs out) against FIRE alone in float64
-  (``polish=False``, today's protocol). ``jam`` takes no polish argument:
-  the benchmark binds it on the protocol's ``minimize_run``.
+  (``polish=False``), and against the same protocol with every trial
+  started from the affinely scaled state (no linear-response start, the
+  protocol before it). ``jam`` takes no such arguments: the benchmark binds
+  them on the protocol's ``minimize_run`` and ``dilation_response``.
 - The same jammed packing at Gamma_N = 1e-5 with the polish kept in float64
   (``precision="float64"``): the price of double-double is the ratio of the
   two polished times.
@@ -45,29 +47,28 @@ import _lammps  # noqa: E402
 from bench_generate import initial  # noqa: E402
 
 
-class Tally:
-    """Force evaluations and equivalents of every ``minimize_run`` call while open, with fixed keywords."""
+class Bound:
+    """While open, every ``minimize_run`` of ``jam`` gets these keywords; ``response=False`` makes every
+    trial start from the affinely scaled state (the protocol before the linear-response start)."""
 
-    def __init__(self, **kwargs):
+    def __init__(self, response=True, **kwargs):
         self.kwargs = kwargs
-        self.evals = 0
-        self.equivalents = 0.0
-        self.solves = 0
+        self.response = response
         self._orig = _minimize.minimize_run
+        self._orig_response = _protocols.dilation_response
 
     def _run(self, *args, **kwargs):
-        run = self._orig(*args, **{**kwargs, **self.kwargs})
-        self.evals += run.force_evaluations
-        self.equivalents += run.force_evaluation_equivalents
-        self.solves += run.newton_solves
-        return run
+        return self._orig(*args, **{**kwargs, **self.kwargs})
 
     def __enter__(self):
         _protocols.minimize_run = self._run
+        if not self.response:
+            _protocols.dilation_response = lambda *args, **kwargs: None
         return self
 
     def __exit__(self, *exc):
         _protocols.minimize_run = self._orig
+        _protocols.dilation_response = self._orig_response
 
 
 def relax_row(seed, lmps, workdir):
@@ -90,12 +91,14 @@ def relax_row(seed, lmps, workdir):
 
 
 def jam_row(seed, target, **kwargs):
-    with Tally(**kwargs) as tally:
+    with Bound(**kwargs):
         t0 = time.perf_counter()
         pk = gg.jam(1024, target_gamma=target, rng=seed)
         wall = time.perf_counter() - t0
-    return {"evals": tally.evals, "equivalents": tally.equivalents, "solves": tally.solves, "time": wall,
-            "residual": gg.contacts(pk).residual, "precision": pk.precision}
+    m = pk.metadata  # summed over every minimization and every linear-response start
+    return {"evals": m["force_evaluations"], "equivalents": m["force_evaluation_equivalents"],
+            "solves": m["newton_solves"], "time": wall, "residual": gg.contacts(pk).residual,
+            "precision": pk.precision}
 
 
 def med(rows, key):
@@ -122,6 +125,7 @@ def main():
     for target in (1e-4, 1e-5):
         jams[target, "polish"] = [jam_row(s, target) for s in seeds]
         jams[target, "fire"] = [jam_row(s, target, polish=False) for s in seeds]
+        jams[target, "affine"] = [jam_row(s, target, response=False) for s in seeds]
     jams[1e-5, "float64"] = [jam_row(s, 1e-5, precision="float64") for s in seeds]
 
     print(f"granograph {gg.__version__}; seeds {seeds}; medians; one core; POLISH_SWITCH = "
@@ -151,9 +155,12 @@ def main():
              "<= 3e4" if target == 1e-4 else "")
         line("  force evaluations (FIRE + Newton), polished", f"{med(p, 'evals'):.0f}")
         line("  Newton solves, polished", f"{med(p, 'solves'):.0f}")
+        a = jams[target, "affine"]
+        line("  the same, trials from the affine dilation only", f"{med(a, 'equivalents'):.0f}")
         line("  force evaluations, FIRE alone (float64)", f"{med(f, 'evals'):.0f}")
         line("  wall time polished / FIRE alone (s)", f"{med(p, 'time'):.2f}/{med(f, 'time'):.2f}",
              "<= 1/3" if target == 1e-4 else "")
+        line("  wall time, trials from the affine dilation only (s)", f"{med(a, 'time'):.2f}")
         line("  relative residual polished / FIRE alone", f"{med(p, 'residual'):.1e}/{med(f, 'residual'):.1e}")
         line("  precision of the polished packings", ",".join(sorted({r["precision"] for r in p})))
     d, q = jams[1e-5, "polish"], jams[1e-5, "float64"]

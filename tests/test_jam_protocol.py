@@ -94,14 +94,18 @@ def test_trials_record_the_chain_of_starts():
     ends = []
     for i, t in enumerate(trials):
         if i:
-            assert t["start"] in ("last", "jammed")
+            assert t["start"] in ("last", "jammed", "response")
             if t["start"] == "last":
                 # each trial goes on from the state the previous one ended in (rescaled to its phi)
                 assert t["from_phi"][0] == trials[i - 1]["phi"]
-            else:
+            elif t["start"] == "jammed":
                 # after a collapse of the bracket: the last jammed state above the window
-                assert any(e == t["from_phi"][0] and s == "above" for e, s in ends)
-        ends.append((t["phi"], t["side"]))
+                assert any(e == t["from_phi"][0] and s == "above" for e, s, _ in ends)
+            else:
+                # a decompression from a jammed minimum above the window (converged, not stopped early)
+                assert t["phi"] < t["from_phi"][0]
+                assert any(e == t["from_phi"][0] and s == "above" and m for e, s, m in ends)
+        ends.append((t["phi"], t["side"], t["jammed"] and t["status"] == "converged" and not t["early"]))
     # trials that ended early (side certain) are reused as starts, and none of them was in the window
     early = [i for i, t in enumerate(trials) if t["early"]]
     assert early

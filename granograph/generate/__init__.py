@@ -4,12 +4,16 @@
 - :func:`fixed_phi` — random start at a packing fraction, then relax;
 - :func:`jam` — compress/decompress and re-minimize until jammed at a target
   Gamma_N or pressure;
-- :func:`make_ensemble` — many packings, one file each, resumable.
+- :func:`make_ensemble` — many packings, one file each, resumable;
+- :func:`dilation_response` — the linear response of a jammed packing to a
+  dilation (where ``jam`` starts its decompressions).
 
 See ``docs/generate.md``.
 """
 from .minimize import FireParams, relax
 from .protocols import bidisperse, fixed_phi, jam
 from .ensemble import make_ensemble, member_seed, member_target
+from .response import DilationResponse, dilation_response
 
-__all__ = ["FireParams", "relax", "fixed_phi", "jam", "bidisperse", "make_ensemble", "member_seed", "member_target"]
+__all__ = ["FireParams", "relax", "fixed_phi", "jam", "bidisperse", "make_ensemble", "member_seed", "member_target",
+           "DilationResponse", "dilation_response"]

@@ -19,6 +19,7 @@ from ..contacts import contacts
 from ..errors import ConvergenceError, ValidationError
 from ..packing import Packing
 from .minimize import FireParams, _check_positive, check_settings, default_atol, minimize_run
+from .response import dilation_response
 
 __all__ = ["fixed_phi", "jam", "bidisperse", "resolve_rng", "NUMBERINGS"]
 
@@ -220,7 +221,14 @@ def jam(n, target_gamma=None, target_pressure=None, rng=None, *, window=0.1, pot
     jammed with Gamma_N more than ``C r`` (relative, C = 100, r the
     residual) outside the window (near a minimum Gamma_N moves by less than
     that: docs/generate.md, "The jamming protocol"); such an early value is
-    not used for the secant. The accepted packing is minimized to ``tol``. A trial that stalls (20 000 steps without
+    not used for the secant. A trial that decompresses from the last jammed
+    minimum above the window starts from its linear response
+    (:func:`granograph.generate.response.dilation_response`: the minimum of
+    its contact network with two-sided springs in the dilated box) instead
+    of the affinely scaled state: near jamming that is the new minimum up to
+    the few contacts that change, and FIRE, which would crawl there along
+    the soft modes, only finishes it. The accepted packing is
+    minimized to ``tol``. A trial that stalls (20 000 steps without
     progress) or reaches ``max_steps`` is restarted once from where it
     stopped; if it stalls again it counts as not jammed at that phi unless
     it is jammed above the window (near phi_J such a packing is unjamming
@@ -273,9 +281,10 @@ def jam(n, target_gamma=None, target_pressure=None, rng=None, *, window=0.1, pot
         ``newton_solves`` summed over all minimizations, ``wall_time``
         (seconds of the whole call), ``trials`` (one record a minimization,
         in order: ``kind`` "search" or "final", ``phi``, ``start`` —
-        "random", "last" (the state the previous one ended in, rescaled) or
+        "random", "last" (the state the previous one ended in, rescaled),
         "jammed" (the last jammed state above the window, after a collapse of
-        the bracket) — and ``from_phi``, ``status``, ``restarts``, ``early``
+        the bracket) or "response" (the linear response of that state, see
+        above) — and ``from_phi``, ``status``, ``restarts``, ``early``
         (stopped by the side bound), ``steps``, ``force_evaluations``,
         ``force_evaluation_equivalents``, ``newton_solves``, ``gamma`` and
         ``residual`` reached, ``jammed``, ``side`` ("above", "below" or
@@ -370,7 +379,8 @@ def jam(n, target_gamma=None, target_pressure=None, rng=None, *, window=0.1, pot
 
     totals = _cost()        # over every minimization of the call
     trials = []             # one record a minimization of the search, and the final one (metadata["trials"])
-    hi = lo = None          # (phi, value, Packing[, residual if early]); lo's value is 0 when it is not jammed
+    hi = lo = None          # (phi, value, Packing[, residual if early, a converged jammed minimum]); lo's value
+                            # is 0 when it is not jammed
     jammed_points = []      # (phi, value) of jammed minima, for the secant slope
     current = start
     moves_hi = moves_lo = 0
@@ -413,8 +423,11 @@ def jam(n, target_gamma=None, target_pressure=None, rng=None, *, window=0.1, pot
                        "gamma": float(net.gamma), "residual": float(net.residual), "jammed": bool(net.jammed),
                        "side": side})
 
+    start_cost = None       # what making `current` cost (the linear response), added to its trial
     for iteration in range(1, int(max_iterations) + 1):
         run, cost, restarts, early = trial(current, r_parent)
+        if start_cost is not None:
+            cost = {key: value + start_cost[key] for key, value in cost.items()}
         pk, net = run.packing, run.network
         value = net.pressure if use_p else net.gamma
         jammed = net.jammed and run.status == "converged"
@@ -453,7 +466,7 @@ def jam(n, target_gamma=None, target_pressure=None, rng=None, *, window=0.1, pot
             jammed_points.append((phi, value))
         if net.jammed and value > hi_t:
             # above the window (also when not converged: the search only needs the side)
-            hi = (phi, value, pk, r_parent)
+            hi = (phi, value, pk, r_parent, jammed and not early)
             moves_hi += 1
             moves_lo = 0
         else:
@@ -486,8 +499,19 @@ def jam(n, target_gamma=None, target_pressure=None, rng=None, *, window=0.1, pot
             origin = "last"
         from_phi = [float(pk.phi)]
         # go on from the last minimized state, jammed or not (the classic protocol): a packing that
-        # unjammed on decompression is compressed again from where it went, and finds its own phi_J
+        # unjammed on decompression is compressed again from where it went, and finds its own phi_J;
+        # a decompression below the jammed minimum above starts from that minimum's linear response
         current = _scaled(pk, phi_next)
+        start_cost = None
+        # (from a converged minimum only: the network of a stalled or early-stopped trial is not balanced;
+        # far from jamming, where the response is not linear, dilation_response declines)
+        if hi is not None and hi[4] and phi_next < hi[0]:
+            response = dilation_response(hi[2], phi_next, potential, tol=search_tol, atol=atol_v, skin=skin)
+            if response is not None:
+                current, origin, from_phi, r_parent = response.packing, "response", [float(hi[0])], math.inf
+                start_cost = {"steps": 0, "force_evaluations": response.force_evaluations,
+                              "force_evaluation_equivalents": response.force_evaluation_equivalents,
+                              "newton_solves": response.newton_solves}
     what = "pressure" if use_p else "Gamma_N"
     raise ConvergenceError(
         f"jam: {what} = {target:g} ± {100 * window:g}% not reached in {max_iterations} minimizations "
