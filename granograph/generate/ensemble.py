@@ -30,8 +30,8 @@ import numpy as np
 from ..errors import ConvergenceError, FormatError, GranographError, ValidationError
 from ..packing import Packing
 from .._parallel import check_engine, imap_items
-from .minimize import FireParams
-from .protocols import _positive_number, fixed_phi, jam
+from .minimize import FireParams, _positive_number
+from .protocols import fixed_phi, jam
 
 __all__ = ["make_ensemble", "member_seed", "member_path", "member_target", "target_range", "PROTOCOLS",
            "RANGE_PARAMS"]

@@ -168,6 +168,16 @@ def _check_positive(name, value, integer=False):
     return v
 
 
+def _positive_number(name, value):
+    try:
+        v = float(value)
+    except (TypeError, ValueError):
+        raise ValidationError(f"{name} must be a number, got {value!r}") from None
+    if isinstance(value, bool) or not math.isfinite(v) or v <= 0:
+        raise ValidationError(f"{name} must be finite and > 0, got {value!r}")
+    return v
+
+
 def _spatial_order(pos, lx, ly):
     """A permutation that sorts grains by cell (unit-size cells, row-major)."""
     nx = max(1, int(lx))

@@ -18,7 +18,7 @@ from ..box import Box
 from ..contacts import contacts
 from ..errors import ConvergenceError, ValidationError
 from ..packing import Packing
-from .minimize import FireParams, _check_positive, check_settings, default_atol, minimize_run
+from .minimize import FireParams, _check_positive, _positive_number, check_settings, default_atol, minimize_run
 from .response import dilation_response
 
 __all__ = ["fixed_phi", "jam", "bidisperse", "resolve_rng", "NUMBERINGS"]
@@ -60,16 +60,6 @@ def resolve_rng(rng):
             raise ValidationError(f"rng seed must be >= 0, got {rng}")
         return np.random.default_rng(int(rng)), int(rng)
     raise ValidationError(f"rng must be an int seed, a numpy.random.Generator or None, got {type(rng).__name__}")
-
-
-def _positive_number(name, value):
-    try:
-        v = float(value)
-    except (TypeError, ValueError):
-        raise ValidationError(f"{name} must be a number, got {value!r}") from None
-    if isinstance(value, bool) or not math.isfinite(v) or v <= 0:
-        raise ValidationError(f"{name} must be finite and > 0, got {value!r}")
-    return v
 
 
 def bidisperse(n, size_ratio=1.4, fraction_small=0.5):

@@ -26,7 +26,8 @@ from ..errors import ValidationError
 from ..hessian import csr_from_triplets
 from ..packing import Packing
 from ..potentials import potential_code
-from .minimize import ASSEMBLY_COST, FACTOR_COST, SOLVE_COST, _check_positive, _kernel_frame, _rattler_steps
+from .minimize import (ASSEMBLY_COST, FACTOR_COST, SOLVE_COST, _check_positive, _kernel_frame, _positive_number,
+                       _rattler_steps)
 
 __all__ = ["DilationResponse", "dilation_response"]
 
@@ -169,12 +170,7 @@ def dilation_response(packing: Packing, phi: float, potential: str, *, tol: floa
     if not isinstance(packing, Packing):
         raise ValidationError(f"dilation_response needs a Packing, got {type(packing).__name__}")
     code = potential_code(potential)
-    try:
-        phi = float(phi)
-    except (TypeError, ValueError):
-        raise ValidationError(f"phi must be a number, got {phi!r}") from None
-    if not (math.isfinite(phi) and phi > 0.0):
-        raise ValidationError(f"phi must be finite and > 0, got {phi!r}")
+    phi = _positive_number("phi", phi)
     tol = _check_positive("tol", tol)
     atol = _check_positive("atol", atol)
     s = math.sqrt(packing.phi / phi)
