@@ -3,7 +3,7 @@ from fractions import Fraction as F
 
 import mpmath
 import numpy as np
-from hypothesis import given, settings, strategies as st
+from hypothesis import example, given, settings, strategies as st
 
 from granograph._kernels import ddouble as dd
 from granograph._kernels.forces import list_forces
@@ -97,6 +97,9 @@ unit = st.floats(min_value=0.0, max_value=1.0, exclude_max=True)
 @settings(max_examples=200, deadline=None)
 @given(unit, unit, unit, st.floats(min_value=-np.pi, max_value=np.pi),
        st.floats(min_value=-1.0, max_value=1.0), st.integers(-1, 1), st.integers(-1, 1))
+# found by hypothesis: r off by 1.2 ulp, beyond the one ulp the docstring used to claim
+@example(u=0.33035097104110056, v=0.5607923290734294, w=0.88, angle=1.5959379394957827, lo_scale=-0.5625,
+         sx=-1, sy=-1)
 def test_dd_pair_overlap_to_round_off(u, v, w, angle, lo_scale, sx, sy):
     # a pair at contact distance sigma minus an overlap of 1e-9 .. 1e-3 sigma,
     # placed across the periodic boundary by the image shift (sx, sy)
@@ -115,7 +118,10 @@ def test_dd_pair_overlap_to_round_off(u, v, w, angle, lo_scale, sx, sy):
     enx, eny, er, edelta = _mp_pair(xi, xil, yi, yil, xj, xjl, yj, yjl, offx, offy, sigma)
     # a few roundings after the double-double part: sigma^2 - r^2, sigma + r, the division
     assert abs(mpmath.mpf(delta) - edelta) <= 2.0 ** -50 * abs(edelta)
-    assert abs(mpmath.mpf(r) - er) <= 2.0 ** -52 * er
+    # r = sqrt(fl(fl(bx^2) + fl(by^2))) from the high parts of b: three roundings of u = 2^-53 each in
+    # r^2 (b's high parts, the squares, the sum; the first counts twice) and one in the square root,
+    # so |r - |b|| <= 3 u |b| to first order
+    assert abs(mpmath.mpf(r) - er) <= 3.0 * 2.0 ** -53 * er
     assert abs(mpmath.mpf(nx) - enx) <= 2.0 ** -51
     assert abs(mpmath.mpf(ny) - eny) <= 2.0 ** -51
 

@@ -138,7 +138,8 @@ def dd_pair(xi_hi, xi_lo, yi_hi, yi_lo, xj_hi, xj_lo, yj_hi, yj_lo, offx, offy, 
     Returns
     -------
     nx, ny : float64, the unit normal b / r (from i towards j)
-    r : float64, |b| (within an ulp)
+    r : float64, |b| from the high parts of b (relative error at most 3 eps / 2: the roundings of b,
+        the squares, their sum and the square root)
     delta : float64, sigma - r, accurate to a few ulps of itself
     """
     bx, bxl = dd_branch(xi_hi, xi_lo, xj_hi, xj_lo, offx)
