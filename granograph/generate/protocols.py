@@ -369,8 +369,9 @@ def jam(n, target_gamma=None, target_pressure=None, rng=None, *, window=0.1, pot
 
     totals = _cost()        # over every minimization of the call
     trials = []             # one record a minimization of the search, and the final one (metadata["trials"])
-    hi = lo = None          # (phi, value, Packing[, residual if early, a converged jammed minimum]); lo's value
-                            # is 0 when it is not jammed
+    # hi: (phi, value, Packing, residual if it stopped early else inf, whether it is a converged jammed
+    # minimum); lo: (phi, value, Packing or None), value 0 when it is not jammed
+    hi = lo = None
     jammed_points = []      # (phi, value) of jammed minima, for the secant slope
     current = start
     moves_hi = moves_lo = 0
@@ -494,7 +495,7 @@ def jam(n, target_gamma=None, target_pressure=None, rng=None, *, window=0.1, pot
         current = _scaled(pk, phi_next)
         start_cost = None
         # (from a converged minimum only: the network of a stalled or early-stopped trial is not balanced;
-        # far from jamming, where the response is not linear, dilation_response declines)
+        # where the response is clearly not linear dilation_response declines, and FIRE starts affinely)
         if hi is not None and hi[4] and phi_next < hi[0]:
             response = dilation_response(hi[2], phi_next, potential, tol=search_tol, atol=atol_v, skin=skin)
             if response is not None:
