@@ -3,6 +3,7 @@
     python benchmarks/bench_polish.py                      # 3 seeds (about 5 minutes on a quiet core)
     python benchmarks/bench_polish.py --quick              # 1 seed, no LAMMPS 2021 run (about 1 minute)
     python benchmarks/bench_polish.py --lmp2025 /path/to/lmp   # the lmp of the lammps 2025.7.22 wheel
+    python benchmarks/bench_polish.py --jam-only --seeds 1,2,3,4,5,6,7,8   # the jam rows over 8 seeds
 
 Prints one table. Rows (medians over the seeds, one core, NUMBA_NUM_THREADS=1):
 
@@ -110,8 +111,10 @@ def main():
     ap.add_argument("--quick", action="store_true", help="one seed, LAMMPS 2025 only if given")
     ap.add_argument("--lmp2021", default="lmp", help="Debian's LAMMPS 29Sep2021 executable (default lmp)")
     ap.add_argument("--lmp2025", help="the lmp of the lammps 2025.7.22 wheel (harmonic/cut)")
+    ap.add_argument("--seeds", help="comma-separated seeds (default 1,2,3; --quick: 1)")
+    ap.add_argument("--jam-only", action="store_true", help="only the jam rows (no relax, no LAMMPS)")
     a = ap.parse_args()
-    seeds = [1] if a.quick else [1, 2, 3]
+    seeds = [int(x) for x in a.seeds.split(",")] if a.seeds else ([1] if a.quick else [1, 2, 3])
     lmps = {}
     if not a.quick and _lammps.available(a.lmp2021):
         lmps["lmp2021"] = (a.lmp2021, "table")
@@ -119,8 +122,10 @@ def main():
         lmps["lmp2025"] = (a.lmp2025, "harmonic/cut")
     gg.relax(initial(256, 0.95, 0), "linear-spring")  # compile (or load cached kernels) first
     gg.jam(64, target_gamma=1e-5, rng=0)
-    with tempfile.TemporaryDirectory() as tmp:
-        relax_rows = [relax_row(s, lmps, tmp) for s in seeds]
+    relax_rows = []
+    if not a.jam_only:
+        with tempfile.TemporaryDirectory() as tmp:
+            relax_rows = [relax_row(s, lmps, tmp) for s in seeds]
     jams = {}
     for target in (1e-4, 1e-5):
         jams[target, "polish"] = [jam_row(s, target) for s in seeds]
@@ -138,6 +143,12 @@ def main():
     def line(name, value, goal=""):
         print(f"| {name:<{W}} | {value:>12} | {goal:>10} |")
 
+    if relax_rows:
+        relax_lines(relax_rows, lmps, line)
+    jam_lines(jams, line)
+
+
+def relax_lines(relax_rows, lmps, line):
     line("relax N = 4096 phi = 0.95 to 1e-12, polished (s)", f"{med(relax_rows, 'polish_time'):.3f}")
     line("  FIRE alone (s)", f"{med(relax_rows, 'fire_time'):.3f}")
     line("  force-evaluation equivalents, polished", f"{med(relax_rows, 'polish_evals'):.0f}")
@@ -149,14 +160,17 @@ def main():
             lt = med(relax_rows, f"{label}_time")
             speed_up = lt / med(relax_rows, "polish_time")
             line(f"  LAMMPS {label[3:]} loop time (s), speed-up of the polished relax", f"{lt:.3f} {speed_up:.2f}x", goal)
+
+
+def jam_lines(jams, line):
     for target in (1e-4, 1e-5):
         p, f = jams[target, "polish"], jams[target, "fire"]
         line(f"jam N = 1024 G_N = {target:g}: force-eval. equivalents, polished", f"{med(p, 'equivalents'):.0f}",
              "<= 3e4" if target == 1e-4 else "")
-        line("  force evaluations (FIRE + Newton), polished", f"{med(p, 'evals'):.0f}")
-        line("  Newton solves, polished", f"{med(p, 'solves'):.0f}")
         a = jams[target, "affine"]
         line("  the same, trials from the affine dilation only", f"{med(a, 'equivalents'):.0f}")
+        line("  force evaluations (FIRE + Newton), polished", f"{med(p, 'evals'):.0f}")
+        line("  Newton solves, polished", f"{med(p, 'solves'):.0f}")
         line("  force evaluations, FIRE alone (float64)", f"{med(f, 'evals'):.0f}")
         line("  wall time polished / FIRE alone (s)", f"{med(p, 'time'):.2f}/{med(f, 'time'):.2f}",
              "<= 1/3" if target == 1e-4 else "")
