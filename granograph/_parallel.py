@@ -218,17 +218,16 @@ def _parallel(fn, items, bounds, workers, executor, bar):
     pending = {k: (a, items[a:b]) for k, (a, b) in enumerate(bounds)}
     temporary = executor is None  # a pool for this call only
     pool = LocalPool(workers) if temporary else executor
-    own = isinstance(pool, LocalPool)  # ours to rebuild when a worker dies
-    # our pool spawns one process fewer than it counts: this process takes chunks too, so its spawned
-    # workers' start-up (~1.5 s) is not time lost
-    helps = own
+    # ours to rebuild when a worker dies; and it spawns one process fewer than it counts: this process
+    # takes chunks too, so its spawned workers' start-up (~1.5 s) is not time lost
+    own = isinstance(pool, LocalPool)
     restarts = 0
     try:
         while pending:
             todo = deque(sorted(pending))  # chunks to hand out, in order: the largest first
             futures = {}
             # on our pool two chunks a spawned worker are queued at a time, the rest stay here for this process
-            feed = 2 * pool.spawned if helps else len(todo)
+            feed = 2 * pool.spawned if own else len(todo)
             broken = False
             try:
                 while (todo or futures) and not broken:
@@ -236,7 +235,7 @@ def _parallel(fn, items, bounds, workers, executor, bar):
                         k = todo.popleft()
                         futures[pool.submit(_run_chunk, fn, pending[k][1])] = k
                     done = {f for f in futures if f.done()}
-                    if not done and helps and todo:
+                    if not done and own and todo:
                         # nothing to collect: this process runs the smallest chunk left
                         start, part = pending.pop(todo.pop())
                         for j, r in enumerate(_run_chunk(fn, part)):

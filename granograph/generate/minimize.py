@@ -460,6 +460,31 @@ def _rattler_steps(n, pairs, rattler, forces):
     return grains, np.asarray(spsolve(h, np.ascontiguousarray(forces[grains]).ravel()), dtype=np.float64)
 
 
+def _pinned_blocks(n, grains):
+    """The grains that move (every one of ``grains`` but the first, which stays put: that removes the two
+    translations) and the block row of each of the ``n`` grains in the reduced Hessian (-1: not in it)."""
+    moving = np.ascontiguousarray(grains[1:])
+    block = np.full(n, -1, np.int64)
+    block[moving] = np.arange(moving.size, dtype=np.int64)
+    return moving, block
+
+
+def _factor_hessian(bi, bj, bx, by, stiffness, fmag, n_dof):
+    """Sparse LU of the stressed Hessian of these contacts (block rows ``bi``, ``bj``; see
+    :func:`granograph._kernels.hessian.hessian_triplets`), or None when it is exactly singular."""
+    from scipy.sparse.linalg import splu
+
+    rows, cols, vals, t = hessian_triplets(bi, bj, bx, by, stiffness, fmag, True)
+    h = csr_from_triplets(rows[:t], cols[:t], vals[:t], n_dof)
+    try:
+        # symmetric mode (no pivoting: H is positive definite at a stable minimum) with a minimum
+        # degree ordering of H + H^T: measured at N = 4096, half the fill and time of COLAMD
+        return splu(h.tocsc(), permc_spec="MMD_AT_PLUS_A", diag_pivot_thresh=0.0, options={"SymmetricMode": True})
+    except RuntimeError:
+        # exactly singular: a floppy mode besides the translations
+        return None
+
+
 def _newton(pos, lo, radii, lx, ly, code, skin, tol, atol, log):
     """Newton steps on kernel-frame positions, in place; whether ``max|F_i| <= max(tol <|f|>, atol)``.
 
@@ -496,8 +521,6 @@ def _newton(pos, lo, radii, lx, ly, code, skin, tol, atol, log):
     fmax, fmean : float
         Largest net force and mean overlap force at the final positions.
     """
-    from scipy.sparse.linalg import splu
-
     n = pos.shape[0]
     dd = lo is not None
     lo_arr = lo if dd else np.zeros((0, 2))
@@ -539,20 +562,10 @@ def _newton(pos, lo, radii, lx, ly, code, skin, tol, atol, log):
             if grains.size < 2:
                 log.reason = "no non-rattlers"
                 return False, fmax, fmean
-            # the first non-rattler stays put: the translations are projected out
-            moving = np.ascontiguousarray(grains[1:])
-            block = np.full(n, -1, np.int64)
-            block[moving] = np.arange(moving.size, dtype=np.int64)
-            rows, cols, vals, t = hessian_triplets(block[ci[live]], block[cj[live]], bx[live], by[live], k[live],
-                                                   fm[live], True)
-            h = csr_from_triplets(rows[:t], cols[:t], vals[:t], 2 * moving.size)
-            try:
-                # symmetric mode (no pivoting: H is positive definite at a stable minimum) with a minimum
-                # degree ordering of H + H^T: measured at N = 4096, half the fill and time of COLAMD
-                lu = splu(h.tocsc(), permc_spec="MMD_AT_PLUS_A", diag_pivot_thresh=0.0,
-                          options={"SymmetricMode": True})
-            except RuntimeError:
-                # exactly singular: a floppy mode besides the translations
+            moving, block = _pinned_blocks(n, grains)
+            lu = _factor_hessian(block[ci[live]], block[cj[live]], bx[live], by[live], k[live], fm[live],
+                                 2 * moving.size)
+            if lu is None:
                 log.cost += ASSEMBLY_COST
                 log.reason = "singular Hessian"
                 return False, fmax, fmean

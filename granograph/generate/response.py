@@ -17,17 +17,16 @@ from dataclasses import dataclass
 import numpy as np
 
 from .._kernels.forces import list_forces
-from .._kernels.hessian import hessian_triplets, overlapping_pairs
+from .._kernels.hessian import overlapping_pairs
 from .._kernels.neighbors import build_pair_list
 from .._kernels.rattlers import remove_rattlers
 from ..box import Box
 from ..contacts import FRICTIONLESS_THRESHOLD
 from ..errors import ValidationError
-from ..hessian import csr_from_triplets
 from ..packing import Packing
 from ..potentials import potential_code
-from .minimize import (ASSEMBLY_COST, FACTOR_COST, SOLVE_COST, _check_positive, _kernel_frame, _positive_number,
-                       _rattler_steps)
+from .minimize import (ASSEMBLY_COST, FACTOR_COST, SOLVE_COST, _check_positive, _factor_hessian, _kernel_frame,
+                       _pinned_blocks, _positive_number, _rattler_steps)
 
 __all__ = ["DilationResponse", "dilation_response"]
 
@@ -165,8 +164,6 @@ def dilation_response(packing: Packing, phi: float, potential: str, *, tol: floa
     >>> gg.relax(r.packing, tol=1e-6, polish=False).metadata["force_evaluations"]
     1
     """
-    from scipy.sparse.linalg import splu
-
     if not isinstance(packing, Packing):
         raise ValidationError(f"dilation_response needs a Packing, got {type(packing).__name__}")
     code = potential_code(potential)
@@ -178,7 +175,7 @@ def dilation_response(packing: Packing, phi: float, potential: str, *, tol: floa
     radii = np.ascontiguousarray(packing.radii, dtype=np.float64)
     pos = _kernel_frame(packing)
     n = pos.shape[0]
-    ci, cj, shx, shy, n_pairs = _touching(pos, radii, Box(packing.box.lx, packing.box.ly), skin)
+    ci, cj, shx, shy, n_pairs = _touching(pos, radii, packing.box, skin)
     # the cost model's unit is one force evaluation over the Verlet list
     n_pairs = max(n_pairs, 1)
     pos *= s
@@ -191,10 +188,7 @@ def dilation_response(packing: Packing, phi: float, potential: str, *, tol: floa
     ox, oy = shx[live] * box.lx, shy[live] * box.ly
     sig = radii[ci] + radii[cj]
     stiffness = 1.0 / (sig * sig) if code == 0 else np.ones_like(sig)
-    # the first non-rattler stays put: that removes the two translations
-    moving = grains[1:]
-    block = np.full(n, -1, np.int64)
-    block[moving] = np.arange(moving.size, dtype=np.int64)
+    moving, block = _pinned_blocks(n, grains)
     lu = None
     evals = solves = 0
     cost = 0.0
@@ -206,16 +200,11 @@ def dilation_response(packing: Packing, phi: float, potential: str, *, tol: floa
         if fmax <= max(tol * mean_f, atol) or solves >= MAX_SOLVES:
             break
         if lu is None:
-            rows, cols, vals, t = hessian_triplets(block[ci], block[cj], bx, by, stiffness, fm, True)
-            h = csr_from_triplets(rows[:t], cols[:t], vals[:t], 2 * moving.size)
-            cost += ASSEMBLY_COST
-            try:
-                # positive definite for a rigid network under small stress: no pivoting, as in the polish
-                lu = splu(h.tocsc(), permc_spec="MMD_AT_PLUS_A", diag_pivot_thresh=0.0,
-                          options={"SymmetricMode": True})
-            except RuntimeError:
+            # positive definite for a rigid network under small stress, as at the polish's minima
+            lu = _factor_hessian(block[ci], block[cj], bx, by, stiffness, fm, 2 * moving.size)
+            if lu is None:
                 return None
-            cost += FACTOR_COST * lu.nnz / n_pairs
+            cost += ASSEMBLY_COST + FACTOR_COST * lu.nnz / n_pairs
         step = lu.solve(np.ascontiguousarray(net[moving]).ravel())
         solves += 1
         cost += SOLVE_COST * lu.nnz / n_pairs
