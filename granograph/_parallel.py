@@ -414,26 +414,41 @@ def check_scheduler_address(address) -> str:
 #: The variable dask's nannies set in a worker's environment that :func:`dask_executor` leaves out.
 DASK_MALLOC_VARIABLE = "MALLOC_TRIM_THRESHOLD_"
 
+#: dask settings of the ``LocalCluster`` that :func:`dask_executor` makes (its scheduler, nannies, workers and
+#: client): the periodic callbacks of every process run less often. Idle, a 2-worker cluster with dask's
+#: defaults takes 0.145 CPU seconds a second (7 % of a 2-core machine, taken from the workers' tasks), 0.023
+#: with these (docs/cluster.md). They feed diagnostics (event-loop ticks, the statistical profiler of the
+#: dashboard, the system monitor) and the memory monitor, which then pauses or restarts a worker over its
+#: limit within a second instead of 0.1 s.
+DASK_LOCAL_CONFIG = {
+    "distributed.admin.tick.interval": "1s",
+    "distributed.admin.system-monitor.interval": "5s",
+    "distributed.worker.memory.monitor-interval": "1s",
+    "distributed.worker.profile.enabled": False,
+}
+
 
 @contextmanager
-def _default_malloc():
-    """dask's configuration for the workers of a ``LocalCluster`` made here, without ``MALLOC_TRIM_THRESHOLD_``.
+def _local_cluster_config():
+    """dask's configuration for a ``LocalCluster`` made here: :data:`DASK_LOCAL_CONFIG`, no ``MALLOC_TRIM_THRESHOLD_``.
 
-    dask sets it (65536) so that long-lived workers give freed memory back
-    to the system; setting it also switches off glibc's adaptive mmap
-    threshold, so every array above 128 KiB is mapped and unmapped afresh.
-    The chain makes and frees many such arrays per packing: measured, the
-    workers spend ~10% more time (``analyze`` over 200 packings of N = 1024,
-    1 worker, 5.21 s with it and 4.73 s without; docs/cluster.md). Our
-    workers live for one command, so they keep glibc's defaults; only the
-    clusters made by :func:`dask_executor` are affected.
+    dask sets that variable (65536) so that long-lived workers give freed
+    memory back to the system; setting it also switches off glibc's
+    adaptive mmap threshold, so every array above 128 KiB is mapped and
+    unmapped afresh. The chain makes and frees many such arrays per packing:
+    measured, the workers spend ~10% more time (``analyze`` over 200
+    packings of N = 1024, 1 worker, 5.21 s with it and 4.73 s without;
+    docs/cluster.md). Our workers live for one command, so they keep glibc's
+    defaults. A nanny hands its configuration, as it stands when the nanny
+    is made, to its worker process; only the clusters made by
+    :func:`dask_executor` are affected.
     """
     import dask
 
     key = "distributed.nanny.pre-spawn-environ"
     environ = dict(dask.config.get(key, {}) or {})
     environ.pop(DASK_MALLOC_VARIABLE, None)
-    with dask.config.set({key: environ}):
+    with dask.config.set({key: environ, **DASK_LOCAL_CONFIG}):
         yield
 
 
@@ -466,7 +481,7 @@ def dask_executor(scheduler: str | None = None, local: int | None = None, timeou
     cluster = None
     try:
         if local is not None:
-            with _default_malloc():
+            with _local_cluster_config():
                 cluster = distributed.LocalCluster(n_workers=local, threads_per_worker=1, processes=True,
                                                    dashboard_address=":0", silence_logs=logging.ERROR)
             address = cluster.scheduler_address

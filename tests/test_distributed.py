@@ -321,23 +321,30 @@ def test_dask_tasks_always_run_even_when_equal_to_one_held(tmp_path, client):
     assert calls[0] != calls[1]  # the same call, run twice
 
 
-def test_dask_local_workers_keep_glibc_malloc_defaults():
+def test_dask_local_cluster_keeps_glibc_malloc_defaults_and_quiet_callbacks():
     # in a fresh process, as `--dask-local` runs (a dask nanny writes its worker settings into the
     # environment of the process that starts it, so after the module's cluster this one carries them)
     import subprocess
 
     code = ("import os\n"
             "from granograph import _parallel as p\n"
+            "def worker(dask_worker):\n"
+            "    calls = {k: c.callback_time for k, c in dask_worker.periodic_callbacks.items()}\n"
+            "    return (os.environ.get(p.DASK_MALLOC_VARIABLE), os.environ.get('OMP_NUM_THREADS'),\n"
+            "            calls.get('tick'), calls.get('memory_monitor'), calls.get('monitor'), 'profile' in calls)\n"
+            "def scheduler(dask_scheduler):\n"
+            "    return dask_scheduler.periodic_callbacks['tick'].callback_time\n"
             "if __name__ == '__main__':\n"
             "    with p.dask_executor(local=1) as ex:\n"
-            "        env = ex._client.run(lambda: (os.environ.get(p.DASK_MALLOC_VARIABLE),"
-            " os.environ.get('OMP_NUM_THREADS')))\n"
-            "    print(repr(list(env.values())))\n")
+            "        env = ex._client.run(worker)\n"
+            "        tick = ex._client.run_on_scheduler(scheduler)\n"
+            "    print(repr(list(env.values())), tick)\n")
     env = {k: v for k, v in os.environ.items() if k != _parallel.DASK_MALLOC_VARIABLE}
     out = subprocess.run([sys.executable, "-c", code], env=env, capture_output=True, text=True, timeout=120)
     assert out.returncode == 0, out.stderr[-2000:]
-    # dask's other worker settings are kept
-    assert out.stdout.strip().splitlines()[-1] == "[(None, '1')]"
+    # dask's other worker settings are kept; the event-loop ticks, the memory and system monitors run every
+    # 1, 1 and 5 s (dask: 20 ms, 100 ms, 500 ms), the dashboard's profiler not at all
+    assert out.stdout.strip().splitlines()[-1] == "[(None, '1', 1000, 1000, 5000, False)] 1000"
 
 
 def test_fits_in_pieces_of_any_size_give_the_same_analysis(tmp_path, monkeypatch):
