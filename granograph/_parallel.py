@@ -175,6 +175,9 @@ def imap_items(fn, items, *, workers: int = 1, executor=None, progress: bool = F
         bounds = [(a, min(a + chunk, len(items))) for a in starts]
     else:
         bounds = guided_chunks(len(items), _width(workers, executor))
+    client, options = _dask_client(executor)
+    if client is not None:
+        return _dask_map(fn, items, bounds, client, options, bar)
     return _parallel(fn, items, bounds, workers, executor, bar)
 
 
@@ -345,16 +348,68 @@ def _result(fut, own):
             return None
         raise GranographError(f"a worker process of the executor died ({_GUARD_HINT}); the executor cannot "
                               "run more tasks: finished work is kept, run again to resume") from None
-    except CancelledError:
+    except Exception as exc:
+        _raise_clearly(exc)
+
+
+def _raise_clearly(exc):
+    """Raise ``exc``, or the GranographError that says what it means when the engine lost or cancelled a task."""
+    if isinstance(exc, CancelledError):
         raise GranographError("the executor cancelled a task (was the dask client closed or the scheduler "
                               "stopped?); finished work is kept, run again to resume") from None
-    except GranographError:
+    if type(exc).__name__ == "KilledWorker":  # distributed: the task's workers died allowed-failures times
+        raise GranographError(f"a task killed every dask worker it ran on ({exc}); out of memory? "
+                              "finished work is kept, run again to resume") from exc
+    raise exc
+
+
+def _dask_client(executor):
+    """``(client, submit options)`` of a dask.distributed ``ClientExecutor``; ``(None, None)`` for any other executor."""
+    client = getattr(executor, "_client", None)
+    options = getattr(executor, "_kwargs", None)
+    if type(executor).__name__ != "ClientExecutor" or client is None or not isinstance(options, dict):
+        return None, None
+    return client, options
+
+
+def _dask_map(fn, items, bounds, client, options, bar):
+    """The chunks on a dask client itself, not through its concurrent.futures face: ``(i, result)`` as they finish.
+
+    The chunks are submitted in order (dask runs them first come, first
+    served: the largest first), and the results of the chunks that finished
+    since the last look are fetched in one request
+    (``as_completed(...).batches()``). The executor's face fetches each
+    result on its own and wraps every future in a second one: in the
+    client's process, where a ``LocalCluster``'s scheduler runs too, that
+    cost 4.6 ms of CPU a task against 2.6 (200 trivial tasks on 2 workers;
+    docs/cluster.md), CPU taken from the workers on a small machine. (One
+    ``client.map`` for all chunks would save a little more, but it sends
+    their arguments as one graph: the fits of ``analyze`` over 200 packings
+    made 24 MiB, past dask's large-graph warning.) The executor's options
+    (``pure=False``, ``workers``, ``resources``, ...) are kept. dask reschedules the tasks of a dead worker
+    itself; a task that killed its workers too often, or that was cancelled,
+    stops the map with a :class:`GranographError`; closing the generator
+    cancels the chunks still running.
+    """
+    from distributed import as_completed
+
+    futures = [client.submit(_run_chunk, fn, items[a:b], **options) for a, b in bounds]
+    start_of = {fut.key: a for fut, (a, _) in zip(futures, bounds)}
+    try:
+        for batch in as_completed(futures).batches():
+            try:
+                results = client.gather(batch)
+            except Exception as exc:
+                _raise_clearly(exc)
+            for fut, part in zip(batch, results):
+                for j, r in enumerate(part):
+                    yield start_of[fut.key] + j, r
+                bar.update(len(part))
+    except BaseException:  # an error, Ctrl-C, or the caller closed the generator: stop the tasks
+        client.cancel(futures)
         raise
-    except Exception as exc:
-        if type(exc).__name__ == "KilledWorker":  # distributed: the task's workers died allowed-failures times
-            raise GranographError(f"a task killed every dask worker it ran on ({exc}); out of memory? "
-                                  "finished work is kept, run again to resume") from exc
-        raise
+    finally:
+        bar.close()
 
 
 def map_items(fn, items, *, workers: int = 1, executor=None, progress: bool = False, unit: str = "item",

@@ -28,6 +28,11 @@ def crash_always(fn, *args):
     os._exit(17)
 
 
+def passthrough(fn, *args):
+    """``fn(*args)``: a wrapper that changes nothing but the way a task is submitted."""
+    return fn(*args)
+
+
 def pid_after(seconds):
     """This process's id, after a nap (so that the tasks of a map spread over the workers)."""
     import time

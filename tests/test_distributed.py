@@ -1,15 +1,20 @@
 """Ensembles and analyses on any executor: the local pool, a pool of one's own, dask.distributed; faults on each.
 
-A worker death is made deterministic: :class:`CrashOnce` wraps the tasks of an
-executor in :func:`crash_tasks.crash_once`, so that the first task to start, on
+A worker death is made deterministic: :func:`crashing` wraps the tasks of a
+dask run in :func:`crash_tasks.crash_once`, so that the first task to start, on
 whatever worker, ends its process with ``os._exit`` (a marker file makes it the
 first attempt only); every task that runs to the end appends its member index
-to a log.
+to a log. A dask executor goes two ways: granograph maps on its client itself
+(``_parallel._dask_map``); any other executor, such as a wrapper around it,
+through its concurrent.futures face (``_parallel._parallel``). The fault tests
+run both.
 """
+import functools
 import json
 import os
 import socket
 import sys
+import threading
 from concurrent.futures import Executor, ProcessPoolExecutor
 from multiprocessing import get_context
 
@@ -18,7 +23,7 @@ import pytest
 
 import crash_tasks
 import granograph as gg
-from crash_tasks import crash_always, crash_once, pid_after
+from crash_tasks import crash_always, crash_once, passthrough, pid_after
 from granograph import _parallel
 from granograph.cli import main
 from granograph.generate.ensemble import CORRUPT_DIR, member_path
@@ -29,14 +34,30 @@ PARAMS = dict(n=64, phi=0.9)
 COUNT = 6
 
 
-class CrashOnce(Executor):
-    """Another executor's tasks, wrapped in :func:`crash_tasks.crash_once`."""
+class Wrapped(Executor):
+    """Another executor's tasks, each run inside ``crash(*args, task, *task_args)``."""
 
-    def __init__(self, inner, marker, log):
-        self.inner, self.marker, self.log = inner, str(marker), str(log)
+    def __init__(self, inner, crash, *args):
+        self.inner, self.crash, self.args = inner, crash, args
 
     def submit(self, fn, *args, **kwargs):
-        return self.inner.submit(crash_once, self.marker, self.log, fn, *args, **kwargs)
+        return self.inner.submit(self.crash, *self.args, fn, *args, **kwargs)
+
+
+WAYS = ("client", "executor face")
+
+
+def crashing(way, client, monkeypatch, crash, *args):
+    """An executor of ``client`` whose every chunk runs inside ``crash(*args, ...)``, the ``way`` named.
+
+    "client": the client's own executor, on granograph's map over the client,
+    with its chunk function wrapped; "executor face": a :class:`Wrapped`
+    executor around it, which granograph drives through ``submit``.
+    """
+    if way == "executor face":
+        return Wrapped(client.get_executor(), crash, *args)
+    monkeypatch.setattr(_parallel, "_run_chunk", functools.partial(crash, *args, _parallel._run_chunk))
+    return client.get_executor()
 
 
 def _logged(log):
@@ -88,9 +109,10 @@ def test_every_engine_makes_the_serial_files(tmp_path, client, serial):
     assert _arrays(got) == serial
 
 
-def test_dask_worker_killed_mid_task_loses_only_that_task(tmp_path, client, serial):
+@pytest.mark.parametrize("way", WAYS)
+def test_dask_worker_killed_mid_task_loses_only_that_task(tmp_path, client, serial, monkeypatch, way):
     before = set(client.run(os.getpid).values())
-    ex = CrashOnce(client.get_executor(), tmp_path / "marker", tmp_path / "log")
+    ex = crashing(way, client, monkeypatch, crash_once, str(tmp_path / "marker"), str(tmp_path / "log"))
     got = gg.make_ensemble("fixed-phi", COUNT, tmp_path / "e", seed=11, executor=ex, **PARAMS)
     assert (tmp_path / "marker").exists()  # a task did kill its worker
     assert _arrays(got) == serial
@@ -100,22 +122,31 @@ def test_dask_worker_killed_mid_task_loses_only_that_task(tmp_path, client, seri
     assert set(client.run(os.getpid).values()) != before  # the nanny replaced the dead worker process
 
 
-class CrashAlways(Executor):
-    """Another executor's tasks, each ending its worker process."""
-
-    def __init__(self, inner):
-        self.inner = inner
-
-    def submit(self, fn, *args, **kwargs):
-        return self.inner.submit(crash_always, fn, *args, **kwargs)
-
-
-def test_a_task_that_kills_its_dask_workers_stops_the_run(tmp_path, client, monkeypatch):
+@pytest.mark.parametrize("way", WAYS)
+def test_a_task_that_kills_its_dask_workers_stops_the_run(tmp_path, client, monkeypatch, way):
     # dask gives up on a task after allowed-failures worker deaths (3 by default; none here, to be quick)
     monkeypatch.setattr(client.cluster.scheduler, "allowed_failures", 0)
+    ex = crashing(way, client, monkeypatch, crash_always)
     with pytest.raises(gg.GranographError, match="a task killed every dask worker it ran on"):
-        gg.make_ensemble("fixed-phi", 1, tmp_path, seed=1, executor=CrashAlways(client.get_executor()), **PARAMS)
+        gg.make_ensemble("fixed-phi", 1, tmp_path, seed=1, executor=ex, **PARAMS)
     client.wait_for_workers(2, timeout=60)
+
+
+@pytest.mark.parametrize("way", WAYS)
+def test_cancelled_dask_tasks_stop_the_run_with_a_clear_error(client, monkeypatch, way):
+    # as when the client is closed or the scheduler stops under a run
+    ex = client.get_executor() if way == "client" else Wrapped(client.get_executor(), passthrough)
+
+    def cancel_all():
+        client.cancel([distributed.Future(key, client) for key in list(client.futures)])
+
+    timer = threading.Timer(1.0, cancel_all)
+    timer.start()
+    try:
+        with pytest.raises(gg.GranographError, match="the executor cancelled a task"):
+            _parallel.map_items(pid_after, [(3.0,)] * 4, executor=ex, chunk=1)
+    finally:
+        timer.join()
 
 
 class CrashOncePool(ProcessPoolExecutor):
