@@ -396,7 +396,8 @@ def _dask_map(fn, items, bounds, client, options, bar):
     futures = [client.submit(_run_chunk, fn, items[a:b], **options) for a, b in bounds]
     start_of = {fut.key: a for fut, (a, _) in zip(futures, bounds)}
     try:
-        for batch in as_completed(futures).batches():
+        # this client's loop: as_completed would take the default client's, another one's or none
+        for batch in as_completed(futures, loop=client.loop).batches():
             try:
                 results = client.gather(batch)
             except Exception as exc:

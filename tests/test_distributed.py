@@ -378,6 +378,24 @@ def test_dask_local_cluster_keeps_glibc_malloc_defaults_and_quiet_callbacks():
     assert out.stdout.strip().splitlines()[-1] == "[(None, '1', 1000, 1000, 5000, False)] 1000"
 
 
+def test_dask_client_that_is_not_the_default_one():
+    # a client made with set_as_default=False (and no other in the process): granograph waits on that
+    # client's own loop (distributed.as_completed would take the default client's, and fail without one)
+    import subprocess
+
+    code = ("import logging, distributed\n"
+            "from granograph import _parallel as p\n"
+            "if __name__ == '__main__':\n"
+            "    with distributed.LocalCluster(n_workers=1, threads_per_worker=1, dashboard_address=':0',\n"
+            "                                  silence_logs=logging.ERROR) as cluster:\n"
+            "        client = distributed.Client(cluster.scheduler_address, set_as_default=False)\n"
+            "        print(p.map_items(divmod, [(k, 7) for k in range(20)], executor=client.get_executor(), chunk=3))\n"
+            "        client.close()\n")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120)
+    assert out.returncode == 0, out.stderr[-2000:]
+    assert out.stdout.strip().splitlines()[-1] == repr([divmod(k, 7) for k in range(20)])
+
+
 def test_fits_in_pieces_of_any_size_give_the_same_analysis(tmp_path, monkeypatch):
     from granograph import analysis
 
