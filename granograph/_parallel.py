@@ -3,10 +3,13 @@
 Work goes to a :class:`concurrent.futures.Executor`: by default a local
 process pool (spawn start method) of ``workers`` processes, built here; or
 any executor the caller passes: a pool of its own, or a dask.distributed
-cluster through its concurrent.futures interface (``client.get_executor()``;
-a ``distributed.Client`` itself is accepted and used that way). Items travel
-in chunks; results come back in item order and do not depend on the engine,
-the number of workers or the order in which tasks finish.
+cluster's (``client.get_executor()``; a ``distributed.Client`` itself is
+accepted and taken that way). Items travel in chunks; results come back in
+item order and do not depend on the engine, the number of workers or the
+order in which tasks finish. A dask executor is driven on its client itself
+(:func:`_dask_map`: results fetched a batch at a time, which costs the
+client's process, where a ``LocalCluster``'s scheduler runs too, less CPU
+than the executor's face); any other executor through ``submit``.
 
 The local pool (:class:`LocalPool`) is started for one map, or, inside
 :func:`engine`, once for several maps in a row (reading and sampling the
