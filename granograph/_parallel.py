@@ -396,21 +396,25 @@ def _dask_map(fn, items, bounds, client, options, bar):
     """
     from distributed import as_completed
 
-    futures = [client.submit(_run_chunk, fn, items[a:b], **options) for a, b in bounds]
-    start_of = {fut.key: a for fut, (a, _) in zip(futures, bounds)}
+    pending = {}  # key: (future, first item); a fetched chunk is dropped, so that the workers release it
+    for a, b in bounds:
+        fut = client.submit(_run_chunk, fn, items[a:b], **options)
+        pending[fut.key] = (fut, a)
     try:
         # this client's loop: as_completed would take the default client's, another one's or none
-        for batch in as_completed(futures, loop=client.loop).batches():
+        done = as_completed([fut for fut, _ in pending.values()], loop=client.loop)
+        for batch in done.batches():
             try:
                 results = client.gather(batch)
             except Exception as exc:
                 _raise_clearly(exc)
             for fut, part in zip(batch, results):
+                start = pending.pop(fut.key)[1]
                 for j, r in enumerate(part):
-                    yield start_of[fut.key] + j, r
+                    yield start + j, r
                 bar.update(len(part))
     except BaseException:  # an error, Ctrl-C, or the caller closed the generator: stop the tasks
-        client.cancel(futures)
+        client.cancel([fut for fut, _ in pending.values()])
         raise
     finally:
         bar.close()

@@ -378,6 +378,25 @@ def test_dask_local_cluster_keeps_glibc_malloc_defaults_and_quiet_callbacks():
     assert out.stdout.strip().splitlines()[-1] == "[(None, '1', 1000, 1000, 5000, False)] 1000"
 
 
+def test_dask_chunks_are_released_once_fetched(client):
+    # a map must not keep every result on the workers until it ends (analyze over thousands of packings)
+    import time
+
+    def in_memory(dask_scheduler):
+        return sum(ts.state == "memory" for ts in dask_scheduler.tasks.values())
+
+    # tasks that finish one at a time: the results come a batch of one at a time
+    items = [(0.05 * k,) for k in range(8)]
+    results = _parallel.imap_items(pid_after, items, executor=client.get_executor(), chunk=1)
+    got = [next(results) for _ in items]  # every result, the map not closed yet
+    deadline = time.monotonic() + 10
+    while client.run_on_scheduler(in_memory) > 2 and time.monotonic() < deadline:
+        time.sleep(0.05)
+    assert client.run_on_scheduler(in_memory) <= 2  # the last batch at most, not all 8
+    results.close()
+    assert sorted(i for i, _ in got) == list(range(8))
+
+
 def test_dask_client_that_is_not_the_default_one():
     # a client made with set_as_default=False (and no other in the process): granograph waits on that
     # client's own loop (distributed.as_completed would take the default client's, and fail without one)
