@@ -21,7 +21,7 @@ Prints one table. Rows (medians over the seeds, one core, NUMBA_NUM_THREADS=1):
   (``polish=False``), and against the same protocol with every trial
   started from the affinely scaled state (no linear-response start, the
   protocol before it). ``jam`` takes no such arguments: the benchmark binds
-  them on the protocol's ``minimize_run`` and ``dilation_response``.
+  them on the protocol's ``minimize_run`` and ``_dilation_response``.
 - The same jammed packing at Gamma_N = 1e-5 with the polish kept in float64
   (``precision="float64"``): the price of double-double is the ratio of the
   two polished times.
@@ -56,7 +56,7 @@ class Bound:
         self.kwargs = kwargs
         self.response = response
         self._orig = _minimize.minimize_run
-        self._orig_response = _protocols.dilation_response
+        self._orig_response = _protocols._dilation_response
 
     def _run(self, *args, **kwargs):
         return self._orig(*args, **{**kwargs, **self.kwargs})
@@ -64,12 +64,12 @@ class Bound:
     def __enter__(self):
         _protocols.minimize_run = self._run
         if not self.response:
-            _protocols.dilation_response = lambda *args, **kwargs: None
+            _protocols._dilation_response = lambda *args, **kwargs: (None, _protocols._cost())
         return self
 
     def __exit__(self, *exc):
         _protocols.minimize_run = self._orig
-        _protocols.dilation_response = self._orig_response
+        _protocols._dilation_response = self._orig_response
 
 
 def relax_row(seed, lmps, workdir):

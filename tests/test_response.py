@@ -3,6 +3,7 @@ import numpy as np
 import pytest
 
 import granograph as gg
+from granograph.generate import protocols
 from granograph.generate import response as response_mod
 from granograph.generate.protocols import _scaled
 from granograph.generate.response import dilation_response
@@ -88,11 +89,29 @@ def test_declines_what_is_not_a_linear_response(jammed, monkeypatch):
     # grains that would move like a rearrangement
     monkeypatch.setattr(response_mod, "MAX_MOVE", 1e-12)
     assert dilation_response(pk, phi, potential) is None
+    # a response declined after its factorization and solves still reports what they cost
+    declined, cost = response_mod._dilation_response(pk, phi, potential)
+    assert declined is None and cost["newton_solves"] >= 1
+    assert cost["force_evaluation_equivalents"] > cost["force_evaluations"] >= 1
 
 
-def test_jam_trials_start_from_the_response_and_count_its_cost():
+def test_jam_trials_start_from_the_response_and_count_its_cost(monkeypatch):
+    made = []  # (declined, cost) of every response the search tried
+
+    def logged(*args, **kwargs):
+        response, cost = run(*args, **kwargs)
+        made.append((response is None, cost))
+        return response, cost
+
+    run = protocols._dilation_response
+    monkeypatch.setattr(protocols, "_dilation_response", logged)
     pk = gg.jam(256, target_gamma=1e-4, rng=2)
     trials = pk.metadata["trials"]
+    # the search trials run FIRE alone here: their Newton solves are those of the responses, the declined
+    # ones included (these ran to MAX_SOLVES before declining)
+    assert any(declined and cost["newton_solves"] > 0 for declined, cost in made)
+    assert sum(t["newton_solves"] for t in trials if t["kind"] == "search") == sum(
+        cost["newton_solves"] for _, cost in made)
     used = [t for t in trials if t["start"] == "response"]
     assert used
     for t in used:

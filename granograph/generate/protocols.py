@@ -19,7 +19,7 @@ from ..contacts import contacts
 from ..errors import ConvergenceError, ValidationError
 from ..packing import Packing
 from .minimize import FireParams, _check_positive, _positive_number, check_settings, default_atol, minimize_run
-from .response import dilation_response
+from .response import _dilation_response
 
 __all__ = ["fixed_phi", "jam", "bidisperse", "resolve_rng", "NUMBERINGS"]
 
@@ -495,14 +495,13 @@ def jam(n, target_gamma=None, target_pressure=None, rng=None, *, window=0.1, pot
         current = _scaled(pk, phi_next)
         start_cost = None
         # (from a converged minimum only: the network of a stalled or early-stopped trial is not balanced;
-        # where the response is clearly not linear dilation_response declines, and FIRE starts affinely)
+        # where the response is clearly not linear dilation_response declines, and FIRE starts affinely;
+        # what it cost counts in the trial either way)
         if hi is not None and hi[4] and phi_next < hi[0]:
-            response = dilation_response(hi[2], phi_next, potential, tol=search_tol, atol=atol_v, skin=skin)
+            response, start_cost = _dilation_response(hi[2], phi_next, potential, tol=search_tol, atol=atol_v,
+                                                      skin=skin)
             if response is not None:
                 current, origin, from_phi, r_parent = response.packing, "response", [float(hi[0])], math.inf
-                start_cost = {"steps": 0, "force_evaluations": response.force_evaluations,
-                              "force_evaluation_equivalents": response.force_evaluation_equivalents,
-                              "newton_solves": response.newton_solves}
     what = "pressure" if use_p else "Gamma_N"
     raise ConvergenceError(
         f"jam: {what} = {target:g} ± {100 * window:g}% not reached in {max_iterations} minimizations "

@@ -164,6 +164,17 @@ def dilation_response(packing: Packing, phi: float, potential: str, *, tol: floa
     >>> gg.relax(r.packing, tol=1e-6, polish=False).metadata["force_evaluations"]
     1
     """
+    return _dilation_response(packing, phi, potential, tol=tol, atol=atol, skin=skin)[0]
+
+
+def _dilation_response(packing, phi, potential, *, tol=1e-6, atol=0.0, skin=0.3):
+    """:func:`dilation_response` and what it cost, also where it declines: ``(DilationResponse or None, cost)``.
+
+    ``cost`` has the keys of a minimization's cost in ``jam``'s trials
+    (``steps`` 0, ``force_evaluations``, ``force_evaluation_equivalents``,
+    ``newton_solves``): a declined response's work counts in the trial that
+    then starts affinely.
+    """
     if not isinstance(packing, Packing):
         raise ValidationError(f"dilation_response needs a Packing, got {type(packing).__name__}")
     code = potential_code(potential)
@@ -180,18 +191,23 @@ def dilation_response(packing: Packing, phi: float, potential: str, *, tol: floa
     n_pairs = max(n_pairs, 1)
     pos *= s
     affine = pos.copy()
+    evals = solves = 0
+    cost = 0.0
+
+    def spent():
+        return {"steps": 0, "force_evaluations": evals, "force_evaluation_equivalents": float(evals + cost),
+                "newton_solves": solves}
+
     rat, live = remove_rattlers(n, np.stack((ci, cj), axis=1), FRICTIONLESS_THRESHOLD)
     grains = np.flatnonzero(~rat)
     if grains.size < 2:
-        return None
+        return None, spent()
     ci, cj = ci[live], cj[live]
     ox, oy = shx[live] * box.lx, shy[live] * box.ly
     sig = radii[ci] + radii[cj]
     stiffness = 1.0 / (sig * sig) if code == 0 else np.ones_like(sig)
     moving, block = _pinned_blocks(n, grains)
     lu = None
-    evals = solves = 0
-    cost = 0.0
     while True:
         bx, by, fm, net = _spring_terms(pos, ci, cj, ox, oy, sig, stiffness)
         evals += 1
@@ -203,18 +219,19 @@ def dilation_response(packing: Packing, phi: float, potential: str, *, tol: floa
             # positive definite for a rigid network under small stress, as at the polish's minima
             lu = _factor_hessian(block[ci], block[cj], bx, by, stiffness, fm, 2 * moving.size)
             if lu is None:
-                return None
+                cost += ASSEMBLY_COST  # as the polish counts a singular matrix
+                return None, spent()
             cost += ASSEMBLY_COST + FACTOR_COST * lu.nnz / n_pairs
         step = lu.solve(np.ascontiguousarray(net[moving]).ravel())
         solves += 1
         cost += SOLVE_COST * lu.nnz / n_pairs
         if not np.all(np.isfinite(step)):
-            return None
+            return None, spent()
         pos[moving] += step.reshape(-1, 2)
     if fmax > max(tol * mean_f, atol) or np.max(np.abs(pos - affine)) > MAX_MOVE * float(np.min(radii)):
         # not linear: the network did not balance in MAX_SOLVES chord steps, or grains moved like a
         # rearrangement (near jamming the response moves them by about the overlaps)
-        return None
+        return None, spent()
     # rattlers were dilated affinely and now overlap grains that moved otherwise: they step off (again
     # when a step pushed one into another grain of its cage)
     forces = np.empty_like(pos)
@@ -230,5 +247,7 @@ def dilation_response(packing: Packing, phi: float, potential: str, *, tol: floa
             break
         pos[r_grains] += r_step.reshape(-1, 2)
     start = Packing(pos + np.asarray(box.origin), packing.radii, box, packing.species)
-    return DilationResponse(start, fmax / mean_f if mean_f > 0 else math.inf, int(np.sum(fm < 0.0)), evals,
-                            float(evals + cost), solves)
+    c = spent()
+    response = DilationResponse(start, fmax / mean_f if mean_f > 0 else math.inf, int(np.sum(fm < 0.0)),
+                                c["force_evaluations"], c["force_evaluation_equivalents"], c["newton_solves"])
+    return response, c
