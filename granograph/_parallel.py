@@ -104,9 +104,8 @@ def _impure(executor):
     would time nothing. Our tasks have effects (files), so every submission
     must run. The executor's other options are kept.
     """
-    client = getattr(executor, "_client", None)
-    options = getattr(executor, "_kwargs", None)
-    if client is None or not isinstance(options, dict) or options.get("pure") is False:
+    client, options = _dask_client(executor)
+    if client is None or options.get("pure") is False:
         return executor
     get_executor = getattr(client, "get_executor", None)
     return get_executor(**{**options, "pure": False}) if callable(get_executor) else executor
@@ -179,7 +178,7 @@ def imap_items(fn, items, *, workers: int = 1, executor=None, progress: bool = F
     else:
         bounds = guided_chunks(len(items), _width(workers, executor))
     client, options = _dask_client(executor)
-    if client is not None:
+    if client is not None and type(executor).__name__ == "ClientExecutor":  # not a subclass with its own submit
         return _dask_map(fn, items, bounds, client, options, bar)
     return _parallel(fn, items, bounds, workers, executor, bar)
 
@@ -367,10 +366,10 @@ def _raise_clearly(exc):
 
 
 def _dask_client(executor):
-    """``(client, submit options)`` of a dask.distributed ``ClientExecutor``; ``(None, None)`` for any other executor."""
+    """``(client, submit options)`` of an executor from ``distributed.Client.get_executor()``, else ``(None, None)``."""
     client = getattr(executor, "_client", None)
     options = getattr(executor, "_kwargs", None)
-    if type(executor).__name__ != "ClientExecutor" or client is None or not isinstance(options, dict):
+    if client is None or not isinstance(options, dict):
         return None, None
     return client, options
 
@@ -384,9 +383,9 @@ def _dask_map(fn, items, bounds, client, options, bar):
     (``as_completed(...).batches()``). The executor's face fetches each
     result on its own and wraps every future in a second one: in the
     client's process, where a ``LocalCluster``'s scheduler runs too, that
-    cost 4.6 ms of CPU a task against 2.6 (200 trivial tasks on 2 workers;
+    cost 4.7 ms of CPU a task against 3.65 (200 trivial tasks on 2 workers;
     docs/cluster.md), CPU taken from the workers on a small machine. (One
-    ``client.map`` for all chunks would save a little more, but it sends
+    ``client.map`` for all chunks would save more, 2.6 ms, but it sends
     their arguments as one graph: the fits of ``analyze`` over 200 packings
     made 24 MiB, past dask's large-graph warning.) The executor's options
     (``pure=False``, ``workers``, ``resources``, ...) are kept. dask reschedules the tasks of a dead worker
