@@ -4,6 +4,7 @@
     python benchmarks/bench_polish.py --quick              # 1 seed, no LAMMPS 2021 run (about 1 minute)
     python benchmarks/bench_polish.py --lmp2025 /path/to/lmp   # the lmp of the lammps 2025.7.22 wheel
     python benchmarks/bench_polish.py --jam-only --seeds 1,2,3,4,5,6,7,8   # the jam rows over 8 seeds
+    python benchmarks/bench_polish.py --lmp2025 /path/to/lmp --repeat 5    # 5 rounds of the relax rows
 
 Prints one table. Rows (medians over the seeds, one core, NUMBA_NUM_THREADS=1):
 
@@ -13,6 +14,12 @@ Prints one table. Rows (medians over the seeds, one core, NUMBA_NUM_THREADS=1):
   alone; LAMMPS ``min_style fire`` on the same start to the same largest
   force (its "Loop time"): Debian's 29Sep2021 ``lmp`` (tabulated spring,
   ``pair="table"``) and, when given, the 22Jul2025 one (``harmonic/cut``).
+  ``--repeat R`` rounds (default 3) of every seed, granograph and LAMMPS
+  one after the other within a round, so that both run under the same
+  drift of these shared VMs (their speed moves by tens of per cent within
+  minutes): a time is the median over the seeds of each seed's median over
+  the rounds, and the speed-up the median over the seeds of the per-round
+  ratios (LAMMPS loop time over the polished relax of the same round).
 - Jammed N = 1024 at target Gamma_N = 1e-4 and 1e-5: force evaluations and
   force-evaluation equivalents (Newton's linear algebra at its cost model,
   ``minimize.FACTOR_COST``...) summed over every minimization of ``jam``,
@@ -113,6 +120,7 @@ def main():
     ap.add_argument("--lmp2025", help="the lmp of the lammps 2025.7.22 wheel (harmonic/cut)")
     ap.add_argument("--seeds", help="comma-separated seeds (default 1,2,3; --quick: 1)")
     ap.add_argument("--jam-only", action="store_true", help="only the jam rows (no relax, no LAMMPS)")
+    ap.add_argument("--repeat", type=int, default=3, help="rounds of the relax rows (default 3)")
     a = ap.parse_args()
     seeds = [int(x) for x in a.seeds.split(",")] if a.seeds else ([1] if a.quick else [1, 2, 3])
     lmps = {}
@@ -125,7 +133,15 @@ def main():
     relax_rows = []
     if not a.jam_only:
         with tempfile.TemporaryDirectory() as tmp:
-            relax_rows = [relax_row(s, lmps, tmp) for s in seeds]
+            rounds = [[relax_row(s, lmps, os.path.join(tmp, f"round{r}")) for s in seeds] for r in range(a.repeat)]
+        # one row a seed: each measure's median over the rounds, and the per-round speed-ups' median
+        relax_rows = []
+        for k in range(len(seeds)):
+            runs = [rnd[k] for rnd in rounds]
+            row = {key: statistics.median(run[key] for run in runs) for key in runs[0]}
+            for label in lmps:
+                row[f"{label}_speed_up"] = statistics.median(run[f"{label}_time"] / run["polish_time"] for run in runs)
+            relax_rows.append(row)
     jams = {}
     for target in (1e-4, 1e-5):
         jams[target, "polish"] = [jam_row(s, target) for s in seeds]
@@ -133,8 +149,8 @@ def main():
         jams[target, "affine"] = [jam_row(s, target, response=False) for s in seeds]
     jams[1e-5, "float64"] = [jam_row(s, 1e-5, precision="float64") for s in seeds]
 
-    print(f"granograph {gg.__version__}; seeds {seeds}; medians; one core; POLISH_SWITCH = "
-          f"{_minimize.POLISH_SWITCH:g}")
+    print(f"granograph {gg.__version__}; seeds {seeds}; medians; {a.repeat} rounds of the relax rows; one core; "
+          f"POLISH_SWITCH = {_minimize.POLISH_SWITCH:g}")
     print()
     W = 62
     print(f"| {'measure':<{W}} | {'value':>12} | {'goal':>10} |")
@@ -158,8 +174,8 @@ def relax_lines(relax_rows, lmps, line):
     for label, goal in (("lmp2025", ">= 4x"), ("lmp2021", ">= 5x")):
         if label in lmps:
             lt = med(relax_rows, f"{label}_time")
-            speed_up = lt / med(relax_rows, "polish_time")
-            line(f"  LAMMPS {label[3:]} loop time (s), speed-up of the polished relax", f"{lt:.3f} {speed_up:.2f}x", goal)
+            line(f"  LAMMPS {label[3:]} loop time (s), speed-up of the polished relax",
+                 f"{lt:.3f} {med(relax_rows, f'{label}_speed_up'):.2f}x", goal)
 
 
 def jam_lines(jams, line):
