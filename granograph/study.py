@@ -31,11 +31,57 @@ import numpy as np
 
 from . import stats
 from ._parallel import check_engine, engine
+from ._progress import format_seconds
 from .analysis import Analysis, analyze, format_table, group_bins
 from .errors import ClosureWarning, ConvergenceError, InsufficientDataError, ValidationError
 
 __all__ = ["reproduce", "draw", "draw_all", "load_analysis", "delta_alpha_across_m", "SCALES", "FIGURES", "STUDY",
-           "Scale"]
+           "Scale", "Calibration", "calibrate"]
+
+
+#: Grains of the calibration packings of :func:`calibrate` (the scale's smallest N when that is smaller).
+CALIBRATION_N = 256
+#: Seconds per jammed packing grow as N^JAM_EXPONENT (measured on a 2-core AMD EPYC VM: 0.66 s at N = 512,
+#: 3.0 s at 1024; the reference machine: 3 s at 1024, 60 s at 4096; the bisection's re-minimizations slow
+#: down with N).
+JAM_EXPONENT = 2.2
+#: Seconds per fixed-phi packing grow as N^FIXED_PHI_EXPONENT (0.5 s at N = 1024 and 4 s at 4096 measured).
+FIXED_PHI_EXPONENT = 1.5
+#: File in reproduce's output folder that keeps the calibration of the machine that ran it.
+CALIBRATION_FILE = "calibration.json"
+
+
+@dataclass(frozen=True)
+class Calibration:
+    """Measured seconds per packing of a scale's two protocols at a small N on one machine (:func:`calibrate`).
+
+    ``jam_seconds`` is the mean over jammed packings at the low, middle
+    (geometric) and high target Gamma_N of the scale's range (a failed one
+    counts with the time it took); ``fixed_phi_seconds`` the mean over one
+    packing at each of the scale's phi; ``seconds`` what the calibration took
+    in all, loading the compiled kernels included; ``machine`` names the
+    machine (host, CPU, core count) and the granograph version.
+    """
+
+    n: int
+    jam_seconds: float
+    fixed_phi_seconds: float
+    seconds: float
+    machine: dict
+
+    def to_dict(self) -> dict:
+        return {"n": self.n, "jam_seconds": self.jam_seconds, "fixed_phi_seconds": self.fixed_phi_seconds,
+                "seconds": self.seconds, "machine": dict(self.machine)}
+
+    @classmethod
+    def from_dict(cls, d: dict) -> "Calibration":
+        return cls(int(d["n"]), float(d["jam_seconds"]), float(d["fixed_phi_seconds"]), float(d["seconds"]),
+                   dict(d["machine"]))
+
+    def describe(self) -> str:
+        """``"jam 0.26 s, fixed-phi 0.015 s a packing at N = 256"``."""
+        return (f"jam {self.jam_seconds:.2g} s, fixed-phi {self.fixed_phi_seconds:.2g} s a packing at "
+                f"N = {self.n}")
 
 
 @dataclass(frozen=True)
@@ -50,21 +96,125 @@ class Scale:
     m: tuple            # cluster sizes
     seed: int = 2015
 
-    def expected_seconds(self, workers: int) -> float:
-        """Expected wall time on a 2-core VM, from measured per-packing costs.
-
-        Measured: a jammed packing (the jamming protocol, Gamma_N 1e-5..1e-3)
-        takes about 3 s at N = 1024 and 60 s at N = 4096 (cost ~ N^2.2, the
-        bisection's re-minimizations slow down with N); a fixed-phi packing
-        about 0.5 s and 4 s (~ N^1.5); the analysis about 0.04 s per packing
-        and m at N = 1024.
-        """
-        per = 0.0
+    def jobs(self) -> list:
+        """``(name, protocol, count, n, params)`` of every ensemble, in the order :func:`reproduce` makes them."""
+        out = []
         for n in self.n:
-            s = n / 1024
-            per += self.jam_count * 3.0 * s ** 2.2 + len(self.phis) * self.phi_count * 0.5 * s ** 1.5
-            per += (self.jam_count + len(self.phis) * self.phi_count) * 0.04 * s * len(self.m)
-        return per / max(1, min(workers, os.cpu_count() or 1)) + 60.0  # start-up, analysis fits, figures
+            out.append((f"jam-N{n}", "jam", self.jam_count, n, dict(target_gamma=self.gamma_range)))
+            out += [(f"phi{phi:g}-N{n}", "fixed-phi", self.phi_count, n, dict(phi=phi)) for phi in self.phis]
+        return out
+
+    def packing_seconds(self, protocol: str, n: int, calibration: Calibration | None = None) -> float:
+        """Expected seconds to make one packing of ``protocol`` at ``n`` grains, in one process.
+
+        With a :class:`Calibration`: its measured cost at its N scaled by
+        ``(n / N_cal)^x`` (x = :data:`JAM_EXPONENT` or
+        :data:`FIXED_PHI_EXPONENT`). Without: the costs measured on a 2-core
+        VM (3 s a jammed packing and 0.5 s a fixed-phi one at N = 1024),
+        scaled the same way.
+        """
+        if protocol == "jam":
+            base, n0, x = (3.0, 1024, JAM_EXPONENT) if calibration is None else \
+                (calibration.jam_seconds, calibration.n, JAM_EXPONENT)
+        else:
+            base, n0, x = (0.5, 1024, FIXED_PHI_EXPONENT) if calibration is None else \
+                (calibration.fixed_phi_seconds, calibration.n, FIXED_PHI_EXPONENT)
+        return base * (n / n0) ** x
+
+    def expected_seconds(self, workers: int, calibration: Calibration | None = None, todo: dict | None = None
+                         ) -> float:
+        """Expected wall time with ``workers`` processes.
+
+        Generation: :meth:`packing_seconds` of every packing (only the
+        ``todo[name]`` packings still to make of an ensemble, when given),
+        divided among ``min(workers, cores)``; the analysis about 0.04 s per
+        packing and m at N = 1024 (~ N), measured; 60 s for start-up, the
+        fits and the figures. Without a calibration the per-packing costs
+        are those measured on a 2-core VM: a jammed packing (Gamma_N
+        1e-5..1e-3) about 3 s at N = 1024 and 60 s at N = 4096, a fixed-phi
+        packing about 0.5 s and 4 s.
+        """
+        gen = ana = 0.0
+        for name, protocol, count, n, _ in self.jobs():
+            made = count if todo is None else todo.get(name, count)
+            gen += made * self.packing_seconds(protocol, n, calibration)
+            ana += count * 0.04 * (n / 1024) * len(self.m)
+        return (gen + ana) / max(1, min(workers, os.cpu_count() or 1)) + 60.0
+
+
+def _machine() -> dict:
+    """What names this machine for a calibration: host, CPU model, cores, granograph version."""
+    from . import __version__
+
+    cpu = platform.processor()
+    try:
+        with open("/proc/cpuinfo") as fh:
+            cpu = next((ln.split(":", 1)[1].strip() for ln in fh if ln.startswith("model name")), cpu)
+    except OSError:
+        pass
+    return {"host": platform.node(), "cpu": cpu, "cores": os.cpu_count(), "granograph": __version__}
+
+
+def calibrate(scale: Scale, n: int | None = None) -> Calibration:
+    """Time a few small packings of ``scale``'s protocols on this machine (about a second at N = 256).
+
+    One packing of each protocol at N = 16 first loads the compiled kernels
+    (not timed); then three jammed packings at N = ``n`` (default
+    :data:`CALIBRATION_N`, or the scale's smallest N if smaller), one at
+    each of the low, middle and high target Gamma_N, and one fixed-phi
+    packing at each of the scale's phi.
+    """
+    from .generate import fixed_phi, jam, member_seed
+
+    n = min(CALIBRATION_N, min(scale.n)) if n is None else int(n)
+    t0 = time.monotonic()
+    fixed_phi(16, 0.9, rng=0)
+    jam(16, target_gamma=1e-3, rng=0)
+    lo, hi = scale.gamma_range
+    targets = (lo, math.sqrt(lo * hi), hi)
+    t = time.monotonic()
+    for k, g in enumerate(targets):
+        try:
+            jam(n, target_gamma=g, rng=member_seed(scale.seed, k))
+        except ConvergenceError:  # its time counts: failures are part of the cost
+            pass
+    t_jam = (time.monotonic() - t) / len(targets)
+    t = time.monotonic()
+    for k, phi in enumerate(scale.phis):
+        try:
+            fixed_phi(n, phi, rng=member_seed(scale.seed, k))
+        except ConvergenceError:
+            pass
+    t_phi = (time.monotonic() - t) / max(1, len(scale.phis))
+    return Calibration(n, t_jam, t_phi, time.monotonic() - t0, _machine())
+
+
+def _calibration(sc: Scale, out_dir: str):
+    """``(calibration, reused)``: the one recorded in ``out_dir`` when this machine made it, else a new one."""
+    from ._atomic import atomic_open
+
+    path = os.path.join(out_dir, CALIBRATION_FILE)
+    want = {"n": min(CALIBRATION_N, min(sc.n)), "gamma_range": list(sc.gamma_range), "phis": list(sc.phis)}
+    try:
+        with open(path) as fh:
+            rec = json.load(fh)
+        cal = Calibration.from_dict(rec)
+        if rec.get("scale") == want and cal.machine == _machine():
+            return cal, True
+    except (OSError, ValueError, KeyError, TypeError):
+        pass
+    cal = calibrate(sc)
+    os.makedirs(out_dir, exist_ok=True)
+    with atomic_open(path, "w") as fh:
+        json.dump({**cal.to_dict(), "scale": want}, fh, indent=1)
+    return cal, False
+
+
+def _todo(d: str, count: int) -> int:
+    """Packings of an ensemble folder still to make (files missing; a corrupt file counts as made)."""
+    from .generate.ensemble import member_path
+
+    return sum(not os.path.exists(member_path(d, k, count)) for k in range(count))
 
 
 #: The scales of ``granograph reproduce --scale``.
@@ -474,23 +624,42 @@ def reproduce(scale: str = "quick", out_dir="reproduce-out", *, workers: int = 1
     say = log or ((lambda text: print(text, file=sys.stderr, flush=True)) if progress else (lambda text: None))
     out_dir = os.fspath(out_dir)
     t0 = time.monotonic()
-    say(f"granograph reproduce --scale {scale}: expected run time about {sc.expected_seconds(workers) / 60:.1f} min "
-        f"with {workers} worker(s); output in {out_dir}")
+    cal, reused = _calibration(sc, out_dir)
+    jobs = sc.jobs()
+    dirs = [os.path.join(out_dir, "ensembles", name) for name, *_ in jobs]
+    todo = {name: _todo(d, count) for (name, _, count, _, _), d in zip(jobs, dirs)}
+    expected = sc.expected_seconds(workers, cal, todo)
+    width = max(1, min(workers, os.cpu_count() or 1))
+    tail = expected - sum(todo[name] * sc.packing_seconds(protocol, n, cal)
+                          for name, protocol, _, n, _ in jobs) / width  # the analysis, fits and figures
+    estimate = {"expected_seconds": expected, "workers": workers, "calibration": cal.to_dict(),
+                "calibration_reused": reused, "jam_exponent": JAM_EXPONENT, "fixed_phi_exponent": FIXED_PHI_EXPONENT,
+                "packings_to_make": sum(todo.values()), "left_after": {}}
+    say(f"granograph reproduce --scale {scale}: expected run time about {expected / 60:.1f} min "
+        f"with {workers} worker(s) (calibrated: {cal.describe()} on this machine, "
+        f"{'recorded by an earlier run' if reused else f'measured in {cal.seconds:.1f} s'}; cost ~ "
+        f"N^{JAM_EXPONENT:g} jammed, N^{FIXED_PHI_EXPONENT:g} fixed phi); output in {out_dir}")
     with engine(workers, executor) as ex:  # one local pool for every ensemble and the analysis
-        dirs, failed = [], {}
-        for n in sc.n:
-            jobs = [(f"jam-N{n}", "jam", sc.jam_count, dict(target_gamma=sc.gamma_range))]
-            jobs += [(f"phi{phi:g}-N{n}", "fixed-phi", sc.phi_count, dict(phi=phi)) for phi in sc.phis]
-            for name, protocol, count, params in jobs:
-                d = os.path.join(out_dir, "ensembles", name)
-                say(f"ensemble {name}: {count} packings")
-                try:
-                    make_ensemble(protocol, count, d, seed=sc.seed, n=n, executor=ex, progress=progress,
-                                  **params)
-                except ConvergenceError as exc:  # the others are saved; analyze skips what is missing
-                    failed[name] = str(exc)
-                    say(f"  {exc}")
-                dirs.append(d)
+        failed = {}
+        predicted_left = expected - tail
+        predicted_done = spent = 0.0
+        for (name, protocol, count, n, params), d in zip(jobs, dirs):
+            say(f"ensemble {name}: {count} packings" + (f" ({todo[name]} to make)" if todo[name] < count else ""))
+            t_job = time.monotonic()
+            try:
+                make_ensemble(protocol, count, d, seed=sc.seed, n=n, executor=ex, progress=progress, **params)
+            except ConvergenceError as exc:  # the others are saved; analyze skips what is missing
+                failed[name] = str(exc)
+                say(f"  {exc}")
+            job = todo[name] * sc.packing_seconds(protocol, n, cal) / width
+            spent += time.monotonic() - t_job
+            predicted_done += job
+            predicted_left -= job
+            # the rest as predicted, corrected by how the ensembles so far compared with their prediction
+            ratio = spent / predicted_done if predicted_done >= 5.0 else 1.0
+            left = max(0.0, predicted_left) * ratio + tail
+            estimate["left_after"][name] = left
+            say(f"  {format_seconds(time.monotonic() - t0)} elapsed, about {format_seconds(left)} left")
         say(f"analysing {len(dirs)} ensembles, m = {', '.join(map(str, sc.m))}")
         analysis = analyze(dirs, sc.m, executor=ex, progress=progress)
     analysis.write(os.path.join(out_dir, "analysis"))
@@ -499,6 +668,7 @@ def reproduce(scale: str = "quick", out_dir="reproduce-out", *, workers: int = 1
     comparison = _compare(analysis)
     across_m = delta_alpha_across_m(analysis)
     seconds = time.monotonic() - t0
+    estimate["seconds"] = seconds
     params = {"scale": scale, "n": list(sc.n), "jam_count": sc.jam_count, "gamma_range": list(sc.gamma_range),
               "phis": list(sc.phis), "phi_count": sc.phi_count, "m": list(sc.m), "seed": sc.seed,
               "workers": workers, "potential": "soft-sphere", "failed_ensembles": failed}
@@ -506,7 +676,7 @@ def reproduce(scale: str = "quick", out_dir="reproduce-out", *, workers: int = 1
               "delta_alpha_across_m": across_m,
               "figures": {k: (v if isinstance(v, str) else [os.path.relpath(p, out_dir) for p in v])
                           for k, v in figures.items()},
-              "parameters": params, "versions": _versions(), "seconds": seconds}
+              "parameters": params, "versions": _versions(), "seconds": seconds, "estimate": estimate}
     path = os.path.join(out_dir, "results.json")
     with open(path + ".tmp", "w") as fh:
         json.dump(_finite(result), fh, indent=1, allow_nan=False)

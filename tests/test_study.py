@@ -130,3 +130,59 @@ def test_plot_cli(run, tmp_path, capsys):
     assert exc.value.code == 2
     assert main(["plot", "a_z", str(tmp_path / "missing"), "-o", str(out)]) == 2
     assert "no such folder" in capsys.readouterr().err
+
+
+def test_reproduce_records_its_calibrated_estimate(run):
+    out, res = run
+    est = json.loads((out / "results.json").read_text())["estimate"]
+    assert est["calibration"]["n"] == 128 and est["calibration"]["jam_seconds"] > 0  # TINY's N, below 256
+    assert est["expected_seconds"] > 60 and set(est["left_after"]) == {name for name, *_ in TINY.jobs()}
+    assert json.loads((out / "calibration.json").read_text())["machine"] == est["calibration"]["machine"]
+    assert res["estimate"]["calibration_reused"] is False
+
+
+class _Stop(Exception):
+    pass
+
+
+def _estimate_line(monkeypatch, tmp_path, jam_seconds, calls):
+    def fake_calibrate(scale, n=None):
+        calls.append(scale)
+        return gg.study.Calibration(128, jam_seconds, jam_seconds / 10, 0.5, gg.study._machine())
+
+    def stop(*args, **kwargs):
+        raise _Stop
+
+    monkeypatch.setattr(gg.study, "calibrate", fake_calibrate)
+    monkeypatch.setattr(gg.generate, "make_ensemble", stop)
+    lines = []
+    with pytest.raises(_Stop):
+        reproduce(TINY, tmp_path, workers=1, log=lines.append)
+    return lines[0]
+
+
+def test_the_expected_run_time_comes_from_the_calibration(monkeypatch, tmp_path):
+    calls = []
+    line = _estimate_line(monkeypatch, tmp_path / "a", 100.0, calls)
+    # 8 jammed packings of 100 s and 6 fixed-phi ones of 10 s at N = 128, the analysis, 60 s
+    cal = gg.study.Calibration(128, 100.0, 10.0, 0.5, {})
+    assert abs(TINY.expected_seconds(1, cal) - 860 - 60 - 14 * 0.04 * 0.125 * 2) < 1e-9
+    assert f"expected run time about {TINY.expected_seconds(1, cal) / 60:.1f} min with 1 worker(s)" in line
+    assert "(calibrated: jam 1e+02 s, fixed-phi 10 s a packing at N = 128 on this machine, measured in 0.5 s" in line
+    twice = _estimate_line(monkeypatch, tmp_path / "b", 200.0, calls)
+    assert f"about {TINY.expected_seconds(1, gg.study.Calibration(128, 200.0, 20.0, 0.5, {})) / 60:.1f} min" in twice
+    assert len(calls) == 2
+    # a resumed run on the same machine reuses the recorded calibration; another machine's is measured again
+    assert "recorded by an earlier run" in _estimate_line(monkeypatch, tmp_path / "a", 100.0, calls)
+    assert len(calls) == 2
+    rec = json.loads((tmp_path / "a" / "calibration.json").read_text())
+    rec["machine"]["host"] = "elsewhere"
+    (tmp_path / "a" / "calibration.json").write_text(json.dumps(rec))
+    assert "measured in" in _estimate_line(monkeypatch, tmp_path / "a", 100.0, calls) and len(calls) == 3
+
+
+def test_expected_seconds_without_a_calibration_is_the_fixed_model():
+    sc = gg.study.SCALES["paper"]
+    assert 80 * 60 < sc.expected_seconds(1) < 95 * 60  # the per-packing costs measured on a 2-core VM
+    fast = gg.study.Calibration(1024, 3.0, 0.5, 1.0, {})
+    assert sc.expected_seconds(1, fast) == pytest.approx(sc.expected_seconds(1))
