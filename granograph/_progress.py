@@ -5,8 +5,10 @@ tqdm is installed, else one line rewritten with a carriage return. Anywhere
 else (a batch job, ``2> log``, CI) nothing is redrawn: :class:`Progress`
 writes one plain line at the start, one whenever another
 :data:`BATCH_PERCENT` % of the total is done or :data:`BATCH_SECONDS` have
-passed since the last line (checked when work is counted), and one at the
-end, each ending in a newline and without escape sequences::
+passed since the last line (checked when work is counted; never two within
+:data:`BATCH_MIN_SECONDS`, so a bar that fills in a moment leaves just its
+first and last line), and one at the end, each ending in a newline and
+without escape sequences::
 
     12/64 packings (19%), 3.1 min elapsed, about 13 min left
 
@@ -18,12 +20,14 @@ from __future__ import annotations
 import sys
 import time
 
-__all__ = ["Progress", "BATCH_PERCENT", "BATCH_SECONDS", "format_seconds"]
+__all__ = ["Progress", "BATCH_PERCENT", "BATCH_SECONDS", "BATCH_MIN_SECONDS", "format_seconds"]
 
 #: On a non-terminal, a line each time another this many percent of the total is done.
 BATCH_PERCENT = 10
 #: On a non-terminal, a line when this many seconds passed since the last one (at the next count).
 BATCH_SECONDS = 30.0
+#: On a non-terminal, no line within this many seconds of the last one (but the last line, at the end).
+BATCH_MIN_SECONDS = 2.0
 
 
 def format_seconds(seconds: float) -> str:
@@ -117,7 +121,9 @@ class Progress:
     def _batch_update(self):
         now = time.monotonic()
         step = self._step()
-        if self.done >= self.total or (step <= self._last_step and now - self._last_t < BATCH_SECONDS):
+        since = now - self._last_t
+        quiet = since < BATCH_MIN_SECONDS or (step <= self._last_step and since < BATCH_SECONDS)
+        if quiet or self.done >= self.total:
             return  # the end gets its line from close()
         self._last_t, self._last_step = now, step
         elapsed = now - self.t0

@@ -36,12 +36,30 @@ def test_a_log_gets_a_few_plain_lines(monkeypatch):
         bar.update()
     bar.close()
     text = err.getvalue()
+    assert "\r" not in text and "\x1b" not in text and text.endswith("\n")
+    # done in a moment: the first line and the last
+    lines = text.splitlines()
+    assert lines[0] == "jam: 0/1000 packings (0%)"
+    assert len(lines) == 2 and lines[-1].startswith("jam: 1000/1000 packings (100%) in ") and "packings/s" in lines[-1]
+
+
+def test_a_line_every_ten_percent(monkeypatch, clock):
+    err = io.StringIO()
+    monkeypatch.setattr(sys, "stderr", err)
+    bar = Progress(1000, unit="packing", desc="jam")
+    for _ in range(1000):
+        clock.t += 0.125  # 125 s in all
+        bar.update()
+    bar.close()
+    text = err.getvalue()
     assert "\r" not in text and "\x1b" not in text
     lines = text.splitlines()
-    assert text.endswith("\n") and 3 <= len(lines) <= 12
+    assert 3 <= len(lines) <= 12
     assert lines[0] == "jam: 0/1000 packings (0%)"
-    assert lines[1].startswith("jam: 100/1000 packings (10%), ") and "elapsed" in lines[1]
-    assert lines[-1].startswith("jam: 1000/1000 packings (100%) in ") and "packings/s" in lines[-1]
+    assert lines[1] == "jam: 100/1000 packings (10%), 12 s elapsed, about 1.9 min left"
+    assert lines[-2] == "jam: 900/1000 packings (90%), 1.9 min elapsed, about 12 s left"
+    assert lines[-1] == "jam: 1000/1000 packings (100%) in 2.1 min, 8 packings/s"
+    assert len(lines) == 11
 
 
 def test_capsys_is_not_a_terminal(capsys):
