@@ -192,17 +192,28 @@ def frictional_patch(rings=3, rng=0, amplitude=0.2):
                                          external_forces=net.external_forces, frictional=True)
 
 
-def reference_growth(net, seed, m, taken=frozenset()):
+def growth_key(dx, dy):
+    """The growth key of DESIGN §6 as documented (docs/analysis.md, "The tie rule"): ``dx*dx + dy*dy`` in plain
+    Python floats, each product and the sum rounded on its own (no FMA, no BLAS)."""
+    return dx * dx + dy * dy
+
+
+def reference_growth(net, seed, m, taken=frozenset(), key=growth_key):
     """The growth rule of DESIGN §6 with heapq, over grains not in ``taken``: nearest (unwrapped) neighbour of
     the cluster first, equal distances in the order queued, a grain queued again at the same image not queued
-    twice; the whole frontier kept. Returns [(grain, image)], shorter than m when the grains run out."""
+    twice; the whole frontier kept. Returns [(grain, image)], shorter than m when the grains run out.
+
+    The distance is the documented key, computed with Python floats (one IEEE double operation at a time,
+    the same on every CPU): ``dx = (x_o + t_x * Lx) - x_seed``, ``dy`` likewise, ``key(dx, dy)``.
+    ``key`` is a parameter only so that a test can show what another formula (an FMA) would pick."""
     pk = net.packing
-    L = pk.box.lengths
+    lx, ly = float(pk.box.lx), float(pk.box.ly)
+    pos = pk.positions.tolist()
     adj = {}
     for (i, j), s in zip(net.edges[net.active].tolist(), net.shifts[net.active].tolist()):
         adj.setdefault(i, []).append((j, (s[0], s[1])))
         adj.setdefault(j, []).append((i, (-s[0], -s[1])))
-    x0 = pk.positions[seed]
+    x0, y0 = pos[seed]
     heap, queued, joined, order, count = [(0.0, 0, seed, (0, 0))], {(seed, (0, 0))}, set(), [], 1
     while heap and len(order) < m:
         _, _, g, t = heapq.heappop(heap)
@@ -215,7 +226,8 @@ def reference_growth(net, seed, m, taken=frozenset()):
             if o in taken or o in joined or (o, to) in queued:
                 continue
             queued.add((o, to))
-            d = pk.positions[o] + np.array(to) * L - x0
-            heapq.heappush(heap, (float(d @ d), count, o, to))
+            dx = (pos[o][0] + to[0] * lx) - x0
+            dy = (pos[o][1] + to[1] * ly) - y0
+            heapq.heappush(heap, (key(dx, dy), count, o, to))
             count += 1
     return order

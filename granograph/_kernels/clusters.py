@@ -96,6 +96,16 @@ def grow_clusters(seeds, m, rot_ptr, rotation, half_grains, half_shifts, pos, lx
 
     At each step the contact-graph neighbour of the cluster nearest (unwrapped
     distance) to the seed joins; of equal distances the one reached first.
+
+    The tie rule (docs/analysis.md): a neighbour ``o`` reached at image
+    ``t`` has the key ``dx*dx + dy*dy`` with ``dx = (x_o + t_x*Lx) - x_seed``,
+    ``dy = (y_o + t_y*Ly) - y_seed``, each product, sum and difference one
+    separately rounded IEEE double operation (no fused multiply-add); keys
+    are compared exactly, and equal keys join in the order queued (members in
+    order, each member's contacts in its rotation order). The kernel is
+    compiled without fastmath, so LLVM fuses nothing (its IR carries no
+    ``contract`` flag and no ``fmuladd``; tests/test_cpu_exact.py checks the
+    IR and a case where an FMA would take the other grain).
     ``exclusive``: grains of earlier clusters are taken and skipped (a
     disjoint partition; a seed that cannot reach m grains gives no cluster).
     Rows of seeds without a cluster are left as they were.
@@ -191,8 +201,9 @@ def grow_clusters(seeds, m, rot_ptr, rotation, half_grains, half_shifts, pos, lx
                 queued[o] = s
                 qx[o] = ox
                 qy[o] = oy
-                dx = px[o] + ox * lx - x0
-                dy = py[o] + oy * ly - y0
+                # the key of the tie rule, exactly as documented (no fastmath: nothing is fused)
+                dx = (px[o] + ox * lx) - x0
+                dy = (py[o] + oy * ly) - y0
                 d2 = dx * dx + dy * dy
                 # Trimming, while the cluster is not careful: a neighbour behind need = m - count entries at
                 # most as near never joins, so it is marked queued (it comes back at the same key) but left

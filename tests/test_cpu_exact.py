@@ -1,0 +1,120 @@
+"""Discrete outcomes that must not depend on the CPU (docs/analysis.md, "The tie rule").
+
+The cluster growth key is ``dx*dx + dy*dy`` with ``dx = (x_o + t_x Lx) - x_seed``, every operation a
+separately rounded IEEE double operation: no fused multiply-add, no BLAS. These tests build a case where
+that formula and an FMA order two neighbours differently and check that the kernel, on this CPU and
+compiled for any (``.ci/run`` runs this file again under ``NUMBA_CPU_NAME=generic``), follows the formula.
+"""
+import importlib
+import re
+from fractions import Fraction
+
+import numpy as np
+import pytest
+from numba.core.registry import CPUDispatcher
+
+import granograph as gg
+from force_networks import compression, growth_key, reference_growth, triangular_lattice
+
+# Grain 0 sits at the origin of a 6 x 6 triangular lattice; its neighbours 1 (at 0 degrees) and 6 (at 60
+# degrees) are moved in to about 0.99 (the other four stay at 1), to these points, found by a search over
+# doubles: by the documented key grain 6 is one ulp nearer than grain 1, while both fused forms,
+# fma(dy, dy, dx*dx) and fma(dx, dx, dy*dy), give the two the same key, so an FMA (in the kernel, or in a
+# BLAS dot of a reference) would take grain 1, queued first, where the rule takes grain 6.
+A = (0.981603102073338, 0.1285)
+B = (0.4533, 0.8801)
+
+
+def fma(a, b, c):
+    """``a * b + c`` rounded once (exact rational arithmetic, then one rounding to the nearest double)."""
+    return float(Fraction(a) * Fraction(b) + Fraction(c))
+
+
+def fma_y(dx, dy):
+    return fma(dy, dy, dx * dx)
+
+
+def fma_x(dx, dy):
+    return fma(dx, dx, dy * dy)
+
+
+def _last_bit_network():
+    pos, box, edges, shifts = triangular_lattice(6, 6)
+    pos[1] = A
+    pos[6] = B
+    pk = gg.Packing(pos, np.full(pos.shape[0], 0.5), box)
+    return gg.ContactNetwork.from_forces(pk, edges, compression(pos, box, edges, shifts), shifts)
+
+
+def test_the_case_separates_the_formula_from_an_fma():
+    # the premise: by the documented key grain 6 is nearer by exactly one ulp; both fused forms tie
+    ka, kb = growth_key(*A), growth_key(*B)
+    assert ka - kb == np.spacing(kb)
+    assert fma_y(*A) == fma_y(*B) and fma_x(*A) == fma_x(*B)
+    # the seed is at the origin and both neighbours are in its image: dx, dy are the coordinates themselves
+    net = _last_bit_network()
+    assert net.packing.positions[0].tolist() == [0.0, 0.0]
+    assert not net.rattlers.any()
+    # and with either fused key the rule (queue order breaking the tie) would take grain 1 second
+    assert [g for g, _ in reference_growth(net, 0, 3)] == [0, 6, 1]
+    assert [g for g, _ in reference_growth(net, 0, 3, key=fma_y)] == [0, 1, 6]
+    assert [g for g, _ in reference_growth(net, 0, 3, key=fma_x)] == [0, 1, 6]
+
+
+@pytest.mark.parametrize("method", ["grow", "disjoint"])
+def test_growth_picks_by_the_documented_formula(method):
+    net = _last_bit_network()
+    cs = gg.sample_clusters(net, 3, seeds=[0], method=method)
+    assert cs[0].grains.tolist() == [0, 6, 1]
+    assert cs[0].images.tolist() == [[0, 0]] * 3
+    assert [g for g, _ in reference_growth(net, 0, 3)] == cs[0].grains.tolist()
+
+
+def test_every_seed_of_the_last_bit_case_follows_the_reference():
+    net = _last_bit_network()
+    cs = gg.sample_clusters(net, 12)
+    for c, seed in zip(cs, np.flatnonzero(~net.rattlers)):
+        ref = reference_growth(net, int(seed), 12)
+        assert c.grains.tolist() == [g for g, _ in ref]
+        assert c.images.tolist() == [list(t) for _, t in ref]
+
+
+#: Kernel modules whose results decide discrete outcomes (contacts, rattlers, faces, growth, the minimizer's
+#: counts and sums): compiled without fastmath, so LLVM may neither contract a * b + c into an FMA nor
+#: reorder a sum. (fne.py alone opts in, for its hit-and-run chords: continuous samples, no decision.)
+STRICT_MODULES = ["cells", "clusters", "csr", "ddouble", "faces", "fire", "forces", "heights", "hessian",
+                  "neighbors", "rattlers"]
+
+
+@pytest.mark.parametrize("name", STRICT_MODULES)
+def test_decision_kernels_are_compiled_without_fastmath(name):
+    mod = importlib.import_module(f"granograph._kernels.{name}")
+    kernels = [v for v in vars(mod).values() if isinstance(v, CPUDispatcher)]
+    assert kernels
+    for k in kernels:
+        assert not k.targetoptions.get("fastmath"), f"{name}.{k.__name__} is compiled with fastmath"
+
+
+def test_growth_kernel_ir_has_no_contraction():
+    # numba without fastmath emits no 'contract' or 'fast' flag and no fmuladd, and LLVM fuses nothing
+    # without them: checked on the IR of a fresh (uncached) compilation with the kernel's own options
+    from granograph._kernels import clusters as kc
+    from granograph.clusters import _adjacency
+    from numba import njit
+
+    opts = {k: v for k, v in kc.grow_clusters.targetoptions.items() if k not in ("cache", "nopython")}
+    fresh = njit(**opts)(kc.grow_clusters.py_func)
+    net = _last_bit_network()
+    ptr, rot, hg, hs = _adjacency(net, None)
+    pk = net.packing
+    members = np.empty((1, 3), np.int64)
+    images = np.empty((1, 3, 2), np.int64)
+    fresh(np.array([0]), 3, ptr, rot, hg, hs, pk.positions, pk.box.lx, pk.box.ly, net.n_grains, False,
+          members, images)
+    assert members[0].tolist() == [0, 6, 1]
+    ir = fresh.inspect_llvm(fresh.signatures[0])
+    assert re.search(r"= fmul double", ir)  # the IR was read
+    assert not re.findall(r"\bf(?:mul|add|sub)\s+(?:fast|contract|reassoc)", ir)
+    assert "llvm.fmuladd" not in ir and "llvm.fma." not in ir
+    asm = fresh.inspect_asm(fresh.signatures[0])
+    assert not re.findall(r"\bvfn?m(?:add|sub)\d{3}[sp]d\b", asm)
