@@ -14,6 +14,7 @@ the forces still carry the information.
 from __future__ import annotations
 
 import math
+import warnings
 from dataclasses import asdict, dataclass
 
 import numpy as np
@@ -26,13 +27,18 @@ from .._kernels.hessian import first_crossing, hessian_triplets, overlapping_pai
 from .._kernels.neighbors import build_pair_list, wrap_in_place
 from .._kernels.rattlers import remove_rattlers
 from ..contacts import FRICTIONLESS_THRESHOLD, contacts
-from ..errors import ConvergenceError, ValidationError
+from ..errors import ConvergenceError, PrecisionWarning, ValidationError
 from ..hessian import csr_from_triplets
 from ..packing import PRECISIONS, Packing
 from ..potentials import DEFAULT_POTENTIAL, potential_code
 
 __all__ = ["FireParams", "relax", "STATUSES", "default_atol", "check_settings", "minimize_run", "POLISH_SWITCH",
-           "NEWTON_MAX_STEPS"]
+           "NEWTON_MAX_STEPS", "POLISH_MAX_FALLBACKS", "POLISH_MAX_SOLVES", "FLOOR_STALL_STEPS", "PRECISION_FLOOR",
+           "polish_budget"]
+
+#: Status code of a run whose polish stopped at the round-off floor of every precision it may use, above the
+#: target (set by :func:`minimize_run`, never by the FIRE kernel).
+PRECISION_FLOOR = 5
 
 #: Kernel status code -> status string recorded in ``metadata["status"]``.
 STATUSES = {
@@ -41,6 +47,7 @@ STATUSES = {
     STALLED: "stalled",
     LOW_ENERGY: "unjammed-zero-energy",
     DIVERGED: "diverged",
+    PRECISION_FLOOR: "precision-floor",
 }
 
 _EPS = np.finfo(np.float64).eps
@@ -52,10 +59,50 @@ POLISH_SWITCH = 1e-5
 #: can cross a few dozen contact changes, each a step).
 NEWTON_MAX_STEPS = 50
 #: A float64 polish that stops within this many float64 floors (:func:`default_atol`) stopped at the
-#: round-off of its positions: the double-double continuation takes over there.
+#: round-off of its positions: the double-double continuation takes over there. A double-double polish that
+#: stops within this many of its own floor (:func:`_dd_force_floor`) stopped at the round-off of its net forces.
 FLOOR_MARGIN = 16.0
+#: The polish budget (docs/generate.md, "The polish budget"). Rounds of "FIRE 100 times further down, then
+#: Newton again" after a polish stopped short, per minimization; when they are spent FIRE alone finishes, to
+#: its own stopping rule.
+POLISH_MAX_FALLBACKS = 8
+#: Newton solves one minimization may spend in all its polishes (both precisions, every round, every retry of
+#: the final check); when they are spent FIRE alone finishes.
+POLISH_MAX_SOLVES = 400
+#: Accepted Newton steps in a row that fail to halve max|F| within FLOOR_MARGIN of the round-off floor of their
+#: precision before that polish stops ("no progress at the round-off floor").
+FLOOR_STALL_STEPS = 2
 #: Precisions :func:`relax` accepts: "auto" (double-double only where float64 runs out) or one of PRECISIONS.
 PRECISION_CHOICES = ("auto",) + PRECISIONS
+
+
+def polish_budget() -> dict:
+    """The budget of the Newton polish, as recorded in ``metadata["polish"]["budget"]``.
+
+    ``newton_steps``: steps of one Newton polish (:data:`NEWTON_MAX_STEPS`);
+    ``fallbacks``: FIRE -> Newton rounds after a polish stopped short
+    (:data:`POLISH_MAX_FALLBACKS`); ``solves``: Newton solves of one
+    minimization in all (:data:`POLISH_MAX_SOLVES`); ``floor_stall_steps``:
+    steps without halving max|F| at the round-off floor
+    (:data:`FLOOR_STALL_STEPS`).
+
+    Examples
+    --------
+    >>> from granograph.generate.minimize import polish_budget
+    >>> polish_budget()["solves"]
+    400
+    """
+    return {"newton_steps": NEWTON_MAX_STEPS, "fallbacks": POLISH_MAX_FALLBACKS, "solves": POLISH_MAX_SOLVES,
+            "floor_stall_steps": FLOOR_STALL_STEPS}
+
+
+def _dd_force_floor(force_scale):
+    """Round-off floor of a net force of double-double positions: 8 eps x the largest contact force.
+
+    The positions resolve overlaps to ~eps^2 L, but a net force is a float64 sum of a grain's contact
+    forces, each rounded to eps of its size.
+    """
+    return 8.0 * _EPS * force_scale
 
 
 @dataclass(frozen=True)
@@ -300,6 +347,8 @@ def relax(packing: Packing, potential: str | None = None, *, tol: float = 1e-12,
     result = run.packing.replace(metadata=run.metadata(packing.n))
     if strict and run.status in ("max_steps", "stalled"):
         raise run.error()
+    if run.status == "precision-floor":
+        warnings.warn(run.floor_message(), PrecisionWarning, stacklevel=2)
     return result
 
 
@@ -324,6 +373,7 @@ class MinimizeRun:
     force_evaluation_equivalents: float = 0.0
     newton_solves: int = 0
     precision: str = "float64"
+    polish: dict | None = None
 
     def metadata(self, n) -> dict:
         from .. import __version__
@@ -344,8 +394,21 @@ class MinimizeRun:
             "tol": self.tol,
             "atol": self.atol,
             "minimizer": self.settings,
+            "polish": self.polish,
             "granograph_version": __version__,
         }
+
+    def floor_message(self) -> str:
+        """What a ``precision-floor`` run reached, against its target and the floors of the precisions."""
+        rec = self.polish or {}
+        target = max(self.tol * self.network.mean_force, self.atol)
+        reached = ", ".join(f"{k} {v:.3g}" for k, v in (("float64", rec.get("fmax_float64")),
+                                                      ("double-double", rec.get("fmax_double_double")))
+                            if v is not None)
+        return (f"max |F| = {self.fmax:.3g} is above the target {target:.3g}: the polish stopped at the round-off "
+                f"floor of every precision allowed (precision={rec.get('requested_precision')!r}; reached: "
+                f"{reached}; float64 floor ~{rec.get('float64_floor', float('nan')):.3g}, double-double floor ~8 eps "
+                f"x the largest contact force); status 'precision-floor'")
 
     def error(self) -> ConvergenceError:
         net = self.network
@@ -425,6 +488,11 @@ class _PolishLog:
         self.reason = ""
         self.contact_changes = 0
         self.fallbacks = 0
+        self.max_solves = POLISH_MAX_SOLVES
+        self.spent = False          # the solve budget ran out
+        self.force_scale = 0.0      # largest contact force at the end of the last polish
+        self.stopped = "not needed" # why the polishing ended (metadata["polish"]["stopped"])
+        self.fmax = {}              # precision -> max|F_i| where its last polish stopped
 
 
 def _rattler_steps(n, pairs, rattler, forces):
@@ -485,7 +553,7 @@ def _factor_hessian(bi, bj, bx, by, stiffness, fmag, n_dof):
         return None
 
 
-def _newton(pos, lo, radii, lx, ly, code, skin, tol, atol, log):
+def _newton(pos, lo, radii, lx, ly, code, skin, tol, atol, log, floor=0.0):
     """Newton steps on kernel-frame positions, in place; whether ``max|F_i| <= max(tol <|f|>, atol)``.
 
     Each step solves ``H dx = F`` on the non-rattlers of the current contact
@@ -508,7 +576,11 @@ def _newton(pos, lo, radii, lx, ly, code, skin, tol, atol, log):
     quadratic; an active-set step), which may raise ``max|F_i|`` up to
     two-fold while the new contact takes its load. A failed step with a
     fresh factorization ends the polish (False, the positions of the last
-    accepted step).
+    accepted step), and so do :data:`FLOOR_STALL_STEPS` accepted steps in a
+    row that fail to halve ``max|F_i|`` within :data:`FLOOR_MARGIN` of the
+    round-off floor (``floor``, the float64 floor, for float64 positions;
+    :func:`_dd_force_floor` for double-double ones), :data:`NEWTON_MAX_STEPS`
+    steps, and the minimization's solve budget (``log.max_solves``).
 
     ``lo``: None for float64 positions, else the (N, 2) low parts of
     double-double positions ``pos + lo`` (forces from ``list_forces`` with ``pos_lo``,
@@ -545,7 +617,10 @@ def _newton(pos, lo, radii, lx, ly, code, skin, tol, atol, log):
     lu = None
     fresh = False
     steps = 0
+    slow = 0  # accepted steps in a row at the round-off floor that did not halve max|F|
     while True:
+        ci, cj, bx, by, k, fm = pairs
+        log.force_scale = float(np.max(fm)) if fm.size else 0.0
         if nc == 0:
             log.reason = "no contacts"
             return False, fmax, fmean
@@ -555,7 +630,13 @@ def _newton(pos, lo, radii, lx, ly, code, skin, tol, atol, log):
         if steps >= NEWTON_MAX_STEPS:
             log.reason = f"{NEWTON_MAX_STEPS} steps"
             return False, fmax, fmean
-        ci, cj, bx, by, k, fm = pairs
+        if slow >= FLOOR_STALL_STEPS:
+            log.reason = "no progress at the round-off floor"
+            return False, fmax, fmean
+        if log.solves >= log.max_solves:
+            log.reason = f"solve budget ({log.max_solves})"
+            log.spent = True
+            return False, fmax, fmean
         if lu is None:
             rat, live = remove_rattlers(n, np.stack((ci, cj), axis=1), FRICTIONLESS_THRESHOLD)
             grains = np.flatnonzero(~rat)
@@ -632,6 +713,8 @@ def _newton(pos, lo, radii, lx, ly, code, skin, tol, atol, log):
                     lu = None  # the reused factorization converges too slowly: rebuild it
                 pairs = new_pairs
                 log.reason = ""
+                at_floor = fmax <= FLOOR_MARGIN * (_dd_force_floor(log.force_scale) if dd else floor)
+                slow = slow + 1 if at_floor and f_new > 0.5 * fmax else 0
                 fmax, fmean, nc = f_new, fmean_new, nc_new
                 fresh = False
                 steps += 1
@@ -682,8 +765,11 @@ def minimize_run(packing, potential, tol, atol, max_steps, stall_steps, skin, en
     radii = np.ascontiguousarray(packing.radii[order])
     floor64 = default_atol(box, packing.radii, potential)
     dd_allowed = polish and precision != "float64"
-    # the float64 floor is no floor for double-double positions: there the default floor follows them
-    atol_dd = default_atol(box, packing.radii, potential, "double-double") if atol <= 1.5 * floor64 else atol
+    # the float64 floor is no floor for double-double positions: there the default floor follows them, so that
+    # the relative tolerance rules. Not with tol = 0: an atol is then the only target, and the double-double
+    # floor in its place would be a goal no net force (a float64 sum) can reach.
+    floor_like = atol <= 1.5 * floor64 and tol > 0.0
+    atol_dd = default_atol(box, packing.radii, potential, "double-double") if floor_like else atol
     p = fire
     steps = evals = 0
     internal_tol = tol
@@ -707,40 +793,84 @@ def minimize_run(packing, potential, tol, atol, max_steps, stall_steps, skin, en
         return status
 
     def polish_here(goal_atol):
-        """Newton in float64, then in double-double where float64 stopped at its round-off."""
+        """Newton in float64, then in double-double where float64 stopped at its round-off.
+
+        Returns whether the goal was reached, the low parts (None: float64) and whether the polish stopped
+        at the round-off floor of every precision it may use (then neither FIRE nor another round helps).
+        """
         lo = None
-        reached, fmax_n, _ = _newton(pos, None, radii, box.lx, box.ly, code, skin, internal_tol, goal_atol, log)
+        reached, fmax_n, fmean_n = _newton(pos, None, radii, box.lx, box.ly, code, skin, internal_tol, goal_atol,
+                                           log, floor64)
+        log.fmax["float64"] = fmax_n
         log.outcome = "reached" if reached else "stopped"
+        log.stopped = "reached" if reached else f"float64: {log.reason}"
         at_floor = fmax_n <= FLOOR_MARGIN * floor64
+        floor_hit = False
+        if log.spent:
+            return reached, lo, False
         if dd_allowed and ((not reached and at_floor) or precision == "double-double"):
             lo = np.zeros_like(pos)
             saved = pos.copy()
-            reached_dd = _newton(pos, lo, radii, box.lx, box.ly, code, skin, internal_tol, goal_atol, log)[0]
+            reached_dd, fmax_dd, _ = _newton(pos, lo, radii, box.lx, box.ly, code, skin, internal_tol, goal_atol,
+                                             log, floor64)
+            log.fmax["double-double"] = fmax_dd
+            dd_floor_hit = (not reached_dd and not log.spent
+                            and fmax_dd <= FLOOR_MARGIN * _dd_force_floor(log.force_scale))
             if reached_dd or precision == "double-double":
                 reached = reached_dd
                 log.outcome = "reached in double-double" if reached_dd else "stopped in double-double"
+                log.stopped = "reached in double-double" if reached_dd else f"double-double: {log.reason}"
+                floor_hit = dd_floor_hit
             else:
-                # double-double did not get there either (the contact set changed at its scale)
-                pos[:] = saved
-                lo = None
-        return reached, lo
+                # double-double did not get there either: at the floor of its net forces (no precision reaches
+                # the goal) or because the contact set changed at its scale. Its positions are kept only where
+                # they are better balanced and float64 misses the caller's own target.
+                floor_hit = dd_floor_hit
+                log.stopped = ("double-double floor" if dd_floor_hit else f"double-double: {log.reason}")
+                if dd_floor_hit and fmax_dd < fmax_n and fmax_n > max(internal_tol * fmean_n, internal_atol):
+                    log.outcome = "stopped in double-double"
+                else:
+                    pos[:] = saved
+                    lo = None
+        elif not reached and at_floor and not dd_allowed:
+            # float64 is the only precision allowed and it stopped at its round-off
+            floor_hit = True
+            log.stopped = "float64 floor"
+        return reached, lo, floor_hit
 
+    floor_stop = False
     for _attempt in range(4):
         lo = None
         if not polish:
             status = fire_to(internal_tol)
         else:
             # FIRE to the switch, Newton from there; where Newton stops short, FIRE 100 times further and
-            # Newton again, down to FIRE's own stopping rule (and Newton once more, for double-double)
+            # Newton again, down to FIRE's own stopping rule (and Newton once more, for double-double). The
+            # rounds stop at once where the polish stopped at the round-off floor of every precision it may
+            # use, and they have a budget (POLISH_MAX_FALLBACKS rounds, POLISH_MAX_SOLVES solves): when it is
+            # spent FIRE alone finishes.
             run_tol = max(internal_tol, polish_switch)
             while True:
                 status = fire_to(run_tol)
                 if status != CONVERGED:
                     break
-                reached, lo = polish_here(internal_atol_dd if dd_allowed else internal_atol)
+                if log.spent:
+                    reached, lo, floor_hit = False, None, False
+                else:
+                    reached, lo, floor_hit = polish_here(internal_atol_dd if dd_allowed else internal_atol)
                 if reached:
                     break
+                if floor_hit:
+                    floor_stop = True
+                    break
                 if run_tol <= internal_tol:
+                    log.outcome = "FIRE"
+                    break
+                if log.spent or log.fallbacks >= POLISH_MAX_FALLBACKS:
+                    # the budget is spent: FIRE alone, to its own stopping rule
+                    log.stopped = ("solve budget" if log.spent else "fallback budget") + f" ({log.stopped})"
+                    lo = None
+                    status = fire_to(internal_tol)
                     log.outcome = "FIRE"
                     break
                 log.fallbacks += 1
@@ -764,6 +894,14 @@ def minimize_run(packing, potential, tol, atol, max_steps, stall_steps, skin, en
         applied = atol_dd if lo is not None else atol
         if status != CONVERGED or fmax_true <= max(tol * net.mean_force, applied):
             break
+        if floor_stop:
+            # no precision reaches the goal: the caller's own atol may still hold (where double-double's
+            # floor stood in for it), else the run ends here, at the floor, without retries
+            if fmax_true <= max(tol * net.mean_force, atol):
+                applied = atol
+            else:
+                status = PRECISION_FLOOR
+            break
         # the kernel's mean force counts every overlap (rattlers too), and its net forces are sums in
         # another order (last bits differ near the absolute floor): tighten both and go on
         internal_tol *= 0.5
@@ -775,7 +913,8 @@ def minimize_run(packing, potential, tol, atol, max_steps, stall_steps, skin, en
     else:
         # converged in the kernel's eyes four times, never in the check: no better minimum within reach
         status = STALLED
-    applied = atol_dd if lo is not None else atol
+    if not (floor_stop and status == CONVERGED):
+        applied = atol_dd if lo is not None else atol
     settings = {"method": "FIRE 2.0 (semi-implicit Euler, half step back)", "skin": skin,
                 "max_steps": max_steps, "stall_steps": stall_steps, **p.to_dict(),
                 "polish": polish, "polish_switch": polish_switch if polish else None,
@@ -786,7 +925,12 @@ def minimize_run(packing, potential, tol, atol, max_steps, stall_steps, skin, en
                 "newton_contact_changes": log.contact_changes,
                 "newton_fallbacks": log.fallbacks,
                 "precision": final.precision}
+    polish_record = {"budget": polish_budget() if polish else None, "newton_solves": log.solves,
+                     "fallbacks": log.fallbacks, "stopped": log.stopped if polish else "off",
+                     "precision": final.precision, "requested_precision": precision,
+                     "fmax_float64": log.fmax.get("float64"), "fmax_double_double": log.fmax.get("double-double"),
+                     "float64_floor": floor64}
     total = evals + log.evals
     equivalents = total + log.cost
     return MinimizeRun(final, STATUSES[int(status)], int(steps), int(total), net, fmax_true, tol, applied,
-                       settings, float(equivalents), int(log.solves), final.precision)
+                       settings, float(equivalents), int(log.solves), final.precision, polish_record)
