@@ -118,3 +118,34 @@ def test_growth_kernel_ir_has_no_contraction():
     assert "llvm.fmuladd" not in ir and "llvm.fma." not in ir
     asm = fresh.inspect_asm(fresh.signatures[0])
     assert not re.findall(r"\bvfn?m(?:add|sub)\d{3}[sp]d\b", asm)
+
+
+# Two unit disks (sigma = 1) whose centres are (TX, TY) apart: dx*dx + dy*dy rounds to exactly 1.0, so they
+# touch and are no contact (the test is r^2 < sigma^2, and the overlap 1 - sqrt(1.0) is 0), while either
+# fused form rounds to 1 - 2^-53, an overlap of 5.6e-17: an FMA would find a contact with a force.
+TX, TY = 0.75242, 0.6586836445517681
+
+
+def test_exact_touching_is_no_contact_by_the_documented_formula():
+    assert TX * TX + TY * TY == 1.0
+    assert fma_y(TX, TY) < 1.0 and fma_x(TX, TY) < 1.0
+    for box in (gg.Box(5.0, 5.0), gg.Box(5.0, 5.0, periodic=False)):
+        pk = gg.Packing([[0.0, 0.0], [TX, TY]], [0.5, 0.5], box)
+        assert gg.contacts(pk).edges.shape[0] == 0
+        assert gg.find_pairs(pk, 0.0)[0].shape[0] == 0
+    # the minimizer's count of contacts (overlap > 0) over a pair list that holds the pair
+    from granograph._kernels.forces import list_forces
+
+    out = np.empty((2, 2))
+    pos = np.array([[0.0, 0.0], [TX, TY]])
+    one = np.array([1.0])
+    for first, second in ((0, 1), (1, 0)):
+        energy, sum_f, nc, gamma = list_forces(pos, one, np.array([first]), np.array([second]), np.zeros(1),
+                                               np.zeros(1), 0, out)
+        assert (nc, energy, sum_f, gamma) == (0, 0.0, 0.0, 0.0)
+    # one ulp nearer in y is a contact, in both
+    ty = np.nextafter(TY, 0.0)
+    assert TX * TX + ty * ty < 1.0
+    pk = gg.Packing([[0.0, 0.0], [TX, ty]], [0.5, 0.5], gg.Box(5.0, 5.0))
+    net = gg.contacts(pk)
+    assert net.edges.tolist() == [[0, 1]] and net.overlaps[0] > 0.0
