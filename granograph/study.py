@@ -128,18 +128,22 @@ class Scale:
         Generation: :meth:`packing_seconds` of every packing (only the
         ``todo[name]`` packings still to make of an ensemble, when given),
         divided among ``min(workers, cores)``; the analysis about 0.04 s per
-        packing and m at N = 1024 (~ N), measured; 60 s for start-up, the
-        fits and the figures. Without a calibration the per-packing costs
-        are those measured on a 2-core VM: a jammed packing (Gamma_N
-        1e-5..1e-3) about 3 s at N = 1024 and 60 s at N = 4096, a fixed-phi
-        packing about 0.5 s and 4 s.
+        packing and m at N = 1024 (~ N), measured; then the fits and the
+        figures: 10 s and 0.3 s per (ensemble, m) group with a calibration
+        (measured at the quick scale: 4 s of fits for 14 groups, 7 s of
+        figures), a flat 60 s without. Without a calibration the
+        per-packing costs are those measured on a 2-core VM: a jammed
+        packing (Gamma_N 1e-5..1e-3) about 3 s at N = 1024 and 60 s at
+        N = 4096, a fixed-phi packing about 0.5 s and 4 s.
         """
         gen = ana = 0.0
-        for name, protocol, count, n, _ in self.jobs():
+        jobs = self.jobs()
+        for name, protocol, count, n, _ in jobs:
             made = count if todo is None else todo.get(name, count)
             gen += made * self.packing_seconds(protocol, n, calibration)
             ana += count * 0.04 * (n / 1024) * len(self.m)
-        return (gen + ana) / max(1, min(workers, os.cpu_count() or 1)) + 60.0
+        rest = 60.0 if calibration is None else 10.0 + 0.3 * len(jobs) * len(self.m)
+        return (gen + ana) / max(1, min(workers, os.cpu_count() or 1)) + rest
 
 
 def _machine() -> dict:

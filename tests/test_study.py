@@ -136,7 +136,7 @@ def test_reproduce_records_its_calibrated_estimate(run):
     out, res = run
     est = json.loads((out / "results.json").read_text())["estimate"]
     assert est["calibration"]["n"] == 128 and est["calibration"]["jam_seconds"] > 0  # TINY's N, below 256
-    assert est["expected_seconds"] > 60 and set(est["left_after"]) == {name for name, *_ in TINY.jobs()}
+    assert est["expected_seconds"] > 10 and set(est["left_after"]) == {name for name, *_ in TINY.jobs()}
     assert json.loads((out / "calibration.json").read_text())["machine"] == est["calibration"]["machine"]
     assert res["estimate"]["calibration_reused"] is False
 
@@ -164,9 +164,9 @@ def _estimate_line(monkeypatch, tmp_path, jam_seconds, calls):
 def test_the_expected_run_time_comes_from_the_calibration(monkeypatch, tmp_path):
     calls = []
     line = _estimate_line(monkeypatch, tmp_path / "a", 100.0, calls)
-    # 8 jammed packings of 100 s and 6 fixed-phi ones of 10 s at N = 128, the analysis, 60 s
+    # 8 jammed packings of 100 s and 6 fixed-phi ones of 10 s at N = 128, the analysis, the fits and figures
     cal = gg.study.Calibration(128, 100.0, 10.0, 0.5, {})
-    assert abs(TINY.expected_seconds(1, cal) - 860 - 60 - 14 * 0.04 * 0.125 * 2) < 1e-9
+    assert abs(TINY.expected_seconds(1, cal) - 860 - 14 * 0.04 * 0.125 * 2 - (10 + 0.3 * 3 * 2)) < 1e-9
     assert f"expected run time about {TINY.expected_seconds(1, cal) / 60:.1f} min with 1 worker(s)" in line
     assert "(calibrated: jam 1e+02 s, fixed-phi 10 s a packing at N = 128 on this machine, measured in 0.5 s" in line
     twice = _estimate_line(monkeypatch, tmp_path / "b", 200.0, calls)
@@ -185,4 +185,5 @@ def test_expected_seconds_without_a_calibration_is_the_fixed_model():
     sc = gg.study.SCALES["paper"]
     assert 80 * 60 < sc.expected_seconds(1) < 95 * 60  # the per-packing costs measured on a 2-core VM
     fast = gg.study.Calibration(1024, 3.0, 0.5, 1.0, {})
-    assert sc.expected_seconds(1, fast) == pytest.approx(sc.expected_seconds(1))
+    # the same per-packing costs; the fits and figures: 60 s flat, or 10 s and 0.3 s a group when calibrated
+    assert sc.expected_seconds(1, fast) - (10 + 0.3 * 16 * 3) == pytest.approx(sc.expected_seconds(1) - 60)
