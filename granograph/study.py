@@ -594,8 +594,12 @@ def reproduce(scale: str = "quick", out_dir="reproduce-out", *, workers: int = 1
     scale : {"quick", "paper"} or Scale
         :data:`SCALES`: ``quick`` (N = 512, a few packings per ensemble,
         about a minute or two on 2 cores) or ``paper`` (N = 1024 and 4096,
-        enough packings for tight fits; about an hour on 2 cores, printed before
-        it starts), or a :class:`Scale` of your own.
+        enough packings for tight fits; an hour or more on 2 cores), or a
+        :class:`Scale` of your own. The expected run time is printed first,
+        from :func:`calibrate` on this machine (about a second; recorded in
+        ``out_dir/calibration.json`` and reused by a resumed run on the same
+        machine) and :meth:`Scale.expected_seconds`, and what is left after
+        each ensemble.
     out_dir : path-like
         Output folder (see the module text); reused to resume.
     workers : int
@@ -614,7 +618,10 @@ def reproduce(scale: str = "quick", out_dir="reproduce-out", *, workers: int = 1
     dict
         ``analysis`` (the analyze object), ``comparison`` (our numbers beside
         the study's), ``delta_alpha_across_m``, ``figures``, ``parameters``,
-        ``versions``, ``seconds``.
+        ``versions``, ``seconds``, ``estimate`` (``expected_seconds``, the
+        ``calibration`` and whether it was ``calibration_reused``, the cost
+        exponents, ``packings_to_make``, ``left_after`` each ensemble, and the
+        ``seconds`` it really took).
     """
     if isinstance(scale, Scale):
         sc, scale = scale, "custom"
