@@ -1,6 +1,6 @@
 """What precision="auto" costs against float64 and double-double, near the float64 floor (issue 22).
 
-    python benchmarks/bench_relax_precision.py                  # the full table (N 1024 and 4096, 4 phi, 5 atol, 2 potentials)
+    python benchmarks/bench_relax_precision.py                  # the full table (2 N, 4 phi, 5 atol, 2 potentials)
     python benchmarks/bench_relax_precision.py --quick          # N = 1024, phi 0.84 and 0.95, 3 atol, linear-spring
     python benchmarks/bench_relax_precision.py --n 4096 --phi 0.95 --atol 1e-13 --potential linear-spring --repeat 3
 
@@ -88,7 +88,8 @@ def main(argv=None):
     ap.add_argument("--potential", nargs="*", default=None, choices=POTENTIALS, help="potentials (default both)")
     ap.add_argument("--repeat", type=int, default=1, help="rounds of each row (default 1)")
     ap.add_argument("--seed", type=int, default=1)
-    ap.add_argument("--quick", action="store_true", help="N = 1024, phi 0.84 and 0.95, atol 1e-12, 1e-13, 1e-16, linear-spring")
+    ap.add_argument("--quick", action="store_true",
+                    help="N = 1024, phi 0.84 and 0.95, atol 1e-12, 1e-13, 1e-16, linear-spring")
     args = ap.parse_args(argv)
     ns, phis, atols, pots = NS, PHIS, ATOLS, POTENTIALS
     if args.quick:
@@ -102,7 +103,7 @@ def main(argv=None):
     head = "time, Newton solves, status, fmax"
     print(f"relax(start, potential, tol=0, atol=atol, precision=...), seed {args.seed}, {args.repeat} round(s); "
           f"each cell: {head}")
-    print(f"| N | phi | potential | atol | auto | float64 | double-double | auto / float64 time |")
+    print("| N | phi | potential | atol | auto | float64 | double-double | auto / float64 time |")
     print("|---|---|---|---|---|---|---|---|")
     worst = 0.0
     for n in ns:

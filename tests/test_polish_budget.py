@@ -112,3 +112,10 @@ def test_ordinary_tolerances_are_unchanged():
     m = pk.metadata
     assert m["status"] == "converged" and m["polish"]["stopped"] in ("reached", "reached in double-double")
     assert gg.contacts(pk).residual <= 1e-12
+
+
+def test_a_spent_budget_keeps_the_precision_asked_for(monkeypatch):
+    monkeypatch.setattr(minimize, "POLISH_MAX_SOLVES", 1)
+    pk = _relax(_peer_start(), atol=1e-13, precision="double-double")
+    assert pk.precision == "double-double" and pk.metadata["polish"]["stopped"].startswith("solve budget")
+    assert pk.metadata["newton_solves"] == 1

@@ -289,16 +289,23 @@ def relax(packing: Packing, potential: str | None = None, *, tol: float = 1e-12,
     strict : bool
         Raise :class:`ConvergenceError` for status ``max_steps`` or
         ``stalled`` (default; a diverged run always raises). With False the packing is returned and the
-        status is in its metadata.
+        status is in its metadata. Status ``precision-floor`` (the polish
+        stopped at the round-off floor of every precision ``precision``
+        allows, above the target) never raises: the packing is as balanced
+        as that arithmetic allows, and a :class:`PrecisionWarning` says what
+        was reached against the target.
     polish : bool
         Newton steps after FIRE (default True); False runs FIRE alone, in
         float64.
     precision : {"auto", "float64", "double-double"}
         ``"auto"`` (default): double-double positions only where float64
-        runs out (the result is float64 otherwise); ``"float64"``: never
-        (near jamming the absolute floor then limits the residual, as
+        runs out (the result is float64 otherwise): a float64 polish that
+        reaches the target ends the run, one that stops at the float64
+        round-off above it goes on in double-double at once; ``"float64"``:
+        never (near jamming the absolute floor then limits the residual, as
         without the polish); ``"double-double"``: always. Double-double needs
-        the polish.
+        the polish. The polish has a budget (:func:`polish_budget`,
+        ``docs/generate.md``, "The polish budget").
 
     Returns
     -------
@@ -312,8 +319,18 @@ def relax(packing: Packing, potential: str | None = None, *, tol: float = 1e-12,
         force evaluations), ``precision``,
         ``residual`` (exactly ``contacts(result).residual``), ``fmax``
         (largest net force), ``energy_per_grain``, ``gamma``, ``tol``,
-        ``atol``, ``minimizer`` (variant and FIRE parameters) and
-        ``granograph_version``.
+        ``atol``, ``minimizer`` (variant and FIRE parameters), ``polish``
+        (the polish's record: ``budget`` (:func:`polish_budget`, None
+        without the polish), ``newton_solves``, ``fallbacks``, ``stopped``
+        (why the polishing ended), ``precision``, ``requested_precision``,
+        ``fmax_float64`` / ``fmax_double_double`` (where the last polish of
+        each precision stopped, None if it did not run) and
+        ``float64_floor``) and ``granograph_version``.
+
+    Warns
+    -----
+    PrecisionWarning
+        Status ``precision-floor``: no precision allowed reaches the target.
 
     Raises
     ------
@@ -744,12 +761,18 @@ def minimize_run(packing, potential, tol, atol, max_steps, stall_steps, skin, en
 
     ``polish``: once FIRE has brought the relative residual below
     ``polish_switch``, Newton steps take over (:func:`_newton`); when they
-    do not reach the target FIRE goes on from where they left. ``precision``:
+    do not reach the target FIRE goes on from where they left, at most
+    :data:`POLISH_MAX_FALLBACKS` rounds and :data:`POLISH_MAX_SOLVES` solves
+    in all (then FIRE alone finishes). ``precision``:
     ``"auto"`` continues in double-double positions where a float64 polish
     stopped at the round-off of its positions above the target (then an
     ``atol`` at the float64 floor, at most 1.5 x :func:`default_atol`, gives
-    way to the double-double floor); ``"float64"`` never does;
-    ``"double-double"`` always returns double-double positions. Without
+    way to the double-double floor, where ``tol > 0``: with ``tol = 0`` the
+    atol is the only target and stays); ``"float64"`` never does;
+    ``"double-double"`` always returns double-double positions. A polish
+    that stops at the round-off floor of every precision allowed ends the
+    run: converged if the caller's own ``tol`` / ``atol`` hold, else status
+    ``precision-floor``. Without
     ``polish`` the run is float64 FIRE alone, as before the polish existed.
     """
     box = packing.box
@@ -869,8 +892,9 @@ def minimize_run(packing, potential, tol, atol, max_steps, stall_steps, skin, en
                 if log.spent or log.fallbacks >= POLISH_MAX_FALLBACKS:
                     # the budget is spent: FIRE alone, to its own stopping rule
                     log.stopped = ("solve budget" if log.spent else "fallback budget") + f" ({log.stopped})"
-                    lo = None
                     status = fire_to(internal_tol)
+                    # FIRE moves the float64 parts: "double-double" still returns double-double positions
+                    lo = np.zeros_like(pos) if precision == "double-double" else None
                     log.outcome = "FIRE"
                     break
                 log.fallbacks += 1
