@@ -19,8 +19,8 @@ from typing import Any, Mapping
 import numpy as np
 
 from . import _pool
-from ._kernels.cells import (cell_pairs, contact_forces, contact_forces_dd, pair_branches_dd, pair_geometry,
-                             wrap_positions)
+from ._kernels.cells import (cell_pairs, contact_forces, contact_forces_dd, contact_stress, pair_branches_dd,
+                             pair_geometry, wrap_positions)
 from ._kernels.rattlers import remove_rattlers
 from ._value import FrozenValue
 from .errors import ValidationError
@@ -488,7 +488,8 @@ class ContactNetwork(FrozenValue):
     @property
     def normal_forces(self) -> np.ndarray:
         """``f_ij . n_ij`` (> 0 repulsive), (M,)."""
-        return np.einsum("ij,ij->i", self.forces, self.normals)
+        n = self.normals
+        return self.forces[:, 0] * n[:, 0] + self.forces[:, 1] * n[:, 1]
 
     @property
     def tangential_forces(self) -> np.ndarray:
@@ -532,7 +533,11 @@ class ContactNetwork(FrozenValue):
         """Mean contact force magnitude over active contacts (0 if none)."""
         if not np.any(self.active):
             return 0.0
-        fm = np.einsum("ij,ij->i", self.forces, self.forces, out=_pool.empty(self.forces.shape[0]))
+        # |f| = sqrt(fx*fx + fy*fy), each operation rounded on its own (one ufunc each: nothing is fused)
+        f = self.forces
+        fm = np.multiply(f[:, 0], f[:, 0], out=_pool.empty(f.shape[0]))
+        fy2 = np.multiply(f[:, 1], f[:, 1], out=_pool.empty(f.shape[0]))
+        np.add(fm, fy2, out=fm)
         np.sqrt(fm, out=fm)
         return float(np.mean(fm if self.active.all() else fm[self.active]))
 
@@ -560,13 +565,19 @@ class ContactNetwork(FrozenValue):
         balanced packing). External loads of open packings are not included:
         :func:`granograph.total_stress` sums the grain stresses, which count
         them.
+
+        Summed by one exact formula, the same on every CPU (each product
+        ``b_a f_b`` rounded, added one at a time in contact order; no BLAS, no
+        fused multiply-add): the jam search compares Gamma_N with its window
+        (docs/generate.md, "The tie rule").
         """
-        return np.einsum("ia,ib->ab", self.branches, self.forces)
+        return contact_stress(self.branches, np.ascontiguousarray(self.forces))
 
     @property
     def gamma(self) -> float:
-        """Internal virial ``Gamma = trace(Sigma)`` (dimensionless)."""
-        return float(np.trace(self.stress))
+        """Internal virial ``Gamma = trace(Sigma) = Sigma_xx + Sigma_yy`` (dimensionless)."""
+        s = self.stress
+        return float(s[0, 0] + s[1, 1])
 
     @property
     def kappa(self) -> float:

@@ -149,3 +149,24 @@ def test_exact_touching_is_no_contact_by_the_documented_formula():
     pk = gg.Packing([[0.0, 0.0], [TX, ty]], [0.5, 0.5], gg.Box(5.0, 5.0))
     net = gg.contacts(pk)
     assert net.edges.tolist() == [[0, 1]] and net.overlaps[0] > 0.0
+
+
+def test_stress_and_gamma_follow_the_documented_sum():
+    # Sigma_ab = sum over contacts, in contact order, of the rounded products b_a * f_b, added one at a time
+    # (plain Python floats: the same on every CPU); Gamma = Sigma_xx + Sigma_yy; the jam search compares it
+    # (or P = Gamma / (2 A)) with its window
+    from force_networks import generated
+
+    for net in (generated(0.88), _last_bit_network()):
+        b = net.branches.tolist()
+        f = net.forces.tolist()
+        s = [[0.0, 0.0], [0.0, 0.0]]
+        for bc, fc in zip(b, f):
+            for a in range(2):
+                for c in range(2):
+                    s[a][c] += bc[a] * fc[c]
+        assert net.stress.tolist() == s
+        assert net.gamma == s[0][0] + s[1][1]
+        assert net.pressure == net.gamma / (2.0 * net.packing.box.area)
+        fm = [(fx * fx + fy * fy) ** 0.5 for fx, fy in f]
+        assert net.mean_force == float(np.mean(np.array(fm)[net.active]))

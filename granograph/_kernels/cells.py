@@ -447,3 +447,33 @@ def hilbert_keys(pos, lx, ly, bits):
             s >>= 1
         out[g] = d
     return out
+
+
+@njit(cache=True)
+def contact_stress(branch, force):
+    """``Sigma = sum_c b_c (x) f_c``, (2, 2), by one exact formula: ``Sigma_ab`` is the sum of the products
+    ``b_c,a * f_c,b``, each rounded, added one at a time in contact order.
+
+    No BLAS and no SIMD reduction (numpy's ``einsum`` reduces in lanes whose width and use of fused
+    multiply-add depend on the build and the processor), and no fastmath: the value that decides the
+    jam search's side of the window is the same on every CPU.
+    """
+    s00 = 0.0
+    s01 = 0.0
+    s10 = 0.0
+    s11 = 0.0
+    for c in range(branch.shape[0]):
+        bx = branch[c, 0]
+        by = branch[c, 1]
+        fx = force[c, 0]
+        fy = force[c, 1]
+        s00 += bx * fx
+        s01 += bx * fy
+        s10 += by * fx
+        s11 += by * fy
+    out = np.empty((2, 2), np.float64)
+    out[0, 0] = s00
+    out[0, 1] = s01
+    out[1, 0] = s10
+    out[1, 1] = s11
+    return out
