@@ -286,8 +286,9 @@ class Packing(FrozenValue):
             frame = self.positions - self.positions.min(axis=0)
             ext = frame.max(axis=0)
             lx, ly = float(max(ext[0], 1e-300)) * (1 + 1e-12), float(max(ext[1], 1e-300)) * (1 + 1e-12)
-        # about one grain per cell of the curve's grid
-        bits = min(31, max(1, int(np.ceil(0.5 * np.log2(max(self.n, 2))))))
+        # about one grain per cell of the curve's grid: bits = ceil(log2(n) / 2), in integers (a float log2
+        # is a libm or SIMD routine whose last bit may differ between CPUs, and at n = 4^k that bit decides)
+        bits = min(31, max(1, ((max(self.n, 2) - 1).bit_length() + 1) // 2))
         keys = hilbert_keys(np.ascontiguousarray(frame), float(lx), float(ly), bits)
         order = np.argsort(keys, kind="stable")
         order.setflags(write=False)
