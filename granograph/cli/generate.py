@@ -61,7 +61,10 @@ def register(sub):
                    help="target pressure Gamma_N / (2 lx ly); with --count, LO:HI spans the ensemble log-spaced")
     j.add_argument("--window", type=float, default=0.1, help="relative half-width of the target window (default 0.1)")
     j.add_argument("--phi-start", type=float, default=0.86, help="packing fraction of the random start (default 0.86)")
-    j.add_argument("--max-iterations", type=int, default=60, help="re-minimizations allowed (default 60)")
+    j.add_argument("--max-iterations", type=int, default=60,
+                   help="re-minimizations one configuration may use before jam restarts from a fresh one (default 60)")
+    j.add_argument("--max-restarts", type=int, default=8,
+                   help="fresh configurations jam may restart from when one cannot reach the window (default 8)")
     _common(j)
     j.set_defaults(func=run)
 
@@ -92,7 +95,8 @@ def _params(args) -> dict:
     else:
         params.update(target_gamma=_target(args.target_gamma, "--target-gamma"),
                       target_pressure=_target(args.target_pressure, "--target-pressure"), window=args.window,
-                      phi_start=args.phi_start, max_iterations=args.max_iterations)
+                      phi_start=args.phi_start, max_iterations=args.max_iterations,
+                      max_restarts=args.max_restarts)
     return params
 
 

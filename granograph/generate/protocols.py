@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import math
 import time
+from dataclasses import dataclass, field
 
 import numpy as np
 
@@ -35,6 +36,14 @@ SEARCH_STALL_STEPS = 20_000
 TRIAL_POLISH_FLOOR = 1e-4
 #: Times the jam search may restart from the jammed side after its bracket shrank to round-off.
 MAX_COLLAPSES = 3
+#: Fresh configurations :func:`jam` may start from when one cannot reach the window (its default
+#: ``max_restarts``).
+MAX_RESTARTS = 8
+#: Trials of one configuration that may stall (FIRE creeping along floppy modes) before jam abandons it.
+STALLED_TRIALS = 3
+#: jam abandons a configuration when its jammed branch above the window, continued to the lower end of the
+#: bracket along this many times its secant slope, still lies above the window there ("jump").
+JUMP_SLOPES = 1.0
 #: Relative residuals at which a trial minimization of :func:`jam` pauses to ask whether the side of the
 #: window it will end on is already certain (then it goes on to ``search_tol``).
 SEARCH_STAGES = (1e-2, 3e-3, 1e-3)
@@ -116,7 +125,7 @@ def _initial(n, phi, rng, size_ratio, fraction_small, aspect):
     box = _box_for(radii, phi, aspect)
     gen, seed = resolve_rng(rng)
     pos = gen.uniform(0.0, [box.lx, box.ly], size=(n, 2))
-    return Packing(pos, radii, box, species), seed
+    return Packing(pos, radii, box, species), seed, gen
 
 
 def fixed_phi(n, phi, rng=None, *, potential="soft-sphere", size_ratio=1.4, fraction_small=0.5, aspect=1.0,
@@ -162,7 +171,7 @@ def fixed_phi(n, phi, rng=None, *, potential="soft-sphere", size_ratio=1.4, frac
     >>> pk.metadata["protocol"], pk.metadata["status"]
     ('fixed-phi', 'converged')
     """
-    start, seed = _initial(n, phi, rng, size_ratio, fraction_small, aspect)
+    start, seed, _ = _initial(n, phi, rng, size_ratio, fraction_small, aspect)
     potential, tol, atol_v, max_steps, stall_steps, skin = check_settings(
         start.box, start.radii, potential, tol, atol, max_steps, stall_steps, skin)
     energy_floor = _check_positive("energy_floor", energy_floor)
@@ -190,8 +199,8 @@ def _scaled(packing: Packing, phi: float) -> Packing:
 
 def jam(n, target_gamma=None, target_pressure=None, rng=None, *, window=0.1, potential="soft-sphere",
         size_ratio=1.4, fraction_small=0.5, aspect=1.0, phi_start=0.86, phi_max=1.5, max_iterations=60,
-        search_tol=1e-6, early_stop=False, tol=1e-12, atol=None, max_steps=1_000_000, stall_steps=50_000,
-        skin=0.3, fire: FireParams = FireParams(), numbering="hilbert") -> Packing:
+        max_restarts=MAX_RESTARTS, search_tol=1e-6, early_stop=False, tol=1e-12, atol=None, max_steps=1_000_000,
+        stall_steps=50_000, skin=0.3, fire: FireParams = FireParams(), numbering="hilbert") -> Packing:
     """A packing just above jamming, at a target Gamma_N or pressure.
 
     From a uniform random start at ``phi_start`` the packing is minimized,
@@ -209,24 +218,38 @@ def jam(n, target_gamma=None, target_pressure=None, rng=None, *, window=0.1, pot
     (Cauchy-Schwarz: Gamma_N <= c sqrt(2 N_c E)); with ``early_stop``, also
     when, pausing at relative residuals 1e-2, 3e-3 and 1e-3, the trial is
     jammed with Gamma_N more than ``C r`` (relative, C = 100, r the
-    residual) outside the window (near a minimum Gamma_N moves by less than
-    that: docs/generate.md, "The jamming protocol"); such an early value is
-    not used for the secant. A trial that decompresses from the last jammed
-    minimum above the window starts from its linear response
-    (:func:`granograph.generate.response.dilation_response`: the minimum of
-    its contact network with two-sided springs in the dilated box) instead
-    of the affinely scaled state: near jamming that is the new minimum up to
-    the few contacts that change, and FIRE, which would crawl there along
-    the soft modes, only finishes it. The accepted packing is
-    minimized to ``tol``. A trial that stalls (20 000 steps without
-    progress) or reaches ``max_steps`` is restarted once from where it
-    stopped; if it stalls again it counts as not jammed at that phi unless
-    it is jammed above the window (near phi_J such a packing is unjamming
-    slowly along a floppy mode). When the bracket shrinks to round-off
-    without a hit (Gamma_N jumps there: the packing rearranged), the search
+    residual) outside the window (docs/generate.md, "The jamming protocol");
+    such an early value is not used for the secant. A trial that
+    decompresses from the last jammed minimum above the window starts from
+    its linear response
+    (:func:`granograph.generate.response.dilation_response`) instead of the
+    affinely scaled state. The accepted packing is minimized to ``tol``. A
+    trial that stalls (20 000 steps without progress) or reaches
+    ``max_steps`` is restarted once from where it stopped; if it stalls
+    again it counts as not jammed at that phi unless it is jammed above the
+    window. When the bracket shrinks to round-off without a hit, the search
     forgets the lower end and decompresses again from the jammed one, at
-    most 3 times. Only a converged, jammed packing inside the window is
-    returned.
+    most 3 times.
+
+    One configuration cannot always reach the window: where the network
+    rearranges, Gamma_N(phi) jumps across it and no bisection succeeds.
+    The search then abandons that configuration and starts again from a
+    fresh uniform random start at ``phi_start``, drawn from the same random
+    stream as the first (so the result depends only on the seed, never on
+    the worker count), at most ``max_restarts`` times. A configuration is
+    abandoned when (the restart rule, docs/generate.md):
+
+    - ``jump``: the jammed minimum above the window, continued across the
+      bracket along the secant slope of its branch, still ends above the
+      window at the lower end, which is below it: Gamma_N jumps over the
+      window inside the bracket;
+    - ``stalls``: ``STALLED_TRIALS`` of its trials stalled (FIRE creeping
+      along floppy modes at this phi);
+    - ``collapse``: its bracket shrank to round-off more than 3 times;
+    - ``budget``: it used ``max_iterations`` minimizations.
+
+    Only a converged, jammed packing inside the window is returned; the
+    metadata record every restart and why.
 
     Parameters
     ----------
@@ -235,7 +258,7 @@ def jam(n, target_gamma=None, target_pressure=None, rng=None, *, window=0.1, pot
     target_gamma, target_pressure : float
         Exactly one: the target internal virial Gamma_N, or pressure.
     rng : int, numpy.random.Generator or None
-        Seed of the initial positions.
+        Seed of the initial positions (and of the starts after restarts).
     window : float
         Relative half-width of the accepted window, in (0, 1) (0.1 = ±10%).
     potential, size_ratio, fraction_small, aspect
@@ -248,14 +271,15 @@ def jam(n, target_gamma=None, target_pressure=None, rng=None, *, window=0.1, pot
         what the box allows for small ``n``). A target still above Gamma_N
         (or P) there is out of reach: :class:`ConvergenceError`.
     max_iterations : int
-        Re-minimizations allowed before :class:`ConvergenceError`.
+        Minimizations one configuration may use before it is abandoned
+        (60).
+    max_restarts : int
+        Fresh configurations the search may start from, >= 0 (8).
     search_tol : float
         Relative tolerance of the trial minimizations.
     early_stop : bool
         Stop trials whose side of the window is certain before
-        ``search_tol`` (False). Measured (docs/generate.md, "Where the steps
-        go"): within the spread between seeds at N = 1024, 1.4-2.4 times the
-        evaluations at N = 4096 (more trials), so off by default.
+        ``search_tol`` (False; measured slower, docs/generate.md).
     tol, atol, max_steps, stall_steps, skin, fire
         Minimizer settings of every minimization, see :func:`granograph.relax`.
     numbering : {"hilbert", "drawn"}
@@ -266,16 +290,23 @@ def jam(n, target_gamma=None, target_pressure=None, rng=None, *, window=0.1, pot
     Packing
         Metadata: ``protocol = "jam"``, ``protocol_params``, ``seed``,
         ``phi_j`` (the final packing fraction), ``gamma``, ``pressure``,
-        ``iterations`` (trial minimizations), ``steps``,
+        ``iterations`` (trial minimizations, over all configurations),
+        ``search_restarts`` (configurations abandoned) and ``restart_log``
+        (one record each: ``reason`` — "jump", "stalls", "collapse" or
+        "budget" — ``detail``, ``trial`` (index in ``trials`` of the last
+        trial of the abandoned configuration), ``phi`` and ``gamma`` of that
+        trial and ``force_evaluation_equivalents`` it had cost), ``steps``,
         ``force_evaluations``, ``force_evaluation_equivalents`` and
         ``newton_solves`` summed over all minimizations, ``wall_time``
         (seconds of the whole call), ``trials`` (one record a minimization,
-        in order: ``kind`` "search" or "final", ``phi``, ``start`` —
-        "random", "last" (the state the previous one ended in, rescaled),
-        "jammed" (the last jammed state above the window, after a collapse of
-        the bracket) or "response" (the linear response of that state, see
-        above) — and ``from_phi``, ``status``, ``restarts``, ``early``
-        (stopped by the side bound), ``steps``, ``force_evaluations``,
+        in order: ``kind`` "search" or "final", ``configuration`` (0 for the
+        first start, k after the k-th restart), ``phi``, ``start`` —
+        "random", "restart" (the fresh start of a new configuration),
+        "last" (the state the previous one ended in, rescaled), "jammed"
+        (the last jammed state above the window, after a collapse of the
+        bracket) or "response" (the linear response of that state) — and
+        ``from_phi``, ``status``, ``restarts`` (FIRE restarts of this
+        trial), ``early``, ``steps``, ``force_evaluations``,
         ``force_evaluation_equivalents``, ``newton_solves``, ``gamma`` and
         ``residual`` reached, ``jammed``, ``side`` ("above", "below" or
         "window")), and the minimizer record of the last one.
@@ -292,9 +323,9 @@ def jam(n, target_gamma=None, target_pressure=None, rng=None, *, window=0.1, pot
         takes the accepted packing to ``tol`` (targets down to 1e-7 for N up
         to about 5e5).
     ConvergenceError
-        When the target is out of reach (above Gamma_N at ``phi_max``), the
-        bracket on phi shrank to round-off without hitting the window, or
-        the window is not reached in ``max_iterations`` minimizations.
+        When the target is out of reach (above Gamma_N at ``phi_max``), or
+        (not seen in the reliability battery, docs/generate.md) when
+        ``max_restarts`` fresh configurations all failed.
 
     Examples
     --------
@@ -315,18 +346,22 @@ def jam(n, target_gamma=None, target_pressure=None, rng=None, *, window=0.1, pot
     if window >= 1.0:
         raise ValidationError(f"window is relative and must be in (0, 1), got {window!r}")
     max_iterations = _check_positive("max_iterations", max_iterations, integer=True)
+    if isinstance(max_restarts, bool) or not isinstance(max_restarts, (int, np.integer)) or max_restarts < 0:
+        raise ValidationError(f"max_restarts must be an integer >= 0, got {max_restarts!r}")
+    max_restarts = int(max_restarts)
     search_tol = _positive_number("search_tol", search_tol)
     if not isinstance(early_stop, (bool, np.bool_)):
         raise ValidationError(f"early_stop must be True or False, got {early_stop!r}")
     stages = tuple(s for s in SEARCH_STAGES if s > search_tol) if early_stop else ()
     phi_max = _positive_number("phi_max", phi_max)
     numbering = _check_numbering(numbering)
-    start, seed = _initial(n, phi_start, rng, size_ratio, fraction_small, aspect)
+    start, seed, gen = _initial(n, phi_start, rng, size_ratio, fraction_small, aspect)
     if phi_max <= start.phi:
         raise ValidationError(f"phi_max must be above phi_start = {start.phi:g}, got {phi_max!r}")
     potential, tol, atol_v, max_steps, stall_steps, skin = check_settings(
         start.box, start.radii, potential, tol, atol, max_steps, stall_steps, skin)
     n = start.n
+    what = "pressure" if use_p else "Gamma_N"
     # the box shrinks as phi grows: stop where it would become smaller than twice the interaction range
     reach = 2.0 * float(np.max(start.radii)) + skin
     phi_cap = min(phi_max, start.phi * (min(start.box.lx, start.box.ly) / (2.0 * reach)) ** 2)
@@ -335,9 +370,9 @@ def jam(n, target_gamma=None, target_pressure=None, rng=None, *, window=0.1, pot
     # float64 search cannot tell a jammed packing from an unjammed one (double-double helps only the polish)
     floor = n * np.finfo(np.float64).eps * max(start.box.lx, start.box.ly)
     if scale < floor:
-        what = "target_pressure" if use_p else "target_gamma"
+        name = "target_pressure" if use_p else "target_gamma"
         raise ValidationError(
-            f"{what} = {target:g} is below the float64 resolution of this packing (Gamma_N ~ {floor:.2g}: "
+            f"{name} = {target:g} is below the float64 resolution of this packing (Gamma_N ~ {floor:.2g}: "
             "overlaps smaller than one unit in the last place of the positions)")
     # Gamma_N <= c * sum(delta/sigma) <= c * sqrt(N_c * 2E) with N_c <= 3N (six contacts a grain)
     c = 1.0 if potential == "soft-sphere" else 2.0 * float(np.max(start.radii))
@@ -367,18 +402,6 @@ def jam(n, target_gamma=None, target_pressure=None, rng=None, *, window=0.1, pot
 
     search_stall = min(stall_steps, SEARCH_STALL_STEPS)
 
-    totals = _cost()        # over every minimization of the call
-    trials = []             # one record a minimization of the search, and the final one (metadata["trials"])
-    # hi: (phi, value, Packing, residual if it stopped early else inf, whether it is a converged jammed
-    # minimum); lo: (phi, value, Packing or None), value 0 when it is not jammed
-    hi = lo = None
-    jammed_points = []      # (phi, value) of jammed minima, for the secant slope
-    current = start
-    moves_hi = moves_lo = 0
-    last = None
-    collapses = 0
-    origin, from_phi, r_parent = "random", None, math.inf
-
     def trial(pk, r_above):
         """One trial minimization in stages: ``(run, its cost, restarts, early)``.
 
@@ -406,22 +429,35 @@ def jam(n, target_gamma=None, target_pressure=None, rng=None, *, window=0.1, pot
                 return run, _cost(*runs), n_restarts, True
         return run, _cost(*runs), n_restarts, False
 
+    totals = _cost()        # over every minimization of the call
+    trials = []             # one record a minimization of the search, and the final one (metadata["trials"])
+    restart_log = []        # one record an abandoned configuration (metadata["restart_log"])
+    state = _Configuration()
+    spent_before = 0.0      # force-evaluation equivalents of the configurations abandoned so far
+
     def record(kind, start_phi, run, cost, net, side, restarts=0, early=False):
         for key, value in cost.items():
             totals[key] += value
-        trials.append({"phi": float(start_phi), "kind": kind, "start": origin, "from_phi": from_phi,
-                       "status": run.status, "restarts": restarts, "early": early, **cost,
-                       "gamma": float(net.gamma), "residual": float(net.residual), "jammed": bool(net.jammed),
-                       "side": side})
+        trials.append({"phi": float(start_phi), "kind": kind, "configuration": len(restart_log),
+                       "start": origin, "from_phi": from_phi, "status": run.status, "restarts": restarts,
+                       "early": early, **cost, "gamma": float(net.gamma), "residual": float(net.residual),
+                       "jammed": bool(net.jammed), "side": side})
 
+    current = start
+    origin, from_phi, r_parent = "random", None, math.inf
     start_cost = None       # what making `current` cost (the linear response), added to its trial
-    for iteration in range(1, int(max_iterations) + 1):
+    iteration = 0
+    while True:
+        iteration += 1
+        state.trials += 1
         run, cost, restarts, early = trial(current, r_parent)
         if start_cost is not None:
             cost = {key: value + start_cost[key] for key, value in cost.items()}
         pk, net = run.packing, run.network
         value = net.pressure if use_p else net.gamma
         jammed = net.jammed and run.status == "converged"
+        if run.status in ("stalled", "max_steps"):
+            state.stalls += 1
         # a trial that stopped early starts the next one from a state that is not a minimum yet: its
         # stages begin below its residual (a looser one would pass at once, unchanged)
         r_parent = net.residual if early else math.inf
@@ -439,10 +475,12 @@ def jam(n, target_gamma=None, target_pressure=None, rng=None, *, window=0.1, pot
                           "window": window, "potential": potential, "size_ratio": float(size_ratio),
                           "fraction_small": float(fraction_small), "aspect": float(aspect),
                           "phi_start": float(phi_start), "phi_max": phi_max, "max_iterations": int(max_iterations),
-                          "search_tol": search_tol, "early_stop": bool(early_stop), "tol": tol, "atol": atol, "max_steps": max_steps,
+                          "max_restarts": max_restarts, "search_tol": search_tol, "early_stop": bool(early_stop),
+                          "tol": tol, "atol": atol, "max_steps": max_steps,
                           "stall_steps": stall_steps, "skin": skin, "fire": fire.to_dict(), "numbering": numbering}
                 meta = {"protocol": "jam", "protocol_params": params, "seed": seed, **final.metadata(n),
-                        **totals, "iterations": iteration,
+                        **totals, "iterations": iteration, "search_restarts": len(restart_log),
+                        "restart_log": restart_log,
                         "phi_j": pk_f.phi, "pressure": net_f.pressure, "trials": trials,
                         "wall_time": time.perf_counter() - clock}
                 return pk_f.replace(metadata=meta)
@@ -451,38 +489,52 @@ def jam(n, target_gamma=None, target_pressure=None, rng=None, *, window=0.1, pot
             record("search", current.phi, run, cost, net, "above" if net.jammed and value > hi_t else "below",
                    restarts, early)
         phi = pk.phi
-        last = (phi, value, jammed)
+        state.last = (phi, value, jammed)
         if jammed and not early:
             # the secant runs through minima only: an early value is still above its minimum's by up to C r
-            jammed_points.append((phi, value))
+            state.jammed_points.append((phi, value))
         if net.jammed and value > hi_t:
             # above the window (also when not converged: the search only needs the side)
-            hi = (phi, value, pk, r_parent, jammed and not early)
-            moves_hi += 1
-            moves_lo = 0
+            state.hi = (phi, value, pk, r_parent, jammed and not early)
+            state.moves_hi += 1
+            state.moves_lo = 0
         else:
-            lo = (phi, value if jammed else 0.0, pk if jammed else None)
-            moves_lo += 1
-            moves_hi = 0
-        if hi is None and phi >= phi_cap * (1.0 - 1e-12):
-            what = "pressure" if use_p else "Gamma_N"
+            state.lo = (phi, value if jammed else 0.0, pk if jammed else None,
+                        run.status not in ("stalled", "max_steps"))
+            state.moves_lo += 1
+            state.moves_hi = 0
+        if state.hi is None and phi >= phi_cap * (1.0 - 1e-12):
             raise ConvergenceError(
                 f"jam: target {what} = {target:g} is out of reach: at phi = {phi:.6g} (phi_max) the minimized "
                 f"packing has {what} = {value:.3g}")
-        phi_next = min(_next_phi(hi, lo, jammed_points, target, moves_hi, moves_lo), phi_cap)
-        if hi is not None and lo is not None and abs(hi[0] - lo[0]) <= 1e-12 * hi[0]:
+        hi, lo = state.hi, state.lo
+        phi_next = min(_next_phi(hi, lo, state.jammed_points, target, state.moves_hi, state.moves_lo), phi_cap)
+        collapsed = hi is not None and lo is not None and abs(hi[0] - lo[0]) <= 1e-12 * hi[0]
+        if collapsed:
+            state.collapses += 1
+        reason = _abandon(state, collapsed, hi_t, max_iterations)
+        if reason is not None:
+            # this configuration cannot reach the window: start a fresh one from the same random stream
+            kind, detail = reason
+            spent = sum(t["force_evaluation_equivalents"] for t in trials) - spent_before
+            if len(restart_log) >= max_restarts:
+                raise ConvergenceError(
+                    f"jam: {what} = {target:g} ± {100 * window:g}% not reached from {max_restarts + 1} "
+                    f"configurations (the last abandoned: {detail}; last phi = {phi:.10g}, {what} = {value:.3g}, "
+                    f"jammed = {jammed}); raise max_restarts or widen the window")
+            restart_log.append({"reason": kind, "detail": detail, "trial": len(trials) - 1, "phi": float(phi),
+                                "gamma": float(net.gamma), "force_evaluation_equivalents": float(spent)})
+            spent_before += spent
+            state = _Configuration()
+            current = _draw(start, gen)
+            origin, from_phi, r_parent, start_cost = "restart", None, math.inf, None
+            continue
+        if collapsed:
             # Gamma_N jumps across the bracket: the packing rearranged (or lo was a slow minimization that
             # looked unjammed). Forget lo and decompress again from the jammed side, a few times at most.
-            collapses += 1
-            if collapses > MAX_COLLAPSES:
-                what = "pressure" if use_p else "Gamma_N"
-                raise ConvergenceError(
-                    f"jam: the bracket on phi shrank to round-off {collapses} times (last at phi = {phi:.16g}) "
-                    f"without a jammed packing with {what} in {lo_t:.3g} .. {hi_t:.3g} (last {what} = "
-                    f"{value:.3g}, jammed = {jammed}); widen the window")
-            lo = None
-            moves_hi = moves_lo = 0
-            phi_next = _next_phi(hi, lo, jammed_points, target, moves_hi, moves_lo)
+            state.lo = lo = None
+            state.moves_hi = state.moves_lo = 0
+            phi_next = _next_phi(hi, lo, state.jammed_points, target, state.moves_hi, state.moves_lo)
             pk = hi[2]
             origin = "jammed"
             r_parent = hi[3]
@@ -502,11 +554,75 @@ def jam(n, target_gamma=None, target_pressure=None, rng=None, *, window=0.1, pot
                                                       skin=skin)
             if response is not None:
                 current, origin, from_phi, r_parent = response.packing, "response", [float(hi[0])], math.inf
-    what = "pressure" if use_p else "Gamma_N"
-    raise ConvergenceError(
-        f"jam: {what} = {target:g} ± {100 * window:g}% not reached in {max_iterations} minimizations "
-        f"(last: phi = {last[0]:.10g}, {what} = {last[1]:.3g}, jammed = {last[2]}); "
-        "raise max_iterations or widen the window")
+
+
+@dataclass
+class _Configuration:
+    """The search state of one configuration (one random start and the states minimized from it).
+
+    ``hi``: ``(phi, value, Packing, residual if it stopped early else inf, whether it is a converged jammed
+    minimum)`` of the last trial jammed above the window; ``lo``: ``(phi, value, Packing or None, whether
+    it ended at a minimum, not stalled)`` of the last one below (value 0 when not jammed); ``jammed_points``:
+    ``(phi, value)`` of its jammed minima, for the secant; ``moves_hi``, ``moves_lo``: how often in a row that end moved; ``collapses``: brackets
+    shrunk to round-off; ``stalls``: trials that stalled; ``trials``: minimizations; ``last``: ``(phi,
+    value, jammed)`` of the latest trial.
+    """
+
+    hi: tuple | None = None
+    lo: tuple | None = None
+    jammed_points: list = field(default_factory=list)
+    moves_hi: int = 0
+    moves_lo: int = 0
+    collapses: int = 0
+    stalls: int = 0
+    trials: int = 0
+    last: tuple | None = None
+
+
+def _branch_slope(jammed_points):
+    """The secant slope d value / d phi through the last jammed minimum and the latest one at a clearly
+    different phi, or None when there is none or it is not positive (the slope of :func:`_next_phi`)."""
+    if not jammed_points:
+        return None
+    p2, v2 = jammed_points[-1]
+    for p1, v1 in reversed(jammed_points[:-1]):
+        if abs(p2 - p1) > 1e-9 * p2:
+            slope = (v2 - v1) / (p2 - p1)
+            return slope if slope > 0 else None
+    return None
+
+
+def _abandon(state: _Configuration, collapsed: bool, hi_t: float, max_iterations: int):
+    """Why the search should abandon this configuration, as ``(reason, detail)``, or None to go on.
+
+    The restart rule of :func:`jam` (docs/generate.md, "The restart rule"), tested in this order:
+    ``collapse`` (the bracket shrank to round-off more than ``MAX_COLLAPSES`` times), ``jump`` (the jammed
+    branch above, continued linearly along its secant slope to the lower end of the bracket, is still above
+    the window there although the lower end is below it: Gamma_N jumps over the window inside the bracket),
+    ``stalls`` (``STALLED_TRIALS`` trials stalled) and ``budget`` (``max_iterations`` minimizations).
+    """
+    if collapsed and state.collapses > MAX_COLLAPSES:
+        return "collapse", f"the bracket shrank to round-off {state.collapses} times"
+    hi, lo = state.hi, state.lo
+    # (only between two minima: a stalled trial below may still be creeping down the branch)
+    if hi is not None and lo is not None and hi[4] and lo[3] and lo[0] < hi[0]:
+        slope = _branch_slope(state.jammed_points)
+        if slope is not None:
+            at_lo = hi[1] - JUMP_SLOPES * slope * (hi[0] - lo[0])
+            if at_lo > hi_t:
+                return "jump", (f"the jammed branch at phi = {hi[0]:.10g} ({hi[1]:.3g}) extends to {at_lo:.3g} at "
+                                f"phi = {lo[0]:.10g}, above the window, where the trial is below it")
+    if state.stalls >= STALLED_TRIALS:
+        return "stalls", f"{state.stalls} trials stalled"
+    if state.trials >= max_iterations:
+        return "budget", f"{max_iterations} minimizations"
+    return None
+
+
+def _draw(start: Packing, gen) -> Packing:
+    """A fresh uniform random start in ``start``'s box with its grains, drawn from ``gen``."""
+    pos = gen.uniform(0.0, [start.box.lx, start.box.ly], size=(start.n, 2))
+    return Packing(pos, start.radii, start.box, start.species)
 
 
 def _cost(*runs) -> dict:
