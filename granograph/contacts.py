@@ -757,19 +757,22 @@ def contacts(packing: Packing, potential: str | None = None) -> ContactNetwork:
     potential_code(potential)
     pk = packing
     if pk.positions_lo is None:
+        # the search (r^2 < sigma^2 in the wrapped frame) keeps a pair whose overlap sigma - sqrt(r^2) rounds to
+        # zero (r^2 one ulp below sigma^2 for some sigma), or, from the other grain or another frame, to a
+        # hair below: keep the pairs whose overlap is positive, the contacts the minimizer counts
         edges, shifts = find_pairs(packing, 0.0)
-        forces, cp, bad = contact_forces(pk.positions, pk.radii, edges, shifts, pk.box.lx, pk.box.ly,
-                                         potential_code(potential), buf=_pool)
+        forces, cp, delta, bad = contact_forces(pk.positions, pk.radii, edges, shifts, pk.box.lx, pk.box.ly,
+                                                potential_code(potential), buf=_pool, with_delta=True)
     else:
         # the search may misjudge a pair by round-off of the box scale: search a hair wider, then keep the
         # pairs whose double-double overlap is positive
         edges, shifts = find_pairs(packing, _search_margin(pk))
         forces, cp, delta, bad = contact_forces_dd(pk.positions, pk.positions_lo, pk.radii, edges, shifts, pk.box.lx,
                                                    pk.box.ly, potential_code(potential), buf=_pool)
-        keep = delta > 0.0
-        if not keep.all():
-            edges, shifts, forces, cp = edges[keep], shifts[keep], forces[keep], cp[keep]
-            bad = -1 if bad < 0 else int(np.count_nonzero(keep[:bad]))
+    keep = delta > 0.0
+    if not keep.all():
+        edges, shifts, forces, cp = edges[keep], shifts[keep], forces[keep], cp[keep]
+        bad = -1 if bad < 0 else int(np.count_nonzero(keep[:bad]))
     if bad >= 0:
         raise ValidationError(f"grains {edges[bad, 0]} and {edges[bad, 1]} sit at the same position")
     rat, live = _rattlers(pk.n, edges, FRICTIONLESS_THRESHOLD)

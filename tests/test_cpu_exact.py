@@ -170,3 +170,21 @@ def test_stress_and_gamma_follow_the_documented_sum():
         assert net.pressure == net.gamma / (2.0 * net.packing.box.area)
         fm = [(fx * fx + fy * fy) ** 0.5 for fx, fy in f]
         assert net.mean_force == float(np.mean(np.array(fm)[net.active]))
+
+
+def test_a_pair_found_with_zero_overlap_is_no_contact():
+    # a large and a small grain (sigma = 0.5 + 0.5 / 1.4) with r^2 one ulp below sigma^2, so the search keeps the
+    # pair, while sqrt(r^2) rounds to sigma: the overlap is 0, and a contact is a pair of positive overlap (the
+    # minimizer's count), so it is none
+    radii = [0.5, 0.5 / 1.4]
+    sigma = radii[0] + radii[1]
+    dx, dy = 0.727936, 0.45255171798924854
+    assert dx * dx + dy * dy < sigma * sigma and sigma - (dx * dx + dy * dy) ** 0.5 == 0.0
+    pk = gg.Packing([[0.0, 0.0], [dx, dy]], radii, gg.Box(5.0, 5.0))
+    assert gg.find_pairs(pk, 0.0)[0].shape[0] == 1
+    assert gg.contacts(pk).edges.shape[0] == 0
+    from granograph._kernels.forces import list_forces
+
+    nc = list_forces(pk.positions, np.array([sigma]), np.array([0]), np.array([1]), np.zeros(1), np.zeros(1), 0,
+                     np.empty((2, 2)))[2]
+    assert nc == 0

@@ -321,7 +321,7 @@ def _pair_geometry_into(pos, pos_lo, radii, edges, shifts, lx, ly, normal, delta
     return bad
 
 
-def contact_forces(pos, radii, edges, shifts, lx, ly, potential, buf=np):
+def contact_forces(pos, radii, edges, shifts, lx, ly, potential, buf=np, with_delta=False):
     """Repulsive contact forces and lens points of the overlapping pairs, in one pass.
 
     ``potential`` is the kernel code (0 soft-sphere: ``|f| = delta / sigma^2``;
@@ -329,12 +329,14 @@ def contact_forces(pos, radii, edges, shifts, lx, ly, potential, buf=np):
     bad)``: ``f_ij = |f| n_ij`` (the same arithmetic as
     :func:`granograph.potentials.pair_force` times the normal of
     :func:`pair_geometry`), the lens point, and the first contact with
-    ``r = 0`` (-1 if none). Outputs from ``buf``.
+    ``r = 0`` (-1 if none); with ``with_delta``, ``(force, point, delta,
+    bad)``, ``delta = sigma - r`` of every pair. Outputs from ``buf``.
     """
     m = edges.shape[0]
     force, point = buf.empty((m, 2)), buf.empty((m, 2))
-    bad = _contact_forces_into(pos, None, radii, edges, shifts, lx, ly, potential, force, point, None)
-    return force, point, bad
+    delta = buf.empty(m) if with_delta else None
+    bad = _contact_forces_into(pos, None, radii, edges, shifts, lx, ly, potential, force, point, delta)
+    return (force, point, delta, bad) if with_delta else (force, point, bad)
 
 
 def contact_forces_dd(pos, pos_lo, radii, edges, shifts, lx, ly, potential, buf=np):
