@@ -188,3 +188,32 @@ def test_a_pair_found_with_zero_overlap_is_no_contact():
     nc = list_forces(pk.positions, np.array([sigma]), np.array([0]), np.array([1]), np.zeros(1), np.zeros(1), 0,
                      np.empty((2, 2)))[2]
     assert nc == 0
+
+
+_JAM_BITS = """
+import hashlib, warnings
+warnings.simplefilter("ignore")
+import granograph as gg
+pk = gg.jam(64, target_gamma=1e-3, rng=3)
+print(hashlib.sha1(pk.positions.tobytes()).hexdigest(), repr(pk.metadata["gamma"]))
+"""
+
+
+@pytest.mark.xfail(strict=True, reason="known (issue 22): the Newton polish and the linear-response starts solve "
+                   "with scipy's SuperLU, which calls OpenBLAS, whose kernels differ by CPU; jam's packing then "
+                   "differs in the last bits (generate/minimize.py _factor_hessian, _rattler_steps)")
+def test_jam_gives_the_same_bits_with_any_blas_kernel():
+    import os
+    import platform
+    import subprocess
+    import sys
+
+    if platform.machine() not in ("x86_64", "AMD64"):
+        pytest.skip("OPENBLAS_CORETYPE names x86 kernels")
+    got = []
+    for core in ("Prescott", "Haswell"):  # SSE3 and AVX2 kernels: every x86-64 CI machine runs both
+        env = dict(os.environ, OPENBLAS_CORETYPE=core)
+        out = subprocess.run([sys.executable, "-c", _JAM_BITS], env=env, capture_output=True, text=True, timeout=600)
+        assert out.returncode == 0, out.stderr
+        got.append(out.stdout.split())
+    assert got[0] == got[1]
