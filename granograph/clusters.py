@@ -26,6 +26,7 @@ from . import _pool
 from ._kernels.clusters import (OK, OUT_OF_RANGE, RATTLER, boundary_groups, boundary_stresses, boundary_tile_areas,
                                 check_members, contact_virials, grow_clusters)
 from ._kernels.csr import group_by
+from ._seeds import generator
 from ._value import FrozenValue
 from .contacts import ContactNetwork, _frozen, _ro
 from .errors import ValidationError
@@ -717,12 +718,6 @@ def cluster_gamma(heights: HeightField, clusters, boundary: str = "half") -> np.
     return parts.sum(axis=1)
 
 
-def _rng(rng):
-    if isinstance(rng, np.random.Generator):
-        return rng
-    return np.random.default_rng(rng)
-
-
 def sample_clusters(net, m: int, rng=None, seeds=None, method: str = "grow") -> ClusterSet:
     """Compact, contact-connected m-grain clusters (DESIGN §6).
 
@@ -779,7 +774,7 @@ def sample_clusters(net, m: int, rng=None, seeds=None, method: str = "grow") -> 
     m = _int_value(m, "m")
     if not 1 <= m <= nonr.size:
         raise ValidationError(f"m must be between 1 and N' = {nonr.size}, got {m}")
-    gen = _rng(rng)
+    gen = generator(rng)
     if seeds is None:
         s = nonr
     elif np.ndim(seeds) == 0:

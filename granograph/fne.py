@@ -32,6 +32,7 @@ from typing import Mapping
 import numpy as np
 
 from ._kernels.fne import coordinate_steps, hit_and_run_steps
+from ._seeds import seeded
 from ._value import FrozenValue, freeze_fields
 from .contacts import ContactNetwork
 from .errors import GranographError, InsufficientDataError, ValidationError
@@ -640,8 +641,7 @@ def sample_force_network_ensemble(net, n_samples: int, *, gamma: float | None = 
         p = net
     else:
         p = force_polytope(net, gamma)
-    seed = rng if isinstance(rng, (int, np.integer)) and not isinstance(rng, bool) else None
-    gen = rng if isinstance(rng, np.random.Generator) else np.random.default_rng(rng)
+    gen, seed = seeded(rng)
     d, nc = p.basis.shape
     names, weights = _observables(p)
     f = p.start.copy()

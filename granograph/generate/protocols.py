@@ -15,11 +15,13 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from .._checks import flag, integer, nonnegative_number, one_of, positive_int, positive_number
+from .._seeds import seeded
 from ..box import Box
 from ..contacts import contacts
 from ..errors import ConvergenceError, ValidationError
 from ..packing import Packing
-from .minimize import FireParams, _check_positive, _positive_number, check_settings, default_atol, minimize_run
+from .minimize import FireParams, check_settings, default_atol, minimize_run
 from .response import _dilation_response
 
 __all__ = ["fixed_phi", "jam", "bidisperse", "resolve_rng", "NUMBERINGS"]
@@ -52,23 +54,8 @@ SEARCH_STAGES = (1e-2, 3e-3, 1e-3)
 SIDE_MARGIN = 100.0
 
 
-def resolve_rng(rng):
-    """``(Generator, seed)`` from ``int | Generator | None``.
-
-    ``None`` draws fresh entropy and records it, so every packing can be made
-    again bit for bit from its metadata; a Generator is used as given and the
-    seed is recorded as None.
-    """
-    if rng is None:
-        seed = int(np.random.SeedSequence().entropy)
-        return np.random.default_rng(seed), seed
-    if isinstance(rng, np.random.Generator):
-        return rng, None
-    if isinstance(rng, (int, np.integer)) and not isinstance(rng, bool):
-        if rng < 0:
-            raise ValidationError(f"rng seed must be >= 0, got {rng}")
-        return np.random.default_rng(int(rng)), int(rng)
-    raise ValidationError(f"rng must be an int seed, a numpy.random.Generator or None, got {type(rng).__name__}")
+#: ``(Generator, seed)`` from ``int | Generator | None`` (:func:`granograph._seeds.seeded`).
+resolve_rng = seeded
 
 
 def bidisperse(n, size_ratio=1.4, fraction_small=0.5):
@@ -89,8 +76,8 @@ def bidisperse(n, size_ratio=1.4, fraction_small=0.5):
     radii : ndarray (n,) float64
     species : ndarray (n,) int64, 0 = small, 1 = large
     """
-    n = _check_positive("n", n, integer=True)
-    size_ratio = _positive_number("size_ratio", size_ratio)
+    n = positive_int("n", n)
+    size_ratio = positive_number("size_ratio", size_ratio)
     if size_ratio < 1.0:
         raise ValidationError(f"size_ratio is large over small diameter and must be >= 1, got {size_ratio!r}")
     try:
@@ -107,9 +94,7 @@ def bidisperse(n, size_ratio=1.4, fraction_small=0.5):
 
 
 def _check_numbering(numbering):
-    if numbering not in NUMBERINGS:
-        raise ValidationError(f"numbering must be one of {', '.join(NUMBERINGS)}; got {numbering!r}")
-    return numbering
+    return one_of("numbering", numbering, NUMBERINGS)
 
 
 def _box_for(radii, phi, aspect):
@@ -120,8 +105,8 @@ def _box_for(radii, phi, aspect):
 
 def _initial(n, phi, rng, size_ratio, fraction_small, aspect):
     radii, species = bidisperse(n, size_ratio, fraction_small)
-    phi = _positive_number("phi", phi)
-    aspect = _positive_number("aspect", aspect)
+    phi = positive_number("phi", phi)
+    aspect = positive_number("aspect", aspect)
     box = _box_for(radii, phi, aspect)
     gen, seed = resolve_rng(rng)
     pos = gen.uniform(0.0, [box.lx, box.ly], size=(n, 2))
@@ -174,7 +159,7 @@ def fixed_phi(n, phi, rng=None, *, potential="soft-sphere", size_ratio=1.4, frac
     start, seed, _ = _initial(n, phi, rng, size_ratio, fraction_small, aspect)
     potential, tol, atol_v, max_steps, stall_steps, skin = check_settings(
         start.box, start.radii, potential, tol, atol, max_steps, stall_steps, skin)
-    energy_floor = _check_positive("energy_floor", energy_floor)
+    energy_floor = nonnegative_number("energy_floor", energy_floor)
     numbering = _check_numbering(numbering)
     # a Hilbert curve through the final positions numbers the grains (neighbours get close indices:
     # the graph chain finds its data in cache at large N); only the order of the rows changes
@@ -341,19 +326,16 @@ def jam(n, target_gamma=None, target_pressure=None, rng=None, *, window=0.1, pot
     if (target_gamma is None) == (target_pressure is None):
         raise ValidationError("give exactly one of target_gamma and target_pressure")
     use_p = target_pressure is not None
-    target = _positive_number("target_pressure" if use_p else "target_gamma", target_pressure if use_p else target_gamma)
-    window = _positive_number("window", window)
+    target = positive_number("target_pressure" if use_p else "target_gamma", target_pressure if use_p else target_gamma)
+    window = positive_number("window", window)
     if window >= 1.0:
         raise ValidationError(f"window is relative and must be in (0, 1), got {window!r}")
-    max_iterations = _check_positive("max_iterations", max_iterations, integer=True)
-    if isinstance(max_restarts, bool) or not isinstance(max_restarts, (int, np.integer)) or max_restarts < 0:
-        raise ValidationError(f"max_restarts must be an integer >= 0, got {max_restarts!r}")
-    max_restarts = int(max_restarts)
-    search_tol = _positive_number("search_tol", search_tol)
-    if not isinstance(early_stop, (bool, np.bool_)):
-        raise ValidationError(f"early_stop must be True or False, got {early_stop!r}")
+    max_iterations = positive_int("max_iterations", max_iterations)
+    max_restarts = integer("max_restarts", max_restarts, 0)
+    search_tol = positive_number("search_tol", search_tol)
+    early_stop = flag("early_stop", early_stop)
     stages = tuple(s for s in SEARCH_STAGES if s > search_tol) if early_stop else ()
-    phi_max = _positive_number("phi_max", phi_max)
+    phi_max = positive_number("phi_max", phi_max)
     numbering = _check_numbering(numbering)
     start, seed, gen = _initial(n, phi_start, rng, size_ratio, fraction_small, aspect)
     if phi_max <= start.phi:

@@ -9,14 +9,14 @@ from __future__ import annotations
 
 import numpy as np
 
-from ..clusters import _rng
+from .._seeds import generator
 from ..errors import InsufficientDataError, ValidationError
 from ..packing import _frozen_array, _int_array, _int_value
 
 __all__ = ["sample", "sample_list", "labels", "label_list", "n_boot_value", "edges_array", "frozen", "rng_of",
            "InsufficientDataError", "ValidationError"]
 
-rng_of = _rng
+rng_of = generator
 
 
 def sample(a, name: str) -> np.ndarray:
