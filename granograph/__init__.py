@@ -4,8 +4,8 @@ Pipeline: ``Packing -> ContactNetwork -> VoidGraph -> HeightField -> stresses,
 clusters -> ensemble statistics``. See ``docs/`` and DESIGN conventions in
 ``docs/conventions.md``.
 """
-from importlib.metadata import PackageNotFoundError, version as _version
 
+from ._provenance import VERSION
 from .box import Box
 from .contacts import ContactNetwork, contacts, find_pairs
 from .errors import (ClosureWarning, ConvergenceError, FormatError, GranographError, InsufficientDataError, PrecisionWarning,
@@ -29,10 +29,7 @@ from ._pool import buffer_pool_info, reuse_buffers, set_buffer_pool_limit
 from . import io, plot, study  # readers and writers (gg.io, docs/io.md); figures (gg.plot)
 from . import stats  # estimators of the stress ensemble (gg.stats, docs/stats.md)
 
-try:
-    __version__ = _version("granograph")
-except PackageNotFoundError:  # running from a source tree without installation
-    __version__ = "0.0.0+unknown"
+__version__ = VERSION
 
 load = Packing.load
 

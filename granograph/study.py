@@ -21,7 +21,6 @@ from __future__ import annotations
 import json
 import math
 import os
-import platform
 import sys
 import time
 import warnings
@@ -32,6 +31,7 @@ import numpy as np
 from . import stats
 from ._parallel import check_engine, engine
 from ._progress import format_seconds
+from ._provenance import library_versions, machine
 from .analysis import Analysis, analyze, format_table, group_bins
 from .errors import ClosureWarning, ConvergenceError, InsufficientDataError, ValidationError
 
@@ -146,19 +146,6 @@ class Scale:
         return (gen + ana) / max(1, min(workers, os.cpu_count() or 1)) + rest
 
 
-def _machine() -> dict:
-    """What names this machine for a calibration: host, CPU model, cores, granograph version."""
-    from . import __version__
-
-    cpu = platform.processor()
-    try:
-        with open("/proc/cpuinfo") as fh:
-            cpu = next((ln.split(":", 1)[1].strip() for ln in fh if ln.startswith("model name")), cpu)
-    except OSError:
-        pass
-    return {"host": platform.node(), "cpu": cpu, "cores": os.cpu_count(), "granograph": __version__}
-
-
 def calibrate(scale: Scale, n: int | None = None) -> Calibration:
     """Time a few small packings of ``scale``'s protocols on this machine (about a second at N = 256).
 
@@ -190,7 +177,7 @@ def calibrate(scale: Scale, n: int | None = None) -> Calibration:
         except ConvergenceError:
             pass
     t_phi = (time.monotonic() - t) / max(1, len(scale.phis))
-    return Calibration(n, t_jam, t_phi, time.monotonic() - t0, _machine())
+    return Calibration(n, t_jam, t_phi, time.monotonic() - t0, machine())
 
 
 def _calibration(sc: Scale, out_dir: str):
@@ -203,7 +190,7 @@ def _calibration(sc: Scale, out_dir: str):
         with open(path) as fh:
             rec = json.load(fh)
         cal = Calibration.from_dict(rec)
-        if rec.get("scale") == want and cal.machine == _machine():
+        if rec.get("scale") == want and cal.machine == machine():
             return cal, True
     except (OSError, ValueError, KeyError, TypeError):
         pass
@@ -256,7 +243,8 @@ def _phi_group(analysis, phi=0.95, m=None):
 
 
 def _chain(analysis, row):
-    from . import height_field, void_graph
+    from .heights import height_field
+    from .voids import void_graph
 
     net = analysis.ensemble.network(row)
     voids = void_graph(net)
@@ -540,20 +528,6 @@ def delta_alpha_across_m(analysis: Analysis) -> list:
     return out
 
 
-def _versions() -> dict:
-    import matplotlib
-    import networkx
-    import numba
-    import scipy
-    import shapely
-
-    from . import __version__
-
-    return {"granograph": __version__, "python": platform.python_version(), "numpy": np.__version__,
-            "scipy": scipy.__version__, "numba": numba.__version__, "networkx": networkx.__version__,
-            "shapely": shapely.__version__, "matplotlib": matplotlib.__version__, "platform": platform.platform()}
-
-
 def _fmt(v, digits=4):
     return "-" if v is None or (isinstance(v, float) and not math.isfinite(v)) else f"{v:.{digits}g}"
 
@@ -687,7 +661,7 @@ def reproduce(scale: str = "quick", out_dir="reproduce-out", *, workers: int = 1
               "delta_alpha_across_m": across_m,
               "figures": {k: (v if isinstance(v, str) else [os.path.relpath(p, out_dir) for p in v])
                           for k, v in figures.items()},
-              "parameters": params, "versions": _versions(), "seconds": seconds, "estimate": estimate}
+              "parameters": params, "versions": library_versions(), "seconds": seconds, "estimate": estimate}
     path = os.path.join(out_dir, "results.json")
     with open(path + ".tmp", "w") as fh:
         json.dump(_finite(result), fh, indent=1, allow_nan=False)

@@ -12,6 +12,7 @@ import pytest  # noqa: E402
 import granograph as gg  # noqa: E402
 from granograph.cli import main  # noqa: E402
 from granograph.study import FIGURES, STUDY, Scale, delta_alpha_across_m, draw, reproduce  # noqa: E402
+from granograph._provenance import machine  # noqa: E402
 
 TINY = Scale(n=(128,), jam_count=8, gamma_range=(1e-4, 1e-3), phis=(0.9, 0.95), phi_count=3, m=(6, 12), seed=3)
 
@@ -148,7 +149,7 @@ class _Stop(Exception):
 def _estimate_line(monkeypatch, tmp_path, jam_seconds, calls):
     def fake_calibrate(scale, n=None):
         calls.append(scale)
-        return gg.study.Calibration(128, jam_seconds, jam_seconds / 10, 0.5, gg.study._machine())
+        return gg.study.Calibration(128, jam_seconds, jam_seconds / 10, 0.5, machine())
 
     def stop(*args, **kwargs):
         raise _Stop

@@ -23,11 +23,11 @@ class _Parser(argparse.ArgumentParser):
 
 
 def build_parser() -> argparse.ArgumentParser:
-    from .. import __version__
+    from .._provenance import VERSION
     from . import analyze, convert, fne, generate, info, plot, reproduce
 
     p = _Parser(prog="granograph", description="Statistical mechanics of static granular packings.")
-    p.add_argument("--version", action="version", version=f"granograph {__version__}")
+    p.add_argument("--version", action="version", version=f"granograph {VERSION}")
     p.add_argument("--debug", action="store_true", help="show the full traceback on errors")
     sub = p.add_subparsers(dest="command", metavar="COMMAND", parser_class=_Parser)
     sub.required = True

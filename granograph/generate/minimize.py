@@ -20,6 +20,7 @@ from dataclasses import asdict, dataclass
 import numpy as np
 
 from .._kernels.cells import bin_particles
+from .._provenance import VERSION
 from .._kernels.ddouble import wrap_dd_into
 from .._kernels.fire import CONVERGED, DIVERGED, LOW_ENERGY, MAX_STEPS, STALLED, fire_minimize, newton_move
 from .._kernels.forces import list_forces
@@ -393,8 +394,6 @@ class MinimizeRun:
     polish: dict | None = None
 
     def metadata(self, n) -> dict:
-        from .. import __version__
-
         net = self.network
         return {
             "potential": net.potential,
@@ -412,7 +411,7 @@ class MinimizeRun:
             "atol": self.atol,
             "minimizer": self.settings,
             "polish": self.polish,
-            "granograph_version": __version__,
+            "granograph_version": VERSION,
         }
 
     def floor_message(self) -> str:
