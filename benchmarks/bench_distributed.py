@@ -4,7 +4,7 @@
     python benchmarks/bench_distributed.py --quick    # 8 packings of N = 512, analyze over 24 (about 1 min)
 
 Prints one table. Every engine runs through the same code path
-(``granograph._parallel``), on the same work:
+(``granograph._parallel.map_items``), on the same work:
 
 - ``make_ensemble("fixed-phi", count, ..., n=N, phi=0.95)`` (each task makes
   one packing and writes its file);
@@ -19,7 +19,7 @@ inside the call, its start-up included: what a user gets); the same pool
 kept warm and passed as ``executor=`` (``ProcessPoolExecutor(1)`` and
 ``(2)``: the speed-up without the start-up); a dask ``LocalCluster`` of 1 and
 2 worker processes, one thread each, warm (its start-up is reported on its
-own row), made as ``--dask-local N`` makes it (``dask_executor``). All of
+own row), made as ``--dask-local N`` makes it (``dask_client``) and passed as its client. All of
 them are up at once, and each round of ``--repeat`` (default 5) times every
 engine once, one after the other: the speed of these shared VMs drifts by
 tens of per cent within minutes, and interleaving puts the 1- and 2-worker
@@ -45,7 +45,8 @@ os.environ.setdefault("NUMBA_NUM_THREADS", "1")
 os.environ.setdefault("OMP_NUM_THREADS", "1")
 
 import granograph as gg  # noqa: E402
-from granograph._parallel import dask_executor, map_items  # noqa: E402
+from granograph._dask import dask_client  # noqa: E402
+from granograph._parallel import map_items  # noqa: E402
 
 PHI = 0.95
 M = [8, 24]
@@ -128,8 +129,8 @@ def main():
             for w in (1, 2):
                 t = time.perf_counter()
                 # the cluster `--dask-local N` makes (granograph's worker settings), warmed on every worker
-                clusters[w] = stack.enter_context(dask_executor(local=w))
-                _warm_pool(clusters[w], w)
+                clusters[w] = stack.enter_context(dask_client(local=w))
+                _warm_pool(clusters[w].get_executor(pure=False), w)
                 starts.append(("LocalCluster start + warm-up", "dask", w, 0, time.perf_counter() - t))
             engines = [("this process", 1, {}), ("local pool, fresh", 2, {"workers": 2})]
             engines += [("local pool, warm", w, {"executor": ex}) for w, ex in pools.items()]

@@ -242,7 +242,7 @@ class Ensemble(FrozenValue):
             Processes (this one and ``workers - 1`` spawned); 1 runs here. Results do not depend on it.
         executor : concurrent.futures.Executor or distributed.Client, optional
             Run the packings there instead (``workers`` must stay 1), e.g. a
-            dask cluster's ``client.get_executor()``; the same results.
+            dask cluster's client (docs/cluster.md); the same results.
         progress : bool
             A progress bar on stderr.
         rng : int

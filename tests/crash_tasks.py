@@ -28,11 +28,6 @@ def crash_always(fn, *args):
     os._exit(17)
 
 
-def passthrough(fn, *args):
-    """``fn(*args)``: a wrapper that changes nothing but the way a task is submitted."""
-    return fn(*args)
-
-
 def pid_after(seconds):
     """This process's id, after a nap (so that the tasks of a map spread over the workers)."""
     import time
@@ -41,8 +36,8 @@ def pid_after(seconds):
     return os.getpid()
 
 
-def logged_chunk(log, fn, chunk):
-    """``granograph._parallel._run_chunk`` that also appends the first field of each result to ``log``.
+def logged_chunk(log, fn, chunk, token=None):
+    """``granograph._local.run_chunk`` that also appends the first field of each result to ``log``.
 
     Put in its place in the calling process, it records the chunks that this
     process runs itself as well as those it sends to the pool.

@@ -4,10 +4,10 @@ A worker death is made deterministic: :func:`crashing` wraps the tasks of a
 dask run in :func:`crash_tasks.crash_once`, so that the first task to start, on
 whatever worker, ends its process with ``os._exit`` (a marker file makes it the
 first attempt only); every task that runs to the end appends its member index
-to a log. A dask executor goes two ways: granograph maps on its client itself
-(``_parallel._dask_map``); any other executor, such as a wrapper around it,
-through its concurrent.futures face (``_parallel._parallel``). The fault tests
-run both.
+to a log. A dask cluster goes two ways: a ``distributed.Client`` is mapped on
+by the dask adapter (``_dask.imap``); ``client.get_executor()``, like any other
+executor, is driven through its concurrent.futures ``submit`` by the local
+engine (``_local.imap``). The fault tests run both.
 """
 import functools
 import json
@@ -15,7 +15,7 @@ import os
 import socket
 import sys
 import threading
-from concurrent.futures import Executor, ProcessPoolExecutor
+from concurrent.futures import ProcessPoolExecutor
 from multiprocessing import get_context
 
 import numpy as np
@@ -23,8 +23,8 @@ import pytest
 
 import crash_tasks
 import granograph as gg
-from crash_tasks import crash_always, crash_once, passthrough, pid_after
-from granograph import _parallel
+from crash_tasks import crash_always, crash_once, pid_after
+from granograph import _dask, _local, _parallel
 from granograph.cli import main
 from granograph.generate.ensemble import CORRUPT_DIR, member_path
 
@@ -34,30 +34,18 @@ PARAMS = dict(n=64, phi=0.9)
 COUNT = 6
 
 
-class Wrapped(Executor):
-    """Another executor's tasks, each run inside ``crash(*args, task, *task_args)``."""
-
-    def __init__(self, inner, crash, *args):
-        self.inner, self.crash, self.args = inner, crash, args
-
-    def submit(self, fn, *args, **kwargs):
-        return self.inner.submit(self.crash, *self.args, fn, *args, **kwargs)
+WAYS = ("client", "client.get_executor()")
 
 
-WAYS = ("client", "executor face")
+def engine_of(way, client):
+    """``client`` itself (the dask adapter's map) or its executor (the local engine's, through ``submit``)."""
+    return client if way == "client" else client.get_executor()
 
 
 def crashing(way, client, monkeypatch, crash, *args):
-    """An executor of ``client`` whose every chunk runs inside ``crash(*args, ...)``, the ``way`` named.
-
-    "client": the client's own executor, on granograph's map over the client,
-    with its chunk function wrapped; "executor face": a :class:`Wrapped`
-    executor around it, which granograph drives through ``submit``.
-    """
-    if way == "executor face":
-        return Wrapped(client.get_executor(), crash, *args)
-    monkeypatch.setattr(_parallel, "_run_chunk", functools.partial(crash, *args, _parallel._run_chunk))
-    return client.get_executor()
+    """The engine of ``client`` named by ``way``, every chunk of it run inside ``crash(*args, ...)``."""
+    monkeypatch.setattr(_local, "run_chunk", functools.partial(crash, *args, _local.run_chunk))
+    return engine_of(way, client)
 
 
 def _logged(log):
@@ -109,6 +97,39 @@ def test_every_engine_makes_the_serial_files(tmp_path, client, serial):
     assert _arrays(got) == serial
 
 
+@pytest.mark.parametrize("way", WAYS + ("client.get_executor(pure=False, retries=1)",))
+@pytest.mark.parametrize("chunk", [None, 1, 4])
+def test_a_client_and_its_executors_map_in_item_order(client, way, chunk):
+    ex = client.get_executor(pure=False, retries=1) if "retries" in way else engine_of(way, client)
+    items = [(k, 7) for k in range(23)]
+    assert _parallel.map_items(divmod, items, executor=ex, chunk=chunk) == [divmod(*it) for it in items]
+    seen = sorted(i for i, _ in _parallel.imap_items(divmod, items, executor=ex, chunk=chunk))
+    assert seen == list(range(len(items)))  # every item once
+
+
+class Watched(distributed.Client):
+    """A client that fails when code of granograph reads one of its private attributes."""
+
+    def __getattribute__(self, name):
+        if name.startswith("_") and not name.startswith("__"):
+            caller = sys._getframe(1).f_globals.get("__name__", "")
+            if caller.split(".")[0] == "granograph":
+                raise AssertionError(f"{caller} read the private attribute Client.{name}")
+        return super().__getattribute__(name)
+
+
+def test_the_dask_adapter_uses_the_public_client_only(client):
+    watched = Watched(client.scheduler.address, set_as_default=False)
+    try:
+        items = [(k, 5) for k in range(12)]
+        assert _parallel.map_items(divmod, items, executor=watched) == [divmod(*it) for it in items]
+        with _parallel.engine(1, watched) as ex:
+            assert ex is watched
+            assert _parallel.map_items(divmod, items, executor=ex, chunk=5) == [divmod(*it) for it in items]
+    finally:
+        watched.close()
+
+
 @pytest.mark.parametrize("way", WAYS)
 def test_dask_worker_killed_mid_task_loses_only_that_task(tmp_path, client, serial, monkeypatch, way):
     before = set(client.run(os.getpid).values())
@@ -135,7 +156,7 @@ def test_a_task_that_kills_its_dask_workers_stops_the_run(tmp_path, client, monk
 @pytest.mark.parametrize("way", WAYS)
 def test_cancelled_dask_tasks_stop_the_run_with_a_clear_error(client, monkeypatch, way):
     # as when the client is closed or the scheduler stops under a run
-    ex = client.get_executor() if way == "client" else Wrapped(client.get_executor(), passthrough)
+    ex = engine_of(way, client)
 
     def cancel_all():
         client.cancel([distributed.Future(key, client) for key in list(client.futures)])
@@ -167,9 +188,9 @@ def test_local_pool_is_rebuilt_after_a_dead_worker(tmp_path, monkeypatch, capfd,
     import functools
 
     monkeypatch.setattr(CrashOncePool, "files", (str(tmp_path / "marker"), str(tmp_path / "log")))
-    monkeypatch.setattr(_parallel, "ProcessPoolExecutor", CrashOncePool)
+    monkeypatch.setattr(_local, "ProcessPoolExecutor", CrashOncePool)
     # the chunks this process runs itself are logged too (the pool's are, by crash_once)
-    monkeypatch.setattr(_parallel, "_run_chunk", functools.partial(crash_tasks.logged_chunk, str(tmp_path / "log")))
+    monkeypatch.setattr(_local, "run_chunk", functools.partial(crash_tasks.logged_chunk, str(tmp_path / "log")))
     got = gg.make_ensemble("fixed-phi", COUNT, tmp_path / "e", seed=11, workers=2, progress=True, **PARAMS)
     assert (tmp_path / "marker").exists()
     assert "a worker process died; restarting the pool" in capfd.readouterr().err
@@ -178,8 +199,8 @@ def test_local_pool_is_rebuilt_after_a_dead_worker(tmp_path, monkeypatch, capfd,
 
 
 def test_local_pool_restarts_are_bounded(monkeypatch):
-    monkeypatch.setattr(_parallel, "MAX_RESTARTS", 0)  # no rebuild allowed: the first death ends the run
-    monkeypatch.setattr(_parallel, "ProcessPoolExecutor", CrashAlwaysPool)
+    monkeypatch.setattr(_local, "MAX_RESTARTS", 0)  # no rebuild allowed: the first death ends the run
+    monkeypatch.setattr(_local, "ProcessPoolExecutor", CrashAlwaysPool)
     with pytest.raises(gg.GranographError, match="worker processes died 1 time "):
         _parallel.map_items(divmod, [(7, 2), (9, 4)], workers=2, chunk=2)  # one task: a pool of one process
 
@@ -226,12 +247,13 @@ def test_analysis_on_dask_equals_serial(tmp_path, client):
     d = tmp_path / "e"
     gg.make_ensemble("fixed-phi", 4, d, seed=2, n=128, phi=0.92)
     ref = gg.analyze(d, m=[8, 16])
-    got = gg.analyze(d, m=[8, 16], executor=client.get_executor())
-    assert json.dumps(got.to_dict()) == json.dumps(ref.to_dict())
-    # the samples too, array for array
-    for m in (8, 16):
-        for name in ("gamma", "kappa", "blocks", "offsets", "packings", "gamma_n", "closure_error"):
-            assert np.array_equal(getattr(got.samples[m], name), getattr(ref.samples[m], name)), name
+    for ex in (client, client.get_executor()):
+        got = gg.analyze(d, m=[8, 16], executor=ex)
+        assert json.dumps(got.to_dict()) == json.dumps(ref.to_dict())
+        # the samples too, array for array
+        for m in (8, 16):
+            for name in ("gamma", "kappa", "blocks", "offsets", "packings", "gamma_n", "closure_error"):
+                assert np.array_equal(getattr(got.samples[m], name), getattr(ref.samples[m], name)), name
 
 
 def test_cli_on_dask_generate_and_analyze(tmp_path, capsys, monkeypatch, client, serial):
@@ -253,7 +275,7 @@ def test_cli_reproduce_hands_the_cluster_to_the_study(tmp_path, capsys, monkeypa
     seen = {}
 
     def fake(scale, out_dir, *, workers=1, executor=None, progress=True):
-        seen.update(out_dir=out_dir, workers=workers, nthreads=sum(executor._client.nthreads().values()))
+        seen.update(out_dir=out_dir, workers=workers, nthreads=sum(executor.nthreads().values()))
         return {"comparison": []}
 
     monkeypatch.setattr(gg.study, "reproduce", fake)
@@ -321,7 +343,7 @@ def test_guided_chunks_cover_the_items_once_in_order():
 
     @given(st.integers(0, 5000), st.integers(1, 64))
     def check(n, width):
-        bounds = _parallel.guided_chunks(n, width)
+        bounds = _local.guided_chunks(n, width)
         assert [a for a, _ in bounds] == ([0] + [b for _, b in bounds[:-1]] if bounds else [])
         assert (bounds[-1][1] if bounds else 0) == n
         sizes = [b - a for a, b in bounds]
@@ -333,23 +355,24 @@ def test_guided_chunks_cover_the_items_once_in_order():
     check()
 
 
-def test_dask_tasks_always_run_even_when_equal_to_one_held(tmp_path, client):
-    # dask's default (pure=True) names a task by its arguments and hands back the result of an equal task
-    # still held, without running it: a packing file deleted and made again would never be written
-    ex = client.get_executor()
+@pytest.mark.parametrize("way", WAYS)
+def test_dask_tasks_always_run_even_when_equal_to_one_held(tmp_path, client, way):
+    # dask's default (pure=True, also an executor's from client.get_executor()) names a task by its arguments
+    # and hands back the result of an equal task still held, without running it: a packing file deleted and
+    # made again would never be written
+    ex = engine_of(way, client)
     paths = gg.make_ensemble("fixed-phi", 2, tmp_path, seed=3, executor=ex, **PARAMS)
     held = [client.submit(os.getpid)]  # keep the client busy holding something, as a session would
     os.remove(paths[1])
     again = gg.make_ensemble("fixed-phi", 2, tmp_path, seed=3, executor=ex, **PARAMS)
     assert os.path.exists(paths[1]) and _arrays(again) == _arrays(paths)
     del held
-    calls = []
-    wrapped = _parallel.check_engine(1, ex)[1]
-    assert wrapped._kwargs.get("pure") is False and wrapped._client is client
-    assert _parallel.check_engine(1, wrapped)[1] is wrapped  # already impure: kept as it is
-    for _ in range(2):
-        calls.append(_parallel.map_items(os.urandom, [(8,)], executor=ex))
-    assert calls[0] != calls[1]  # the same call, run twice
+    assert _parallel.check_engine(1, ex)[1] is ex  # taken as it is
+    # the same call, run twice, its first result held meanwhile
+    first = client.submit(_local.run_chunk, os.urandom, [(8,)], pure=True)
+    calls = [first.result(), _parallel.map_items(os.urandom, [(8,)], executor=ex),
+             _parallel.map_items(os.urandom, [(8,)], executor=ex)]
+    assert len({c[0] for c in calls}) == 3
 
 
 def test_dask_local_cluster_keeps_glibc_malloc_defaults_and_quiet_callbacks():
@@ -358,7 +381,7 @@ def test_dask_local_cluster_keeps_glibc_malloc_defaults_and_quiet_callbacks():
     import subprocess
 
     code = ("import os\n"
-            "from granograph import _parallel as p\n"
+            "from granograph import _dask as p\n"
             "def worker(dask_worker):\n"
             "    calls = {k: c.callback_time for k, c in dask_worker.periodic_callbacks.items()}\n"
             "    return (os.environ.get(p.DASK_MALLOC_VARIABLE), os.environ.get('OMP_NUM_THREADS'),\n"
@@ -366,11 +389,11 @@ def test_dask_local_cluster_keeps_glibc_malloc_defaults_and_quiet_callbacks():
             "def scheduler(dask_scheduler):\n"
             "    return dask_scheduler.periodic_callbacks['tick'].callback_time\n"
             "if __name__ == '__main__':\n"
-            "    with p.dask_executor(local=1) as ex:\n"
-            "        env = ex._client.run(worker)\n"
-            "        tick = ex._client.run_on_scheduler(scheduler)\n"
+            "    with p.dask_client(local=1) as client:\n"
+            "        env = client.run(worker)\n"
+            "        tick = client.run_on_scheduler(scheduler)\n"
             "    print(repr(list(env.values())), tick)\n")
-    env = {k: v for k, v in os.environ.items() if k != _parallel.DASK_MALLOC_VARIABLE}
+    env = {k: v for k, v in os.environ.items() if k != _dask.DASK_MALLOC_VARIABLE}
     out = subprocess.run([sys.executable, "-c", code], env=env, capture_output=True, text=True, timeout=120)
     assert out.returncode == 0, out.stderr[-2000:]
     # dask's other worker settings are kept; the event-loop ticks, the memory and system monitors run every
@@ -387,7 +410,7 @@ def test_dask_chunks_are_released_once_fetched(client):
 
     # tasks that finish one at a time: the results come a batch of one at a time
     items = [(0.05 * k,) for k in range(8)]
-    results = _parallel.imap_items(pid_after, items, executor=client.get_executor(), chunk=1)
+    results = _parallel.imap_items(pid_after, items, executor=client, chunk=1)
     got = [next(results) for _ in items]  # every result, the map not closed yet
     deadline = time.monotonic() + 10
     while client.run_on_scheduler(in_memory) > 2 and time.monotonic() < deadline:
@@ -408,11 +431,12 @@ def test_dask_client_that_is_not_the_default_one():
             "    with distributed.LocalCluster(n_workers=1, threads_per_worker=1, dashboard_address=':0',\n"
             "                                  silence_logs=logging.ERROR) as cluster:\n"
             "        client = distributed.Client(cluster.scheduler_address, set_as_default=False)\n"
+            "        print(p.map_items(divmod, [(k, 7) for k in range(20)], executor=client, chunk=3))\n"
             "        print(p.map_items(divmod, [(k, 7) for k in range(20)], executor=client.get_executor(), chunk=3))\n"
             "        client.close()\n")
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120)
     assert out.returncode == 0, out.stderr[-2000:]
-    assert out.stdout.strip().splitlines()[-1] == repr([divmod(k, 7) for k in range(20)])
+    assert out.stdout.strip().splitlines()[-2:] == [repr([divmod(k, 7) for k in range(20)])] * 2
 
 
 def test_fits_in_pieces_of_any_size_give_the_same_analysis(tmp_path, monkeypatch):

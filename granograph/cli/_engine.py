@@ -5,7 +5,7 @@ from __future__ import annotations
 import os
 from contextlib import contextmanager
 
-from .._parallel import DASK_TIMEOUT, DASK_TIMEOUT_ENV
+from .._dask import DASK_TIMEOUT, DASK_TIMEOUT_ENV
 
 
 def add_engine_arguments(p, workers_default: int) -> None:
@@ -34,10 +34,10 @@ def engine(args, workers_default: int):
     ValidationError
         More than one engine flag.
     GranographError
-        dask missing or its scheduler unreachable (from :func:`granograph._parallel.dask_executor`).
+        dask missing or its scheduler unreachable (from :func:`granograph._dask.dask_client`).
     """
     from ..errors import ValidationError
-    from .._parallel import dask_executor
+    from .._dask import dask_client
 
     given = engine_flags(args)
     if len(given) > 1:
@@ -45,8 +45,8 @@ def engine(args, workers_default: int):
     if args.scheduler is None and args.dask_local is None:
         yield {"workers": workers_default if args.workers is None else args.workers, "executor": None}
         return
-    with dask_executor(scheduler=args.scheduler, local=args.dask_local) as executor:
-        yield {"workers": 1, "executor": executor}
+    with dask_client(scheduler=args.scheduler, local=args.dask_local) as client:
+        yield {"workers": 1, "executor": client}
 
 
 def worker_paths(args, paths) -> list:
