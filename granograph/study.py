@@ -29,23 +29,23 @@ from dataclasses import dataclass
 import numpy as np
 
 from . import stats
+from ._atomic import atomic_open
 from ._parallel import check_engine, engine
 from ._progress import format_seconds
 from ._provenance import library_versions, machine
 from .analysis import Analysis, analyze, format_table, group_bins
 from .errors import ClosureWarning, ConvergenceError, InsufficientDataError, ValidationError
 
-__all__ = ["reproduce", "draw", "draw_all", "load_analysis", "delta_alpha_across_m", "SCALES", "FIGURES", "STUDY",
-           "Scale", "Calibration", "calibrate"]
+__all__ = ["reproduce", "draw", "draw_all", "save_figure", "load_analysis", "delta_alpha_across_m", "SCALES",
+           "FIGURES", "STUDY", "Scale", "Calibration", "calibrate"]
 
 
 #: Grains of the calibration packings of :func:`calibrate` (the scale's smallest N when that is smaller).
 CALIBRATION_N = 256
-#: Seconds per jammed packing grow as N^JAM_EXPONENT (measured on a 2-core AMD EPYC VM: 0.66 s at N = 512,
-#: 3.0 s at 1024; the reference machine: 3 s at 1024, 60 s at 4096; the bisection's re-minimizations slow
-#: down with N).
+#: Seconds per jammed packing grow as N^JAM_EXPONENT (the bisection's re-minimizations slow down with N).
+#: The timings it was fitted to: docs/tutorial.md ("Where the cost model's numbers come from").
 JAM_EXPONENT = 2.2
-#: Seconds per fixed-phi packing grow as N^FIXED_PHI_EXPONENT (0.5 s at N = 1024 and 4 s at 4096 measured).
+#: Seconds per fixed-phi packing (one minimization) grow as N^FIXED_PHI_EXPONENT (fitted as JAM_EXPONENT).
 FIXED_PHI_EXPONENT = 1.5
 #: File in reproduce's output folder that keeps the calibration of the machine that ran it.
 CALIBRATION_FILE = "calibration.json"
@@ -109,9 +109,10 @@ class Scale:
 
         With a :class:`Calibration`: its measured cost at its N scaled by
         ``(n / N_cal)^x`` (x = :data:`JAM_EXPONENT` or
-        :data:`FIXED_PHI_EXPONENT`). Without: the costs measured on a 2-core
-        VM (3 s a jammed packing and 0.5 s a fixed-phi one at N = 1024),
-        scaled the same way.
+        :data:`FIXED_PHI_EXPONENT`). Without: a fixed model, 3 s a jammed
+        packing and 0.5 s a fixed-phi one at N = 1024, scaled the same way
+        (the timings behind it: docs/tutorial.md; only a calibration speaks
+        for the machine at hand).
         """
         if protocol == "jam":
             base, n0, x = (3.0, 1024, JAM_EXPONENT) if calibration is None else \
@@ -126,15 +127,13 @@ class Scale:
         """Expected wall time with ``workers`` processes.
 
         Generation: :meth:`packing_seconds` of every packing (only the
-        ``todo[name]`` packings still to make of an ensemble, when given),
-        divided among ``min(workers, cores)``; the analysis about 0.04 s per
-        packing and m at N = 1024 (~ N), measured; then the fits and the
-        figures: 10 s and 0.3 s per (ensemble, m) group with a calibration
-        (measured at the quick scale: 4 s of fits for 14 groups, 7 s of
-        figures), a flat 60 s without. Without a calibration the
-        per-packing costs are those measured on a 2-core VM: a jammed
-        packing (Gamma_N 1e-5..1e-3) about 3 s at N = 1024 and 60 s at
-        N = 4096, a fixed-phi packing about 0.5 s and 4 s.
+        ``todo[name]`` packings still to make of an ensemble, when given);
+        the analysis at 0.04 s per packing and m at N = 1024, growing as N;
+        both divided among ``min(workers, cores)``. Then the fits and the
+        figures, which run in this process: 10 s and 0.3 s per (ensemble, m)
+        group with a calibration, a flat 60 s without. Where these numbers
+        come from: docs/tutorial.md ("Where the cost model's numbers come
+        from").
         """
         gen = ana = 0.0
         jobs = self.jobs()
@@ -147,7 +146,7 @@ class Scale:
 
 
 def calibrate(scale: Scale, n: int | None = None) -> Calibration:
-    """Time a few small packings of ``scale``'s protocols on this machine (about a second at N = 256).
+    """Time a few small packings of ``scale``'s protocols on this machine, for :meth:`Scale.expected_seconds`.
 
     One packing of each protocol at N = 16 first loads the compiled kernels
     (not timed); then three jammed packings at N = ``n`` (default
@@ -182,8 +181,6 @@ def calibrate(scale: Scale, n: int | None = None) -> Calibration:
 
 def _calibration(sc: Scale, out_dir: str):
     """``(calibration, reused)``: the one recorded in ``out_dir`` when this machine made it, else a new one."""
-    from ._atomic import atomic_open
-
     path = os.path.join(out_dir, CALIBRATION_FILE)
     want = {"n": min(CALIBRATION_N, min(sc.n)), "gamma_range": list(sc.gamma_range), "phis": list(sc.phis)}
     try:
@@ -291,7 +288,25 @@ def _pair_tests(analysis, g):
     return out
 
 
-def draw(kind: str, analysis: Analysis, ax=None):
+# the kinds of draw with one panel per group, side by side (drawn into a Figure, not into one Axes)
+_MULTI_PANEL = ("collapse", "alpha_gamma")
+
+
+def _pyplot_figure(figsize):
+    """A new figure managed by pyplot (``plt.show()`` shows it), on whatever backend the caller's pyplot uses."""
+    import matplotlib.pyplot as plt
+
+    return plt.figure(figsize=figsize)
+
+
+def _detached_figure(figsize):
+    """A new figure that pyplot does not know: enough to save to a file, with no backend involved."""
+    from matplotlib.figure import Figure
+
+    return Figure(figsize=figsize)
+
+
+def draw(kind: str, analysis: Analysis, ax=None, *, fig=None):
     """Draw figure ``kind`` (a name of :data:`FIGURES`) of an analysis; returns the Figure.
 
     - ``height_map``: the packing nearest phi = 0.95 with its contact network,
@@ -300,30 +315,75 @@ def draw(kind: str, analysis: Analysis, ax=None):
     - ``distributions``: P_{m,p}(Gamma_m) of packings spread over the
       near-jamming group (smallest m);
     - ``ratio_test``, ``rescaled``: three pairs of that group;
-    - ``collapse``: P_m(x) of the near-jamming and the phi = 0.95 groups with their gamma laws;
+    - ``collapse``: P_m(x) of the near-jamming and the phi = 0.95 groups with their gamma laws
+      (one panel each);
     - ``alpha_gamma``: alpha against Gamma_N with alpha = C + b N'/Gamma_N, one panel per m;
     - ``a_z``: a against <z> of every group, one series per m.
+
+    With neither ``ax`` nor ``fig``, the figure is a new pyplot figure of the
+    kind's size, so that ``plt.show()`` shows it (close it with
+    ``plt.close(fig)``). The backend is never chosen here: that is the
+    application's choice (``granograph plot`` and ``reproduce`` pick Agg).
+    :func:`save_figure` draws and saves without pyplot.
+
+    Parameters
+    ----------
+    kind : str
+        A name of :data:`FIGURES`.
+    analysis : Analysis
+    ax : matplotlib Axes, optional
+        Draw a one-panel kind (all but ``collapse`` and ``alpha_gamma``)
+        into this Axes; the Figure returned is then ``ax.figure``.
+    fig : matplotlib Figure or SubFigure, optional
+        Draw into this figure instead: one new Axes, or for ``collapse``
+        and ``alpha_gamma`` one Axes per panel in a row (then laid out with
+        ``tight_layout`` when ``fig`` is a Figure without a layout engine).
+
+    Returns
+    -------
+    matplotlib.figure.Figure or SubFigure
+        The figure drawn on: ``ax.figure``, ``fig``, or the new one.
 
     Raises
     ------
     ValidationError
-        An unknown kind.
+        An unknown kind; ``ax`` for a multi-panel kind; both ``ax`` and ``fig``.
     InsufficientDataError
         The analysis lacks the groups the figure needs.
     """
-    import matplotlib
+    return _draw(kind, analysis, ax, fig, _pyplot_figure)
 
-    if "matplotlib.pyplot" not in sys.modules:
-        matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
 
+def _draw(kind, analysis, ax, fig, new_figure):
+    """:func:`draw`, with ``new_figure(figsize)`` making the figure when neither ``ax`` nor ``fig`` is given."""
     from . import plot
 
     if kind not in FIGURES:
         raise ValidationError(f"unknown figure {kind!r}; choose one of {', '.join(FIGURES)}")
+    if ax is not None and fig is not None:
+        raise ValidationError("give ax or fig, not both")
+    if ax is not None and kind in _MULTI_PANEL:
+        raise ValidationError(f"figure {kind!r} has one panel per group: pass fig= (a Figure or SubFigure), not ax")
     m0 = min(g.m for g in analysis.groups) if analysis.groups else None
     if m0 is None:
         raise InsufficientDataError("the analysis has no group")
+
+    def one_axes(figsize):
+        if ax is not None:
+            return ax
+        return (fig if fig is not None else new_figure(figsize)).add_subplot()
+
+    def panels(count, figsize):
+        target = fig if fig is not None else new_figure(figsize)
+        return target, target.subplots(1, count, squeeze=False)[0]
+
+    def laid_out(target):
+        from matplotlib.figure import Figure
+
+        if isinstance(target, Figure) and target.get_layout_engine() is None:
+            target.tight_layout()
+        return target
+
     if kind in ("height_map", "force_chains", "force_tiling"):
         if kind == "height_map":
             g = _phi_group(analysis, 0.95, m0)
@@ -336,7 +396,7 @@ def draw(kind: str, analysis: Analysis, ax=None):
                 g = _phi_group(analysis, 0.95, m0)
                 row = int(g.rows[0])
         net, voids, heights = _chain(analysis, row)
-        fig, ax = plt.subplots(figsize=(7, 7))
+        ax = one_axes((7, 7))
         if kind == "height_map":
             plot.height_map(heights, _central_cluster(net, voids, max(m0, 8)), ax=ax)
         elif kind == "force_chains":
@@ -345,10 +405,11 @@ def draw(kind: str, analysis: Analysis, ax=None):
             plot.force_tiling(heights, ax=ax)
         title = f"{g.label}, " + rf"$\Gamma_N$ = {net.gamma:.3g}"
         ax.set_title(title + (f", m = {max(m0, 8)}" if kind == "height_map" else ""))
-        return fig
+        return ax.figure
     if kind in ("distributions", "ratio_test", "rescaled"):
         g = _jam_group(analysis, m0)
-        fig, ax = plt.subplots(figsize=(7, 5))
+        tests = None if kind == "distributions" else _pair_tests(analysis, g)
+        ax = one_axes((7, 5))
         if kind == "distributions":
             s = analysis.samples[g.m]
             where = {int(r): k for k, r in enumerate(s.packings)}
@@ -359,59 +420,85 @@ def draw(kind: str, analysis: Analysis, ax=None):
             plot.gamma_distributions(chosen, labels=[rf"$\Gamma_N$ = {g.gamma_n[i]:.2g}" for i in pick], ax=ax,
                                      bins=group_bins(chosen, 60))
             ax.set_xscale("log")
+        elif kind == "ratio_test":
+            plot.ratio_test([t[0] for t in tests], labels=[t[2] for t in tests], ax=ax)
         else:
-            tests = _pair_tests(analysis, g)
-            if kind == "ratio_test":
-                plot.ratio_test([t[0] for t in tests], labels=[t[2] for t in tests], ax=ax)
-            else:
-                plot.rescaled([t[1] for t in tests], labels=[t[2] for t in tests], ax=ax)
+            plot.rescaled([t[1] for t in tests], labels=[t[2] for t in tests], ax=ax)
         ax.set_title(f"{g.label}, m = {g.m}")
-        return fig
+        return ax.figure
     if kind == "collapse":
-        panels = []
+        groups = []
         for pick in (lambda: _jam_group(analysis, m0), lambda: _phi_group(analysis, 0.95, m0)):
             try:
-                panels.append(pick())
+                groups.append(pick())
             except InsufficientDataError:
                 pass
-        if not panels:
+        if not groups:
             raise InsufficientDataError("no group to collapse")
-        fig, axs = plt.subplots(1, len(panels), figsize=(6.5 * len(panels), 5), squeeze=False)
-        for ax, g in zip(axs[0], panels):
+        for g in groups:
+            if g.scaling_fit is None:
+                raise InsufficientDataError(f"group {g.label} m={g.m} has no scaling fit")
+        target, axs = panels(len(groups), (6.5 * len(groups), 5))
+        for ax, g in zip(axs, groups):
             s = analysis.samples[g.m]
             where = {int(r): k for k, r in enumerate(s.packings)}
             xs = [s.x_of(where[int(r)]) for r in g.rows]
-            if g.scaling_fit is None:
-                raise InsufficientDataError(f"group {g.label} m={g.m} has no scaling fit")
             plot.scaling_collapse(xs, g.scaling_fit, ax=ax, values=g.gamma_n if g.spans_gamma else None,
                                   value_label=r"$\Gamma_N$" if g.spans_gamma else None)
             ax.set_title(f"{g.label}, m = {g.m}: a = {g.a:.3g} ± {g.a_err:.2g}")
-        fig.tight_layout()
-        return fig
+        return laid_out(target)
     if kind == "alpha_gamma":
         gs = [g for g in _groups(analysis, "jam") if g.spans_gamma and math.isfinite(g.b)]
         if not gs:
             raise InsufficientDataError("no near-jamming group spanning Gamma_N with a fitted b")
-        fig, axs = plt.subplots(1, len(gs), figsize=(6.5 * len(gs), 5), squeeze=False)
-        for ax, g in zip(axs[0], gs):
+        target, axs = panels(len(gs), (6.5 * len(gs), 5))
+        for ax, g in zip(axs, gs):
             plot.alpha_vs_gamma(g.gamma_n, g.alpha, g.alpha_err, g, n=g.n_nonrattlers, ax=ax)
             ax.set_title(f"{g.label}, m = {g.m}")
-        fig.tight_layout()
-        return fig
+        return laid_out(target)
     # a_z
     gs = [g for g in analysis.groups if math.isfinite(g.a)]
     if not gs:
         raise InsufficientDataError("no group with a fitted a")
-    fig, ax = plt.subplots(figsize=(7, 5))
+    ax = one_axes((7, 5))
     plot.a_vs_z([g.z for g in gs], [g.a for g in gs], [g.a_err for g in gs], [g.m for g in gs], ax=ax)
     ax.set_title("scaling-form a against the mean contact number")
-    return fig
+    return ax.figure
+
+
+# resolution of the PNG files of save_figure and draw_all, in dots per inch
+_DPI = 130
+
+
+def _save(fig, path) -> str:
+    """Write ``fig`` to ``path`` atomically, in the format its extension names (``savefig.format`` without one)."""
+    path = os.fspath(path)
+    ext = os.path.splitext(path)[1]
+    with atomic_open(path, "wb", suffix=ext) as fh:
+        fig.savefig(fh, format=ext[1:].lower() or None, dpi=_DPI, bbox_inches="tight")
+    return path
+
+
+def save_figure(kind: str, analysis: Analysis, path) -> str:
+    """Draw figure ``kind`` of :func:`draw` on a figure of its own and write it to ``path``; returns ``path``.
+
+    The format is the one ``path``'s extension names (``.png``, ``.pdf``,
+    ``.svg``, ...; PNG at 130 dots per inch; matplotlib's
+    ``savefig.format``, PNG by default, without an extension). The figure is a
+    :class:`matplotlib.figure.Figure` that pyplot never sees, so this needs
+    no backend and leaves pyplot's figures and backend as they were. The
+    file is replaced atomically: a failed or killed write leaves the old
+    file, if any, as it was.
+    """
+    return _save(_draw(kind, analysis, None, None, _detached_figure), path)
 
 
 def draw_all(analysis: Analysis, out_dir, kinds=FIGURES, formats=("png", "pdf"), progress=False) -> dict:
-    """Every figure as PNG and PDF in ``out_dir``; returns name -> paths (or the reason it was left out)."""
-    import matplotlib.pyplot as plt
+    """Every figure as PNG and PDF in ``out_dir``; returns name -> paths (or the reason it was left out).
 
+    As :func:`save_figure`: figures that pyplot never sees (no backend
+    needed), each file replaced atomically.
+    """
     from ._progress import Progress
 
     os.makedirs(out_dir, exist_ok=True)
@@ -420,18 +507,12 @@ def draw_all(analysis: Analysis, out_dir, kinds=FIGURES, formats=("png", "pdf"),
     try:
         for kind in kinds:
             try:
-                fig = draw(kind, analysis)
+                fig = _draw(kind, analysis, None, None, _detached_figure)
             except InsufficientDataError as exc:
                 done[kind] = f"not drawn: {exc}"
                 bar.update()
                 continue
-            paths = []
-            for fmt in formats:
-                path = os.path.join(os.fspath(out_dir), f"{kind}.{fmt}")
-                fig.savefig(path, dpi=130, bbox_inches="tight")
-                paths.append(path)
-            plt.close(fig)
-            done[kind] = paths
+            done[kind] = [_save(fig, os.path.join(os.fspath(out_dir), f"{kind}.{fmt}")) for fmt in formats]
             bar.update()
     finally:
         bar.close()
@@ -566,11 +647,11 @@ def reproduce(scale: str = "quick", out_dir="reproduce-out", *, workers: int = 1
     Parameters
     ----------
     scale : {"quick", "paper"} or Scale
-        :data:`SCALES`: ``quick`` (N = 512, a few packings per ensemble,
-        about a minute or two on 2 cores) or ``paper`` (N = 1024 and 4096,
-        enough packings for tight fits; an hour or more on 2 cores), or a
-        :class:`Scale` of your own. The expected run time is printed first,
-        from :func:`calibrate` on this machine (about a second; recorded in
+        :data:`SCALES`: ``quick`` (N = 512, a few packings per ensemble:
+        a check that the pipeline holds) or ``paper`` (N = 1024 and 4096,
+        enough packings for tight fits), or a :class:`Scale` of your own
+        (run times on 2 cores: docs/analysis.md). The expected run time is
+        printed first, from :func:`calibrate` on this machine (recorded in
         ``out_dir/calibration.json`` and reused by a resumed run on the same
         machine) and :meth:`Scale.expected_seconds`, and what is left after
         each ensemble.
@@ -662,14 +743,21 @@ def reproduce(scale: str = "quick", out_dir="reproduce-out", *, workers: int = 1
               "figures": {k: (v if isinstance(v, str) else [os.path.relpath(p, out_dir) for p in v])
                           for k, v in figures.items()},
               "parameters": params, "versions": library_versions(), "seconds": seconds, "estimate": estimate}
-    path = os.path.join(out_dir, "results.json")
-    with open(path + ".tmp", "w") as fh:
-        json.dump(_finite(result), fh, indent=1, allow_nan=False)
-    os.replace(path + ".tmp", path)
-    with open(os.path.join(out_dir, "report.md"), "w") as fh:
-        fh.write(_report(scale, analysis, comparison, across_m, figures, params, seconds))
+    _write_results(out_dir, result, _report(scale, analysis, comparison, across_m, figures, params, seconds))
     say(f"done in {seconds:.0f} s: {os.path.join(out_dir, 'report.md')}")
     return result
+
+
+def _write_results(out_dir, result: dict, report: str) -> None:
+    """``out_dir/results.json`` (strict JSON) and ``out_dir/report.md``, each replaced atomically.
+
+    A write that fails or is killed half way leaves the file of an earlier
+    run as it was, never a truncated one that a reader would take for a result.
+    """
+    with atomic_open(os.path.join(out_dir, "results.json"), "w") as fh:
+        json.dump(_finite(result), fh, indent=1, allow_nan=False)
+    with atomic_open(os.path.join(out_dir, "report.md"), "w") as fh:
+        fh.write(report)
 
 
 def _finite(obj):

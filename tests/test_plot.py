@@ -2,6 +2,7 @@
 
 Each test checks what is drawn (artists, their data, labels, scales), not pixels.
 """
+import os
 import subprocess
 import sys
 from types import SimpleNamespace
@@ -298,6 +299,75 @@ def test_a_vs_z_one_series_per_m_in_either_layout():
         plot.a_vs_z(z, A, None, [4, 8])
     with pytest.raises(gg.ValidationError, match="m is needed"):
         plot.a_vs_z(z, A[0])
+
+
+def _every_figure(chain, cluster):
+    """Each function of granograph.plot with small inputs: name -> call(ax)."""
+    net, h, cells = chain
+    rng = np.random.default_rng(5)
+    d = np.linspace(0.5, 5.0, 10)
+    ratio = SimpleNamespace(dgamma=d, r=-0.3 * d, r_err=0.1 + 0 * d, slope=-0.3, slope_err=0.02, delta_alpha=0.3,
+                            delta_alpha_err=0.02, n_points=10)
+    e = np.linspace(0.0, 10.0, 21)
+    c = 0.5 * (e[1:] + e[:-1])
+    ref = c ** 2 * np.exp(-c) / 2
+    law = SimpleNamespace(a=2.0, a_err=0.02, m=8, pdf=sps.gamma(17, scale=0.5).pdf)
+    g = np.geomspace(1e-4, 1e-1, 12)
+    fit = SimpleNamespace(b=3.0, b_err=0.1, C=2.0, C_err=0.5, u=100 / g, alpha=2.0 + 300 / g)
+    z = np.linspace(4.1, 5.5, 6)
+    return {
+        "force_chains": lambda ax: plot.force_chains(net, ax=ax),
+        "grain_cells": lambda ax: plot.grain_cells(cells, ax=ax),
+        "force_tiling": lambda ax: plot.force_tiling(h, ax=ax),
+        "height_map": lambda ax: plot.height_map(h, cluster, ax=ax),
+        "height_space": lambda ax: plot.height_space(h, cluster, ax=ax),
+        "gamma_distributions": lambda ax: plot.gamma_distributions([rng.gamma(6.0, 1.0, 500)], ax=ax),
+        "ratio_test": lambda ax: plot.ratio_test(ratio, ax=ax),
+        "rescaled": lambda ax: plot.rescaled(SimpleNamespace(delta_alpha=0.4, distance=0.01, reference=ref,
+                                                             rescaled=ref, edges=e), ax=ax),
+        "scaling_collapse": lambda ax: plot.scaling_collapse([rng.gamma(17, 0.5, 800) for _ in range(3)], law,
+                                                             ax=ax, values=[1e-4, 1e-3, 1e-2]),
+        "alpha_vs_gamma": lambda ax: plot.alpha_vs_gamma(g, fit.alpha, 0.05 * fit.alpha, fit, ax=ax),
+        "a_vs_z": lambda ax: plot.a_vs_z(z, 1.5 * z, 0.05 + 0 * z, 8, ax=ax),
+    }
+
+
+def test_every_function_draws_into_the_axes_it_is_given(chain, cluster):
+    # an Axes of a Figure that pyplot never sees: the functions need neither pyplot nor a backend
+    from matplotlib.figure import Figure
+
+    calls = _every_figure(chain, cluster)
+    assert set(calls) == set(plot.__all__) - {"OKABE_ITO", "MARKERS", "CMAP"}
+    open_before = plt.get_fignums()
+    for name, call in calls.items():
+        fig = Figure()
+        ax = fig.add_subplot()
+        assert call(ax) is ax, name
+        drawn = ax.collections + ax.lines + ax.patches
+        assert drawn and all(a.axes is ax for a in drawn), name
+        assert fig.axes[0] is ax, name  # colour bars may add axes beside it, never a figure elsewhere
+    assert plt.get_fignums() == open_before
+
+
+def test_drawing_leaves_the_backend_alone():
+    # a user's backend (here svg, set as a user would) stays: no granograph.plot function calls matplotlib.use
+    code = "\n".join([
+        "import sys, types, numpy as np, matplotlib, granograph as gg",
+        "assert matplotlib.get_backend() == 'svg'",
+        "matplotlib.use = lambda *a, **k: sys.exit('matplotlib.use called')",
+        "x = np.array([[i + 0.5 * (j % 2), j * 3 ** 0.5 / 2] for j in range(6) for i in range(6)])",
+        "net = gg.contacts(gg.Packing(x, [0.505] * 36, gg.Box(6.0, 3 * 3 ** 0.5)))",
+        "h = gg.height_field(gg.void_graph(net))",
+        "for ax in (gg.plot.force_chains(net), gg.plot.height_map(h, gg.sample_clusters(net, 7, seeds=[14])[0]),",
+        "           gg.plot.a_vs_z([4.5, 5.0], [2.0, 3.0], None, 8)):",
+        "    ax.figure.savefig(__import__('io').BytesIO(), format='png')",
+        "import matplotlib.pyplot as plt",
+        "print(matplotlib.get_backend(), len(plt.get_fignums()))",
+    ])
+    env = {**os.environ, "MPLBACKEND": "svg"}
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, env=env)
+    assert out.returncode == 0, out.stderr
+    assert out.stdout.split() == ["svg", "3"]
 
 
 def test_importing_granograph_does_not_import_matplotlib():

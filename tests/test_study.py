@@ -1,6 +1,9 @@
 """The study: every figure drawn from a small ensemble (what is on the axes), reproduce end to end, the plot CLI."""
 import json
 import math
+import os
+import subprocess
+import sys
 
 import matplotlib
 
@@ -131,6 +134,142 @@ def test_plot_cli(run, tmp_path, capsys):
     assert exc.value.code == 2
     assert main(["plot", "a_z", str(tmp_path / "missing"), "-o", str(out)]) == 2
     assert "no such folder" in capsys.readouterr().err
+
+
+ONE_PANEL = tuple(k for k in FIGURES if k not in ("collapse", "alpha_gamma"))
+
+
+@pytest.mark.parametrize("kind", ONE_PANEL)
+def test_a_one_panel_figure_draws_into_the_axes_it_is_given(analysis, kind):
+    # an Axes of a Figure that pyplot never sees: no backend, no pyplot figure
+    from matplotlib.figure import Figure
+
+    open_before = plt.get_fignums()
+    fig = Figure()
+    ax = fig.add_subplot()
+    assert draw(kind, analysis, ax=ax) is fig
+    drawn = ax.collections + ax.lines + ax.patches
+    assert fig.axes[0] is ax and drawn and all(a.axes is ax for a in drawn) and ax.get_title()
+    assert plt.get_fignums() == open_before
+
+
+def test_a_multi_panel_figure_draws_into_the_figure_it_is_given(analysis):
+    from matplotlib.figure import Figure
+
+    open_before = plt.get_fignums()
+    for kind in ("collapse", "alpha_gamma"):
+        fig = Figure(figsize=(12, 5))
+        assert draw(kind, analysis, fig=fig) is fig
+        panels = [a for a in fig.axes if a.get_label() != "<colorbar>"]
+        assert panels and all(a.get_title() for a in panels)
+        left, right = Figure().subfigures(1, 2)
+        assert draw(kind, analysis, fig=right) is right and len(right.axes) == len(fig.axes) and not left.axes
+        with pytest.raises(gg.ValidationError, match="pass fig"):
+            draw(kind, analysis, ax=Figure().add_subplot())
+    one = Figure()
+    assert draw("a_z", analysis, fig=one) is one and len(one.axes) == 1
+    with pytest.raises(gg.ValidationError, match="not both"):
+        draw("a_z", analysis, ax=one.axes[0], fig=one)
+    assert plt.get_fignums() == open_before
+
+
+def test_drawing_and_saving_leave_the_backend_alone(run, tmp_path):
+    # a user's backend (svg, set as a user would) stays: draw, save_figure and draw_all never call matplotlib.use
+    code = "\n".join([
+        "import sys, matplotlib",
+        "from granograph import study",
+        "assert matplotlib.get_backend() == 'svg'",
+        "matplotlib.use = lambda *a, **k: sys.exit('matplotlib.use called')",
+        f"a = study.load_analysis({str(run[0])!r})",
+        "study.draw('a_z', a)",
+        f"study.save_figure('ratio_test', a, {str(tmp_path / 'r.png')!r})",
+        f"study.draw_all(a, {str(tmp_path / 'figs')!r}, kinds=('force_chains', 'collapse'), formats=('png',))",
+        "import matplotlib.pyplot as plt",
+        "print(matplotlib.get_backend(), len(plt.get_fignums()))",  # only draw's figure is pyplot's
+    ])
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
+                         env={**os.environ, "MPLBACKEND": "svg"})
+    assert out.returncode == 0, out.stderr
+    assert out.stdout.split() == ["svg", "1"]
+    assert (tmp_path / "r.png").read_bytes()[:4] == b"\x89PNG"
+    assert sorted(p.name for p in (tmp_path / "figs").iterdir()) == ["collapse.png", "force_chains.png"]
+
+
+def test_the_cli_picks_agg_before_pyplot_and_only_for_figures(tmp_path):
+    code = "\n".join([
+        "import sys",
+        "from granograph.cli import main",
+        f"assert main(['info', {str(tmp_path / 'missing.npz')!r}]) == 1",
+        "print('matplotlib' in sys.modules)",  # a command without figures does not even import matplotlib
+        f"assert main(['plot', 'a_z', {str(tmp_path / 'missing')!r}, '-o', 'x.png']) == 2",
+        "import matplotlib",
+        "print(matplotlib.get_backend().lower())",
+    ])
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
+                         env={**os.environ, "MPLBACKEND": "svg"})
+    assert out.returncode == 0, out.stderr
+    assert out.stdout.split() == ["False", "agg"]
+
+
+def test_reproduce_leaves_no_temporary_file(run):
+    out = run[0]
+    assert not [p for p in out.rglob("*") if p.name.startswith(".tmp-") or p.name.endswith(".tmp")]
+
+
+class _FullDisk:
+    """A file whose first write stores half its text, then fails as a full disk does."""
+
+    def __init__(self, fh):
+        self.fh = fh
+
+    def __enter__(self):
+        return self
+
+    def __exit__(self, *exc):
+        self.fh.close()
+
+    def write(self, text):
+        self.fh.write(text[: max(1, len(text) // 2)])
+        self.fh.flush()
+        raise OSError(28, "No space left on device")
+
+
+def _disk_full_at(monkeypatch, nth):
+    """The ``nth`` file opened by granograph's atomic writer fills the disk half way."""
+    real, opened = os.fdopen, []
+
+    def fdopen(fd, *args, **kwargs):
+        opened.append(fd)
+        fh = real(fd, *args, **kwargs)
+        return _FullDisk(fh) if len(opened) == nth else fh
+
+    from granograph import _atomic
+
+    monkeypatch.setattr(_atomic.os, "fdopen", fdopen)
+
+
+def test_results_and_report_are_replaced_atomically(tmp_path, monkeypatch):
+    old = {"results.json": b'{\n "a": 1.0\n}', "report.md": b"# old report\n"}
+    gg.study._write_results(tmp_path, {"a": 1.0}, "# old report\n")
+    assert {p: (tmp_path / p).read_bytes() for p in old} == old
+    new_result, new_report = {"a": 2.0, "b": [3.0] * 100}, "# new report\n" * 100
+    # results.json fails half way: both files stay as they were, no partial file is left beside them
+    with monkeypatch.context() as mp:
+        _disk_full_at(mp, 1)
+        with pytest.raises(OSError, match="No space"):
+            gg.study._write_results(tmp_path, new_result, new_report)
+    assert {p: (tmp_path / p).read_bytes() for p in old} == old
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["report.md", "results.json"]
+    # report.md fails half way: the old report stays whole (results.json, written first, is the new one)
+    with monkeypatch.context() as mp:
+        _disk_full_at(mp, 2)
+        with pytest.raises(OSError, match="No space"):
+            gg.study._write_results(tmp_path, new_result, new_report)
+    assert (tmp_path / "report.md").read_bytes() == old["report.md"]
+    assert json.loads((tmp_path / "results.json").read_text()) == new_result
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["report.md", "results.json"]
+    gg.study._write_results(tmp_path, new_result, new_report)
+    assert (tmp_path / "report.md").read_text() == new_report
 
 
 def test_reproduce_records_its_calibrated_estimate(run):

@@ -3,6 +3,12 @@
 Each subcommand lives in its own module with ``register(subparsers)`` that
 adds its parser and sets ``func`` to a function ``(args) -> int``.
 
+A subcommand that draws figures sets ``figures=True`` among its parser's
+defaults; :func:`main` then picks matplotlib's Agg backend before anything
+imports pyplot (the CLI writes figure files and never opens a window, so a
+batch run needs no display). The CLI is the application here: the library
+itself never picks a backend.
+
 Errors: one line on stderr naming the problem; exit 2 for bad usage
 (including invalid parameter values), 1 for failures (unreadable input,
 no convergence). ``--debug`` shows the traceback instead.
@@ -36,10 +42,20 @@ def build_parser() -> argparse.ArgumentParser:
     return p
 
 
+def _batch_backend() -> None:
+    """Agg for matplotlib, unless pyplot is loaded already (a caller in this process keeps its backend and figures)."""
+    if "matplotlib.pyplot" not in sys.modules:
+        import matplotlib
+
+        matplotlib.use("Agg")
+
+
 def main(argv=None) -> int:
     argv = sys.argv[1:] if argv is None else list(argv)
     parser = build_parser()
     args = parser.parse_args(argv)
+    if getattr(args, "figures", False):
+        _batch_backend()
     try:
         return int(args.func(args) or 0)
     except KeyboardInterrupt:

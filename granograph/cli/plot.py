@@ -1,4 +1,5 @@
-"""``granograph plot KIND DIR -o FILE``: one figure of :func:`granograph.study.draw` from a folder."""
+"""``granograph plot KIND DIR -o FILE``: one figure of :func:`granograph.study.draw` from a folder,
+written by :func:`granograph.study.save_figure` (no pyplot figure; the file replaced atomically)."""
 from __future__ import annotations
 
 
@@ -10,18 +11,11 @@ def register(sub):
     p.add_argument("dir", metavar="DIR", help="a folder of packings, an `analyze -o` folder, or a reproduce folder")
     p.add_argument("-o", "--output", required=True, metavar="FILE", help="the figure file (.png, .pdf, .svg)")
     p.add_argument("--workers", type=int, default=1, metavar="W", help="worker processes (default 1)")
-    p.set_defaults(func=run)
+    p.set_defaults(func=run, figures=True)
 
 
 def run(args) -> int:
-    import matplotlib
+    from ..study import load_analysis, save_figure
 
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    from ..study import draw, load_analysis
-
-    fig = draw(args.kind, load_analysis(args.dir, workers=args.workers))
-    fig.savefig(args.output, dpi=130, bbox_inches="tight")
-    plt.close(fig)
+    save_figure(args.kind, load_analysis(args.dir, workers=args.workers), args.output)
     return 0

@@ -12,12 +12,13 @@ def register(sub):
     p = sub.add_parser("reproduce", help="the stress-ensemble study in one command: ensembles, analysis, figures, "
                                          "report.md beside the published numbers")
     p.add_argument("--scale", choices=tuple(SCALES), default="quick",
-                   help="quick (default: N = 512, minutes on 2 cores) or paper (N = 1024 and 4096; about an hour, resumable)")
+                   help="quick (default: N = 512) or paper (N = 1024 and 4096); the run prints its expected time "
+                        "first, and a rerun resumes")
     p.add_argument("-o", "--output", default="reproduce-out", metavar="DIR",
                    help="output folder (default reproduce-out); rerun to resume")
     add_engine_arguments(p, workers_default=2)
     p.add_argument("--quiet", action="store_true", help="no progress output")
-    p.set_defaults(func=run)
+    p.set_defaults(func=run, figures=True)
 
 
 def run(args) -> int:

@@ -1,7 +1,9 @@
 """granograph.plot: the field's standard figures, built from the pipeline's values.
 
-Every function draws on ``ax`` (a new figure's axes when None), returns the
-Axes and never calls ``plt.show()``; matplotlib is imported only when a
+Every function draws on ``ax`` (a new pyplot figure's axes when None),
+returns that Axes (the artists it added are named in each docstring), never
+calls ``plt.show()`` and never picks a backend (``matplotlib.use`` is the
+application's call; the CLI makes it); matplotlib is imported only when a
 function is called, so ``import granograph`` does not import it. Colours are
 the Okabe–Ito palette and the "cividis" colour map (both colour-blind safe).
 Guide: ``docs/plot.md``.

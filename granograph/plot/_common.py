@@ -35,7 +35,12 @@ def series_style(k: int) -> dict:
 
 
 def axes(ax):
-    """``ax``, or the axes of a new figure (constrained layout, so legends and colour bars fit)."""
+    """``ax``, or the axes of a new pyplot figure (constrained layout, so legends and colour bars fit).
+
+    A new figure is pyplot's, so that ``plt.show()`` shows it, on the backend
+    the caller's pyplot already uses: the library never picks one. Pass an
+    ``ax`` of a :class:`matplotlib.figure.Figure` to draw without pyplot.
+    """
     if ax is None:
         import matplotlib.pyplot as plt
 
