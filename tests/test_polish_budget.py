@@ -7,6 +7,7 @@ import scipy.sparse.linalg
 
 import granograph as gg
 from granograph.generate import minimize
+from test_polish import _Garbage   # a factorization whose solves return nonsense: every polish stops short
 
 
 def _peer_start(n=256, phi=0.95, seed=1):
@@ -66,18 +67,6 @@ def test_a_tolerance_no_precision_reaches_stops_at_the_floor_with_a_warning(prec
     # the best balance that precision allows is kept
     assert m["fmax"] <= (1e-15 if precision == "auto" else 1e-13)
     assert pk.precision == ("double-double" if precision == "auto" else "float64")
-
-
-class _Garbage:
-    """A factorization whose solves return nonsense: every polish stops short, far from any floor."""
-
-    nnz = 1
-
-    def __init__(self, *args, **kwargs):
-        self.rng = np.random.default_rng(0)
-
-    def solve(self, b):
-        return self.rng.normal(scale=1e-2, size=b.shape)
 
 
 def test_fire_newton_rounds_have_a_budget(monkeypatch):
