@@ -99,7 +99,7 @@ def test_growth_kernel_ir_has_no_contraction():
     # numba without fastmath emits no 'contract' or 'fast' flag and no fmuladd, and LLVM fuses nothing
     # without them: checked on the IR of a fresh (uncached) compilation with the kernel's own options
     from granograph._kernels import clusters as kc
-    from granograph.clusters import _adjacency
+    from granograph.clusters.sampling import _adjacency
     from numba import njit
 
     opts = {k: v for k, v in kc.grow_clusters.targetoptions.items() if k not in ("cache", "nopython")}

@@ -207,7 +207,7 @@ def grow_clusters(seeds, m, rot_ptr, rotation, half_grains, half_shifts, pos, lx
                 d2 = dx * dx + dy * dy
                 # Trimming, while the cluster is not careful: a neighbour behind need = m - count entries at
                 # most as near never joins, so it is marked queued (it comes back at the same key) but left
-                # out of the sort (growth about a fifth faster at m = 24, an eighth at m = 128). Every entry
+                # out of the sort (faster growth: docs/graphs.md, "Speed of clusters"). Every entry
                 # ahead of it joins, so the cluster is full first: it and they lie nearer the seed than half
                 # a box side (it is within the longest branch of the member), and so would a member that is
                 # another image of one of them (one that joined while no member was careful, or one taken
@@ -432,7 +432,7 @@ def boundary_stresses(offsets, members, images, rot_ptr, rotation, rot_next, voi
     contact points close a loop), so the height of the first copy is taken
     off every height: the same sum, smaller products; images are differenced
     as integers. (The scratch is allocated here, next to the loop, so the
-    compiler knows that it aliases nothing: about a third faster.)
+    compiler knows that it aliases nothing.)
     """
     nk = offsets.shape[0] - 1
     n_voids = void_size.shape[0]

@@ -1,18 +1,15 @@
-"""Clusters of grains and their stresses by boundary sums (DESIGN §6).
+"""The value types of clusters: :class:`Cluster` and :class:`ClusterSet` (DESIGN §6).
 
-A cluster A is a connected set of grains of the contact graph, each with one
-unwrapped image. Its stress ``Sigma_A = sum_{i in A} sigma_i`` equals a sum
-over the voids on its boundary only:
+A :class:`Cluster` is a connected set of grains of the contact graph, each
+with one unwrapped image. Many clusters are a :class:`ClusterSet` (offsets +
+members + images, like a CSR matrix), which indexes to one Cluster on request.
+Both are validated once, on construction.
 
-    Sigma_A = sum_{boundary voids mu} [sum_{i in A touching mu} (p_a - p_b)] (x) h_mu
-
-(p_a, p_b: the contact points of i before and after mu, counterclockwise
-around i). The bulk sum and the boundary sum agree to round-off plus the
-closure error; adding a constant to all heights changes no boundary sum.
-
-Many clusters are a :class:`ClusterSet` (offsets + members + images, like a
-CSR matrix), which indexes to one :class:`Cluster` on request.
-Conventions: ``docs/conventions.md``.
+The machinery that fills and reads them lives beside this module:
+:mod:`granograph.clusters.sampling` grows them (:func:`~granograph.sample_clusters`),
+:mod:`granograph.clusters.sums` sums over them (``Sigma_A``, ``Gamma_m``,
+``kappa_m``, areas, tile areas); a Cluster's ``stress``, ``gamma`` and
+``area`` call those. Conventions: ``docs/conventions.md``.
 """
 from __future__ import annotations
 
@@ -22,24 +19,16 @@ from functools import cached_property
 
 import numpy as np
 
-from . import _pool
-from ._kernels.clusters import (OK, OUT_OF_RANGE, RATTLER, boundary_groups, boundary_stresses, boundary_tile_areas,
-                                check_members, contact_virials, grow_clusters)
-from ._kernels.csr import group_by
-from ._seeds import generator
-from ._value import FrozenValue
-from .contacts import ContactNetwork, _frozen, _ro
-from .errors import ValidationError
-from .heights import HeightField
-from .packing import _int_array, _int_value
-from .stress import GrainCells, grain_cells, grain_stresses
-from .voids import VoidGraph
+from .._kernels.clusters import OK, OUT_OF_RANGE, RATTLER, check_members
+from .._value import FrozenValue
+from ..contacts import ContactNetwork, _frozen, _ro
+from ..errors import ValidationError
+from ..heights import HeightField
+from ..packing import _int_array
+from ..stress import GrainCells, grain_cells
+from ..voids import VoidGraph
 
-__all__ = ["Cluster", "ClusterSet", "sample_clusters", "cluster_stresses", "cluster_gamma", "cluster_kappa",
-           "cluster_areas", "cluster_tile_areas", "BOUNDARY_RULES"]
-
-#: How a contact crossing the cluster boundary counts in Gamma_m.
-BOUNDARY_RULES = ("half", "full", "drop")
+__all__ = ["Cluster", "ClusterSet"]
 
 
 @dataclass(frozen=True, eq=False)
@@ -170,6 +159,8 @@ class Cluster(FrozenValue):
 
     def stress(self, heights: HeightField, method: str = "boundary") -> np.ndarray:
         """``Sigma_A`` (2, 2): ``"boundary"`` sum over boundary voids (heights) or ``"bulk"`` sum of grain stresses from forces."""
+        from .sums import cluster_stresses
+
         return cluster_stresses(heights, [self], method)[0]
 
     def mean_stress(self, heights: HeightField, method: str = "boundary") -> np.ndarray:
@@ -177,11 +168,15 @@ class Cluster(FrozenValue):
         return self.stress(heights, method) / self.area(heights.voids)
 
     def gamma(self, heights: HeightField, boundary: str = "half") -> float:
-        """``Gamma_A`` (see :func:`cluster_gamma`)."""
+        """``Gamma_A`` (see :func:`~granograph.cluster_gamma`)."""
+        from .sums import cluster_gamma
+
         return float(cluster_gamma(heights, [self], boundary)[0])
 
     def area(self, cells) -> float:
         """Sum of the members' grain-cell areas (``cells``: a VoidGraph, or its GrainCells to reuse them)."""
+        from .sums import cluster_areas
+
         return float(cluster_areas(cells, [self])[0])
 
     def boundary_voids(self, heights: HeightField):
@@ -200,11 +195,10 @@ class Cluster(FrozenValue):
         return void[b], img[b]
 
     def _groups(self, heights: HeightField):
-        v = heights.voids
-        _as_set(heights, [self])
-        return boundary_groups(self.grains, self.images, v.rotation_ptr, v.rotation, v.rotation_next, v.void_of,
-                               v.corner_images, v.half_points, heights.heights, heights.jumps[0].copy(),
-                               heights.jumps[1].copy())
+        """The cluster's corners summed per void copy: ``(voids, images, count, dp, height)``."""
+        from .sums import _boundary_groups
+
+        return _boundary_groups(heights, self)
 
     def to_shapely(self, cells):
         """The region of the cluster: the union of its members' grain cells (shapely geometry).
@@ -221,6 +215,7 @@ class Cluster(FrozenValue):
 
     def __repr__(self):
         return f"Cluster(m={self.m}, seed={int(self.grains[0])})"
+
 
 
 def _vector(a, name) -> int:
@@ -240,7 +235,7 @@ class ClusterSet(FrozenValue):
     sequence of :class:`Cluster`: ``len(cs)``, ``cs[k]`` (a Cluster;
     negative ``k`` counts from the end), ``for c in cs``; ``cs[a:b]``,
     ``cs[mask]`` (bool, (K,)) and ``cs[idx]`` (int array) give ClusterSets.
-    The functions of this module take it without a Python loop over clusters.
+    The sums of :mod:`granograph.clusters` take it without a Python loop over clusters.
 
     Attributes
     ----------
@@ -444,7 +439,6 @@ class ClusterSet(FrozenValue):
         lo, hi = int(self.sizes.min()), int(self.sizes.max())
         return f"ClusterSet(n_clusters={n}, m={lo})" if lo == hi else f"ClusterSet(n_clusters={n}, m={lo}..{hi})"
 
-
 def _one_network(items, kind, what: str, network):
     """The network that all ``items`` (each a ``kind``) belong to: ``network`` if given, else theirs.
 
@@ -500,320 +494,3 @@ def _clusters_of(net: ContactNetwork, clusters, what: str) -> ClusterSet:
         raise ValidationError(f"clusters and {what} belong to different contact networks")
     return cs
 
-
-def _as_set(heights: HeightField, clusters) -> ClusterSet:
-    if not isinstance(heights, HeightField):
-        raise ValidationError(f"expected a HeightField, got {type(heights).__name__}")
-    return _clusters_of(heights.voids.network, clusters, "height field")
-
-
-def cluster_areas(cells, clusters) -> np.ndarray:
-    """Area of every cluster, the sum of its members' grain-cell areas, (K,) (length^2).
-
-    Parameters
-    ----------
-    cells : VoidGraph or GrainCells
-        Pass the GrainCells (``grain_cells(voids)``) to reuse them over many calls.
-    clusters : ClusterSet or sequence of Cluster
-
-    Examples
-    --------
-    >>> import granograph as gg, numpy as np
-    >>> x = np.array([[i + 0.5 * (j % 2), j * 3 ** 0.5 / 2] for j in range(4) for i in range(4)])
-    >>> net = gg.contacts(gg.Packing(x, [0.505] * 16, gg.Box(4.0, 2 * 3 ** 0.5)))
-    >>> cells = gg.grain_cells(gg.void_graph(net))
-    >>> parts = gg.sample_clusters(net, 4, seeds=[0, 5])
-    >>> np.round(gg.cluster_areas(cells, parts) / (3 ** 0.5 / 2), 9).tolist()
-    [4.0, 4.0]
-    """
-    cells = _cells(cells)
-    cs = _clusters_of(cells.voids.network, clusters, "cells")
-    if len(cs) == 0:
-        return np.zeros(0)
-    return np.add.reduceat(cells.areas[cs.members], cs.offsets[:-1])
-
-
-def _boundary_args(heights: HeightField, cs: ClusterSet):
-    v = heights.voids
-    pk = v.network.packing
-    return (cs.offsets, cs.members, cs.images, v.rotation_ptr, v.rotation, v.rotation_next, v.void_of,
-            v.corner_images, v.void_sizes, v.half_points, heights.heights, heights.jumps[0].copy(),
-            heights.jumps[1].copy(), pk.positions, pk.box.lx, pk.box.ly, pk.box.periodic)
-
-
-def cluster_stresses(heights: HeightField, clusters, method: str = "boundary") -> np.ndarray:
-    """``Sigma_A`` of many clusters, (K, 2, 2) (force x length; compression positive).
-
-    Parameters
-    ----------
-    heights : HeightField
-    clusters : ClusterSet or sequence of Cluster
-        All of the network of ``heights``.
-    method : {"boundary", "bulk"}
-        ``"boundary"``: the sum over boundary voids of ``(sum p_a - p_b) (x) h``.
-        ``"bulk"``: the sum of the members' grain stresses from forces,
-        ``sum_{i in A} sum_j d_ij (x) f_ij``.
-
-    Examples
-    --------
-    >>> import granograph as gg, numpy as np
-    >>> net = gg.contacts(gg.fixed_phi(n=64, phi=0.9, rng=1))
-    >>> h = gg.height_field(gg.void_graph(net))
-    >>> cs = gg.sample_clusters(net, 10, seeds=5, rng=0)
-    >>> s = gg.cluster_stresses(h, cs)
-    >>> s.shape, bool(np.allclose(s, gg.cluster_stresses(h, cs, "bulk"), rtol=0, atol=1e-9 * np.abs(s).max()))
-    ((5, 2, 2), True)
-    """
-    cs = _as_set(heights, clusters)
-    if method not in ("boundary", "bulk"):
-        raise ValidationError(f"method must be 'boundary' or 'bulk', got {method!r}")
-    if len(cs) == 0:
-        return np.zeros((0, 2, 2))
-    if method == "bulk":
-        sig = grain_stresses(heights.voids.network)[cs.members]
-        return np.add.reduceat(sig, cs.offsets[:-1], axis=0)
-    return boundary_stresses(*_boundary_args(heights, cs))
-
-
-def cluster_kappa(heights: HeightField, clusters) -> np.ndarray:
-    """``kappa_m = det Sigma_A`` of every cluster, (K,) (force^2 x length^2).
-
-    The second invariant of the cluster stress (DESIGN §7), with ``Sigma_A``
-    by the boundary sum (:func:`cluster_stresses`):
-    ``kappa = Sigma_xx Sigma_yy - Sigma_xy Sigma_yx``.
-
-    Parameters
-    ----------
-    heights : HeightField
-    clusters : ClusterSet or sequence of Cluster
-
-    Examples
-    --------
-    >>> import granograph as gg, numpy as np
-    >>> x = np.array([[i + 0.5 * (j % 2), j * 3 ** 0.5 / 2] for j in range(6) for i in range(6)])
-    >>> net = gg.contacts(gg.Packing(x, [0.505] * 36, gg.Box(6.0, 3 * 3 ** 0.5)), "linear-spring")
-    >>> h = gg.height_field(gg.void_graph(net))
-    >>> cs = gg.sample_clusters(net, 7)
-    >>> k = gg.cluster_kappa(h, cs)
-    >>> bool(np.allclose(k, np.linalg.det(gg.cluster_stresses(h, cs, "bulk"))))
-    True
-    """
-    s = cluster_stresses(heights, clusters, "boundary")
-    return s[:, 0, 0] * s[:, 1, 1] - s[:, 0, 1] * s[:, 1, 0]
-
-
-def cluster_tile_areas(heights: HeightField, clusters, method: str = "boundary") -> np.ndarray:
-    """Force-tile area ``A_m`` of every cluster: the signed area of its members' force tiles, (K,) (force^2).
-
-    Each grain's tile is the polygon of the heights of its voids
-    (:meth:`HeightField.tiles`); its edges are the forces the grain exerts.
-    Neighbouring tiles share the edge of their contact, so the members' tiles
-    of a repulsive frictionless cluster tile a region of the height plane
-    whose outline runs through the heights of the cluster's boundary voids:
-
-        A_m = 1/2 sum over contacts c leaving the cluster of h_before(c) x h_after(c)
-
-    (``h_before``, ``h_after``: the heights of the void copies before and
-    after c counterclockwise around its member, ``a x b = a_x b_y - a_y b_x``).
-    A contact inside the cluster is crossed once from each side between the
-    same two void copies, so it drops out, and so do the heights of the
-    internal voids. The periodic images are explicit: the copy of a void
-    moved by ``I`` box vectors has height ``h + I . (H_x, H_y)``
-    (:func:`granograph.expected_jumps`); a cluster that meets one void in two
-    images sees both copies. The sum does not change when a constant is added
-    to every height (the forces on the cluster's boundary add up to zero).
-
-    Frictional networks: the tiles still close (each grain is in force
-    balance) and still share their contact edges, but with tangential forces
-    a tile's edges need not turn counterclockwise, so tiles may be
-    non-convex, self-intersecting and overlap their neighbours. ``A_m`` is
-    then the signed area, the integral over the height plane of the winding
-    number of the cluster's outline (each tile's shoelace, summed), which is
-    what both methods compute; it is additive over a partition, but it is
-    not the area of a region and a single tile may have a negative one. For
-    frictionless repulsive forces every tile is convex and counterclockwise
-    and ``A_m`` is a plain area, > 0.
-
-    Over a partition of a periodic packing the areas add up to the area of
-    one period of the tiling, ``H_x x H_y = det(Sigma) / (Lx Ly)``.
-
-    Parameters
-    ----------
-    heights : HeightField
-    clusters : ClusterSet or sequence of Cluster
-        All of the network of ``heights``.
-    method : {"boundary", "tiles"}
-        ``"boundary"``: the sum over the contacts leaving the cluster (the
-        boundary voids' heights alone); ``"tiles"``: the sum of the members'
-        tile areas (:attr:`HeightField.tile_areas`). They agree to round-off.
-
-    Examples
-    --------
-    >>> import granograph as gg, numpy as np
-    >>> net = gg.contacts(gg.fixed_phi(n=64, phi=0.9, rng=1))
-    >>> h = gg.height_field(gg.void_graph(net))
-    >>> cs = gg.sample_clusters(net, 10, seeds=5, rng=0)
-    >>> a = gg.cluster_tile_areas(h, cs)
-    >>> bool(np.all(a > 0)), bool(np.allclose(a, gg.cluster_tile_areas(h, cs, "tiles"), rtol=1e-10, atol=0))
-    (True, True)
-    """
-    cs = _as_set(heights, clusters)
-    if method not in ("boundary", "tiles"):
-        raise ValidationError(f"method must be 'boundary' or 'tiles', got {method!r}")
-    if len(cs) == 0:
-        return np.zeros(0)
-    if method == "tiles":
-        return np.add.reduceat(heights.tile_areas[cs.members], cs.offsets[:-1])
-    v = heights.voids
-    return boundary_tile_areas(cs.offsets, cs.members, cs.images, v.rotation_ptr, v.rotation, v.half_grains,
-                               v.half_shifts, v.void_of, v.corner_images, heights.heights, heights.jumps[0].copy(),
-                               heights.jumps[1].copy(), v.network.n_grains)
-
-
-def cluster_gamma(heights: HeightField, clusters, boundary: str = "half") -> np.ndarray:
-    """``Gamma_m`` of every cluster, (K,) (force x length).
-
-    Parameters
-    ----------
-    heights : HeightField
-    clusters : ClusterSet or sequence of Cluster
-    boundary : {"half", "full", "drop"}
-        How a contact crossing the cluster boundary counts (internal contacts
-        always give ``r_ij |f|``, or ``b_ij . f_ij`` with friction):
-
-        - ``"half"`` (default, DESIGN §6): ``|d_ij| |f|``, the half that belongs
-          to the member grain; then ``Gamma_m = trace(Sigma_A)``, computed from
-          the boundary sum over the cluster's boundary voids (the trace of
-          :func:`cluster_stresses`, bit for bit);
-        - ``"full"``: the whole ``r_ij |f|``;
-        - ``"drop"``: nothing.
-
-    Examples
-    --------
-    >>> import granograph as gg, numpy as np
-    >>> x = np.array([[i + 0.5 * (j % 2), j * 3 ** 0.5 / 2] for j in range(6) for i in range(6)])
-    >>> pk = gg.Packing(x, [0.505] * 36, gg.Box(6.0, 3 * 3 ** 0.5))
-    >>> net = gg.contacts(pk, "linear-spring")
-    >>> h = gg.height_field(gg.void_graph(net))
-    >>> g = gg.cluster_gamma(h, gg.sample_clusters(net, 7))
-    >>> bool(np.allclose(g, g[0]))
-    True
-    """
-    if boundary not in BOUNDARY_RULES:
-        raise ValidationError(f"boundary must be one of {BOUNDARY_RULES}, got {boundary!r}")
-    cs = _as_set(heights, clusters)
-    if len(cs) == 0:
-        return np.zeros(0)
-    if boundary == "half":
-        # the trace of the boundary kernel's Sigma_A, taken here: the kernel compiled into a trace-only
-        # caller runs about a third slower than called on its own
-        s = boundary_stresses(*_boundary_args(heights, cs))
-        return s[:, 0, 0] + s[:, 1, 1]
-    v = heights.voids
-    net = v.network
-    parts = contact_virials(cs.offsets, cs.members, cs.images, v.rotation_ptr, v.rotation, v.half_grains,
-                            v.half_shifts, v.half_points, v.half_forces, net.packing.positions, net.n_grains)
-    if boundary == "drop":
-        return parts[:, 0].copy()
-    return parts.sum(axis=1)
-
-
-def sample_clusters(net, m: int, rng=None, seeds=None, method: str = "grow") -> ClusterSet:
-    """Compact, contact-connected m-grain clusters (DESIGN §6).
-
-    Parameters
-    ----------
-    net : ContactNetwork or VoidGraph
-        A VoidGraph reuses its rotation system (a little faster).
-    m : int
-        Grains per cluster, ``1 <= m <= N'``.
-    rng : int, numpy Generator or None
-        Draws the seeds when ``seeds`` is an integer, and the seed order of
-        ``method="disjoint"``.
-    seeds : None, int or array_like of int
-        None: every non-rattler is a seed. An integer k: k distinct random
-        non-rattlers. An array: those grains.
-    method : {"grow", "disjoint"}
-        ``"grow"``: from each seed add, one at a time, the contact-graph
-        neighbour of the cluster nearest (unwrapped distance) to the seed
-        (equal distances: the lower grain index first).
-        ``"disjoint"``: the same growth restricted to grains no earlier
-        cluster took, seeds in random order: non-overlapping clusters for
-        independent samples (seeds that cannot reach m grains give none).
-
-    Returns
-    -------
-    ClusterSet
-        One cluster per seed (``"grow"``, in seed order) or per successful
-        seed (``"disjoint"``), members in the order they joined.
-
-    Raises
-    ------
-    ValidationError
-        ``m`` or ``seeds`` out of range, an unknown method, or (``"grow"``) a
-        seed whose part of the network has fewer than m grains.
-
-    Examples
-    --------
-    >>> import granograph as gg
-    >>> net = gg.contacts(gg.fixed_phi(n=64, phi=0.9, rng=1))
-    >>> cs = gg.sample_clusters(net, 8)
-    >>> len(cs) == net.n_nonrattlers, cs.m, cs.centroids.shape
-    (True, 8, (64, 2))
-    """
-    if isinstance(net, VoidGraph):
-        voids = net
-        net = voids.network
-    elif isinstance(net, ContactNetwork):
-        voids = None
-    else:
-        raise ValidationError(f"sample_clusters needs a ContactNetwork, got {type(net).__name__}")
-    if method not in ("grow", "disjoint"):
-        raise ValidationError(f"method must be 'grow' or 'disjoint', got {method!r}")
-    nonr = np.flatnonzero(~net.rattlers)
-    m = _int_value(m, "m")
-    if not 1 <= m <= nonr.size:
-        raise ValidationError(f"m must be between 1 and N' = {nonr.size}, got {m}")
-    gen = generator(rng)
-    if seeds is None:
-        s = nonr
-    elif np.ndim(seeds) == 0:
-        k = _int_value(seeds, "seeds")
-        if not 1 <= k <= nonr.size:
-            raise ValidationError(f"seeds = {k} must be between 1 and N' = {nonr.size}")
-        s = np.sort(gen.choice(nonr, size=k, replace=False))
-    else:
-        s = _int_array(seeds, "seeds").reshape(-1)
-        if s.size and (s.min() < 0 or s.max() >= net.n_grains or np.any(net.rattlers[s])):
-            raise ValidationError("seeds must be non-rattler grain indices")
-    if method == "disjoint":
-        s = gen.permutation(s)
-    ptr, rot, hg, hs = _adjacency(net, voids)
-    pk = net.packing
-    members = _pool.empty((s.size, m), np.int64)
-    images = _pool.empty((s.size, m, 2), np.int64)
-    ok = grow_clusters(np.ascontiguousarray(s, dtype=np.int64), m, ptr, rot, hg, hs, pk.positions, pk.box.lx,
-                       pk.box.ly, net.n_grains, method == "disjoint", members, images)
-    if method == "grow" and not ok.all():
-        bad = s[~ok]
-        raise ValidationError(f"seed grain(s) {bad[:10].tolist()} reach fewer than m = {m} grains "
-                              "(the contact network is disconnected)")
-    if not ok.all():
-        members, images = members[ok], images[ok]
-    k = members.shape[0]
-    return ClusterSet(net, _frozen(np.arange(0, (k + 1) * m, m, dtype=np.int64)), _frozen(members.reshape(-1)),
-                      _frozen(images.reshape(-1, 2)))
-
-
-def _adjacency(net: ContactNetwork, voids):
-    """CSR of the active contacts per grain as (ptr, half-edges, far grain of h ^ 1, shift)."""
-    if voids is not None:
-        return voids.rotation_ptr, voids.rotation, voids.half_grains, voids.half_shifts
-    act = np.flatnonzero(net.active)
-    e, s = net.edges[act], net.shifts[act]
-    hg = np.empty(2 * act.size, np.int64)
-    hg[0::2], hg[1::2] = e[:, 0], e[:, 1]
-    hs = np.empty((2 * act.size, 2), np.int64)
-    hs[0::2], hs[1::2] = s, -s
-    ptr, rot = group_by(net.n_grains + 1, hg)
-    return ptr, rot, hg, hs
