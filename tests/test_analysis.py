@@ -118,6 +118,30 @@ def test_outputs(tmp_path, dense):
     assert dense.to_dict()["x"] == X_NOTE
 
 
+def test_a_write_that_fails_leaves_every_file_as_it_was(tmp_path, dense, monkeypatch):
+    from granograph.analysis import output
+
+    dense.write(tmp_path)
+    before = {p.name: p.read_bytes() for p in tmp_path.iterdir()}
+    rows = output._histogram_rows
+
+    def rows_then_a_failure(analysis):
+        yield from list(rows(analysis))[:3]
+        raise RuntimeError("disk full")
+
+    monkeypatch.setattr(output, "_histogram_rows", rows_then_a_failure)
+    with pytest.raises(RuntimeError, match="disk full"):
+        dense.write(tmp_path)  # histograms.csv fails after its header and three rows
+    # no truncated file and no temporary one left behind
+    assert {p.name: p.read_bytes() for p in tmp_path.iterdir()} == before
+    monkeypatch.undo()
+    # results.json: the JSON encoder fails half-way through the object
+    monkeypatch.setattr(gg.Analysis, "to_dict", lambda self: {"total": 1, "a": math.nan})
+    with pytest.raises(ValueError, match="JSON"):
+        dense.write(tmp_path)
+    assert {p.name: p.read_bytes() for p in tmp_path.iterdir()} == before
+
+
 def test_group_key():
     t = {"protocol": np.array(["jam", "fixed-phi", ""], object), "n": np.array([256.0, 256.0, 100.0]),
          "potential": np.array(["soft-sphere"] * 3, object), "phi": np.array([0.84, 0.9500004, 0.8])}

@@ -440,10 +440,10 @@ def test_dask_client_that_is_not_the_default_one():
 
 
 def test_fits_in_pieces_of_any_size_give_the_same_analysis(tmp_path, monkeypatch):
-    from granograph import analysis
+    from granograph.analysis import fits
 
     d = tmp_path / "e"
     gg.make_ensemble("fixed-phi", 6, d, seed=4, n=128, phi=0.92)
     ref = json.dumps(gg.analyze(d, m=[8], constraints="gamma,area").to_dict())
-    monkeypatch.setattr(analysis, "PAIRS_PER_TASK", 1)
+    monkeypatch.setattr(fits, "PAIRS_PER_TASK", 1)
     assert json.dumps(gg.analyze(d, m=[8], constraints="gamma,area", workers=2).to_dict()) == ref
