@@ -200,16 +200,36 @@ def test_bad_ranges_are_refused_before_any_file(tmp_path, kwargs, match):
         gg.make_ensemble("fixed-phi", 2, tmp_path / "f", seed=1, n=64, phi=0.9, target_gamma=(1e-3, 1e-2))
 
 
-def test_resume_accepts_files_made_before_a_protocol_gained_a_keyword(tmp_path):
-    # a file from before jam had early_stop ran as its default: resuming with the default keeps it,
-    # asking for the other value is another ensemble
-    paths = gg.make_ensemble("jam", 2, tmp_path, 1, n=64, target_gamma=1e-3)
-    pk = gg.load(paths[0])
+def _stored_params(path, change):
+    pk = gg.load(path)
     meta = pk.metadata_dict()
-    del meta["ensemble"]["params"]["early_stop"]
-    pk.replace(metadata=meta).save(paths[0])
-    before = os.path.getmtime(paths[0])
+    change(meta["ensemble"]["params"])
+    pk.replace(metadata=meta).save(path)
+    return os.path.getmtime(path)
+
+
+def test_resume_accepts_files_made_before_a_protocol_gained_a_keyword(tmp_path):
+    # a file from before jam had max_restarts ran as its default: resuming with the default keeps it,
+    # asking for another value is another ensemble
+    paths = gg.make_ensemble("jam", 2, tmp_path, 1, n=64, target_gamma=1e-3)
+    before = _stored_params(paths[0], lambda p: p.pop("max_restarts"))
     gg.make_ensemble("jam", 2, tmp_path, 1, n=64, target_gamma=1e-3)
     assert os.path.getmtime(paths[0]) == before and not (tmp_path / ".corrupt").exists()
     with pytest.raises(gg.ValidationError, match="another ensemble"):
-        gg.make_ensemble("jam", 2, tmp_path, 1, n=64, target_gamma=1e-3, early_stop=True)
+        gg.make_ensemble("jam", 2, tmp_path, 1, n=64, target_gamma=1e-3, max_restarts=3)
+
+
+def test_resume_accepts_files_made_with_a_keyword_since_removed(tmp_path):
+    # jam's early_stop is gone; a file made with early_stop=False (its default, what jam does now) is a member,
+    # one made with early_stop=True belongs to another ensemble
+    paths = gg.make_ensemble("jam", 2, tmp_path, 1, n=64, target_gamma=1e-3)
+    before = _stored_params(paths[0], lambda p: p.update(early_stop=False))
+    gg.make_ensemble("jam", 2, tmp_path, 1, n=64, target_gamma=1e-3)
+    assert os.path.getmtime(paths[0]) == before and not (tmp_path / ".corrupt").exists()
+    _stored_params(paths[0], lambda p: p.update(early_stop=True))
+    with pytest.raises(gg.ValidationError, match="another ensemble"):
+        gg.make_ensemble("jam", 2, tmp_path, 1, n=64, target_gamma=1e-3)
+    with pytest.raises(gg.ValidationError, match="bad parameters"):
+        gg.make_ensemble("jam", 2, tmp_path / "x", 1, n=64, target_gamma=1e-3, early_stop=True)
+
+

@@ -1,14 +1,13 @@
 """The restart rule of jam (issue 22): a configuration that cannot reach the window is abandoned, and the
 search goes on from a fresh start drawn from the packing's own random stream."""
 import hashlib
-import math
 
 import numpy as np
 import pytest
 
 import granograph as gg
-from granograph.generate import protocols
-from granograph.generate.protocols import _abandon, _branch_slope, _Configuration
+from granograph.generate import jamming as protocols
+from granograph.generate.jamming import _abandon, _branch_slope, _Configuration, _End
 
 
 def _digest(pk):
@@ -24,12 +23,12 @@ def _state(hi, lo, points, **kw):
 
 # the configuration of issue 22 (N = 1024, seed member_seed(200, 6)) in numbers: a jammed branch of slope ~730
 # per unit phi, a minimum at Gamma_N 3.3e-4 above the window, the lower end of the bracket 5.5e-8 below it
-HI = (0.8425395954, 3.306e-4, None, math.inf, True)
+HI = _End(0.8425395954, 3.306e-4, None, True)
 POINTS = [(0.84253965, 3.705e-4), (0.8425395954, 3.306e-4)]
 
 
 def test_jump_across_the_window_abandons_the_configuration():
-    lo = (0.8425395405, 0.0, None, True)   # a minimum, unjammed, just below the jammed branch's end
+    lo = _End(0.8425395405, 0.0, None, True)   # a minimum, unjammed, just below the jammed branch's end
     reason = _abandon(_state(HI, lo, POINTS), False, 1.1e-4, 60)
     assert reason is not None and reason[0] == "jump"
     assert "0.8425395954" in reason[1] and "0.8425395405" in reason[1]
@@ -38,18 +37,18 @@ def test_jump_across_the_window_abandons_the_configuration():
 def test_a_continuous_branch_is_not_a_jump():
     # the branch continued linearly reaches zero inside the bracket: phi_J lies between the ends
     slope = _branch_slope(POINTS)
-    lo = (HI[0] - 2.0 * HI[1] / slope, 0.0, None, True)
+    lo = _End(HI.phi - 2.0 * HI.value / slope, 0.0, None, True)
     assert _abandon(_state(HI, lo, POINTS), False, 1.1e-4, 60) is None
 
 
 def test_a_stalled_lower_end_is_no_evidence_of_a_jump():
-    lo = (0.8425395405, 0.0, None, False)  # stalled: perhaps still creeping down the branch
+    lo = _End(0.8425395405, 0.0, None, False)  # stalled: perhaps still creeping down the branch
     assert _abandon(_state(HI, lo, POINTS), False, 1.1e-4, 60) is None
 
 
-def test_an_early_or_unconverged_upper_end_is_no_evidence_of_a_jump():
-    hi = HI[:4] + (False,)
-    lo = (0.8425395405, 0.0, None, True)
+def test_an_unconverged_upper_end_is_no_evidence_of_a_jump():
+    hi = HI._replace(minimum=False)
+    lo = _End(0.8425395405, 0.0, None, True)
     assert _abandon(_state(hi, lo, POINTS), False, 1.1e-4, 60) is None
 
 

@@ -6,7 +6,7 @@ import pytest
 import scipy.sparse.linalg
 
 import granograph as gg
-from granograph.generate import minimize
+from granograph.generate import minimize, newton
 from test_polish import _Garbage   # a factorization whose solves return nonsense: every polish stops short
 
 
@@ -83,7 +83,7 @@ def test_fire_newton_rounds_have_a_budget(monkeypatch):
 
 
 def test_newton_solves_have_a_budget(monkeypatch):
-    monkeypatch.setattr(minimize, "POLISH_MAX_SOLVES", 1)
+    monkeypatch.setattr(newton, "POLISH_MAX_SOLVES", 1)
     pk = _relax(_peer_start(), atol=1e-13)
     m = pk.metadata
     assert m["newton_solves"] == 1 and m["polish"]["budget"]["solves"] == 1
@@ -104,7 +104,7 @@ def test_ordinary_tolerances_are_unchanged():
 
 
 def test_a_spent_budget_keeps_the_precision_asked_for(monkeypatch):
-    monkeypatch.setattr(minimize, "POLISH_MAX_SOLVES", 1)
+    monkeypatch.setattr(newton, "POLISH_MAX_SOLVES", 1)
     pk = _relax(_peer_start(), atol=1e-13, precision="double-double")
     assert pk.precision == "double-double" and pk.metadata["polish"]["stopped"].startswith("solve budget")
     assert pk.metadata["newton_solves"] == 1

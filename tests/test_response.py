@@ -3,9 +3,9 @@ import numpy as np
 import pytest
 
 import granograph as gg
-from granograph.generate import protocols
+from granograph.generate import jamming
 from granograph.generate import response as response_mod
-from granograph.generate.protocols import _scaled
+from granograph.generate.jamming import _scaled
 from granograph.generate.response import dilation_response
 
 
@@ -103,8 +103,8 @@ def test_jam_trials_start_from_the_response_and_count_its_cost(monkeypatch):
         made.append((response is None, cost))
         return response, cost
 
-    run = protocols._dilation_response
-    monkeypatch.setattr(protocols, "_dilation_response", logged)
+    run = jamming._dilation_response
+    monkeypatch.setattr(jamming, "_dilation_response", logged)
     pk = gg.jam(256, target_gamma=1e-4, rng=2)
     trials = pk.metadata["trials"]
     # the search trials run FIRE alone here: their Newton solves are those of the responses, the declined

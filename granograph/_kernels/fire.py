@@ -32,10 +32,14 @@ DIVERGED = 4
 
 
 @njit(cache=True, error_model="numpy")
-def fire_minimize(pos, radii, lx, ly, potential, skin, tol, atol, energy_stop, max_steps, stall_steps,
-                  dt_start, dt_max, dt_min, n_delay, f_inc, f_dec, alpha_start, f_alpha, max_move,
-                  initial_delay):
+def fire_minimize(pos, radii, system, stop, fire):
     """Minimize the pair energy; ``pos`` (N, 2) is updated in place (wrapped).
+
+    The settings come as three plain tuples (built by
+    :class:`granograph.generate.settings.MinimizerSettings`): ``system = (lx, ly, potential code, skin)``,
+    ``stop = (tol, atol, energy_stop, max_steps, stall_steps)`` and ``fire = (dt_start, dt_max, dt_min,
+    n_delay, f_inc, f_dec, alpha_start, f_alpha, max_move, initial_delay)``, the fields of
+    :class:`~granograph.generate.settings.FireParams` in order.
 
     Returns
     -------
@@ -45,6 +49,9 @@ def fire_minimize(pos, radii, lx, ly, potential, skin, tol, atol, energy_stop, m
     energy, gamma : total energy and sum of r_ij |f_ij|
     n_contacts : overlapping pairs
     """
+    lx, ly, potential, skin = system
+    tol, atol, energy_stop, max_steps, stall_steps = stop
+    dt_start, dt_max, dt_min, n_delay, f_inc, f_dec, alpha_start, f_alpha, max_move, initial_delay = fire
     n = pos.shape[0]
     v = np.zeros((n, 2), np.float64)
     f = np.empty((n, 2), np.float64)

@@ -10,10 +10,13 @@
 
 See ``docs/generate.md``.
 """
-from .minimize import FireParams, relax
-from .protocols import bidisperse, fixed_phi, jam
+from .settings import FireParams, MinimizerSettings, SearchSettings
+from .minimize import relax
+from .initial import bidisperse
+from .fixed_fraction import fixed_phi
+from .jamming import jam
 from .ensemble import make_ensemble, member_seed, member_target
 from .response import DilationResponse, dilation_response
 
-__all__ = ["FireParams", "relax", "fixed_phi", "jam", "bidisperse", "make_ensemble", "member_seed", "member_target",
+__all__ = ["FireParams", "MinimizerSettings", "SearchSettings", "relax", "fixed_phi", "jam", "bidisperse", "make_ensemble", "member_seed", "member_target",
            "DilationResponse", "dilation_response"]

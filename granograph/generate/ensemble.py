@@ -30,8 +30,10 @@ import numpy as np
 from ..errors import ConvergenceError, FormatError, GranographError, ValidationError
 from ..packing import Packing
 from .._parallel import check_engine, imap_items
-from .minimize import FireParams, _positive_number
-from .protocols import fixed_phi, jam
+from .._checks import positive_number
+from .settings import FireParams
+from .fixed_fraction import fixed_phi
+from .jamming import jam
 
 __all__ = ["make_ensemble", "member_seed", "member_path", "member_target", "target_range", "PROTOCOLS",
            "RANGE_PARAMS"]
@@ -74,7 +76,7 @@ def target_range(value, name: str = "target") -> tuple[float, float]:
         lo, hi = value
     except (TypeError, ValueError):
         raise ValidationError(f"{name} range must be two numbers (lo, hi), got {value!r}") from None
-    lo, hi = _positive_number(f"{name} range lo", lo), _positive_number(f"{name} range hi", hi)
+    lo, hi = positive_number(f"{name} range lo", lo), positive_number(f"{name} range hi", hi)
     if lo > hi:
         raise ValidationError(f"{name} range needs lo <= hi, got lo = {lo!r} > hi = {hi!r}")
     return lo, hi
@@ -191,23 +193,32 @@ def _check_member(path, record) -> str | None:
         "use another out_dir or the same parameters")
 
 
-def _with_new_defaults(have, record):
-    """A stored record with the keywords the protocol gained since the file was made, at their defaults.
+#: Keywords a protocol no longer has, with the value that is what the protocol does now: a file recorded with
+#: that value is still a member. (jam's ``early_stop`` was removed; False, its default, is what jam does.)
+RETIRED_KEYWORDS = {"jam": {"early_stop": False}}
 
-    A file made before a protocol had a keyword (e.g. ``jam``'s ``early_stop``) ran as that keyword's
-    default does; when the wanted record asks for exactly the default, the file is still a member.
+
+def _with_new_defaults(have, record):
+    """A stored record as the protocol's keywords are now: those it gained since the file was made at their
+    defaults, and those it lost (:data:`RETIRED_KEYWORDS`) dropped where they hold what it does now.
+
+    A file made before a protocol had a keyword (e.g. ``jam``'s ``max_restarts``) ran as that keyword's
+    default does; when the wanted record asks for exactly the default, the file is still a member. A file
+    made with a keyword since removed is a member when its value is the behaviour that was kept.
     """
     if not (isinstance(have, dict) and isinstance(have.get("params"), dict) and have.get("protocol") in PROTOCOLS):
         return have
-    missing = set(record["params"]) - set(have["params"])
-    if not missing:
-        return have
-    defaults = _json_params(_with_defaults(have["protocol"], {}))
     params = dict(have["params"])
-    for key in missing:
-        if key in defaults and defaults[key] == record["params"][key]:
-            params[key] = defaults[key]
-    return {**have, "params": params}
+    for key, kept in RETIRED_KEYWORDS.get(have["protocol"], {}).items():
+        if key in params and key not in record["params"] and params[key] == kept:
+            del params[key]
+    missing = set(record["params"]) - set(params)
+    if missing:
+        defaults = _json_params(_with_defaults(have["protocol"], {}))
+        for key in missing:
+            if key in defaults and defaults[key] == record["params"][key]:
+                params[key] = defaults[key]
+    return {**have, "params": params} if params != have["params"] else have
 
 
 def _move_aside(path) -> str:

@@ -25,8 +25,9 @@ from ..contacts import FRICTIONLESS_THRESHOLD
 from ..errors import ValidationError
 from ..packing import Packing
 from ..potentials import potential_code
-from .minimize import (ASSEMBLY_COST, FACTOR_COST, SOLVE_COST, _check_positive, _factor_hessian, _kernel_frame,
-                       _pinned_blocks, _positive_number, _rattler_steps)
+from .._checks import nonnegative_number, positive_number
+from .minimize import _kernel_frame
+from .newton import ASSEMBLY_COST, FACTOR_COST, SOLVE_COST, factor_hessian, pinned_blocks, rattler_steps
 
 __all__ = ["DilationResponse", "dilation_response"]
 
@@ -59,7 +60,7 @@ class DilationResponse:
         Evaluations of the network's forces.
     force_evaluation_equivalents : float
         The same plus the linear algebra, at the cost model of the Newton
-        polish (:data:`granograph.generate.minimize.FACTOR_COST` ...).
+        polish (:data:`granograph.generate.newton.FACTOR_COST` ...).
     newton_solves : int
         Chord solves.
     """
@@ -178,9 +179,9 @@ def _dilation_response(packing, phi, potential, *, tol=1e-6, atol=0.0, skin=0.3)
     if not isinstance(packing, Packing):
         raise ValidationError(f"dilation_response needs a Packing, got {type(packing).__name__}")
     code = potential_code(potential)
-    phi = _positive_number("phi", phi)
-    tol = _check_positive("tol", tol)
-    atol = _check_positive("atol", atol)
+    phi = positive_number("phi", phi)
+    tol = nonnegative_number("tol", tol)
+    atol = nonnegative_number("atol", atol)
     s = math.sqrt(packing.phi / phi)
     box = Box(packing.box.lx * s, packing.box.ly * s)
     radii = np.ascontiguousarray(packing.radii, dtype=np.float64)
@@ -206,7 +207,7 @@ def _dilation_response(packing, phi, potential, *, tol=1e-6, atol=0.0, skin=0.3)
     ox, oy = shx[live] * box.lx, shy[live] * box.ly
     sig = radii[ci] + radii[cj]
     stiffness = 1.0 / (sig * sig) if code == 0 else np.ones_like(sig)
-    moving, block = _pinned_blocks(n, grains)
+    moving, block = pinned_blocks(n, grains)
     lu = None
     while True:
         bx, by, fm, net = _spring_terms(pos, ci, cj, ox, oy, sig, stiffness)
@@ -217,7 +218,7 @@ def _dilation_response(packing, phi, potential, *, tol=1e-6, atol=0.0, skin=0.3)
             break
         if lu is None:
             # positive definite for a rigid network under small stress, as at the polish's minima
-            lu = _factor_hessian(block[ci], block[cj], bx, by, stiffness, fm, 2 * moving.size)
+            lu = factor_hessian(block[ci], block[cj], bx, by, stiffness, fm, 2 * moving.size)
             if lu is None:
                 cost += ASSEMBLY_COST  # as the polish counts a singular matrix
                 return None, spent()
@@ -242,7 +243,7 @@ def _dilation_response(packing, phi, potential, *, tol=1e-6, atol=0.0, skin=0.3)
         list_forces(wrapped, sigma, first, second, offx, offy, code, forces)
         evals += 1
         pairs = overlapping_pairs(wrapped, np.zeros((0, 2)), radii, first, second, offx, offy, code)
-        r_grains, r_step = _rattler_steps(n, pairs, rat, forces)
+        r_grains, r_step = rattler_steps(n, pairs, rat, forces)
         if r_grains.size == 0 or not np.all(np.isfinite(r_step)):
             break
         pos[r_grains] += r_step.reshape(-1, 2)
