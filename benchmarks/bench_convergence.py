@@ -3,7 +3,6 @@
     python benchmarks/bench_convergence.py            # N = 1024 and 4096 (several minutes)
     python benchmarks/bench_convergence.py --quick    # N = 1024 only (about a minute)
     python benchmarks/bench_convergence.py --png docs/convergence.png
-    python benchmarks/bench_convergence.py --early-stop   # jam(..., early_stop=True)
 
 Two parts, one table each, and one figure:
 
@@ -32,8 +31,6 @@ times do (the machine is shared: compare rows of one run only).
 from __future__ import annotations
 
 import argparse
-import functools
-import inspect
 import os
 import time
 
@@ -43,48 +40,46 @@ os.environ.setdefault("OMP_NUM_THREADS", "1")
 import numpy as np  # noqa: E402
 
 import granograph as gg  # noqa: E402
+from granograph.generate import jamming as _jamming  # noqa: E402
 from granograph.generate import minimize as _minimize  # noqa: E402
-from granograph.generate import protocols as _protocols  # noqa: E402
-
-HAS_POLISH = "polish" in inspect.signature(_minimize.minimize_run).parameters
+from granograph.generate.initial import initial  # noqa: E402
+from granograph.generate.settings import minimizer_settings  # noqa: E402
 
 
 class Recorder:
-    """Wraps the protocol's ``minimize_run``: keeps each call's arguments (the start of every trial)."""
+    """Wraps the jam search's ``minimize_run``: keeps each call's start, settings and energy stop; with
+    ``polish=False`` every minimization runs FIRE alone."""
 
     def __init__(self, polish=True):
         self.calls = []
         self.polish = polish
-        self._orig = _protocols.minimize_run
+        self._orig = _jamming.minimize_run
 
     def __enter__(self):
-        def wrapped(packing, *args, **kwargs):
-            if HAS_POLISH:
-                kwargs.setdefault("polish", self.polish)
-            run = self._orig(packing, *args, **kwargs)
-            self.calls.append((packing, args, kwargs, run.force_evaluations, run.status))
+        def wrapped(packing, settings, **kwargs):
+            if not self.polish:
+                settings = settings.replace(polish=False)
+            run = self._orig(packing, settings, **kwargs)
+            self.calls.append((packing, settings, kwargs, run.force_evaluations, run.status))
             return run
 
-        _protocols.minimize_run = wrapped
+        _jamming.minimize_run = wrapped
         return self
 
     def __exit__(self, *exc):
-        _protocols.minimize_run = self._orig
+        _jamming.minimize_run = self._orig
 
 
-def trace(packing, args, total_steps, ratio=1.35):
-    """``[(k, residual, gamma)]`` after k FIRE steps of the minimization ``minimize_run(packing, *args)``."""
-    potential, tol, atol, _max_steps, stall, skin, e_stop, fire = args[:8]
-    run_fn = _minimize.minimize_run
-    if HAS_POLISH:
-        run_fn = functools.partial(run_fn, polish=False)
+def trace(packing, settings, energy_stop, total_steps, ratio=1.35):
+    """``[(k, residual, gamma)]`` after k FIRE steps of the minimization ``minimize_run(packing, settings)``
+    (FIRE alone)."""
     last = int(max(total_steps, 10) * 1.05) + 10
     ks = sorted({int(round(k)) for k in np.geomspace(5, last, 200)})
     pts, k_prev = [], 0
     for k in ks:
         if pts and k < k_prev * ratio and k != ks[-1]:
             continue
-        run = run_fn(packing, potential, tol, atol, k, stall, skin, e_stop, fire)
+        run = _minimize.minimize_run(packing, settings.replace(max_steps=k, polish=False), energy_stop=energy_stop)
         net = run.network
         pts.append((run.steps, float(net.residual), float(net.gamma)))
         k_prev = k
@@ -93,10 +88,10 @@ def trace(packing, args, total_steps, ratio=1.35):
     return pts
 
 
-def jam_budget(n, g, seed, polish=True, early_stop=False):
+def jam_budget(n, g, seed, polish=True):
     with Recorder(polish) as rec:
         t0 = time.perf_counter()
-        pk = gg.jam(n, target_gamma=g, rng=seed, early_stop=early_stop)
+        pk = gg.jam(n, target_gamma=g, rng=seed)
         wall = time.perf_counter() - t0
     return pk, wall, rec.calls
 
@@ -114,60 +109,55 @@ def main():
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("--quick", action="store_true", help="N = 1024 only")
     ap.add_argument("--seed", type=int, default=2)
-    ap.add_argument("--early-stop", action="store_true", help="jam with early_stop=True")
     ap.add_argument("--png", default="convergence.png", help="figure of the curves (default convergence.png)")
     args = ap.parse_args()
     sizes = [1024] if args.quick else [1024, 4096]
     targets = [1e-4, 1e-5]
-    print(f"granograph {gg.__version__}; seed {args.seed}; polish in the minimizer: {HAS_POLISH}; "
-          f"jam early_stop={args.early_stop}")
+    print(f"granograph {gg.__version__}; seed {args.seed}")
     curves = {}
     budget_rows, trial_rows, drift_rows = [], [], []
     for n in sizes:
         # ---- fixed phi 0.95
-        start = _protocols._initial(n, 0.95, args.seed, 1.4, 0.5, 1.0)[0]
-        fargs = _minimize.check_settings(start.box, start.radii, "soft-sphere", 1e-12, None, 1_000_000, 50_000, 0.3)
-        potential, tol, atol, max_steps, stall, skin = fargs
-        fire_args = (potential, tol, atol, max_steps, stall, skin, 1e-30 * n, gg.FireParams())
-        run_fn = functools.partial(_minimize.minimize_run, polish=False) if HAS_POLISH else _minimize.minimize_run
-        full = run_fn(start, *fire_args)
-        curves[f"fixed phi 0.95, N = {n}"] = trace(start, fire_args, full.steps)
+        start = initial(n, 0.95, args.seed, 1.4, 0.5, 1.0)[0]
+        fire_only = minimizer_settings(start.box, start.radii, "soft-sphere", polish=False)
+        full = _minimize.minimize_run(start, fire_only, energy_stop=1e-30 * n)
+        curves[f"fixed phi 0.95, N = {n}"] = trace(start, fire_only, 1e-30 * n, full.steps)
         for g in targets:
-            for polish in ([True, False] if HAS_POLISH else [True]):
-                pk, wall, calls = jam_budget(n, g, args.seed, polish, args.early_stop)
+            for polish in (True, False):
+                pk, wall, calls = jam_budget(n, g, args.seed, polish)
                 m = pk.metadata
                 trials = m["trials"]
                 search = sum(t["force_evaluations"] for t in trials if t["kind"] == "search")
                 final = sum(t["force_evaluations"] for t in trials if t["kind"] == "final")
-                label = f"N = {n}, G_N = {g:g}" + (", polish" if polish and HAS_POLISH else ", FIRE only")
+                label = f"N = {n}, G_N = {g:g}" + (", polish" if polish else ", FIRE only")
                 # Newton's linear algebra at the minimizer's cost model, where it records one
                 equiv = m.get("force_evaluation_equivalents", m["force_evaluations"])
-                budget_rows.append((label, len(trials), sum(t["early"] for t in trials), m["force_evaluations"],
+                budget_rows.append((label, len(trials), m["force_evaluations"],
                                     f"{equiv:.0f}", search, final, f"{wall:.2f}", f"{m['gamma']:.4g}",
                                     f"{m['residual']:.2g}"))
                 for i, t in enumerate(trials):
                     trial_rows.append((label, i, t["kind"], f"{t['phi']:.10f}", t["start"], t["status"],
-                                       t["restarts"], "yes" if t["early"] else "", t["force_evaluations"],
+                                       t["restarts"], t["force_evaluations"],
                                        f"{t['gamma']:.4g}", t["side"]))
-                if polish or not HAS_POLISH:
+                if polish:
                     continue
                 # FIRE-only run: trace its costliest search trial and the one that landed in the window, each
                 # as one uninterrupted minimization to search_tol from the start the protocol gave it (a trial
                 # is the run of calls at one phi: its stages and restarts)
                 search_tol = m["protocol_params"]["search_tol"]
                 groups = []
-                for c in calls[:-1] if calls[-1][1][1] == m["tol"] else calls:
-                    if groups and c[0].phi == groups[-1][0][0].phi and c[1][1] != m["tol"]:
+                for c in calls[:-1] if calls[-1][1].tol == m["tol"] else calls:
+                    if groups and c[0].phi == groups[-1][0][0].phi and c[1].tol != m["tol"]:
                         groups[-1].append(c)
-                    elif c[1][1] != m["tol"]:
+                    elif c[1].tol != m["tol"]:
                         groups.append([c])
                 cost = [sum(c[3] for c in grp) for grp in groups]
                 costly = groups[int(np.argmax(cost))]
                 window = groups[-1]
                 for name, grp in (("costliest trial", costly), ("window trial", window)):
                     first = grp[0]
-                    targs = (first[1][0], search_tol) + tuple(first[1][2:])
-                    pts = trace(first[0], targs, sum(c[3] for c in grp))
+                    pts = trace(first[0], first[1].replace(tol=search_tol), first[2]["energy_stop"],
+                                sum(c[3] for c in grp))
                     curves[f"jam N = {n}, G_N = {g:g}: {name}"] = pts
                     g_end = pts[-1][2]
                     # how far Gamma_N still moves after a trial reached residual r (the early-stop question)
@@ -179,10 +169,10 @@ def main():
                             drift_rows.append((f"N = {n}, G_N = {g:g}, {name}", f"{r_max:g}", k, pts[-1][0],
                                                f"{drift:.3g}", f"{drift / r:.3g}"))
     print("\n## The jamming protocol's budget (force evaluations, wall time in s)\n")
-    table(budget_rows, ["case", "minimizations", "early", "evaluations", "equivalents", "search", "final", "wall",
+    table(budget_rows, ["case", "minimizations", "evaluations", "equivalents", "search", "final", "wall",
                         "Gamma_N", "residual"])
     print("\n## Every minimization of those calls\n")
-    table(trial_rows, ["case", "#", "kind", "phi", "start", "status", "restarts", "early", "evaluations", "Gamma_N",
+    table(trial_rows, ["case", "#", "kind", "phi", "start", "status", "restarts", "evaluations", "Gamma_N",
                        "side"])
     print("\n## Residual against step: steps to reach a relative residual\n")
     rows = []
@@ -197,12 +187,10 @@ def main():
     if drift_rows:
         print("\n## How far Gamma_N moves after a trial first reaches residual r\n")
         table(drift_rows, ["trial", "r", "at step", "of", "|G - G_end| / G_end", "that / r"])
-    import matplotlib
+    from matplotlib.figure import Figure
 
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    fig, ax = plt.subplots(figsize=(6.4, 4.0), dpi=100)
+    fig = Figure(figsize=(6.4, 4.0), dpi=100)
+    ax = fig.subplots()
     for name, pts in curves.items():
         k = [max(p[0], 1) for p in pts]
         r = [p[1] if np.isfinite(p[1]) else np.nan for p in pts]

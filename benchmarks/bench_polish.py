@@ -48,7 +48,7 @@ os.environ.setdefault("OMP_NUM_THREADS", "1")
 
 import granograph as gg  # noqa: E402
 from granograph.generate import minimize as _minimize  # noqa: E402
-from granograph.generate import protocols as _protocols  # noqa: E402
+from granograph.generate import jamming as _jamming  # noqa: E402
 
 sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
 import _lammps  # noqa: E402
@@ -56,27 +56,28 @@ from bench_generate import initial  # noqa: E402
 
 
 class Bound:
-    """While open, every ``minimize_run`` of ``jam`` gets these keywords; ``response=False`` makes every
-    trial start from the affinely scaled state (the protocol before the linear-response start)."""
+    """While open, every ``minimize_run`` of ``jam`` runs with these settings changed
+    (:meth:`MinimizerSettings.replace`, e.g. ``polish=False``); ``response=False`` makes every trial start
+    from the affinely scaled state (the protocol before the linear-response start)."""
 
     def __init__(self, response=True, **kwargs):
         self.kwargs = kwargs
         self.response = response
         self._orig = _minimize.minimize_run
-        self._orig_response = _protocols._dilation_response
+        self._orig_response = _jamming._dilation_response
 
-    def _run(self, *args, **kwargs):
-        return self._orig(*args, **{**kwargs, **self.kwargs})
+    def _run(self, packing, settings, **kwargs):
+        return self._orig(packing, settings.replace(**self.kwargs), **kwargs)
 
     def __enter__(self):
-        _protocols.minimize_run = self._run
+        _jamming.minimize_run = self._run
         if not self.response:
-            _protocols._dilation_response = lambda *args, **kwargs: (None, _protocols._cost())
+            _jamming._dilation_response = lambda *args, **kwargs: (None, _jamming._cost())
         return self
 
     def __exit__(self, *exc):
-        _protocols.minimize_run = self._orig
-        _protocols._dilation_response = self._orig_response
+        _jamming.minimize_run = self._orig
+        _jamming._dilation_response = self._orig_response
 
 
 def relax_row(seed, lmps, workdir):
