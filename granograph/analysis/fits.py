@@ -17,7 +17,8 @@ import numpy as np
 from .. import stats
 from ..ensemble import GammaSamples
 from ..errors import InsufficientDataError
-from .results import GroupResult, _sample_index
+from .output import _sample_index
+from .results import GroupResult
 
 #: The joint fit takes at most this many packings (evenly spread in Gamma_N / N').
 JOINT_MAX = 64

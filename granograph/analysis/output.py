@@ -15,9 +15,17 @@ import numpy as np
 
 from .. import stats
 from .._atomic import atomic_open
-from .results import X_NOTE, _sample_index
 
 __all__ = ["write_files", "format_table", "group_bins"]
+
+#: What x is, in every result file and JSON object.
+X_NOTE = "x = N' Gamma_m / Gamma_N with N' the number of non-rattlers and Gamma_N their total virial"
+
+
+def _sample_index(s, rows) -> np.ndarray:
+    """The positions in GammaSamples ``s`` of the packings ``rows``."""
+    where = {int(r): k for k, r in enumerate(s.packings)}
+    return np.array([where[int(r)] for r in rows], np.int64)
 
 
 def write_files(analysis, out_dir) -> list[str]:

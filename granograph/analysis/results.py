@@ -15,14 +15,12 @@ from dataclasses import dataclass, field, fields
 import numpy as np
 
 from .._value import FrozenValue, freeze_fields
-from ..ensemble import Ensemble, GammaSamples
+from ..ensemble import Ensemble
+from .output import X_NOTE, write_files
 
 __all__ = ["Analysis", "GroupResult", "X_NOTE"]
 
 #: How the scaling variable is defined (reported with every result).
-X_NOTE = "x = N' Gamma_m / Gamma_N with N' the number of non-rattlers and Gamma_N their total virial"
-
-
 @dataclass(frozen=True, eq=False)
 class GroupResult(FrozenValue):
     """Results of one group of packings at one cluster size m.
@@ -228,7 +226,6 @@ class Analysis(FrozenValue):
         the shear and the normal difference (means with jackknife errors) and
         the mean magnitude. Returns the paths.
         """
-        from .output import write_files
 
         return write_files(self, out_dir)
 
@@ -236,8 +233,3 @@ class Analysis(FrozenValue):
 def _reason_kind(reason: str) -> str:
     """The kind of a skip reason for the counts: the text before its first ':'."""
     return reason.split(":")[0].strip()
-
-
-def _sample_index(s: GammaSamples, rows) -> np.ndarray:
-    where = {int(r): k for k, r in enumerate(s.packings)}
-    return np.array([where[int(r)] for r in rows], np.int64)
