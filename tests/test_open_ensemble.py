@@ -7,7 +7,8 @@ import numpy as np
 import pytest
 
 import granograph as gg
-from granograph.ensemble import TABLE_COLUMNS, _pair_contacts
+from granograph.ensemble import TABLE_COLUMNS
+from granograph.ensemble.reading import _pair_contacts
 
 DATA = Path(__file__).resolve().parent / "data"
 SHARED = DATA / "lammps"
