@@ -83,8 +83,11 @@ def test_module_level_imports_have_no_cycle():
 
 
 #: The only imports made at call time that point back at a module importing this one: the convenience
-#: methods of the cluster values (Cluster.stress, .gamma, .area, ._groups) delegate to the sums.
-CALL_TIME_BACK_EDGES = {("granograph.clusters.values", "granograph.clusters.sums")}
+#: methods of the cluster values (Cluster.stress, .gamma, .area, ._groups) delegate to the sums, and those
+#: of the ensemble value (Ensemble.samples, .network) to the sampling and the reading of its files.
+CALL_TIME_BACK_EDGES = {("granograph.clusters.values", "granograph.clusters.sums"),
+                        ("granograph.ensemble.values", "granograph.ensemble.sampling"),
+                        ("granograph.ensemble.values", "granograph.ensemble.reading")}
 
 
 def test_call_time_imports_only_where_documented():
