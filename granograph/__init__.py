@@ -25,7 +25,7 @@ from .ensemble import Ensemble, GammaSamples, open_and_sample, open_ensemble
 from .analysis import Analysis, GroupResult, analyze
 from .fne import FNESamples, ForcePolytope, force_polytope, sample_force_network_ensemble
 from . import fne  # the force network ensemble (docs/fne.md)
-from ._pool import buffer_pool_info, reuse_buffers, set_buffer_pool_limit
+from ._pool import buffer_pool_info, reuse_buffers
 from . import io, plot, study  # readers and writers (gg.io, docs/io.md); figures (gg.plot)
 from . import stats  # estimators of the stress ensemble (gg.stats, docs/stats.md)
 
@@ -43,6 +43,6 @@ __all__ = [
     "cluster_tile_areas",
     "summarize", "Hessian", "ZeroModes", "hessian", "fixed_phi", "jam", "relax", "FireParams",
     "make_ensemble", "Ensemble", "GammaSamples", "open_ensemble", "open_and_sample", "Analysis", "GroupResult", "analyze",
-    "reuse_buffers", "set_buffer_pool_limit", "buffer_pool_info",
+    "reuse_buffers", "buffer_pool_info",
     "FNESamples", "ForcePolytope", "force_polytope", "sample_force_network_ensemble",
 ]

@@ -31,15 +31,13 @@ from __future__ import annotations
 
 import math
 import threading
-import warnings
 from contextlib import contextmanager
 
 import numpy as np
 
 from .errors import ValidationError
 
-__all__ = ["empty", "zeros", "reuse_buffers", "set_buffer_pool_limit", "buffer_pool_info", "MIN_BYTES",
-           "DEFAULT_LIMIT"]
+__all__ = ["empty", "zeros", "reuse_buffers", "buffer_pool_info", "MIN_BYTES", "DEFAULT_LIMIT"]
 
 #: Arrays smaller than this (bytes) are never pooled.
 MIN_BYTES = 1 << 20
@@ -89,15 +87,6 @@ class _Scope:
             if self.open and self.held + size <= self.limit:
                 self.free.setdefault(size, []).append(mem)
                 self.held += size
-
-    def trim(self) -> None:
-        """Drop free buffers, largest first, until what is held fits under the limit."""
-        with self.lock:
-            for size in sorted(self.free, reverse=True):
-                bufs = self.free[size]
-                while bufs and self.held > self.limit:
-                    bufs.pop()
-                    self.held -= size
 
     def close(self) -> None:
         with self.lock:
@@ -182,8 +171,9 @@ def reuse_buffers(limit: int = DEFAULT_LIMIT):
     block ends all of them are released. Blocks are per thread: other threads
     are unaffected, and may open their own.
 
-    Worth it at N ~ 1e5 grains and more, in a loop over packings (fresh pages
-    cost a sixth of the chain at N = 262144, docs/graphs.md#speed); at the
+    Worth it at N ~ 1e5 grains and more, in a loop over packings, where
+    plain calls pay for fresh pages (what they cost, measured with
+    ``benchmarks/bench_graphs.py``: docs/graphs.md, "Speed"); at the
     science sizes (N <= 1e4) almost no array reaches 1 MiB.
 
     Parameters
@@ -219,35 +209,6 @@ def reuse_buffers(limit: int = DEFAULT_LIMIT):
     finally:
         stack.remove(scope)
         scope.close()
-
-
-def set_buffer_pool_limit(nbytes: int) -> int:
-    """Deprecated: set the limit of this thread's innermost :func:`reuse_buffers` block. Returns the old limit.
-
-    There is no process-wide pool any more; outside a block nothing is pooled
-    and this has no effect (returns 0). Pass ``limit`` to
-    ``reuse_buffers(limit=...)`` instead. Free buffers over the new limit are
-    released at once.
-
-    Examples
-    --------
-    >>> import warnings, granograph as gg
-    >>> with gg.reuse_buffers(limit=1 << 20), warnings.catch_warnings():
-    ...     warnings.simplefilter("ignore", DeprecationWarning)
-    ...     gg.set_buffer_pool_limit(4 << 20)
-    1048576
-    """
-    warnings.warn("set_buffer_pool_limit is deprecated: buffers are reused only inside "
-                  "`with granograph.reuse_buffers(limit=...)`, which takes the limit", DeprecationWarning, stacklevel=2)
-    nbytes = _limit_value(nbytes)
-    scope = _current()
-    if scope is None:
-        return 0
-    with scope.lock:
-        old = scope.limit
-        scope.limit = nbytes
-    scope.trim()
-    return old
 
 
 def buffer_pool_info() -> dict:

@@ -110,24 +110,6 @@ def test_limit_bounds_what_is_kept_and_nested_scopes_are_separate(small_arrays):
             pass
 
 
-def test_set_buffer_pool_limit_is_deprecated_and_acts_on_the_current_scope(small_arrays):
-    def outside():
-        with pytest.deprecated_call():
-            return gg.set_buffer_pool_limit(1 << 20)
-
-    assert _in_fresh_thread(outside) == 0                # outside a scope: nothing to limit
-    with gg.reuse_buffers(limit=8 << 20):
-        arrays = [_pool.empty(100_000) for _ in range(3)]
-        del arrays
-        assert gg.buffer_pool_info()["buffers"] == 3
-        with pytest.deprecated_call():
-            assert gg.set_buffer_pool_limit(1 << 20) == 8 << 20
-        info = gg.buffer_pool_info()
-        assert info["limit"] == 1 << 20 and info["buffers"] == 1
-        with pytest.deprecated_call(), pytest.raises(gg.ValidationError):
-            gg.set_buffer_pool_limit(-1)
-
-
 def test_threads_use_their_own_scopes_and_never_share_a_live_buffer(small_arrays):
     live = []
     lock = threading.Lock()

@@ -37,8 +37,8 @@ __all__ = ["jam", "SEARCH_STALL_STEPS", "TRIAL_POLISH_FLOOR", "MAX_COLLAPSES", "
 #: Stall limit of the trial minimizations of :func:`jam` (at most its ``stall_steps``).
 SEARCH_STALL_STEPS = 20_000
 #: Trials are polished (double-double) when the float64 force floor exceeds this fraction of the target's
-#: mean contact force: near 1e-3 the side of the window is no longer certain at the floor (Gamma_N moves by
-#: up to ~40 residuals after a trial first reaches it).
+#: mean contact force: near 1e-3 the side of the window is no longer certain at the floor (Gamma_N still moves
+#: after a trial first reaches it, by the drift measured in docs/generate.md, "The jamming protocol").
 TRIAL_POLISH_FLOOR = 1e-4
 #: Times the jam search may restart from the jammed side after its bracket shrank to round-off.
 MAX_COLLAPSES = 3
@@ -314,8 +314,9 @@ class _Search:
         c = 1.0 if minimizer.potential == "soft-sphere" else 2.0 * float(np.max(start.radii))
         # The float64 floor of the net force against the target's mean contact force (about 2N contacts of
         # length ~sigma carry Gamma_N): far below jamming-scale targets (N = 1024 at Gamma_N 1e-7: 1.6e-3) a
-        # float64 trial stops at a residual where Gamma_N still moves by ~40 r and the side of the window is a
-        # guess, so there the trials are polished too (double-double); elsewhere they run FIRE alone.
+        # float64 trial stops at a residual where Gamma_N may still move by tens of residuals (the drift measured
+        # in docs/generate.md, "The jamming protocol") and the side of the window is a guess, so there the trials
+        # are polished too (double-double); elsewhere they run FIRE alone.
         f_target = scale / (2.0 * n * 2.0 * float(np.mean(start.radii)))
         trial_polish = default_atol(start.box, start.radii, minimizer.potential) > TRIAL_POLISH_FLOOR * f_target
         return cls(search, minimizer, start, seed, gen, system, phi_cap, trial_polish, c, clock,

@@ -139,8 +139,9 @@ def relax(packing: Packing, potential: str | None = None, *, tol: float = 1e-12,
         updated with ``potential``, ``status``, ``steps``,
         ``force_evaluations`` (of this call: FIRE's and the polish's),
         ``newton_solves``, ``force_evaluation_equivalents`` (force
-        evaluations plus the polish's linear algebra at its measured cost in
-        force evaluations), ``precision``,
+        evaluations plus the polish's linear algebra in force evaluations, by
+        the cost model of :mod:`granograph.generate.newton`: docs/generate.md,
+        "The Newton polish"), ``precision``,
         ``residual`` (exactly ``contacts(result).residual``), ``fmax``
         (largest net force), ``energy_per_grain``, ``gamma``, ``tol``,
         ``atol``, ``minimizer`` (variant and FIRE parameters), ``polish``

@@ -161,7 +161,7 @@ def factor_hessian(bi, bj, bx, by, stiffness, fmag, n_dof):
     h = csr_from_triplets(rows[:t], cols[:t], vals[:t], n_dof)
     try:
         # symmetric mode (no pivoting: H is positive definite at a stable minimum) with a minimum
-        # degree ordering of H + H^T: measured at N = 4096, half the fill and time of COLAMD
+        # degree ordering of H + H^T: less fill and time than COLAMD (measured: docs/generate.md, "The Newton polish")
         return splu(h.tocsc(), permc_spec="MMD_AT_PLUS_A", diag_pivot_thresh=0.0, options={"SymmetricMode": True})
     except RuntimeError:
         # exactly singular: a floppy mode besides the translations

@@ -5,9 +5,10 @@ opens few of its contacts: the new minimum is close to the minimum of the old
 contact network with every contact a two-sided spring (the same sigma and
 stiffness, pulling as well as pushing) in the dilated box. That minimum is
 one sparse factorization and a few chord solves away, while FIRE, started
-from the affinely dilated packing, crawls there along the soft modes
-(docs/generate.md, "The jamming protocol": 3-4 times fewer force evaluations
-for the trials that land within a decade of the target).
+from the affinely dilated packing, crawls there along the soft modes (what
+the response start saves, measured with ``benchmarks/bench_polish.py
+--jam-only``: docs/generate.md, "The jamming protocol" and "Where the steps
+go").
 """
 from __future__ import annotations
 
@@ -116,9 +117,10 @@ def dilation_response(packing: Packing, phi: float, potential: str, *, tol: floa
     minimum of the real potential.
 
     The network is not updated further (springs that pull taken out, new
-    overlaps put in): measured near jamming, taking out every pulling spring
-    at once after one contact closed left a floppy network, and one event a
-    factorization costs about what FIRE needs to finish from here.
+    overlaps put in): tried near jamming and not kept (docs/generate.md, "The
+    jamming protocol"): taking out every pulling spring at once after one
+    contact closed left a floppy network, and one event at a time costs a
+    factorization each, about what FIRE needs to finish from here.
 
     Parameters
     ----------

@@ -146,6 +146,9 @@ def default_atol(box, radii, potential: str | None, precision: str = "float64") 
 class MinimizerSettings:
     """The settings of one minimization (see :func:`granograph.relax` for their meaning).
 
+    ``replace(**changes)`` gives a copy with some fields changed, checked again (the search of
+    :func:`granograph.jam` varies ``tol``, ``stall_steps`` and ``polish`` a trial).
+
     Parameters
     ----------
     potential : str
@@ -164,9 +167,6 @@ class MinimizerSettings:
         Precision of the polish (double-double needs the polish).
     polish_switch : float
         Relative residual at which FIRE hands over to Newton (:data:`POLISH_SWITCH`).
-
-    ``replace(**changes)`` gives a copy with some fields changed, checked again (the search of
-    :func:`granograph.jam` varies ``tol``, ``stall_steps`` and ``polish`` a trial).
     """
 
     potential: str

@@ -5,7 +5,8 @@ regression of "from p" on the covariates (G, or G and the tile area A) with
 log-odds c - sum_j delta_j x_j. The same maximum likelihood and the same
 cluster-robust sandwich, written for a handful of parameters: a (k+1) x (k+1)
 Newton step per iteration instead of the general multinomial machinery,
-about twenty times faster per fit.
+which costs more per fit (the two timed with ``benchmarks/bench_tilt.py``:
+docs/stats.md, "Tilt (no bins)").
 """
 from __future__ import annotations
 

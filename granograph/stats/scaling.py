@@ -160,7 +160,7 @@ def fit_gamma_law(x, m, *, blocks=None) -> GammaLawFit:
     >>> bool(abs(fit.a - a) < 4 * fit.a_err), bool(fit.gof < 0.03)
     (True, True)
     """
-    from scipy import optimize, special, stats as sps  # imported on use: scipy.stats alone costs ~0.6 s
+    from scipy import optimize, special, stats as sps  # imported on use: scipy.stats is slow to import (docs/stats.md)
 
     v = sample(x, "x")
     if not np.all(v > 0):

@@ -286,15 +286,14 @@ def deviatoric_stats(gamma, shear, normal_diff, *, blocks=None, bins: int = 20) 
     correlated samples, which only a model of the correlation could give;
     the jackknife gives the moments' sampling covariance from the data. Why
     the jackknife and not a block bootstrap: with correlated blocks the
-    bootstrap understated the spread of the kurtosis by about a fifth
-    (measured on synthetic data; the jackknife matched it), and the test
-    rejected a Gaussian law too often. The chi-square law of W is
-    asymptotic: it needs thousands of effectively independent samples. With
-    a few hundred (say 200 blocks whose samples share 80 % of their
-    variance) the kurtosis is skewed and correlated with its own error, and
-    the test rejects a Gaussian law at the 5 % level about 15-20 % of the
-    time; with 1000 blocks sharing half, about 8 % (measured on synthetic
-    data, tests/test_deviatoric.py).
+    bootstrap understated the spread of the kurtosis (on synthetic data; the
+    jackknife matched it), and the test rejected a Gaussian law too often.
+    The chi-square law of W is asymptotic: it needs thousands of effectively
+    independent samples. With a few hundred the kurtosis is skewed and
+    correlated with its own error, and the test rejects a true Gaussian law
+    more often than its level says (the calibration, measured on synthetic
+    data with ``tests/test_deviatoric.py``: docs/stats.md, "Deviatoric
+    stress").
 
     Errors: delete-a-block jackknife standard errors, the blocks as units.
 
