@@ -11,8 +11,9 @@ from scipy.signal import lfilter
 import granograph as gg
 from granograph._kernels.fne import coordinate_steps
 from granograph.cli import main
-from granograph.fne import (_equilibrium_matrix, effective_sample_size, force_polytope,
-                            integrated_autocorrelation_time, sample_force_network_ensemble)
+from granograph.fne import (effective_sample_size, force_polytope, integrated_autocorrelation_time,
+                            sample_force_network_ensemble)
+from granograph.fne.polytope import _equilibrium_matrix
 
 
 @pytest.fixture(scope="module")
