@@ -250,25 +250,25 @@ def _disk_full_at(monkeypatch, nth):
 
 def test_results_and_report_are_replaced_atomically(tmp_path, monkeypatch):
     old = {"results.json": b'{\n "a": 1.0\n}', "report.md": b"# old report\n"}
-    gg.study._write_results(tmp_path, {"a": 1.0}, "# old report\n")
+    gg.study.report._write_results(tmp_path, {"a": 1.0}, "# old report\n")
     assert {p: (tmp_path / p).read_bytes() for p in old} == old
     new_result, new_report = {"a": 2.0, "b": [3.0] * 100}, "# new report\n" * 100
     # results.json fails half way: both files stay as they were, no partial file is left beside them
     with monkeypatch.context() as mp:
         _disk_full_at(mp, 1)
         with pytest.raises(OSError, match="No space"):
-            gg.study._write_results(tmp_path, new_result, new_report)
+            gg.study.report._write_results(tmp_path, new_result, new_report)
     assert {p: (tmp_path / p).read_bytes() for p in old} == old
     assert sorted(p.name for p in tmp_path.iterdir()) == ["report.md", "results.json"]
     # report.md fails half way: the old report stays whole (results.json, written first, is the new one)
     with monkeypatch.context() as mp:
         _disk_full_at(mp, 2)
         with pytest.raises(OSError, match="No space"):
-            gg.study._write_results(tmp_path, new_result, new_report)
+            gg.study.report._write_results(tmp_path, new_result, new_report)
     assert (tmp_path / "report.md").read_bytes() == old["report.md"]
     assert json.loads((tmp_path / "results.json").read_text()) == new_result
     assert sorted(p.name for p in tmp_path.iterdir()) == ["report.md", "results.json"]
-    gg.study._write_results(tmp_path, new_result, new_report)
+    gg.study.report._write_results(tmp_path, new_result, new_report)
     assert (tmp_path / "report.md").read_text() == new_report
 
 
@@ -293,7 +293,7 @@ def _estimate_line(monkeypatch, tmp_path, jam_seconds, calls):
     def stop(*args, **kwargs):
         raise _Stop
 
-    monkeypatch.setattr(gg.study, "calibrate", fake_calibrate)
+    monkeypatch.setattr(gg.study.calibration, "calibrate", fake_calibrate)  # where reproduce reads it
     monkeypatch.setattr(gg.generate, "make_ensemble", stop)
     lines = []
     with pytest.raises(_Stop):
