@@ -58,8 +58,8 @@ def force_call(pk: gg.Packing, dd: bool):
     pos = np.ascontiguousarray(pk.positions)
     if dd:
         lo = np.ascontiguousarray(pk.positions_lo)
-        return lambda: list_forces(pos, sigma, first, second, offx, offy, 0, out, lo)
-    return lambda: list_forces(pos, sigma, first, second, offx, offy, 0, out)
+        return lambda: list_forces(pos, (first, second, offx, offy, sigma), 0, out, lo)
+    return lambda: list_forces(pos, (first, second, offx, offy, sigma), 0, out)
 
 
 def timed(fn, repeats: int) -> list:

@@ -125,7 +125,7 @@ class Box:
         if not self.periodic:
             return hi, lo
         out_hi, out_lo = np.empty_like(hi), np.empty_like(lo)
-        wrap_dd_into(hi, lo, self.origin[0], self.origin[1], self.lx, self.ly, out_hi, out_lo,
+        wrap_dd_into(hi, lo, (self.origin[0], self.origin[1]), (self.lx, self.ly), out_hi, out_lo,
                      np.empty(hi.shape, np.int64))
         return out_hi, out_lo
 

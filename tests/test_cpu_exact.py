@@ -140,8 +140,8 @@ def test_exact_touching_is_no_contact_by_the_documented_formula():
     pos = np.array([[0.0, 0.0], [TX, TY]])
     one = np.array([1.0])
     for first, second in ((0, 1), (1, 0)):
-        energy, sum_f, nc, gamma = list_forces(pos, one, np.array([first]), np.array([second]), np.zeros(1),
-                                               np.zeros(1), 0, out)
+        energy, sum_f, nc, gamma = list_forces(pos, (np.array([first]), np.array([second]), np.zeros(1),
+                                                     np.zeros(1), one), 0, out)
         assert (nc, energy, sum_f, gamma) == (0, 0.0, 0.0, 0.0)
     # one ulp nearer in y is a contact, in both
     ty = np.nextafter(TY, 0.0)
@@ -185,7 +185,7 @@ def test_a_pair_found_with_zero_overlap_is_no_contact():
     assert gg.contacts(pk).edges.shape[0] == 0
     from granograph._kernels.forces import list_forces
 
-    nc = list_forces(pk.positions, np.array([sigma]), np.array([0]), np.array([1]), np.zeros(1), np.zeros(1), 0,
+    nc = list_forces(pk.positions, (np.array([0]), np.array([1]), np.zeros(1), np.zeros(1), np.array([sigma])), 0,
                      np.empty((2, 2)))[2]
     assert nc == 0
 

@@ -44,7 +44,7 @@ def test_kernel_forces_match_contacts(potential, n, aspect):
     np.testing.assert_array_equal(sigma, pk.radii[first] + pk.radii[second])
     out = np.empty_like(pos)
     code = gg.POTENTIALS[potential]
-    energy, sum_f, nc, gamma = list_forces(pos, sigma, first, second, offx, offy, code, out)
+    energy, sum_f, nc, gamma = list_forces(pos, (first, second, offx, offy, sigma), code, out)
     net = gg.contacts(pk, potential)
     np.testing.assert_allclose(out, net.net_forces(), rtol=0, atol=1e-13)
     assert nc == net.edges.shape[0]
@@ -78,7 +78,7 @@ def test_flat_pair_list_is_the_csr_list(n):
     start, first, second, offx, offy, sigma = build_pair_list(pos, pk.radii, pk.box.lx, pk.box.ly, 0.3, ref)
     assert np.array_equal(first, np.repeat(np.arange(n), np.diff(start)))
     out = np.empty_like(pos)
-    energy, _, nc, _ = list_forces(pos, sigma, first, second, offx, offy, 0, out)
+    energy, _, nc, _ = list_forces(pos, (first, second, offx, offy, sigma), 0, out)
     net = gg.contacts(pk, "soft-sphere")
     np.testing.assert_allclose(out, net.net_forces(), rtol=0, atol=1e-13)
     assert nc == net.edges.shape[0] and energy == pytest.approx(net.energy, rel=1e-12)

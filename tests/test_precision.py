@@ -227,9 +227,9 @@ def test_double_double_list_forces_match_the_network_and_mpmath():
     net = gg.contacts(pk)
     edges, shifts = find_pairs(pk, 0.8)  # a Verlet list reaching the second neighbours, which get no force
     out = np.empty((pk.n, 2))
-    energy, sum_f, nc, gamma = list_forces(
-        pk.positions, pk.radii[edges[:, 0]] + pk.radii[edges[:, 1]], edges[:, 0].copy(), edges[:, 1].copy(),
-        shifts[:, 0] * pk.box.lx, shifts[:, 1] * pk.box.ly, 0, out, pk.positions_lo)
+    pairs = (edges[:, 0].copy(), edges[:, 1].copy(), shifts[:, 0] * pk.box.lx, shifts[:, 1] * pk.box.ly,
+             pk.radii[edges[:, 0]] + pk.radii[edges[:, 1]])
+    energy, sum_f, nc, gamma = list_forces(pk.positions, pairs, 0, out, pk.positions_lo)
     assert nc == net.n_contacts < edges.shape[0]
     exact = _mp_forces(pk, net)
     with mpmath.workdps(50):

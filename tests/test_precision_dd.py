@@ -114,7 +114,7 @@ def test_dd_pair_overlap_to_round_off(u, v, w, angle, lo_scale, sx, sy):
     xj, xjl = dd.renorm(xj_t, -lo_scale * np.spacing(xj_t) / 7)
     yj, yjl = dd.renorm(yj_t, lo_scale * np.spacing(yj_t) / 9)
     offx, offy = sx * length, sy * length
-    nx, ny, r, delta = dd.dd_pair(xi, xil, yi, yil, xj, xjl, yj, yjl, offx, offy, sigma)
+    nx, ny, r, delta = dd.dd_pair((xi, xil, yi, yil), (xj, xjl, yj, yjl), offx, offy, sigma)
     enx, eny, er, edelta = _mp_pair(xi, xil, yi, yil, xj, xjl, yj, yjl, offx, offy, sigma)
     # a few roundings after the double-double part: sigma^2 - r^2, sigma + r, the division
     assert abs(mpmath.mpf(delta) - edelta) <= 2.0 ** -50 * abs(edelta)
@@ -135,8 +135,8 @@ def test_list_forces_with_zero_lo_matches_float64():
     off = np.zeros(first.size)
     sigma = radii[first] + radii[second]
     out, out_dd = np.empty((n, 2)), np.empty((n, 2))
-    ref = list_forces(pos, sigma, first, second, off, off, 1, out)
-    got = list_forces(pos, sigma, first, second, off, off, 1, out_dd, np.zeros_like(pos))
+    ref = list_forces(pos, (first, second, off, off, sigma), 1, out)
+    got = list_forces(pos, (first, second, off, off, sigma), 1, out_dd, np.zeros_like(pos))
     assert got[2] == ref[2] > 0
     np.testing.assert_allclose(got[:2] + got[3:], ref[:2] + ref[3:], rtol=1e-13)
     np.testing.assert_allclose(out_dd, out, rtol=1e-12, atol=1e-15)

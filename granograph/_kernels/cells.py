@@ -67,16 +67,22 @@ def _emit(count, edges, shifts, fill, i, j, sx, sy):
 
 
 @njit(cache=True)
-def _visit_pairs(ps, rs, lx, ly, periodic, extra, nx, ny, cell_start, order, count, edges, shifts, fill):
+def _visit_pairs(cands, box, extra, grid, count, pairs, fill):
     """Count (fill=False) or write (fill=True) the pairs with r < R_i + R_j + extra.
 
-    ``ps``, ``rs``: positions and radii in cell order (row a is grain
-    ``order[a]``), so the stencil reads contiguous memory. Counting adds one
-    to ``count[i]`` per pair at its smaller grain i; filling writes the pair to
-    row ``count[i]`` (start offsets) and advances it. Uses the half stencil
-    when the grid has >= 3 cells in each periodic direction; otherwise every
-    pair is tested against the minimum image.
+    ``cands = (ps, rs, order)``: positions and radii in cell order (row a is
+    grain ``order[a]``), so the stencil reads contiguous memory. ``box = (lx,
+    ly, periodic)``; ``grid = (nx, ny, cell_start)`` as :func:`_cell_order`
+    returns it. Counting adds one to ``count[i]`` per pair at its smaller
+    grain i; filling writes the pair to row ``count[i]`` (start offsets) of
+    ``pairs = (edges, shifts)`` and advances it. Uses the half stencil when
+    the grid has >= 3 cells in each periodic direction; otherwise every pair
+    is tested against the minimum image.
     """
+    ps, rs, order = cands
+    lx, ly, periodic = box
+    nx, ny, cell_start = grid
+    edges, shifts = pairs
     n = ps.shape[0]
     use_cells = (nx >= 3 and ny >= 3) or (not periodic)
     if use_cells:
@@ -146,12 +152,14 @@ def _visit_pairs(ps, rs, lx, ly, periodic, extra, nx, ny, cell_start, order, cou
 
 
 @njit(cache=True)
-def _cell_order(pos, radii, lx, ly, extra, cell_of, order, ps, rs):
+def _cell_order(pos, radii, lx, ly, extra, cell_of, cands):
     """Cell grid and cell start offsets; fills the grains in cell order and their positions and radii in that order.
 
-    ``cell_of``, ``order``, ``rs`` (N,) and ``ps`` (N, 2) are given (scratch
-    and outputs). Returns ``(nx, ny, cell_start)``.
+    ``cell_of`` (N,) is scratch; ``cands = (ps, rs, order)``, ``ps`` (N, 2),
+    ``rs`` and ``order`` (N,), is filled: the positions and radii in cell
+    order and the grain of every row. Returns ``(nx, ny, cell_start)``.
     """
+    ps, rs, order = cands
     cutoff = 2.0 * np.max(radii) + extra
     nx, ny = _cell_grid(lx, ly, cutoff)
     cell_start = np.zeros(nx * ny + 1, np.int64)
@@ -165,27 +173,32 @@ def _cell_order(pos, radii, lx, ly, extra, cell_of, order, ps, rs):
 
 
 @njit(cache=True)
-def _count_pairs(pos, radii, lx, ly, periodic, extra, start, cell_of, order, ps, rs):
+def _count_pairs(pos, radii, box, extra, start, cell_of, cands):
     """First pass: pairs per smaller grain into ``start[1:]`` (zeroed), then start offsets.
 
-    Returns ``(nx, ny, cell_start)``; ``order``, ``ps``, ``rs`` are filled as by :func:`_cell_order`.
+    ``box = (lx, ly, periodic)``. Returns the grid ``(nx, ny, cell_start)``;
+    ``cands = (ps, rs, order)`` is filled as by :func:`_cell_order`.
     """
-    nx, ny, cell_start = _cell_order(pos, radii, lx, ly, extra, cell_of, order, ps, rs)
+    lx, ly, _ = box
+    grid = _cell_order(pos, radii, lx, ly, extra, cell_of, cands)
     dummy = np.empty((0, 2), np.int64)
-    _visit_pairs(ps, rs, lx, ly, periodic, extra, nx, ny, cell_start, order, start[1:], dummy, dummy, False)
+    _visit_pairs(cands, box, extra, grid, start[1:], (dummy, dummy), False)
     for g in range(pos.shape[0]):
         start[g + 1] += start[g]
-    return nx, ny, cell_start
+    return grid
 
 
 @njit(cache=True)
-def _fill_pairs(lx, ly, periodic, extra, nx, ny, cell_start, order, ps, rs, start, edges, shifts, fill):
-    """Second pass: write the pairs grouped by smaller grain, then sort each group by (j, shift).
+def _fill_pairs(cands, box, extra, grid, start, pairs, fill):
+    """Second pass: write the pairs grouped by smaller grain into ``pairs = (edges, shifts)``, then sort each
+    group by (j, shift).
 
-    ``fill`` (N,) is scratch.
+    ``cands``, ``box``, ``grid`` as for :func:`_visit_pairs`, ``start`` from
+    :func:`_count_pairs`; ``fill`` (N,) is scratch.
     """
+    edges, shifts = pairs
     fill[:] = start[:-1]
-    _visit_pairs(ps, rs, lx, ly, periodic, extra, nx, ny, cell_start, order, fill, edges, shifts, True)
+    _visit_pairs(cands, box, extra, grid, fill, pairs, True)
     for g in range(start.shape[0] - 1):
         for k in range(start[g] + 1, start[g + 1]):
             j = edges[k, 1]
@@ -215,13 +228,14 @@ def cell_pairs(pos, radii, lx, ly, periodic, extra, buf=np):
     start, cell_of, order = scratch(buf, np.int64, n + 1, n, n)
     start[:] = 0
     ps, rs = scratch(buf, np.float64, 2 * n, n)
-    ps = ps.reshape(n, 2)
-    nx, ny, cell_start = _count_pairs(pos, radii, lx, ly, periodic, extra, start, cell_of, order, ps, rs)
+    cands = (ps.reshape(n, 2), rs, order)
+    box = (lx, ly, periodic)
+    grid = _count_pairs(pos, radii, box, extra, start, cell_of, cands)
     m = int(start[-1])
     edges = buf.empty((m, 2), np.int64)
     shifts = buf.empty((m, 2), np.int64)
     # cell_of is free again after the binning: it serves as the fill pointers
-    _fill_pairs(lx, ly, periodic, extra, nx, ny, cell_start, order, ps, rs, start, edges, shifts, cell_of)
+    _fill_pairs(cands, box, extra, grid, start, (edges, shifts), cell_of)
     return edges, shifts
 
 
@@ -232,13 +246,13 @@ def pairs_within(pos, radii, lx, ly, periodic, extra):
     start = np.zeros(n + 1, np.int64)
     cell_of = np.empty(n, np.int64)
     order = np.empty(n, np.int64)
-    ps = np.empty((n, 2), np.float64)
-    rs = np.empty(n, np.float64)
-    nx, ny, cell_start = _count_pairs(pos, radii, lx, ly, periodic, extra, start, cell_of, order, ps, rs)
+    cands = (np.empty((n, 2), np.float64), np.empty(n, np.float64), order)
+    box = (lx, ly, periodic)
+    grid = _count_pairs(pos, radii, box, extra, start, cell_of, cands)
     m = start[-1]
     edges = np.empty((m, 2), np.int64)
     shifts = np.empty((m, 2), np.int64)
-    _fill_pairs(lx, ly, periodic, extra, nx, ny, cell_start, order, ps, rs, start, edges, shifts, cell_of)
+    _fill_pairs(cands, box, extra, grid, start, (edges, shifts), cell_of)
     return edges[:, 0].copy(), edges[:, 1].copy(), shifts[:, 0].copy(), shifts[:, 1].copy()
 
 
@@ -256,7 +270,7 @@ def pair_geometry(pos, radii, edges, shifts, lx, ly, buf=np, pos_lo=None):
     m = edges.shape[0]
     delta, sigma = buf.empty(m), buf.empty(m)
     normal, point = buf.empty((m, 2)), buf.empty((m, 2))
-    bad = _pair_geometry_into(pos, pos_lo, radii, edges, shifts, lx, ly, normal, delta, sigma, point)
+    bad = _pair_geometry_into(pos, pos_lo, radii, (edges, shifts), (lx, ly), (normal, delta, sigma, point))
     return normal, delta, sigma, point, bad
 
 
@@ -270,9 +284,11 @@ def _offset_dd(shift, length):
 
 
 @njit(cache=True)
-def _contact_geometry(pos, pos_lo, radii, edges, shifts, lx, ly, c):
+def _contact_geometry(pos, pos_lo, radii, contacts, box, c):
     """Unit normal, overlap, contact distance and lens point of contact c; the normal is (0, 0) and
     the point ``x_i`` when the two centres coincide (``ok`` False).
+
+    ``contacts = (edges, shifts)``, (M, 2) int64 each; ``box = (lx, ly)``.
 
     ``pos_lo`` None: float64 positions (numba compiles that branch alone).
     Otherwise positions ``pos + pos_lo``: the normal, distance and overlap
@@ -282,6 +298,8 @@ def _contact_geometry(pos, pos_lo, radii, edges, shifts, lx, ly, c):
     float64 from the high part of ``x_i``, as the lever arms ``p_c - x_i`` of
     every later stage take it.
     """
+    edges, shifts = contacts
+    lx, ly = box
     i = edges[c, 0]
     j = edges[c, 1]
     sigma = radii[i] + radii[j]
@@ -297,8 +315,8 @@ def _contact_geometry(pos, pos_lo, radii, edges, shifts, lx, ly, c):
     else:
         ox, oxe = _offset_dd(shifts[c, 0], lx)
         oy, oye = _offset_dd(shifts[c, 1], ly)
-        nx, ny, r, delta = dd_pair(pos[i, 0], pos_lo[i, 0], pos[i, 1], pos_lo[i, 1],
-                                   pos[j, 0], pos_lo[j, 0] + oxe, pos[j, 1], pos_lo[j, 1] + oye, ox, oy, sigma)
+        nx, ny, r, delta = dd_pair((pos[i, 0], pos_lo[i, 0], pos[i, 1], pos_lo[i, 1]),
+                                   (pos[j, 0], pos_lo[j, 0] + oxe, pos[j, 1], pos_lo[j, 1] + oye), ox, oy, sigma)
         if r == 0.0:
             return 0.0, 0.0, delta, sigma, pos[i, 0], pos[i, 1], False
     a = radii[i] - 0.5 * delta
@@ -306,10 +324,13 @@ def _contact_geometry(pos, pos_lo, radii, edges, shifts, lx, ly, c):
 
 
 @njit(cache=True)
-def _pair_geometry_into(pos, pos_lo, radii, edges, shifts, lx, ly, normal, delta, sigma, point):
+def _pair_geometry_into(pos, pos_lo, radii, contacts, box, out):
+    """The work of :func:`pair_geometry`: ``contacts = (edges, shifts)``, ``box = (lx, ly)``, the outputs
+    ``out = (normal, delta, sigma, point)``; returns ``bad``."""
+    normal, delta, sigma, point = out
     bad = -1
-    for c in range(edges.shape[0]):
-        nx, ny, dl, sg, px, py, ok = _contact_geometry(pos, pos_lo, radii, edges, shifts, lx, ly, c)
+    for c in range(contacts[0].shape[0]):
+        nx, ny, dl, sg, px, py, ok = _contact_geometry(pos, pos_lo, radii, contacts, box, c)
         if not ok and bad < 0:
             bad = c
         normal[c, 0] = nx
@@ -321,7 +342,7 @@ def _pair_geometry_into(pos, pos_lo, radii, edges, shifts, lx, ly, normal, delta
     return bad
 
 
-def contact_forces(pos, radii, edges, shifts, lx, ly, potential, buf=np, with_delta=False):
+def contact_forces(pos, radii, edges, shifts, lx, ly, potential, *, buf=np, with_delta=False):
     """Repulsive contact forces and lens points of the overlapping pairs, in one pass.
 
     ``potential`` is the kernel code (0 soft-sphere: ``|f| = delta / sigma^2``;
@@ -335,11 +356,11 @@ def contact_forces(pos, radii, edges, shifts, lx, ly, potential, buf=np, with_de
     m = edges.shape[0]
     force, point = buf.empty((m, 2)), buf.empty((m, 2))
     delta = buf.empty(m) if with_delta else None
-    bad = _contact_forces_into(pos, None, radii, edges, shifts, lx, ly, potential, force, point, delta)
+    bad = _contact_forces_into(pos, None, radii, (edges, shifts), (lx, ly), potential, (force, point), delta)
     return (force, point, delta, bad) if with_delta else (force, point, bad)
 
 
-def contact_forces_dd(pos, pos_lo, radii, edges, shifts, lx, ly, potential, buf=np):
+def contact_forces_dd(pos, pos_lo, radii, edges, shifts, lx, ly, potential, *, buf=np):
     """:func:`contact_forces` on double-double positions, with the overlaps.
 
     Returns ``(force (M, 2), point (M, 2), delta (M,), bad)``; ``delta`` is
@@ -347,16 +368,20 @@ def contact_forces_dd(pos, pos_lo, radii, edges, shifts, lx, ly, potential, buf=
     """
     m = edges.shape[0]
     force, point, delta = buf.empty((m, 2)), buf.empty((m, 2)), buf.empty(m)
-    bad = _contact_forces_into(pos, pos_lo, radii, edges, shifts, lx, ly, potential, force, point, delta)
+    bad = _contact_forces_into(pos, pos_lo, radii, (edges, shifts), (lx, ly), potential, (force, point), delta)
     return force, point, delta, bad
 
 
 @njit(cache=True)
-def _contact_forces_into(pos, pos_lo, radii, edges, shifts, lx, ly, potential, force, point, delta):
-    """Forces and lens points of every contact (``delta``, when not None, gets the overlaps)."""
+def _contact_forces_into(pos, pos_lo, radii, contacts, box, potential, out, delta):
+    """Forces and lens points of every contact into ``out = (force, point)`` (``delta``, when not None, gets
+    the overlaps); ``contacts = (edges, shifts)``, ``box = (lx, ly)``. ``pos_lo`` and ``delta`` stay
+    arguments of their own: numba drops the branches on ``is None`` only for an argument.
+    """
+    force, point = out
     bad = -1
-    for c in range(edges.shape[0]):
-        nx, ny, dl, sg, px, py, ok = _contact_geometry(pos, pos_lo, radii, edges, shifts, lx, ly, c)
+    for c in range(contacts[0].shape[0]):
+        nx, ny, dl, sg, px, py, ok = _contact_geometry(pos, pos_lo, radii, contacts, box, c)
         if not ok and bad < 0:
             bad = c
         fm = dl / (sg * sg) if potential == 0 else dl

@@ -120,8 +120,12 @@ def dd_branch(xi_hi, xi_lo, xj_hi, xj_lo, off):
 
 
 @njit(cache=True, error_model="numpy")
-def dd_pair(xi_hi, xi_lo, yi_hi, yi_lo, xj_hi, xj_lo, yj_hi, yj_lo, offx, offy, sigma):
+def dd_pair(ci, cj, offx, offy, sigma):
     """Geometry of one pair from double-double positions: unit normal, distance and overlap.
+
+    ``ci = (x_hi, x_lo, y_hi, y_lo)`` is the centre of grain i as two
+    double-doubles (``x = x_hi + x_lo``), ``cj`` the same for grain j (its low
+    parts may carry the rounding error of its image offset).
 
     The branch vector b = (x_j + off) - x_i, with off = shift L exactly as
     float64, is formed in double-double (:func:`dd_branch`); the overlap
@@ -142,6 +146,8 @@ def dd_pair(xi_hi, xi_lo, yi_hi, yi_lo, xj_hi, xj_lo, yj_hi, yj_lo, offx, offy, 
         the squares, their sum and the square root)
     delta : float64, sigma - r, accurate to a few ulps of itself
     """
+    xi_hi, xi_lo, yi_hi, yi_lo = ci
+    xj_hi, xj_lo, yj_hi, yj_lo = cj
     bx, bxl = dd_branch(xi_hi, xi_lo, xj_hi, xj_lo, offx)
     by, byl = dd_branch(yi_hi, yi_lo, yj_hi, yj_lo, offy)
     px, ex = two_sqr(bx)
@@ -184,8 +190,11 @@ def _minus_multiple(hi, lo, k, length):
 
 
 @njit(cache=True, error_model="numpy")
-def wrap_dd_into(hi, lo, ox, oy, lx, ly, out_hi, out_lo, wrap):
+def wrap_dd_into(hi, lo, origin, sides, out_hi, out_lo, wrap):
     """Double-double positions moved by whole box lengths into [o, o + L), and the image moved by.
+
+    ``origin = (ox, oy)`` is the box corner o, ``sides = (lx, ly)`` the box lengths L; the results go to
+    ``out_hi``, ``out_lo`` (N, 2) (they may be ``hi``, ``lo`` themselves) and ``wrap`` (N, 2) int64.
 
     Per coordinate ``x = hi + lo``: k = floor((hi - o) / L) from the float64
     part, then x - k L formed in double-double (k L exact by ``two_prod``)
@@ -199,6 +208,8 @@ def wrap_dd_into(hi, lo, ox, oy, lx, ly, out_hi, out_lo, wrap):
     ``wrap[g, d] = -k`` (so that ``wrapped = position + wrap L``). Returns
     whether any grain moved.
     """
+    ox, oy = origin
+    lx, ly = sides
     moved = False
     for g in range(hi.shape[0]):
         for d in range(2):

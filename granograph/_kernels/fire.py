@@ -59,7 +59,7 @@ def fire_minimize(pos, radii, system, stop, fire):
     start, first, nbr, offx, offy, sigma = build_pair_list(pos, radii, lx, ly, skin, ref)
     n_build = 1
     half_skin2 = 0.25 * skin * skin
-    energy, sum_f, nc, gamma = list_forces(pos, sigma, first, nbr, offx, offy, potential, f)
+    energy, sum_f, nc, gamma = list_forces(pos, (first, nbr, offx, offy, sigma), potential, f)
     n_eval = 1
     fresh = True
     dt = dt_start
@@ -105,7 +105,7 @@ def fire_minimize(pos, radii, system, stop, fire):
             # confirm on wrapped positions with a fresh list before stopping
             start, first, nbr, offx, offy, sigma = build_pair_list(pos, radii, lx, ly, skin, ref)
             n_build += 1
-            energy, sum_f, nc, gamma = list_forces(pos, sigma, first, nbr, offx, offy, potential, f)
+            energy, sum_f, nc, gamma = list_forces(pos, (first, nbr, offx, offy, sigma), potential, f)
             n_eval += 1
             fresh = True
             continue
@@ -166,7 +166,7 @@ def fire_minimize(pos, radii, system, stop, fire):
             start, first, nbr, offx, offy, sigma = build_pair_list(pos, radii, lx, ly, skin, ref)
             n_build += 1
             fresh = True
-        energy, sum_f, nc, gamma = list_forces(pos, sigma, first, nbr, offx, offy, potential, f)
+        energy, sum_f, nc, gamma = list_forces(pos, (first, nbr, offx, offy, sigma), potential, f)
         n_eval += 1
     return status, step, n_eval, n_build, fmax, fmean, energy, gamma, nc
 

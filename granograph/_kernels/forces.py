@@ -11,7 +11,7 @@ from .ddouble import dd_pair
 
 
 @njit(cache=True, error_model="numpy")
-def list_forces(pos, sigma, first, second, offx, offy, potential, out, pos_lo=None):
+def list_forces(pos, pairs, potential, out, pos_lo=None):
     """Net force on every grain (written to ``out``) and contact sums, over a flat pair list.
 
     One loop over the pairs, without inner loops per grain (their exits
@@ -35,13 +35,13 @@ def list_forces(pos, sigma, first, second, offx, offy, potential, out, pos_lo=No
     ----------
     pos : float64 (N, 2)
         Positions (length units; the high parts with ``pos_lo``).
-    sigma : float64 (M,)
-        Contact distance R_i + R_j of every listed pair (read with the pair,
+    pairs : tuple ``(first, second, offx, offy, sigma)``
+        The pair list, as :func:`granograph._kernels.neighbors.build_pair_list`
+        returns it after ``start``: ``first``, ``second`` int64 (M,), the two
+        grains i and j of every listed pair; ``offx``, ``offy`` float64 (M,),
+        the image offset of j relative to i (shift times L); ``sigma`` float64
+        (M,), the contact distance R_i + R_j of every pair (read with the pair,
         not gathered from the two radii: two loads a pair fewer).
-    first, second : int64 (M,)
-        The two grains i and j of every listed pair.
-    offx, offy : float64 (M,)
-        Image offset of j relative to i (shift times L).
     potential : int
         0 soft-sphere, 1 linear-spring.
     out : float64 (N, 2)
@@ -56,6 +56,7 @@ def list_forces(pos, sigma, first, second, offx, offy, potential, out, pos_lo=No
     n_contacts : number of overlapping pairs (delta > 0)
     gamma : sum over contacts of r_ij |f_ij|
     """
+    first, second, offx, offy, sigma = pairs
     n = pos.shape[0]
     for i in range(n):
         out[i, 0] = 0.0
@@ -89,8 +90,8 @@ def list_forces(pos, sigma, first, second, offx, offy, potential, out, pos_lo=No
             # covers eps L for boxes up to 1e5 diameters), carry no force: no double-double work for them
             if dx * dx + dy * dy > sig * sig * (1.0 + 1e-10):
                 continue
-            nx, ny, r, d = dd_pair(pos[i, 0], pos_lo[i, 0], pos[i, 1], pos_lo[i, 1],
-                                   pos[j, 0], pos_lo[j, 0], pos[j, 1], pos_lo[j, 1],
+            nx, ny, r, d = dd_pair((pos[i, 0], pos_lo[i, 0], pos[i, 1], pos_lo[i, 1]),
+                                   (pos[j, 0], pos_lo[j, 0], pos[j, 1], pos_lo[j, 1]),
                                    offx[k], offy[k], sig)
             delta = max(d, 0.0)
             if soft:

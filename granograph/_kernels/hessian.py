@@ -86,7 +86,7 @@ def hessian_triplets(bi, bj, bx, by, stiffness, fmag, stressed):
 
 
 @njit(cache=True, error_model="numpy")
-def overlapping_pairs(pos, pos_lo, radii, first, second, offx, offy, potential):
+def overlapping_pairs(pos, pos_lo, radii, pairs, potential):
     """The pairs of a Verlet list that overlap (delta > 0), with branch vector, stiffness and force.
 
     The branch vector is formed as :func:`forces.list_forces` forms it,
@@ -94,7 +94,10 @@ def overlapping_pairs(pos, pos_lo, radii, first, second, offx, offy, potential):
     force evaluation sees. With ``pos_lo`` of shape (N, 2) the positions are
     double-double and the overlap is the one ``list_forces`` with ``pos_lo`` sees
     (``ddouble.dd_pair``: overlaps of 1e-16 that float64 positions cannot
-    resolve count); ``pos_lo`` of shape (0, 2): float64.
+    resolve count); ``pos_lo`` of shape (0, 2): float64. ``pairs = (first,
+    second, offx, offy, sigma)`` is the pair list of :func:`forces.list_forces`
+    (its ``sigma`` is not read: the contact distance is formed here from
+    ``radii``).
 
     Returns
     -------
@@ -106,6 +109,7 @@ def overlapping_pairs(pos, pos_lo, radii, first, second, offx, offy, potential):
         k = 1 / sigma^2 (soft-sphere, code 0) or 1 (linear-spring), and
         f = k delta.
     """
+    first, second, offx, offy, _ = pairs
     m = second.shape[0]
     dd = pos_lo.shape[0] == pos.shape[0]
     delta = np.empty(m, np.float64)
@@ -118,8 +122,8 @@ def overlapping_pairs(pos, pos_lo, radii, first, second, offx, offy, potential):
         dy = (pos[j, 1] + offy[p]) - pos[i, 1]
         if dd and dx * dx + dy * dy < (sig + 1e-6) * (sig + 1e-6):
             # close enough for the low parts to matter: the overlap in double-double
-            d = dd_pair(pos[i, 0], pos_lo[i, 0], pos[i, 1], pos_lo[i, 1], pos[j, 0], pos_lo[j, 0],
-                        pos[j, 1], pos_lo[j, 1], offx[p], offy[p], sig)[3]
+            d = dd_pair((pos[i, 0], pos_lo[i, 0], pos[i, 1], pos_lo[i, 1]),
+                        (pos[j, 0], pos_lo[j, 0], pos[j, 1], pos_lo[j, 1]), offx[p], offy[p], sig)[3]
         else:
             d = sig - np.sqrt(dx * dx + dy * dy)
         delta[p] = d
@@ -149,7 +153,7 @@ def overlapping_pairs(pos, pos_lo, radii, first, second, offx, offy, potential):
 
 
 @njit(cache=True, error_model="numpy")
-def first_crossing(pos, radii, first, second, offx, offy, block, dx, t_min):
+def first_crossing(pos, radii, pairs, block, dx, t_min):
     """The smallest t in (t_min, 1] at which a pair of a Verlet list starts or stops overlapping
     along the straight step ``x + t dx``; 2.0 when none does.
 
@@ -158,7 +162,11 @@ def first_crossing(pos, radii, first, second, offx, offy, block, dx, t_min):
     and relative step d, the contact distance sigma is crossed where
     ``|b + t d|^2 = sigma^2``, a quadratic in t; roots at or below ``t_min``
     are the round-off of pairs already at zero overlap and are ignored.
+    ``pairs = (first, second, offx, offy, sigma)`` is the pair list of
+    :func:`forces.list_forces` (sigma is formed from ``radii`` here, its
+    ``sigma`` is not read).
     """
+    first, second, offx, offy, _ = pairs
     best = 2.0
     for p in range(second.shape[0]):
         i = uint64(first[p])

@@ -118,6 +118,7 @@ def build_pair_list(pos, radii, lx, ly, skin, ref):
         xs[b] = pos[g, 0]
         ys[b] = pos[g, 1]
         rs[b] = radii[g]
+    cands = (xs, ys, rs, order)
     # upper bound on the list length: candidates of the half stencil
     cap = 1
     for cy in range(ny):
@@ -140,16 +141,14 @@ def build_pair_list(pos, radii, lx, ly, skin, ref):
         cy = c // nx
         cx = c - nx * cy
         own_end = cell_start[c + 1]
+        grain = (i, xi, yi, radii[i])
         if cx + 1 < nx:
-            m = _scan(cell_start[c], cell_start[c + 2], own_end, i, xi, yi, radii[i], skin, 0.0, 0.0,
-                      xs, ys, rs, order, out, m)
+            m = _scan((cell_start[c], cell_start[c + 2], own_end), grain, skin, (0.0, 0.0), cands, out, m)
         else:
             # the next cell is the row's first, one box length to the right
-            m = _scan(cell_start[c], own_end, own_end, i, xi, yi, radii[i], skin, 0.0, 0.0, xs, ys, rs, order,
-                      out, m)
+            m = _scan((cell_start[c], own_end, own_end), grain, skin, (0.0, 0.0), cands, out, m)
             c1 = nx * cy
-            m = _scan(cell_start[c1], cell_start[c1 + 1], 0, i, xi, yi, radii[i], skin, lx, 0.0, xs, ys, rs,
-                      order, out, m)
+            m = _scan((cell_start[c1], cell_start[c1 + 1], 0), grain, skin, (lx, 0.0), cands, out, m)
         oy = cy + 1
         shy = 0.0
         if oy >= ny:
@@ -157,14 +156,13 @@ def build_pair_list(pos, radii, lx, ly, skin, ref):
             shy = ly
         row = nx * oy
         if cx >= 1 and cx + 1 < nx:
-            m = _scan(cell_start[row + cx - 1], cell_start[row + cx + 2], 0, i, xi, yi, radii[i], skin, 0.0, shy,
-                      xs, ys, rs, order, out, m)
+            run = (cell_start[row + cx - 1], cell_start[row + cx + 2], 0)
+            m = _scan(run, grain, skin, (0.0, shy), cands, out, m)
         else:
             for h in range(2, 5):
                 ox, _, shx, _ = _half_stencil(cx, cy, h, nx, ny, lx, ly)
                 c2 = row + ox
-                m = _scan(cell_start[c2], cell_start[c2 + 1], 0, i, xi, yi, radii[i], skin, shx, shy, xs, ys, rs,
-                          order, out, m)
+                m = _scan((cell_start[c2], cell_start[c2 + 1], 0), grain, skin, (shx, shy), cands, out, m)
     start[n] = m
     return (start, row_of_pairs(start), out.second[:m].copy(), out.offx[:m].copy(), out.offy[:m].copy(),
             out.sigma[:m].copy())
@@ -174,12 +172,20 @@ _PairBuffers = namedtuple("_PairBuffers", ("second", "offx", "offy", "sigma"))
 
 
 @njit(cache=True, inline="always")
-def _scan(b0, b1, own_end, i, xi, yi, ri, skin, shx, shy, xs, ys, rs, order, out, m):
+def _scan(run, grain, skin, shift, cands, out, m):
     """Append grain i's pairs among the cell-ordered candidates b0:b1 (shifted by shx, shy) at slot m.
 
-    Candidates before ``own_end`` are in grain i's own cell, where only
-    j > i is kept (the half stencil). Returns the next free slot.
+    ``run = (b0, b1, own_end)``: the candidates b0:b1; those before
+    ``own_end`` are in grain i's own cell, where only j > i is kept (the half
+    stencil). ``grain = (i, xi, yi, ri)``: the grain, its centre and radius.
+    ``shift = (shx, shy)``: the image offset of the run's cells.
+    ``cands = (xs, ys, rs, order)``: the candidates' centres and radii in cell
+    order and their grain numbers. Returns the next free slot.
     """
+    b0, b1, own_end = run
+    i, xi, yi, ri = grain
+    shx, shy = shift
+    xs, ys, rs, order = cands
     cut_i = ri + skin
     for b in range(b0, b1):
         j = order[b]

@@ -416,7 +416,7 @@ def minimize_run(packing: Packing, settings: MinimizerSettings, *, energy_stop: 
             if lo is None:
                 wrap_in_place(pos, box.lx, box.ly)
             else:
-                wrap_dd_into(pos, lo, 0.0, 0.0, box.lx, box.ly, pos, lo, np.empty(pos.shape, np.int64))
+                wrap_dd_into(pos, lo, (0.0, 0.0), (box.lx, box.ly), pos, lo, np.empty(pos.shape, np.int64))
         out = np.empty_like(pos)
         out[order] = pos
         out += np.asarray(box.origin)

@@ -218,23 +218,24 @@ def newton_polish(pos, lo, radii, system, goal, log):
     dd = lo is not None
     lo_arr = lo if dd else np.zeros((0, 2))
     if dd:
-        wrap_dd_into(pos, lo, 0.0, 0.0, lx, ly, pos, lo, np.empty((n, 2), np.int64))
+        wrap_dd_into(pos, lo, (0.0, 0.0), (lx, ly), pos, lo, np.empty((n, 2), np.int64))
     ref = np.empty_like(pos)
     # wraps pos in place; after wrap_dd_into it only moves a high part that rounded onto L (to 0, which
     # keeps hi + lo the same image)
-    _, first, second, offx, offy, sigma = build_pair_list(pos, radii, lx, ly, skin, ref)
+    # the Verlet list (first, second, offx, offy, sigma), without its row starts
+    verlet = build_pair_list(pos, radii, lx, ly, skin, ref)[1:]
     f = np.empty_like(pos)
     half_skin2 = 0.25 * skin * skin
 
-    n_pairs = max(second.shape[0], 1)
+    n_pairs = max(verlet[1].shape[0], 1)
 
     def evaluate():
-        _, sum_f, nc, _ = list_forces(pos, sigma, first, second, offx, offy, code, f, lo)
+        _, sum_f, nc, _ = list_forces(pos, verlet, code, f, lo)
         log.evals += 1
         return math.sqrt(float(np.max(f[:, 0] * f[:, 0] + f[:, 1] * f[:, 1]))), (sum_f / nc if nc else 0.0), nc
 
     fmax, fmean, nc = evaluate()
-    pairs = overlapping_pairs(pos, lo_arr, radii, first, second, offx, offy, code)
+    pairs = overlapping_pairs(pos, lo_arr, radii, verlet, code)
     lu = None
     fresh = False
     steps = 0
@@ -292,7 +293,7 @@ def newton_polish(pos, lo, radii, system, goal, log):
                     # the last resort: stop where the first pair starts or stops touching
                     sblock = np.full(n, -1, np.int64)
                     sblock[step_grains] = np.arange(step_grains.size, dtype=np.int64)
-                    t_cross = first_crossing(pos, radii, first, second, offx, offy, sblock, step, 1e-9)
+                    t_cross = first_crossing(pos, radii, verlet, sblock, step, 1e-9)
                     log.cost += 1.0
                     if t_cross >= 0.25:
                         break
@@ -308,7 +309,7 @@ def newton_polish(pos, lo, radii, system, goal, log):
                     for _sweep in range(4):
                         if f_try < (2.0 * fmax if crossing else fmax):
                             break
-                        now = overlapping_pairs(pos, lo_arr, radii, first, second, offx, offy, code)
+                        now = overlapping_pairs(pos, lo_arr, radii, verlet, code)
                         log.cost += 1.0
                         rg, rdx = rattler_steps(n, now, rat, f)
                         if rg.size == 0:
@@ -324,7 +325,7 @@ def newton_polish(pos, lo, radii, system, goal, log):
                     lo[:] = saved[1]
                 f[:] = saved[2]
             if f_new is not None:
-                new_pairs = overlapping_pairs(pos, lo_arr, radii, first, second, offx, offy, code)
+                new_pairs = overlapping_pairs(pos, lo_arr, radii, verlet, code)
                 log.cost += 1.0
                 if not (np.array_equal(new_pairs[0], ci) and np.array_equal(new_pairs[1], cj)):
                     # a contact opened or closed: Newton goes on on the piece of the energy the step landed in

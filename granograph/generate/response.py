@@ -240,11 +240,11 @@ def _dilation_response(packing, phi, potential, *, tol=1e-6, atol=0.0, skin=0.3)
     forces = np.empty_like(pos)
     for _ in range(RATTLER_PASSES):
         wrapped = pos.copy()
-        _, first, second, offx, offy, sigma = build_pair_list(wrapped, radii, box.lx, box.ly, skin,
-                                                              np.empty_like(pos))
-        list_forces(wrapped, sigma, first, second, offx, offy, code, forces)
+        # the Verlet list (first, second, offx, offy, sigma), without its row starts
+        verlet = build_pair_list(wrapped, radii, box.lx, box.ly, skin, np.empty_like(pos))[1:]
+        list_forces(wrapped, verlet, code, forces)
         evals += 1
-        pairs = overlapping_pairs(wrapped, np.zeros((0, 2)), radii, first, second, offx, offy, code)
+        pairs = overlapping_pairs(wrapped, np.zeros((0, 2)), radii, verlet, code)
         r_grains, r_step = rattler_steps(n, pairs, rat, forces)
         if r_grains.size == 0 or not np.all(np.isfinite(r_step)):
             break
