@@ -56,16 +56,16 @@ def grain_stresses(source) -> np.ndarray:
     if isinstance(source, HeightField):
         v = source.voids
         j = source.jumps
-        return height_stresses(v.network.n_grains, v.rotation_ptr, v.rotation, v.rotation_next, v.half_points,
-                               v.void_of, v.corner_images, source.heights, j[0].copy(), j[1].copy(), buf=_pool)
+        corners = (v.rotation_ptr, v.rotation, v.rotation_next, v.void_of, v.corner_images, v.half_points)
+        return height_stresses(v.network.n_grains, corners, (source.heights, j[0].copy(), j[1].copy()), buf=_pool)
     if isinstance(source, ContactNetwork):
         net = source
         pk = net.packing
         keep = ~net.rattlers[net.external_grains]
-        return force_stresses(net.n_grains, net.edges, net.shifts, net.forces, net.contact_points, net.active,
-                              pk.positions, pk.box.lx, pk.box.ly, net.external_grains[keep],
-                              np.ascontiguousarray(net.external_points[keep]),
-                              np.ascontiguousarray(net.external_forces[keep]), buf=_pool)
+        loads = (net.external_grains[keep], np.ascontiguousarray(net.external_points[keep]),
+                 np.ascontiguousarray(net.external_forces[keep]))
+        return force_stresses(net.n_grains, (net.edges, net.shifts, net.forces, net.contact_points), net.active,
+                              pk.positions, (pk.box.lx, pk.box.ly), loads, buf=_pool)
     raise ValidationError(f"grain_stresses needs a ContactNetwork or a HeightField, got {type(source).__name__}")
 
 
@@ -123,8 +123,8 @@ class GrainCells(FrozenValue):
         v = self.voids
         n = v.network.n_grains
         box = v.network.packing.box
-        xy = cell_polygons(n, v.rotation_ptr, v.rotation, v.half_points, v.void_of, v.corner_images, v.centers,
-                           box.lx, box.ly, buf=_pool)
+        xy = cell_polygons(n, v.rotation_ptr, v.rotation, v.half_points, (v.void_of, v.corner_images, v.centers),
+                           (box.lx, box.ly), buf=_pool)
         return _frozen(xy)
 
     @property
@@ -165,16 +165,16 @@ def grain_cells(voids: VoidGraph) -> GrainCells:
     v = voids
     n = v.network.n_grains
     box = v.network.packing.box
-    areas = cell_areas(n, v.rotation_ptr, v.rotation, v.half_points, v.void_of, v.corner_images, v.centers,
-                       box.lx, box.ly, buf=_pool)
+    voids_of_corners = (v.void_of, v.corner_images, v.centers)
+    areas = cell_areas(n, v.rotation_ptr, v.rotation, v.half_points, voids_of_corners, (box.lx, box.ly), buf=_pool)
     ptr = 2 * v.rotation_ptr[: n + 1]
     if box.periodic:
         region = box.area
     elif v.externals.size:
         # the outside's own "cell" runs around the region the other way
         outside = v.rotation_ptr[n:n + 2] - v.rotation_ptr[n]
-        region = -float(cell_areas(1, outside, v.rotation[v.rotation_ptr[n]:], v.half_points, v.void_of,
-                                   v.corner_images, v.centers, box.lx, box.ly)[0])
+        region = -float(cell_areas(1, outside, v.rotation[v.rotation_ptr[n]:], v.half_points, voids_of_corners,
+                                   (box.lx, box.ly))[0])
     else:
         region = float("nan")
     return GrainCells(v, *_frozen(ptr, areas), region)

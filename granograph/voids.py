@@ -231,9 +231,10 @@ def _half_edges(net: ContactNetwork):
     hv, hs = _pool.empty(nh, np.int64), _pool.empty((nh, 2), np.int64)
     hp, hf, angle = _pool.empty((nh, 2)), _pool.empty((nh, 2)), _pool.empty(nh)
     # the kernel reads the active contacts through ``act`` (no gathered copies of the contact arrays)
-    half_edges(act, net.edges, net.shifts, net.forces, net.contact_points, pk.positions, pk.box.lx, pk.box.ly, net.external_grains[ext],
-               np.ascontiguousarray(net.external_points[ext]), np.ascontiguousarray(net.external_forces[ext]), pk.n,
-               hv, hp, hs, hf, angle)
+    loads = (net.external_grains[ext], np.ascontiguousarray(net.external_points[ext]),
+             np.ascontiguousarray(net.external_forces[ext]))
+    contacts = (net.edges, net.shifts, net.forces, net.contact_points)
+    half_edges(act, contacts, pk.positions, (pk.box.lx, pk.box.ly), loads, pk.n, (hv, hp, hs, hf, angle))
     return act, ext, hv, hp, hs, hf, angle
 
 
@@ -263,7 +264,7 @@ def _face_polygon_areas(hv, hp, image, ptr, corners, pos, L, n):
     return shoelace(ptr, np.ascontiguousarray(xy))
 
 
-def _diagnose(net, hv, hp, ptr, rot, image, fptr, corners, euler, expected, wrap_face):
+def _diagnose(net, hv, hp, ptr, rot, image, fptr, corners, *, euler, expected, wrap_face):
     """Raise a TopologyError naming the grains where the embedding breaks."""
     pk = net.packing
     n = pk.n
@@ -376,8 +377,8 @@ def void_graph(net: ContactNetwork) -> VoidGraph:
     euler = n_v - (m + k) + n_faces
     expected = 0 if pk.box.periodic else 2
     if euler != expected or status == OPEN_FACE:
-        _diagnose(net, hv, hp, ptr, rot, image, fptr, corners, euler, expected,
-                  wrap_face if status == OPEN_FACE else -1)
+        _diagnose(net, hv, hp, ptr, rot, image, fptr, corners, euler=euler, expected=expected,
+                  wrap_face=wrap_face if status == OPEN_FACE else -1)
     outer = -1
     if not pk.box.periodic and not k:
         area = _face_polygon_areas(hv, hp, image, fptr, corners, pk.positions, pk.box.lengths, n)

@@ -111,17 +111,20 @@ def trace_faces(nxt, half_shift, half_point, lx, ly, buf=np):
     ptr = buf.empty(nh + 1, np.int64)
     image = buf.empty((nh, 2), np.int64)
     centre = buf.empty((nh, 2), np.float64)
-    nf, status, bad = _trace_faces_into(nxt, half_shift, half_point, lx, ly, seen, face_of, corners, ptr, image, centre)
+    out = (face_of, corners, ptr, image, centre)
+    nf, status, bad = _trace_faces_into(nxt, half_shift, half_point, (lx, ly), seen, out)
     return face_of, ptr[: nf + 1], corners, image, centre[:nf], status, bad
 
 
 @njit(cache=True)
-def _trace_faces_into(nxt, half_shift, half_point, lx, ly, seen, face_of, corners, ptr, image, csum):
-    """The work of :func:`trace_faces`: fills ``face_of``, ``corners``,
-    ``ptr`` (F + 1 used), ``image`` and ``csum`` (the centres, F used); returns
-    ``(F, status, bad)``. ``seen`` (H,) bool, preset to False, marks the
-    walked half-edges (a small array the sweep can keep in cache).
+def _trace_faces_into(nxt, half_shift, half_point, box, seen, out):
+    """The work of :func:`trace_faces` (``box = (lx, ly)``): fills ``out = (face_of, corners, ptr, image,
+    csum)``, ``ptr`` (F + 1 used) and ``csum`` (the centres, F used); returns ``(F, status, bad)``.
+    ``seen`` (H,) bool, preset to False, marks the walked half-edges (a small array the sweep can keep in
+    cache).
     """
+    lx, ly = box
+    face_of, corners, ptr, image, csum = out
     nh = nxt.shape[0]
     ptr[0] = 0
     nf = 0
@@ -229,16 +232,19 @@ def pseudo_angle(dx, dy):
 
 
 @njit(cache=True)
-def half_edges(embed, edges, shifts, forces, points, pos, lx, ly, ext_grain, ext_point, ext_force, n,
-               grain, point, shift, force, angle):
+def half_edges(embed, contacts, pos, box, loads, n, out):
     """Fill the half-edge arrays of the embedded contacts and external loads.
 
-    Edge c is contact ``embed[c]`` (``embed``: (M,) int64 rows of the contact
-    arrays, e.g. the active ones; read in place, no gathered copies). Its grain
-    i = ``edges[embed[c], 0]`` and j give half-edges ``2c`` at i and ``2c + 1``
-    at j; external load k gives ``2(M + k)`` at its grain and
-    ``2(M + k) + 1`` at the outside (vertex ``n``). The outputs (H = 2 (M + K)
-    rows) are allocated by the caller (from ``buf``).
+    ``contacts = (edges, shifts, forces, points)`` are the contact arrays of a
+    network, (C, 2) each; edge c is contact ``embed[c]`` (``embed``: (M,)
+    int64 rows of the contact arrays, e.g. the active ones; read in place, no
+    gathered copies). Its grain i = ``edges[embed[c], 0]`` and j give
+    half-edges ``2c`` at i and ``2c + 1`` at j. ``loads = (ext_grain,
+    ext_point, ext_force)``, (K,) and (K, 2) each: external load k gives
+    ``2(M + k)`` at its grain and ``2(M + k) + 1`` at the outside (vertex
+    ``n``). ``box = (lx, ly)``. The outputs ``out = (grain, point, shift,
+    force, angle)`` (H = 2 (M + K) rows) are allocated by the caller (from
+    ``buf``).
 
     Outputs
     -------
@@ -253,6 +259,10 @@ def half_edges(embed, edges, shifts, forces, points, pos, lx, ly, ext_grain, ext
     angle : (H,) float64
         Direction of the lever arm ``p - x`` as a :func:`pseudo_angle` (0 at the outside).
     """
+    edges, shifts, forces, points = contacts
+    lx, ly = box
+    ext_grain, ext_point, ext_force = loads
+    grain, point, shift, force, angle = out
     m = embed.shape[0]
     k = ext_grain.shape[0]
     for c in range(m):
@@ -298,48 +308,53 @@ def half_edges(embed, edges, shifts, forces, points, pos, lx, ly, ext_grain, ext
         angle[a + 1] = 0.0
 
 
-def cell_polygons(n, rot_ptr, rotation, half_point, void_of, corner_image, centre, lx, ly, buf=np):
+def cell_polygons(n, rot_ptr, rotation, half_point, voids, box, buf=np):
     """Grain cells: contact points and void centres in turn, counterclockwise.
 
     The cell of grain g is ``xy[2 rot_ptr[g]:2 rot_ptr[g+1]]``: for each
     half-edge h of g in counterclockwise order, its contact point, then the
     centre of the void after it (moved into g's frame by ``-corner_image[h]``).
+    ``voids = (void_of, corner_image, centre)``: the void after every corner,
+    (H,), the image of that void's copy, (H, 2), and the void centres, (F, 2);
+    ``box = (lx, ly)``.
 
     Returns ``xy (2 H_g, 2) float64``, from ``buf``.
     """
     xy = buf.empty((2 * int(rot_ptr[n]), 2))
-    _cell_polygons_into(n, rot_ptr, rotation, half_point, void_of, corner_image, centre, lx, ly, xy)
+    _cell_polygons_into(n, rot_ptr, rotation, half_point, voids, box, xy)
     return xy
 
 
-def cell_areas(n, rot_ptr, rotation, half_point, void_of, corner_image, centre, lx, ly, buf=np):
-    """Signed areas (counterclockwise positive) of the cells of :func:`cell_polygons`, (n,).
+def cell_areas(n, rot_ptr, rotation, half_point, voids, box, buf=np):
+    """Signed areas (counterclockwise positive) of the cells of :func:`cell_polygons` (the same arguments), (n,).
 
     Computed on the fly, without the vertex array; coordinates are taken
     relative to the grain's first contact point for precision.
     """
     area = buf.zeros(n)
-    _cell_areas_into(n, rot_ptr, rotation, half_point, void_of, corner_image, centre, lx, ly, area)
+    _cell_areas_into(n, rot_ptr, rotation, half_point, voids, box, area)
     return area
 
 
 @njit(cache=True)
-def _cell_corner(h, half_point, void_of, corner_image, centre, lx, ly):
+def _cell_corner(h, half_point, voids, box):
     """The two cell vertices of corner h: its contact point and the centre of its void, in h's grain frame."""
+    void_of, corner_image, centre = voids
+    lx, ly = box
     mu = void_of[h]
     return (half_point[h, 0], half_point[h, 1],
             centre[mu, 0] - corner_image[h, 0] * lx, centre[mu, 1] - corner_image[h, 1] * ly)
 
 
 @njit(cache=True)
-def _cell_polygons_into(n, rot_ptr, rotation, half_point, void_of, corner_image, centre, lx, ly, xy):
+def _cell_polygons_into(n, rot_ptr, rotation, half_point, voids, box, xy):
     for r in range(rot_ptr[n]):
         xy[2 * r, 0], xy[2 * r, 1], xy[2 * r + 1, 0], xy[2 * r + 1, 1] = _cell_corner(
-            rotation[r], half_point, void_of, corner_image, centre, lx, ly)
+            rotation[r], half_point, voids, box)
 
 
 @njit(cache=True)
-def _cell_areas_into(n, rot_ptr, rotation, half_point, void_of, corner_image, centre, lx, ly, area):
+def _cell_areas_into(n, rot_ptr, rotation, half_point, voids, box, area):
     for g in range(n):
         a = rot_ptr[g]
         b = rot_ptr[g + 1]
@@ -352,7 +367,7 @@ def _cell_areas_into(n, rot_ptr, rotation, half_point, void_of, corner_image, ce
         qx = 0.0
         qy = 0.0
         for r in range(a, b):
-            px, py, vx, vy = _cell_corner(rotation[r], half_point, void_of, corner_image, centre, lx, ly)
+            px, py, vx, vy = _cell_corner(rotation[r], half_point, voids, box)
             px -= x0
             py -= y0
             vx -= x0

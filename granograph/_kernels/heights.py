@@ -36,15 +36,19 @@ def height_bfs(void_ptr, void_corners, void_of, corner_image, half_shift, half_f
     reached = buf.zeros(nf, np.bool_)
     tree = buf.zeros(void_of.shape[0] // 2, np.bool_)
     queue, parent, across = scratch(buf, np.int64, nf + 1, nf + 1, nf + 1)
-    _height_bfs_into(void_ptr, void_corners, void_of, corner_image, half_shift, half_force, origin,
-                     height, image, reached, tree, queue, parent, across)
+    dual = (void_ptr, void_corners, void_of, corner_image, half_shift, half_force)
+    _height_bfs_into(dual, origin, (height, image, reached, tree), (queue, parent, across))
     return height, image, reached, tree
 
 
 @njit(cache=True)
-def _height_bfs_into(void_ptr, void_corners, void_of, corner_image, half_shift, half_force, origin,
-                     height, image, reached, tree, queue, parent, across):
-    """The work of :func:`height_bfs`, in two passes (``queue``, ``parent``, ``across``: (F + 1,) scratch).
+def _height_bfs_into(dual, origin, out, scratch):
+    """The work of :func:`height_bfs`, in two passes.
+
+    ``dual = (void_ptr, void_corners, void_of, corner_image, half_shift,
+    half_force)``: the arguments of :func:`height_bfs` before ``origin``;
+    ``out = (height, image, reached, tree)``: its outputs; ``scratch = (queue,
+    parent, across)``, (F + 1,) each.
 
     The BFS proper reads only the void adjacency and the ``reached`` mask and
     lists the voids in BFS order with the void and the half-edge each was
@@ -53,6 +57,9 @@ def _height_bfs_into(void_ptr, void_corners, void_of, corner_image, half_shift, 
     every side writes the next queue slot and only a new void moves the tail
     on. The heights and images are then placed in BFS order.
     """
+    void_ptr, void_corners, void_of, corner_image, half_shift, half_force = dual
+    height, image, reached, tree = out
+    queue, parent, across = scratch
     queue[0] = origin
     reached[origin] = True
     head = 0
@@ -194,8 +201,15 @@ def _half_edge_torques_into(n, half_grain, half_point, half_force, pos, out):
         out[g] -= dx * half_force[h, 1] - dy * half_force[h, 0]
 
 
-def height_stresses(n, rot_ptr, rotation, rot_next, half_point, void_of, corner_image, height, jx, jy, buf=np):
+def height_stresses(n, corners, field, buf=np):
     """Grain stresses by summation by parts, (n, 2, 2).
+
+    ``corners = (rot_ptr, rotation, rot_next, void_of, corner_image,
+    half_point)``: the corners of the void graph, the half-edges of grain g
+    counterclockwise ``rotation[rot_ptr[g]:rot_ptr[g+1]]``, the next one
+    ``rot_next[h]``, and per corner h its void, that void's image and h's
+    contact point. ``field = (height, jx, jy)``: the void heights (F, 2) and
+    the jump vectors H_x, H_y (2,).
 
     ``sigma_g = sum_k (p_{c_k} - p_{c_{k+1}}) (x) h_{mu_k}`` over the corners of
     grain g in counterclockwise order, with the corner heights of
@@ -205,12 +219,14 @@ def height_stresses(n, rot_ptr, rotation, rot_next, half_point, void_of, corner_
     (heights grow with the box size, the grain stress does not).
     """
     out = buf.zeros((n, 2, 2))
-    _height_stresses_into(n, rot_ptr, rotation, rot_next, half_point, void_of, corner_image, height, jx, jy, out)
+    _height_stresses_into(n, corners, field, out)
     return out
 
 
 @njit(cache=True)
-def _height_stresses_into(n, rot_ptr, rotation, rot_next, half_point, void_of, corner_image, height, jx, jy, out):
+def _height_stresses_into(n, corners, field, out):
+    rot_ptr, rotation, rot_next, void_of, corner_image, half_point = corners
+    height, jx, jy = field
     for g in range(n):
         a = rot_ptr[g]
         if a == rot_ptr[g + 1]:
@@ -241,21 +257,27 @@ def _height_stresses_into(n, rot_ptr, rotation, rot_next, half_point, void_of, c
         out[g, 1, 1] = s11
 
 
-def force_stresses(n, edges, shifts, forces, points, active, pos, lx, ly, ext_grain, ext_point, ext_force, buf=np):
+def force_stresses(n, contacts, active, pos, box, loads, buf=np):
     """Grain stresses from forces, (n, 2, 2): ``sigma_g = sum d (x) f`` over the forces g exerts.
 
+    ``contacts = (edges, shifts, forces, points)``, the contact arrays (M, 2)
+    of a network, of which those with ``active`` (M,) count; ``box = (lx,
+    ly)``; ``loads = (ext_grain, ext_point, ext_force)``, (K,) and (K, 2).
     Active contact c (i, j): i exerts ``f`` at lever arm ``d_ij = p - x_i``, j
     exerts ``-f`` at ``d_ji = p - (x_j + shift L)`` (the point is in i's frame).
     External load k on grain g: g exerts ``-F`` at ``p_k - x_g``. Output
     from ``buf``.
     """
     out = buf.zeros((n, 2, 2))
-    _force_stresses_into(edges, shifts, forces, points, active, pos, lx, ly, ext_grain, ext_point, ext_force, out)
+    _force_stresses_into(contacts, active, pos, box, loads, out)
     return out
 
 
 @njit(cache=True)
-def _force_stresses_into(edges, shifts, forces, points, active, pos, lx, ly, ext_grain, ext_point, ext_force, out):
+def _force_stresses_into(contacts, active, pos, box, loads, out):
+    edges, shifts, forces, points = contacts
+    lx, ly = box
+    ext_grain, ext_point, ext_force = loads
     for c in range(edges.shape[0]):
         if not active[c]:
             continue

@@ -35,14 +35,17 @@ def remove_rattlers(n, edges, threshold, buf=np):
     deg, start, fill, stack = scratch(buf, np.int64, n, n + 1, n, n)
     deg[:] = 0
     start[:] = 0
-    _remove_rattlers_into(n, edges, threshold, rattler, live, inc, deg, start, fill, stack)
+    _remove_rattlers_into(n, edges, threshold, (rattler, live), (inc, deg, start, fill, stack))
     return rattler, live
 
 
 @njit(cache=True)
-def _remove_rattlers_into(n, edges, threshold, rattler, live, inc, deg, start, fill, stack):
-    """The work of :func:`remove_rattlers`; ``inc`` (2M,) is scratch space for the incidence lists,
-    ``deg`` and ``start`` zeroed (N,) and (N + 1,), ``fill`` and ``stack`` (N,) scratch."""
+def _remove_rattlers_into(n, edges, threshold, out, scratch):
+    """The work of :func:`remove_rattlers` into ``out = (rattler, live)``. ``scratch = (inc, deg, start,
+    fill, stack)``: ``inc`` (2M,) is scratch space for the incidence lists, ``deg`` and ``start`` zeroed
+    (N,) and (N + 1,), ``fill`` and ``stack`` (N,) scratch."""
+    rattler, live = out
+    inc, deg, start, fill, stack = scratch
     m = edges.shape[0]
     for c in range(m):
         deg[edges[c, 0]] += 1
