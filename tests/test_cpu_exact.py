@@ -105,12 +105,11 @@ def test_growth_kernel_ir_has_no_contraction():
     opts = {k: v for k, v in kc.grow_clusters.targetoptions.items() if k not in ("cache", "nopython")}
     fresh = njit(**opts)(kc.grow_clusters.py_func)
     net = _last_bit_network()
-    ptr, rot, hg, hs = _adjacency(net, None)
     pk = net.packing
     members = np.empty((1, 3), np.int64)
     images = np.empty((1, 3, 2), np.int64)
-    fresh(np.array([0]), 3, ptr, rot, hg, hs, pk.positions, pk.box.lx, pk.box.ly, net.n_grains, False,
-          members, images)
+    fresh(np.array([0]), 3, _adjacency(net, None), pk.positions, (pk.box.lx, pk.box.ly), net.n_grains, False,
+          (members, images))
     assert members[0].tolist() == [0, 6, 1]
     ir = fresh.inspect_llvm(fresh.signatures[0])
     assert re.search(r"= fmul double", ir)  # the IR was read

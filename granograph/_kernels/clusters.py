@@ -3,6 +3,19 @@
 Clusters come as CSR arrays: cluster ``k`` is ``members[offsets[k]:offsets[k+1]]``
 with the images ``images[offsets[k]:offsets[k+1]]``. Every kernel allocates
 its own scratch (no module state), so kernels may run in several threads.
+
+The arrays that travel together come as plain tuples, the same in every kernel:
+
+- ``clusters = (offsets, members, images)``: CSR clusters, (K+1,), (T,), (T, 2);
+  ``cluster = (members, images)``: one cluster (or the members ``a:b`` of the CSR arrays);
+- ``graph = (rot_ptr, rotation, half_grains, half_shifts)``: the contact graph in rotation
+  order (the half-edges of grain g counterclockwise are ``rotation[rot_ptr[g]:rot_ptr[g+1]]``),
+  the grain of each half-edge (the far grain of h is ``half_grains[h ^ 1]``) and its image shift;
+- ``corners = (rot_ptr, rotation, rot_next, void_of, corner_image, half_points)``: the corners of
+  the void graph, the same rotation, the next half-edge counterclockwise, and per corner h its void,
+  that void's image and h's contact point;
+- ``field = (heights, jx, jy)``: the void heights (F, 2) and the jump vectors H_x, H_y (2,);
+- ``box = (lx, ly)`` (``(lx, ly, periodic)`` where said).
 """
 import numpy as np
 from numba import njit
@@ -37,8 +50,9 @@ def check_members(offsets, members, rattlers, n):
 
 #: Unsigned indices: numba wraps a negative signed index round (a compare and a select on every access,
 #: and a register); an unsigned one it uses as it is. The hot loops index with unsigned values (tables of
-#: uint32, loop counters of uint64, casts of loaded grain numbers): growth about a sixth faster, boundary
-#: sums about a third. (Mixing uint64 with int64 in arithmetic gives float64 in numba, so unsigned values
+#: uint32, loop counters of uint64, casts of loaded grain numbers), which makes growth and the boundary sums
+#: faster (by how much, and the command that measures it: docs/graphs.md, "Speed of clusters"; a number
+#: kept here would go stale unseen). (Mixing uint64 with int64 in arithmetic gives float64 in numba, so unsigned values
 #: only meet unsigned ones, or literals cast with ``_U``.) The uint32 tables bound the sizes (:func:`_fits_u32`).
 _U = np.uint64
 _I = np.uint32
@@ -53,7 +67,7 @@ def _fits_u32(count):
 
 
 @njit(cache=True)
-def _neighbour_table(rot_ptr, rotation, half_grains, half_shifts, pos, lx, ly, n):
+def _neighbour_table(graph, pos, box, n):
     """The contact graph of grains ``0 .. n-1`` for the growth, in rotation order.
 
     Returns ``(ptr, far, sx, sy, longest)``: ``ptr`` (n+1,) uint32, the
@@ -62,6 +76,8 @@ def _neighbour_table(rot_ptr, rotation, half_grains, half_shifts, pos, lx, ly, n
     (separate columns: a 1-D index needs no stride multiply); ``longest``, the
     longest branch vector between grains.
     """
+    rot_ptr, rotation, half_grains, half_shifts = graph
+    lx, ly = box
     nh = rot_ptr[n]
     _fits_u32(nh)
     ptr = np.empty(n + 1, _I)
@@ -90,9 +106,11 @@ _NEVER = np.iinfo(np.int64).max
 
 
 @njit(cache=True)
-def grow_clusters(seeds, m, rot_ptr, rotation, half_grains, half_shifts, pos, lx, ly, n, exclusive,
-                  members, images):
-    """Grow one compact m-grain cluster from every seed into ``members`` (S, m) and ``images`` (S, m, 2).
+def grow_clusters(seeds, m, graph, pos, box, n, exclusive, out):
+    """Grow one compact m-grain cluster from every seed into ``out = (members (S, m), images (S, m, 2))``.
+
+    ``graph = (rot_ptr, rotation, half_grains, half_shifts)`` and ``box = (lx,
+    ly)`` (module docstring); ``n`` grains (vertex ``n`` is the outside).
 
     At each step the contact-graph neighbour of the cluster nearest (unwrapped
     distance) to the seed joins; of equal distances the one reached first.
@@ -112,9 +130,12 @@ def grow_clusters(seeds, m, rot_ptr, rotation, half_grains, half_shifts, pos, lx
 
     Returns ``ok (S,) bool``.
     """
+    rot_ptr = graph[0]
+    lx, ly = box
+    members, images = out
     ns = seeds.shape[0]
     ok = np.zeros(ns, np.bool_)
-    ptr, far, sx, sy, longest = _neighbour_table(rot_ptr, rotation, half_grains, half_shifts, pos, lx, ly, n)
+    ptr, far, sx, sy, longest = _neighbour_table(graph, pos, box, n)
     # the centres as two columns, for the same reason as sx, sy (the outside vertex n is never queued)
     px = pos[:, 0].copy()
     py = pos[:, 1].copy()
@@ -249,9 +270,12 @@ def _max_corners(offsets, members, rot_ptr):
 
 
 @njit(cache=True)
-def _group_corners(a, b, stamp_value, members, images, rot_ptr, rotation, rot_next, void_of, corner_image,
-                   half_points, vstamp, vhead, gvoid, gimg, gcount, gdp, gnext):
+def _group_corners(a, b, stamp_value, cluster, corners, groups):
     """Group the corners of cluster members ``a:b`` by void copy; returns the number of groups G.
+
+    ``cluster = (members, images)``, ``corners`` as in the module docstring;
+    ``groups = (vstamp, vhead, gvoid, gimg, gcount, gdp, gnext)``, from
+    :func:`_group_scratch`.
 
     A corner ``h`` of a member at image ``t`` borders the copy
     ``(void_of[h], t - corner_image[h])``. Group ``i`` gets that copy
@@ -263,6 +287,9 @@ def _group_corners(a, b, stamp_value, members, images, rot_ptr, rotation, rot_ne
     grouping costs one lookup per corner and no sort. Group 0 is the copy of
     the first member's first corner.
     """
+    members, images = cluster
+    rot_ptr, rotation, rot_next, void_of, corner_image, half_points = corners
+    vstamp, vhead, gvoid, gimg, gcount, gdp, gnext = groups
     ng = 0
     for q in range(a, b):
         g = members[q]
@@ -309,7 +336,7 @@ def _group_scratch(offsets, members, rot_ptr, n_voids):
 
 
 @njit(cache=True)
-def _corner_table(rot_ptr, rotation, rot_next, void_of, corner_image, half_points, pos, lx, ly, n, n_voids):
+def _corner_table(corners, pos, box, n, n_voids):
     """Void, corner image and ``p_a - p_b`` of every corner of grains ``0 .. n-1``, in rotation order
     (read per member grain as one contiguous run), and the widest void.
 
@@ -320,6 +347,8 @@ def _corner_table(rot_ptr, rotation, rot_next, void_of, corner_image, half_point
     centres in the void's frame (``x_g + corner_image * L``); ``wx``, ``wy``
     are the largest widths in x and y.
     """
+    rot_ptr, rotation, rot_next, void_of, corner_image, half_points = corners
+    lx, ly = box
     nh = rot_ptr[n]
     _fits_u32(nh)
     ptr = np.empty(n + 1, _I)
@@ -358,15 +387,19 @@ def _corner_table(rot_ptr, rotation, rot_next, void_of, corner_image, half_point
 
 
 @njit(cache=True)
-def _may_wrap(a, b, members, images, pos, lx, ly, wx, wy):
-    """Whether members ``a:b`` could touch one void in two images.
+def _may_wrap(a, b, cluster, pos, box, width):
+    """Whether members ``a:b`` of ``cluster = (members, images)`` could touch one void in two images.
 
     Two members at the corners of copies ``I != J`` of one void lie in the
     void's corner box moved by ``I L`` and by ``J L``: they are at least
     ``Lx - wx`` apart in x or ``Ly - wy`` apart in y. A cluster narrower than
     that (unwrapped centres; a margin of 1e-9 L for round-off) touches every
-    void in one image at most.
+    void in one image at most. ``box = (lx, ly)``; ``width = (wx, wy)``, the
+    widest void of :func:`_corner_table`.
     """
+    members, images = cluster
+    lx, ly = box
+    wx, wy = width
     x0 = np.inf
     x1 = -np.inf
     y0 = np.inf
@@ -383,17 +416,16 @@ def _may_wrap(a, b, members, images, pos, lx, ly, wx, wy):
 
 
 @njit(cache=True)
-def _copy_sums(a, b, k, members, images, rot_ptr, rotation, rot_next, void_of, corner_image, void_size,
-               half_points, heights, jx, jy, groups):
+def _copy_sums(a, b, k, cluster, corners, void_size, field, groups):
     """``Sigma_A`` of members ``a:b`` summed per void copy (:func:`_group_corners`), as ``(xx, xy, yx, yy)``:
     the sums of :func:`boundary_stresses`, for a cluster that may touch one void in two images."""
+    heights, jx, jy = field
     s00 = 0.0
     s01 = 0.0
     s10 = 0.0
     s11 = 0.0
     vstamp, vhead, gvoid, gimg, gcount, gdp, gnext = groups
-    ng = _group_corners(a, b, k, members, images, rot_ptr, rotation, rot_next, void_of, corner_image,
-                        half_points, vstamp, vhead, gvoid, gimg, gcount, gdp, gnext)
+    ng = _group_corners(a, b, k, cluster, corners, groups)
     if ng == 0:  # members without contacts: nothing to sum (not a cluster of non-rattlers)
         return s00, s01, s10, s11
     mu0 = gvoid[0]
@@ -412,9 +444,12 @@ def _copy_sums(a, b, k, members, images, rot_ptr, rotation, rot_next, void_of, c
 
 
 @njit(cache=True)
-def boundary_stresses(offsets, members, images, rot_ptr, rotation, rot_next, void_of, corner_image, void_size,
-                      half_points, heights, jx, jy, pos, lx, ly, periodic):
+def boundary_stresses(clusters, corners, void_size, field, pos, box):
     """Sigma_A of every cluster by the sum over its boundary voids, (K, 2, 2).
+
+    ``clusters``, ``corners``, ``field`` as in the module docstring;
+    ``void_size`` (F,), the number of corners of every void; ``pos`` (N, 2);
+    ``box = (lx, ly, periodic)``.
 
     ``Sigma_A = sum over boundary copies mu of dp_mu (x) h_mu``: ``dp_mu``
     the sum of ``p_a - p_b`` over the cluster's corners at the copy, ``h_mu``
@@ -434,11 +469,14 @@ def boundary_stresses(offsets, members, images, rot_ptr, rotation, rot_next, voi
     as integers. (The scratch is allocated here, next to the loop, so the
     compiler knows that it aliases nothing.)
     """
+    offsets, members, images = clusters
+    rot_ptr = corners[0]
+    heights, jx, jy = field
+    lx, ly, periodic = box
     nk = offsets.shape[0] - 1
     n_voids = void_size.shape[0]
     out = np.zeros((nk, 2, 2), np.float64)
-    ptr, cvoid, cix, ciy, dpx, dpy, wx, wy = _corner_table(rot_ptr, rotation, rot_next, void_of, corner_image,
-                                                           half_points, pos, lx, ly, pos.shape[0], n_voids)
+    ptr, cvoid, cix, ciy, dpx, dpy, wx, wy = _corner_table(corners, pos, (lx, ly), pos.shape[0], n_voids)
     hx = heights[:, 0].copy()
     hy = heights[:, 1].copy()
     groups = _group_scratch(offsets, members, rot_ptr, n_voids)
@@ -455,9 +493,8 @@ def boundary_stresses(offsets, members, images, rot_ptr, rotation, rot_next, voi
     for k in range(nk):
         a = offsets[k]
         b = offsets[k + 1]
-        if periodic and _may_wrap(a, b, members, images, pos, lx, ly, wx, wy):
-            s00, s01, s10, s11 = _copy_sums(a, b, k, members, images, rot_ptr, rotation, rot_next, void_of,
-                                            corner_image, void_size, half_points, heights, jx, jy, groups)
+        if periodic and _may_wrap(a, b, (members, images), pos, (lx, ly), (wx, wy)):
+            s00, s01, s10, s11 = _copy_sums(a, b, k, (members, images), corners, void_size, field, groups)
             out[k, 0, 0] = s00
             out[k, 0, 1] = s01
             out[k, 1, 0] = s10
@@ -514,19 +551,23 @@ def boundary_stresses(offsets, members, images, rot_ptr, rotation, rot_next, voi
 
 
 @njit(cache=True)
-def boundary_groups(members, images, rot_ptr, rotation, rot_next, void_of, corner_image, half_points, heights,
-                    jx, jy):
-    """Void copies touched by one cluster (all of ``members``), with their partial sums.
+def boundary_groups(cluster, corners, field):
+    """Void copies touched by one cluster (all of its members), with their partial sums.
+
+    ``cluster = (members, images)``; ``corners``, ``field`` as in the module docstring.
 
     Returns ``(void, image (G, 2), count, dp (G, 2), height (G, 2))``:
     ``count`` corners of the cluster around that copy, ``dp`` the sum over them
     of ``p_a - p_b``, ``height`` the copy's height. A copy with
     ``count < void_size`` is a boundary void.
     """
+    members = cluster[0]
+    rot_ptr = corners[0]
+    heights, jx, jy = field
     offsets = np.array([0, members.shape[0]], np.int64)
-    vstamp, vhead, gvoid, gimg, gcount, gdp, gnext = _group_scratch(offsets, members, rot_ptr, heights.shape[0])
-    ng = _group_corners(0, members.shape[0], 0, members, images, rot_ptr, rotation, rot_next, void_of,
-                        corner_image, half_points, vstamp, vhead, gvoid, gimg, gcount, gdp, gnext)
+    groups = _group_scratch(offsets, members, rot_ptr, heights.shape[0])
+    vstamp, vhead, gvoid, gimg, gcount, gdp, gnext = groups
+    ng = _group_corners(0, members.shape[0], 0, cluster, corners, groups)
     height = np.empty((ng, 2), np.float64)
     for gi in range(ng):
         mu = gvoid[gi]
@@ -536,13 +577,16 @@ def boundary_groups(members, images, rot_ptr, rotation, rot_next, void_of, corne
 
 
 @njit(cache=True)
-def contact_virials(cptr, members, images, rot_ptr, rotation, half_grains, half_shifts, half_points,
-                    half_forces, pos, n):
+def contact_virials(clusters, graph, half_points, half_forces, pos, n):
     """Per cluster: sum of ``d . f`` over internal contact ends, over boundary ends, and of
     the far ends' ``-d_far . f`` of boundary contacts, (K, 3).
 
-    ``d`` is the lever arm of the member grain, ``f`` the force it exerts.
+    ``d`` is the lever arm of the member grain, ``f`` the force it exerts
+    (``half_points``, ``half_forces`` (H, 2): per half-edge). ``clusters``,
+    ``graph`` as in the module docstring; ``n`` grains.
     """
+    cptr, members, images = clusters
+    rot_ptr, rotation, half_grains, half_shifts = graph
     nk = cptr.shape[0] - 1
     out = np.zeros((nk, 3), np.float64)
     stamp = np.full(n + 1, -1, np.int64)
@@ -576,9 +620,12 @@ def contact_virials(cptr, members, images, rot_ptr, rotation, half_grains, half_
 
 
 @njit(cache=True)
-def boundary_tile_areas(offsets, members, images, rot_ptr, rotation, half_grains, half_shifts, void_of,
-                        corner_image, heights, jx, jy, n):
+def boundary_tile_areas(clusters, graph, voids, field, n):
     """Signed area of the union of every cluster's force tiles, from its boundary contacts alone, (K,).
+
+    ``clusters``, ``graph``, ``field`` as in the module docstring; ``voids =
+    (void_of, corner_image)``, the void of every corner and that void's image;
+    ``n`` grains.
 
     The tile of member g at image t is the polygon of its corners' void
     heights, the copy of corner h's void at ``t - corner_image[h]``; its
@@ -593,6 +640,10 @@ def boundary_tile_areas(offsets, members, images, rot_ptr, rotation, half_grains
     side; the sum does not depend on that origin when the cluster is force
     balanced (its boundary forces add up to zero).
     """
+    offsets, members, images = clusters
+    rot_ptr, rotation, half_grains, half_shifts = graph
+    void_of, corner_image = voids
+    heights, jx, jy = field
     nk = offsets.shape[0] - 1
     out = np.zeros(nk, np.float64)
     stamp = np.full(n + 1, -1, np.int64)

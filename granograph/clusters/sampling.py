@@ -92,12 +92,12 @@ def sample_clusters(net, m: int, rng=None, seeds=None, method: str = "grow") -> 
             raise ValidationError("seeds must be non-rattler grain indices")
     if method == "disjoint":
         s = gen.permutation(s)
-    ptr, rot, hg, hs = _adjacency(net, voids)
+    graph = _adjacency(net, voids)
     pk = net.packing
     members = _pool.empty((s.size, m), np.int64)
     images = _pool.empty((s.size, m, 2), np.int64)
-    ok = grow_clusters(np.ascontiguousarray(s, dtype=np.int64), m, ptr, rot, hg, hs, pk.positions, pk.box.lx,
-                       pk.box.ly, net.n_grains, method == "disjoint", members, images)
+    ok = grow_clusters(np.ascontiguousarray(s, dtype=np.int64), m, graph, pk.positions, (pk.box.lx, pk.box.ly),
+                       net.n_grains, method == "disjoint", (members, images))
     if method == "grow" and not ok.all():
         bad = s[~ok]
         raise ValidationError(f"seed grain(s) {bad[:10].tolist()} reach fewer than m = {m} grains "

@@ -65,9 +65,23 @@ def cluster_areas(cells, clusters) -> np.ndarray:
 def _boundary_args(heights: HeightField, cs: ClusterSet):
     v = heights.voids
     pk = v.network.packing
-    return (cs.offsets, cs.members, cs.images, v.rotation_ptr, v.rotation, v.rotation_next, v.void_of,
-            v.corner_images, v.void_sizes, v.half_points, heights.heights, heights.jumps[0].copy(),
-            heights.jumps[1].copy(), pk.positions, pk.box.lx, pk.box.ly, pk.box.periodic)
+    return ((cs.offsets, cs.members, cs.images), _corners(v), v.void_sizes, _field(heights), pk.positions,
+            (pk.box.lx, pk.box.ly, pk.box.periodic))
+
+
+def _corners(v):
+    """The corner arrays of a VoidGraph as the cluster kernels take them (granograph._kernels.clusters)."""
+    return v.rotation_ptr, v.rotation, v.rotation_next, v.void_of, v.corner_images, v.half_points
+
+
+def _graph(v):
+    """The contact graph of a VoidGraph in rotation order, as the cluster kernels take it."""
+    return v.rotation_ptr, v.rotation, v.half_grains, v.half_shifts
+
+
+def _field(heights: HeightField):
+    """The heights and the two jump vectors as the cluster kernels take them."""
+    return heights.heights, heights.jumps[0].copy(), heights.jumps[1].copy()
 
 
 def cluster_stresses(heights: HeightField, clusters, method: str = "boundary") -> np.ndarray:
@@ -192,9 +206,8 @@ def cluster_tile_areas(heights: HeightField, clusters, method: str = "boundary")
     if method == "tiles":
         return np.add.reduceat(heights.tile_areas[cs.members], cs.offsets[:-1])
     v = heights.voids
-    return boundary_tile_areas(cs.offsets, cs.members, cs.images, v.rotation_ptr, v.rotation, v.half_grains,
-                               v.half_shifts, v.void_of, v.corner_images, heights.heights, heights.jumps[0].copy(),
-                               heights.jumps[1].copy(), v.network.n_grains)
+    return boundary_tile_areas((cs.offsets, cs.members, cs.images), _graph(v), (v.void_of, v.corner_images),
+                               _field(heights), v.network.n_grains)
 
 
 def cluster_gamma(heights: HeightField, clusters, boundary: str = "half") -> np.ndarray:
@@ -238,8 +251,8 @@ def cluster_gamma(heights: HeightField, clusters, boundary: str = "half") -> np.
         return s[:, 0, 0] + s[:, 1, 1]
     v = heights.voids
     net = v.network
-    parts = contact_virials(cs.offsets, cs.members, cs.images, v.rotation_ptr, v.rotation, v.half_grains,
-                            v.half_shifts, v.half_points, v.half_forces, net.packing.positions, net.n_grains)
+    parts = contact_virials((cs.offsets, cs.members, cs.images), _graph(v), v.half_points, v.half_forces,
+                            net.packing.positions, net.n_grains)
     if boundary == "drop":
         return parts[:, 0].copy()
     return parts.sum(axis=1)
@@ -256,6 +269,4 @@ def _boundary_groups(heights: HeightField, cluster: Cluster):
     """
     v = heights.voids
     _as_set(heights, [cluster])
-    return boundary_groups(cluster.grains, cluster.images, v.rotation_ptr, v.rotation, v.rotation_next, v.void_of,
-                           v.corner_images, v.half_points, heights.heights, heights.jumps[0].copy(),
-                           heights.jumps[1].copy())
+    return boundary_groups((cluster.grains, cluster.images), _corners(v), _field(heights))
