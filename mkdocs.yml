@@ -69,6 +69,7 @@ nav:
   - Force network ensemble: fne.md
   - Figures: plot.md
   - File formats: io.md
+  - Architecture: architecture.md
   - API reference:
       - api/index.md
       - granograph: api/granograph.md

@@ -12,8 +12,9 @@ from numba import njit
 
 
 # Fast-math without 'nnan'/'ninf' (the chord ends start at +-inf and must stay exact there) and without
-# 'afn': reassociation lets LLVM vectorize the min/max reductions of the chord (3-4x faster steps); the
-# results differ from strict IEEE order only by round-off.
+# 'afn': reassociation lets LLVM vectorize the min/max reductions of the chord (the speed-up is in
+# docs/fne.md, "Speed"); the results differ from strict IEEE order only by round-off. No discrete outcome of
+# the library depends on these steps: they only move a Markov chain's continuous state.
 FASTMATH = {"nsz", "arcp", "contract", "reassoc"}
 
 
