@@ -103,29 +103,33 @@ class GammaSamples(FrozenValue):
     def __len__(self) -> int:
         return int(self.packings.size)
 
+    def _part(self, column: np.ndarray, k: int) -> np.ndarray:
+        """The rows of ``column`` that belong to the ``k``-th packing."""
+        return column[self.offsets[k]:self.offsets[k + 1]]
+
     def gamma_of(self, k: int) -> np.ndarray:
         """Gamma_m of the clusters of the ``k``-th packing of these samples."""
-        return self.gamma[self.offsets[k]:self.offsets[k + 1]]
+        return self._part(self.gamma, k)
 
     def kappa_of(self, k: int) -> np.ndarray:
         """kappa_m of the clusters of the ``k``-th packing."""
-        return self.kappa[self.offsets[k]:self.offsets[k + 1]]
+        return self._part(self.kappa, k)
 
     def area_of(self, k: int) -> np.ndarray:
         """Force-tile areas A_m of the clusters of the ``k``-th packing."""
-        return self.area[self.offsets[k]:self.offsets[k + 1]]
+        return self._part(self.area, k)
 
     def shear_of(self, k: int) -> np.ndarray:
         """Shear ``(Sigma_xy + Sigma_yx) / 2`` of the clusters of the ``k``-th packing."""
-        return self.shear[self.offsets[k]:self.offsets[k + 1]]
+        return self._part(self.shear, k)
 
     def normal_diff_of(self, k: int) -> np.ndarray:
         """Normal difference ``(Sigma_xx - Sigma_yy) / 2`` of the clusters of the ``k``-th packing."""
-        return self.normal_diff[self.offsets[k]:self.offsets[k + 1]]
+        return self._part(self.normal_diff, k)
 
     def blocks_of(self, k: int) -> np.ndarray:
         """Spatial block labels of the clusters of the ``k``-th packing."""
-        return self.blocks[self.offsets[k]:self.offsets[k + 1]]
+        return self._part(self.blocks, k)
 
     def x_of(self, k: int) -> np.ndarray:
         """``x = N' Gamma_m / Gamma_N`` of the clusters of the ``k``-th packing (N': non-rattlers)."""

@@ -8,11 +8,11 @@ those touch the boundary).
 """
 from __future__ import annotations
 
-import math
 import time
 
 import numpy as np
 
+from .._checks import positive_number
 from ..contacts import ContactNetwork
 from ..errors import ValidationError
 from .values import ForcePolytope
@@ -125,12 +125,7 @@ def force_polytope(net: ContactNetwork, gamma: float | None = None) -> ForcePoly
     own = float(lengths @ real)
     if gamma is None:
         gamma = own
-    try:
-        gamma = float(gamma)
-    except (TypeError, ValueError):
-        raise ValidationError(f"gamma must be a positive number, got {gamma!r}") from None
-    if not (math.isfinite(gamma) and gamma > 0):
-        raise ValidationError(f"gamma must be a positive number (the virial Gamma_N), got {gamma!r}")
+    gamma = positive_number("gamma", gamma)
     a = _equilibrium_matrix(net, contacts)
     nc = contacts.size
     if a.shape[0]:

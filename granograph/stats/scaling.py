@@ -14,6 +14,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from .._checks import positive_number
 from .._value import FrozenValue
 from ._common import InsufficientDataError, ValidationError, labels, sample
 
@@ -165,12 +166,7 @@ def fit_gamma_law(x, m, *, blocks=None) -> GammaLawFit:
     v = sample(x, "x")
     if not np.all(v > 0):
         raise ValidationError(f"x must be > 0; element {int(np.flatnonzero(v <= 0)[0])} is not")
-    try:
-        mm = float(m)
-    except (TypeError, ValueError):
-        raise ValidationError(f"m must be a number > 0, got {m!r}") from None
-    if not (np.isfinite(mm) and mm > 0):
-        raise ValidationError(f"m must be a number > 0, got {m!r}")
+    mm = positive_number("m", m)
     lab = labels(blocks, v.size, "blocks")
     n = v.size
     if n < 3:
