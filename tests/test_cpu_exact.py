@@ -200,7 +200,7 @@ print(hashlib.sha1(pk.positions.tobytes()).hexdigest(), repr(pk.metadata["gamma"
 
 @pytest.mark.xfail(strict=True, reason="known (issue 22): the Newton polish and the linear-response starts solve "
                    "with scipy's SuperLU, which calls OpenBLAS, whose kernels differ by CPU; jam's packing then "
-                   "differs in the last bits (generate/minimize.py _factor_hessian, _rattler_steps)")
+                   "differs in the last bits (generate/newton.py factor_hessian, rattler_steps)")
 def test_jam_gives_the_same_bits_with_any_blas_kernel():
     import os
     import platform
