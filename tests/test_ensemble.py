@@ -209,14 +209,36 @@ def _stored_params(path, change):
 
 
 def test_resume_accepts_files_made_before_a_protocol_gained_a_keyword(tmp_path):
-    # a file from before jam had max_restarts ran as its default: resuming with the default keeps it,
+    # a file from before jam had numbering ran as its default: resuming with the default keeps it,
     # asking for another value is another ensemble
     paths = gg.make_ensemble("jam", 2, tmp_path, 1, n=64, target_gamma=1e-3)
-    before = _stored_params(paths[0], lambda p: p.pop("max_restarts"))
+    before = _stored_params(paths[0], lambda p: p.pop("numbering"))
     gg.make_ensemble("jam", 2, tmp_path, 1, n=64, target_gamma=1e-3)
     assert os.path.getmtime(paths[0]) == before and not (tmp_path / ".corrupt").exists()
     with pytest.raises(gg.ValidationError, match="another ensemble"):
-        gg.make_ensemble("jam", 2, tmp_path, 1, n=64, target_gamma=1e-3, max_restarts=3)
+        gg.make_ensemble("jam", 2, tmp_path, 1, n=64, target_gamma=1e-3, numbering="drawn")
+
+
+def _stored_restarts(path, used):
+    pk = gg.load(path)
+    meta = pk.metadata_dict()
+    meta["search_restarts"] = used
+    pk.replace(metadata=meta).save(path)
+
+
+def test_max_restarts_is_a_budget_not_an_identity(tmp_path):
+    # a packing that used r restarts is what jam gives for every max_restarts >= r: a member made under another
+    # max_restarts (or before the keyword existed) stays one when it used no more than is asked now
+    paths = gg.make_ensemble("jam", 2, tmp_path, 1, n=64, target_gamma=1e-3)
+    before = _stored_params(paths[0], lambda p: p.update(max_restarts=8))
+    gg.make_ensemble("jam", 2, tmp_path, 1, n=64, target_gamma=1e-3)
+    before = _stored_params(paths[1], lambda p: p.pop("max_restarts"))
+    gg.make_ensemble("jam", 2, tmp_path, 1, n=64, target_gamma=1e-3, max_restarts=2)
+    assert os.path.getmtime(paths[1]) == before and not (tmp_path / ".corrupt").exists()
+    _stored_restarts(paths[0], 5)
+    gg.make_ensemble("jam", 2, tmp_path, 1, n=64, target_gamma=1e-3, max_restarts=5)
+    with pytest.raises(gg.ValidationError, match="another ensemble"):
+        gg.make_ensemble("jam", 2, tmp_path, 1, n=64, target_gamma=1e-3, max_restarts=4)
 
 
 def test_resume_accepts_files_made_with_a_keyword_since_removed(tmp_path):

@@ -107,6 +107,16 @@ def test_restarts_are_deterministic_from_the_seed(forced):
     assert _digest(from_gen) == _digest(forced)
 
 
+def test_max_restarts_decides_only_whether_the_call_fails(forced):
+    # the restarts are drawn in one order from the seed: r restarts give the same packing under any
+    # max_restarts >= r, and max_restarts = r - 1 fails naming the last reason
+    r = forced.metadata["search_restarts"]
+    exact = gg.jam(64, target_gamma=1e-4, rng=16, max_iterations=7, max_restarts=r)
+    assert _digest(exact) == _digest(forced)
+    with pytest.raises(gg.ConvergenceError, match=f"from {r} configurations.*raise max_restarts"):
+        gg.jam(64, target_gamma=1e-4, rng=16, max_iterations=7, max_restarts=r - 1)
+
+
 def test_restarts_do_not_depend_on_the_worker_count(tmp_path):
     params = dict(n=64, target_gamma=1e-4, max_iterations=7)
     one = gg.make_ensemble("jam", 3, tmp_path / "one", seed=7, workers=1, **params)

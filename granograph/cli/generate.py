@@ -11,7 +11,7 @@ from __future__ import annotations
 
 import sys
 
-from ..generate.protocols import NUMBERINGS
+from ..generate.settings import MAX_RESTARTS, NUMBERINGS
 from ..potentials import DEFAULT_POTENTIAL, POTENTIALS
 from ._engine import add_engine_arguments, engine, engine_flags
 
@@ -63,8 +63,9 @@ def register(sub):
     j.add_argument("--phi-start", type=float, default=0.86, help="packing fraction of the random start (default 0.86)")
     j.add_argument("--max-iterations", type=int, default=60,
                    help="re-minimizations one configuration may use before jam restarts from a fresh one (default 60)")
-    j.add_argument("--max-restarts", type=int, default=8,
-                   help="fresh configurations jam may restart from when one cannot reach the window (default 8)")
+    j.add_argument("--max-restarts", type=int, default=MAX_RESTARTS,
+                   help="fresh configurations jam may restart from when one cannot reach the window "
+                        f"(default {MAX_RESTARTS})")
     _common(j)
     j.set_defaults(func=run)
 

@@ -181,7 +181,7 @@ def _check_member(path, record) -> str | None:
     except FormatError:
         return "corrupt"
     meta = pk.metadata_dict()
-    have = _with_new_defaults(meta.get("ensemble"), record)
+    have = _with_new_defaults(meta.get("ensemble"), record, meta)
     if have == record:
         want_n = record["params"].get("n")
         ok = meta.get("seed") == member_seed(record["seed"], record["index"]) and (want_n is None or pk.n == want_n)
@@ -196,15 +196,21 @@ def _check_member(path, record) -> str | None:
 #: Keywords a protocol no longer has, with the value that is what the protocol does now: a file recorded with
 #: that value is still a member. (jam's ``early_stop`` was removed; False, its default, is what jam does.)
 RETIRED_KEYWORDS = {"jam": {"early_stop": False}}
+#: Keywords that only decide whether a request fails, never which packing comes out, with the metadata key
+#: that says how much of the budget a packing used: a member made under another value is still one when it
+#: used no more than the value asked for now (jam's restarts are drawn in one order from the seed).
+FAILURE_BUDGETS = {"jam": {"max_restarts": "search_restarts"}}
 
 
-def _with_new_defaults(have, record):
+def _with_new_defaults(have, record, meta=None):
     """A stored record as the protocol's keywords are now: those it gained since the file was made at their
     defaults, and those it lost (:data:`RETIRED_KEYWORDS`) dropped where they hold what it does now.
 
-    A file made before a protocol had a keyword (e.g. ``jam``'s ``max_restarts``) ran as that keyword's
+    A file made before a protocol had a keyword (e.g. ``jam``'s ``window``) ran as that keyword's
     default does; when the wanted record asks for exactly the default, the file is still a member. A file
-    made with a keyword since removed is a member when its value is the behaviour that was kept.
+    made with a keyword since removed is a member when its value is the behaviour that was kept. A failure
+    budget (:data:`FAILURE_BUDGETS`) recorded with another value, or not at all, takes the value asked for
+    when the packing's metadata ``meta`` show it used no more of it.
     """
     if not (isinstance(have, dict) and isinstance(have.get("params"), dict) and have.get("protocol") in PROTOCOLS):
         return have
@@ -212,6 +218,11 @@ def _with_new_defaults(have, record):
     for key, kept in RETIRED_KEYWORDS.get(have["protocol"], {}).items():
         if key in params and key not in record["params"] and params[key] == kept:
             del params[key]
+    for key, used in FAILURE_BUDGETS.get(have["protocol"], {}).items():
+        want = record["params"].get(key)
+        spent = (meta or {}).get(used, 0)
+        if isinstance(want, int) and isinstance(spent, int) and spent <= want:
+            params[key] = want
     missing = set(record["params"]) - set(params)
     if missing:
         defaults = _json_params(_with_defaults(have["protocol"], {}))

@@ -122,7 +122,9 @@ def jam(n, target_gamma=None, target_pressure=None, rng=None, *, window=0.1, pot
         Minimizations one configuration may use before it is abandoned
         (60).
     max_restarts : int
-        Fresh configurations the search may start from, >= 0 (8).
+        Fresh configurations the search may start from, >= 0 (24). Only
+        whether the call fails depends on it: a packing that needed r
+        restarts is the same for every ``max_restarts >= r``.
     search_tol : float
         Relative tolerance of the trial minimizations.
     tol, atol, max_steps, stall_steps, skin, fire

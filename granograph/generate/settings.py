@@ -38,8 +38,9 @@ PRECISION_CHOICES = ("auto",) + PRECISIONS
 #: final positions (the default), or in the order the start was drawn.
 NUMBERINGS = ("hilbert", "drawn")
 #: Fresh configurations :func:`jam` may start from when one cannot reach the window (its default
-#: ``max_restarts``).
-MAX_RESTARTS = 8
+#: ``max_restarts``). A budget of failure only: a packing that needs r restarts is the same for every
+#: max_restarts >= r. Sized from the reliability battery (docs/generate.md, "The restart rule").
+MAX_RESTARTS = 24
 
 
 @dataclass(frozen=True)
