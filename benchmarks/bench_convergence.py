@@ -13,17 +13,16 @@ Two parts, one table each, and one figure:
    k steps is the result of the same call with ``max_steps = k``: each curve
    is a set of such runs at log-spaced k (no per-step hook in the kernel is
    needed, nothing in the minimizer is changed; the cost is a few times that
-   of the run). The Newton polish, where the minimizer has one, is off for
-   these curves (they are FIRE's). The jam curves are the costliest search
+   of the run). The Newton polish is off for these curves (they are FIRE's). The jam curves are the costliest search
    trial and the trial that landed in the window, each from the start the
    protocol gave it.
 2. **The jamming protocol's budget**: every minimization of one ``jam`` call
    (its ``metadata["trials"]``: phi, start, status, force evaluations,
-   Gamma_N reached, side of the window, whether the side bound ended it
-   early), and the totals split into search and final, with the force
-   evaluation equivalents of the minimizer's cost model (Newton's linear
-   algebra included) and the wall time. Where the minimizer has a Newton polish
-   (``minimize_run(..., polish=)``), the same call runs with and without it.
+   Gamma_N reached, side of the window), and the totals split into search
+   and final, with the force evaluation equivalents of the minimizer's cost
+   model (Newton's linear algebra included) and the wall time, once as
+   ``jam`` runs and once with every minimization FIRE alone
+   (``MinimizerSettings.polish = False``).
 
 Counts (steps, force evaluations) do not depend on the machine; the wall
 times do (the machine is shared: compare rows of one run only).
