@@ -8,8 +8,8 @@ clusters -> ensemble statistics``. See ``docs/`` and DESIGN conventions in
 from ._provenance import VERSION
 from .box import Box
 from .contacts import ContactNetwork, contacts, find_pairs
-from .errors import (ClosureWarning, ConvergenceError, FormatError, GranographError, InsufficientDataError, PrecisionWarning,
-                     TopologyError, ValidationError)
+from .errors import (ClosureWarning, ConvergenceError, DamagedFrameWarning, FormatError, GranographError,
+                     InsufficientDataError, PrecisionWarning, TopologyError, ValidationError)
 from .packing import Packing
 from .potentials import DEFAULT_POTENTIAL, POTENTIALS
 from .voids import VoidGraph, void_graph
@@ -36,7 +36,7 @@ load = Packing.load
 __all__ = [
     "Box", "Packing", "ContactNetwork", "contacts", "find_pairs", "load",
     "GranographError", "ValidationError", "FormatError", "ConvergenceError", "TopologyError", "InsufficientDataError",
-    "PrecisionWarning", "ClosureWarning", "POTENTIALS", "DEFAULT_POTENTIAL", "__version__",
+    "PrecisionWarning", "ClosureWarning", "DamagedFrameWarning", "POTENTIALS", "DEFAULT_POTENTIAL", "__version__",
     "VoidGraph", "void_graph", "HeightField", "height_field", "expected_jumps",
     "GrainCells", "grain_cells", "grain_stresses", "total_stress", "stress_invariants",
     "Cluster", "ClusterSet", "sample_clusters", "cluster_stresses", "cluster_gamma", "cluster_kappa", "cluster_areas",

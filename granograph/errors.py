@@ -15,7 +15,8 @@ children say what kind of problem it is:
 
 Warnings: :class:`PrecisionWarning` for low-precision input (LAMMPS ``%g``
 output, GSD float32) and for double-double packings written to one-double
-formats, :class:`ClosureWarning` for a multivalued height field.
+formats, :class:`ClosureWarning` for a multivalued height field,
+:class:`DamagedFrameWarning` for a trajectory frame skipped as damaged.
 """
 from __future__ import annotations
 
@@ -28,6 +29,7 @@ __all__ = [
     "InsufficientDataError",
     "PrecisionWarning",
     "ClosureWarning",
+    "DamagedFrameWarning",
 ]
 
 
@@ -110,3 +112,11 @@ class PrecisionWarning(UserWarning):
 
 class ClosureWarning(UserWarning):
     """The height field is multivalued beyond round-off (imperfect force balance)."""
+
+
+class DamagedFrameWarning(UserWarning):
+    """A damaged frame of a trajectory was skipped (``on_damage="skip"``); the message names it.
+
+    It gives the frame's index and timestep, the file and the line, and what
+    was wrong (a frame cut short by a run killed mid-write, a garbled line).
+    """

@@ -5,6 +5,7 @@ format                    read                                    write
 ========================  ======================================  =========================
 ``npz``                   :meth:`Packing.load` (native)            :meth:`Packing.save`
 ``lammps-dump``           :func:`read_lammps_dump`                 :func:`write_lammps_dump`
+  every frame             :func:`iter_lammps_frames` (streamed)    --
   + ``lammps-local``      :func:`read_lammps_local` (contacts)     --
 ``lammps-data``           :func:`read_lammps_data`                 :func:`write_lammps_data`
 ``csv``                   :func:`read_csv` (+ contacts table)      :func:`write_csv`
@@ -31,13 +32,15 @@ from .csv import contacts_path_for, parse_box, read_csv, write_csv
 from .gsd import GSD_MAGIC, read_gsd, write_gsd
 from .lammps_data import looks_like_data, read_lammps_data, write_lammps_data
 from .lammps_dump import parse_type_radius, read_lammps_dump, write_lammps_dump
+from .lammps_frames import Frame, iter_lammps_frames, parse_frames
 from .lammps_local import parse_columns, read_lammps_local
 from .pegs import read_pegs
 from ._text import is_number, read_bytes
 
 __all__ = [
     "read", "write", "detect_format", "FORMATS", "WRITERS", "READ_OPTIONS",
-    "read_lammps_dump", "write_lammps_dump", "read_lammps_local", "read_lammps_data", "write_lammps_data",
+    "read_lammps_dump", "write_lammps_dump", "read_lammps_local", "iter_lammps_frames", "Frame", "parse_frames",
+    "read_lammps_data", "write_lammps_data",
     "read_csv", "write_csv", "read_gsd", "write_gsd", "read_pegs",
     "parse_type_radius", "parse_columns", "parse_box", "contacts_path_for",
 ]

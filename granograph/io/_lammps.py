@@ -17,7 +17,7 @@ from dataclasses import dataclass, field
 from ..box import Box
 from ._text import TextFile, integer_option
 
-__all__ = ["DumpFrame", "scan_frames", "choose_frame", "frame_box", "orthogonal_box"]
+__all__ = ["DumpFrame", "scan_frames", "is_rows_item", "choose_frame", "frame_box", "orthogonal_box"]
 
 
 @dataclass
@@ -37,8 +37,8 @@ class DumpFrame:
     start: int = 1                       # first line of the frame
 
 
-def scan_frames(f: TextFile, kind: str) -> list[DumpFrame]:
-    """The frames of a dump file. ``kind`` is ``"ATOMS"`` or ``"ENTRIES"``.
+def scan_frames(f: TextFile, kind: str, start: int = 1) -> list[DumpFrame]:
+    """The frames of a dump file from line ``start`` on. ``kind`` is ``"ATOMS"`` or ``"ENTRIES"``.
 
     Raises
     ------
@@ -46,8 +46,8 @@ def scan_frames(f: TextFile, kind: str) -> list[DumpFrame]:
         Unknown or misplaced items, bad counts, truncated frames, no frame.
     """
     frames: list[DumpFrame] = []
-    cur = DumpFrame()
-    k = 1
+    cur = DumpFrame(start=start)
+    k = start
     nlines = len(f)
     count_item = "NUMBER OF ATOMS" if kind == "ATOMS" else "NUMBER OF ENTRIES"
     while k <= nlines:
@@ -86,7 +86,7 @@ def scan_frames(f: TextFile, kind: str) -> list[DumpFrame]:
                 rows.append([f.float(w, k + 1 + d, "box bound") for w in words])
             cur.bounds = rows
             k += 4
-        elif item.split(" ")[0] == kind:
+        elif is_rows_item(text, kind):
             if cur.n is None or cur.box_line is None or cur.timestep is None:
                 missing = [name for name, v in (("TIMESTEP", cur.timestep), (count_item, cur.n),
                                                 ("BOX BOUNDS", cur.box_line)) if v is None]
@@ -108,6 +108,11 @@ def scan_frames(f: TextFile, kind: str) -> list[DumpFrame]:
     if not frames:
         raise f.error(f"no frame (ITEM: TIMESTEP ... ITEM: {kind}) in the file", max(nlines, 1))
     return frames
+
+
+def is_rows_item(text: str, kind: str) -> bool:
+    """Whether the (stripped) line ``text`` is the ``ITEM: ATOMS ...`` / ``ITEM: ENTRIES ...`` line of the rows."""
+    return text.startswith("ITEM:") and text[5:].strip().split(" ")[0] == kind
 
 
 def choose_frame(f: TextFile, frames: list[DumpFrame], frame: int | None = None,

@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import math
 import os
+from collections import abc
 import re
 import warnings
 from typing import Iterable, Mapping, Sequence
@@ -19,7 +20,7 @@ import numpy as np
 from .._atomic import atomic_open
 from ..errors import FormatError, PrecisionWarning, ValidationError
 
-__all__ = ["TextFile", "read_bytes", "read_lines", "write_lines", "is_number", "is_integer", "significant_digits",
+__all__ = ["TextFile", "read_bytes", "open_bytes", "read_lines", "write_lines", "is_number", "is_integer", "significant_digits",
            "coordinate_digits", "warn_precision", "integer_option", "row_line", "FULL_PRECISION_DIGITS"]
 
 #: Coordinates with fewer significant digits than this trigger a PrecisionWarning.
@@ -44,9 +45,24 @@ def read_bytes(path, limit: int = -1) -> bytes:
         Missing file, a folder, or unreadable.
     """
     path = os.fspath(path)
-    try:
-        with open(path, "rb") as fh:
+    with open_bytes(path) as fh:
+        try:
             return fh.read(limit)
+        except OSError as exc:
+            raise FormatError(f"cannot read: {exc.strerror or exc}", path) from None
+
+
+def open_bytes(path):
+    """The file opened to read bytes (a stream for readers that go frame by frame), or a FormatError.
+
+    Raises
+    ------
+    FormatError
+        Missing file, a folder, or unreadable.
+    """
+    path = os.fspath(path)
+    try:
+        return open(path, "rb")
     except FileNotFoundError:
         raise FormatError("no such file", path) from None
     except IsADirectoryError:
@@ -119,6 +135,20 @@ class TextFile:
     def __init__(self, path):
         self.path = os.fspath(path)
         self.lines = read_lines(self.path)
+
+    @classmethod
+    def window(cls, path, lines: Sequence[str], first: int) -> "TextFile":
+        """Some lines of a file, numbered as in the file: ``lines[0]`` is line ``first``.
+
+        The streaming readers parse one frame at a time through this, with
+        the conversions and messages (file:line) of a whole file; a line
+        before the window is an IndexError, ``len()`` is the window's last
+        line.
+        """
+        f = cls.__new__(cls)
+        f.path = os.fspath(path)
+        f.lines = _Window(lines, first)
+        return f
 
     def __len__(self):
         return len(self.lines)
@@ -287,6 +317,24 @@ class TextFile:
         if missing:
             raise self.error(f"no column for {', '.join(missing)} in the header {list(names)}", k)
         return found
+
+
+class _Window(abc.Sequence):
+    """Lines ``first, first + 1, ...`` of a file, indexed (0-based) as the whole file's list would be."""
+
+    def __init__(self, lines: Sequence[str], first: int):
+        self._lines, self._skip = lines, first - 1
+
+    def __len__(self):
+        return self._skip + len(self._lines)
+
+    def __getitem__(self, k):
+        if not isinstance(k, int):
+            raise TypeError("a line window takes integer indices")
+        k = k - self._skip if k >= 0 else k
+        if k < 0 and -k > len(self._lines) or k >= len(self._lines):
+            raise IndexError("line outside the window")
+        return self._lines[k]
 
 
 def row_line(lines, k: int) -> int:

@@ -122,6 +122,19 @@ def read_lammps_dump(path, frame: int | None = None, timestep: int | None = None
         potential_code(potential)
     frames = scan_frames(f, "ATOMS")
     fr = choose_frame(f, frames, frame, timestep)
+    return frame_packing(f, fr, index=frames.index(fr), n_frames=len(frames), type_radius=type_radius,
+                         potential=potential)
+
+
+def frame_packing(f: TextFile, fr, *, index: int, n_frames: int | None, type_radius=None,
+                  potential: str | None = None) -> Packing:
+    """The Packing of one scanned frame ``fr`` of the dump ``f`` (a whole file or a window on the frame).
+
+    ``index`` is the frame's position in the file and ``n_frames`` the
+    file's number of frames (None when not known, as while streaming);
+    both go to ``metadata["source"]``. ``potential`` must be checked by the
+    caller. Raises FormatError as :func:`read_lammps_dump`.
+    """
     box = frame_box(f, fr)
     names = fr.columns or _DUMP_ATOM_COLUMNS.get(_row_width(f, fr), [])
     if not names:
@@ -169,7 +182,7 @@ def read_lammps_dump(path, frame: int | None = None, timestep: int | None = None
     source = {
         "program": "LAMMPS", "format": "lammps-dump", "file": os.path.abspath(f.path),
         "timestep": fr.timestep, "time": fr.time, "units": fr.units,
-        "frame": frames.index(fr), "n_frames": len(frames),
+        "frame": index, "n_frames": n_frames,
         "coordinates": kind, "significant_digits": digits,
     }
     meta = {"source": source, **ids_metadata(ids[order])}

@@ -124,6 +124,16 @@ def read_lammps_local(path, packing: Packing, columns=None, frame: int | None = 
             raise f.error(f"no frame at the per-atom dump's timestep {timestep} "
                           f"(this file has {[fr.timestep for fr in frames][:10]})", 1)
     fr = choose_frame(f, frames, frame, timestep)
+    return frame_network(f, fr, packing, override=override, mu=mu)
+
+
+def frame_network(f: TextFile, fr, packing: Packing, *, override=None, mu: float | None = None) -> ContactNetwork:
+    """The ContactNetwork of one scanned frame ``fr`` of the dump local ``f`` (a whole file or a window).
+
+    ``override`` is a checked role -> header map (:func:`parse_columns`).
+    Raises FormatError as :func:`read_lammps_local`.
+    """
+    override = override or {}
     box = frame_box(f, fr)
     pk_box = packing.box
     if (box.periodic != pk_box.periodic or abs(box.lx - pk_box.lx) > 1e-12 * pk_box.lx
