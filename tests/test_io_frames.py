@@ -187,7 +187,8 @@ def test_parse_frames():
 def _mismatch(tmp_path, dump_steps, local_steps):
     dump, _ = _run(tmp_path, len(dump_steps), dump_steps, name="d")
     _, local = _run(tmp_path, len(local_steps), local_steps, name="l")
-    with pytest.raises(FormatError) as info:
+    with pytest.raises(FormatError) as info, warnings.catch_warnings():
+        warnings.simplefilter("ignore", DamagedFrameWarning)  # a local one frame short warns before it fails
         list(io.iter_lammps_frames(dump, local, on_damage="skip"))
     return str(info.value)
 
@@ -196,14 +197,34 @@ def _mismatch(tmp_path, dump_steps, local_steps):
     ([0, 100, 200], [0, 150, 200], ["frame 1 is at timestep 150", "timestep 100"]),   # another timestep
     ([0, 100, 200], [0, 200], ["timestep 200", "timestep 100"]),                       # one missing
     ([0, 100, 200], [0, 200, 100], ["timestep 200", "timestep 100"]),                  # another order
-    ([0, 100, 200], [0, 100], ["ends before timestep 200"]),                           # the local ends first
-    ([0, 100], [0, 100, 200], ["frame 2 at timestep 200 has no frame"]),               # the local goes on
+    ([0, 100, 200], [0], ["ends before timestep 200"]),                                # the local ends first
+    ([0], [0, 100, 200], ["frame 1 at timestep 100 has no frame"]),                    # the local goes on
 ])
 def test_pairing_mismatch_names_both_files_and_the_timestep(tmp_path, dump_steps, local_steps, words):
     msg = _mismatch(tmp_path, dump_steps, local_steps)
     assert "d.dump" in msg and "l.local" in msg
     for w in words:
         assert w in msg, (w, msg)
+
+
+@pytest.mark.parametrize("dump_steps, local_steps, words", [
+    ([0, 100, 200], [0, 100], ["frame 2 (timestep 200)", "l.local", "ends before timestep 200", "d.dump"]),
+    ([0, 100], [0, 100, 200], ["frame 2 (timestep 200)", "l.local", "d.dump ends before"]),
+])
+def test_one_file_a_frame_ahead_at_the_end_is_damage(tmp_path, dump_steps, local_steps, words):
+    # a run killed between the dump custom and the dump local writes of its last timestep
+    dump, _ = _run(tmp_path, len(dump_steps), dump_steps, name="d")
+    _, local = _run(tmp_path, len(local_steps), local_steps, name="l")
+    with pytest.warns(DamagedFrameWarning) as record:
+        got = [fr.index for fr in io.iter_lammps_frames(dump, local, on_damage="skip")]
+    assert got == [0, 1] and len(record) == 1
+    for w in words:
+        assert w in str(record[0].message), (w, str(record[0].message))
+    got = []
+    with pytest.raises(FormatError, match=r"frame 2 \(timestep 200\)"):
+        for fr in io.iter_lammps_frames(dump, local):
+            got.append(fr.index)
+    assert got == [0, 1]
 
 
 def test_good_frames_before_a_mismatch_are_yielded(tmp_path):
@@ -362,13 +383,30 @@ def test_memory_does_not_grow_with_the_number_of_frames(tmp_path):
 def valid_run(tmp_path_factory):
     tmp = tmp_path_factory.mktemp("fuzz")
     dump, local = _run(tmp, 4)
-    return dump.read_bytes(), [io.read_lammps_dump(dump, frame=k) for k in range(4)]
+    return dump.read_bytes(), [io.read_lammps_dump(dump, frame=k) for k in range(4)], dump, local.read_bytes()
+
+
+@settings(max_examples=FUZZ_EXAMPLES, deadline=None, suppress_health_check=list(HealthCheck))
+@given(cut=st.integers(0, 10**9))
+def test_a_local_killed_in_its_last_frame_loses_only_that_frame(valid_run, tmp_path_factory, cut):
+    _, _, dump, data = valid_run
+    last = data.rindex(b"ITEM: TIMESTEP")
+    cut = last + cut % (len(data) - last + 1)
+    p = tmp_path_factory.mktemp("prefix") / "cut.local"
+    p.write_bytes(data[:cut])
+    with warnings.catch_warnings(record=True) as record:
+        warnings.simplefilter("always")
+        got = list(io.iter_lammps_frames(dump, p, on_damage="skip"))
+    damage = [str(w.message) for w in record if issubclass(w.category, DamagedFrameWarning)]
+    whole = cut == len(data)
+    assert [fr.index for fr in got] == list(range(4 if whole else 3))
+    assert len(damage) == (0 if whole else 1) and all("frame 3 (timestep 300)" in m for m in damage)
 
 
 @settings(max_examples=FUZZ_EXAMPLES, deadline=None, suppress_health_check=list(HealthCheck))
 @given(cut=st.integers(0, 10**9))
 def test_any_prefix_yields_complete_frames_and_at_most_one_damage(valid_run, tmp_path_factory, cut):
-    data, frames = valid_run
+    data, frames = valid_run[:2]
     cut %= len(data) + 1
     p = tmp_path_factory.mktemp("prefix") / "cut.dump"
     p.write_bytes(data[:cut])

@@ -150,9 +150,10 @@ def iter_lammps_frames(dump, local=None, *, frames=None, timesteps=None, on_dama
         it were yielded: the message names the frame index, its timestep
         (``unreadable`` when the damage hides it), the file and line. Always,
         whatever ``on_damage``: the dump local at another timestep than the
-        dump's frame of the same index, a dump local that ends before the
-        dump or goes on after it; the message names both files and the
-        timesteps.
+        dump's frame of the same index, a dump local that ends two or more
+        frames before the dump or goes on two or more frames after it; the
+        message names both files and the timesteps. (One frame more or
+        less at the end is a killed run's damage of that last frame.)
     ValidationError
         A bad ``frames``, ``timesteps``, ``on_damage``, ``type_radius`` or
         ``potential`` (raised at the call, before any file is read).
@@ -212,19 +213,25 @@ def _frames(paths, selection: slice, timesteps, on_damage: str, options):
         if paths[1] is not None:
             streams[1] = _Stream(paths[1], "ENTRIES")
         dump, local = streams
-        damaged_last = False
+        damaged_last = local_ended = False
         while selection.stop is None or dump.index < selection.stop:
             raw, lraw = dump.read(), None if local is None else local.read()
             if raw is None:
                 if lraw is not None and not damaged_last:
-                    raise FormatError(f"frame {lraw[0]} at timestep {lraw[1]} has no frame in the dump {dump.path} "
-                                      f"(which ends after {dump.index} frames)", local.path)
+                    _dump_ended(dump, local, lraw, on_damage)
                 return
             index, ts, window, fr, err = raw
             if local is not None:
-                _check_pair(dump, local, raw, lraw)
-                if err is None and lraw is not None:
-                    err = lraw[4]
+                if lraw is None and err is None:
+                    # one frame short: the run was killed between the two writes; more is a mismatch
+                    missing = FormatError(f"ends before timestep {ts} (frame {index} of the dump {dump.path})",
+                                          local.path)
+                    if local_ended:
+                        raise missing
+                    local_ended, err = True, missing
+                elif lraw is not None:
+                    _check_pair(dump, local, raw, lraw)
+                    err = err or lraw[4]
             damaged_last = err is not None
             if err is None and _selected(index, ts, selection, timesteps):
                 try:
@@ -246,13 +253,20 @@ def _frames(paths, selection: slice, timesteps, on_damage: str, options):
                 s.close()
 
 
-def _check_pair(dump, local, raw, lraw) -> None:
-    """FormatError when the dump local frame of the same index is missing or at another timestep."""
-    index, ts = raw[0], raw[1]
-    if lraw is None:
-        if raw[4] is None:
-            raise FormatError(f"ends before timestep {ts} (frame {index} of the dump {dump.path})", local.path)
+def _dump_ended(dump, local, lraw, on_damage: str) -> None:
+    """The dump has ended and its local has frame ``lraw`` more: damage if it is the local's last, else a mismatch."""
+    index, ts = lraw[0], lraw[1]
+    if local.read() is None:  # one frame more: the run was killed between the two writes
+        _report(FormatError(f"the dump {dump.path} ends before this frame's timestep {ts}", local.path), index, ts,
+                on_damage)
         return
+    raise FormatError(f"frame {index} at timestep {ts} has no frame in the dump {dump.path} "
+                      f"(which ends after {dump.index} frames)", local.path)
+
+
+def _check_pair(dump, local, raw, lraw) -> None:
+    """FormatError when the dump local frame of the same index is at another timestep."""
+    index, ts = raw[0], raw[1]
     if ts is not None and lraw[1] is not None and lraw[1] != ts:
         raise FormatError(f"frame {index} is at timestep {lraw[1]} here but at timestep {ts} in the dump "
                           f"{dump.path}: a dump local must hold the dump's timesteps in the same order", local.path)
