@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 import granograph as gg
-from granograph.generate import jamming as protocols
+from granograph.generate import jamming
 from granograph.generate.jamming import _abandon, _branch_slope, _Configuration, _End
 
 
@@ -53,11 +53,11 @@ def test_an_unconverged_upper_end_is_no_evidence_of_a_jump():
 
 
 def test_stalls_collapses_and_the_budget_abandon_in_turn():
-    assert _abandon(_state(None, None, [], stalls=protocols.STALLED_TRIALS), False, 1.1e-4, 60)[0] == "stalls"
-    assert _abandon(_state(None, None, [], stalls=protocols.STALLED_TRIALS - 1), False, 1.1e-4, 60) is None
+    assert _abandon(_state(None, None, [], stalls=jamming.STALLED_TRIALS), False, 1.1e-4, 60)[0] == "stalls"
+    assert _abandon(_state(None, None, [], stalls=jamming.STALLED_TRIALS - 1), False, 1.1e-4, 60) is None
     assert _abandon(_state(None, None, [], trials=60), False, 1.1e-4, 60)[0] == "budget"
     assert _abandon(_state(None, None, [], trials=59), False, 1.1e-4, 60) is None
-    many = protocols.MAX_COLLAPSES + 1
+    many = jamming.MAX_COLLAPSES + 1
     assert _abandon(_state(None, None, [], collapses=many), True, 1.1e-4, 60)[0] == "collapse"
     # a collapse within the allowance is handled inside the configuration (lo forgotten)
     assert _abandon(_state(None, None, [], collapses=many - 1), True, 1.1e-4, 60) is None
@@ -95,7 +95,7 @@ def test_a_configuration_that_runs_out_is_restarted_and_recorded(forced):
     assert m["force_evaluation_equivalents"] == pytest.approx(sum(t["force_evaluation_equivalents"] for t in trials))
     assert m["iterations"] == sum(t["kind"] == "search" for t in trials)
     assert sum(r["force_evaluation_equivalents"] for r in m["restart_log"]) < m["force_evaluation_equivalents"]
-    assert m["protocol_params"]["max_restarts"] == protocols.MAX_RESTARTS
+    assert m["protocol_params"]["max_restarts"] == jamming.MAX_RESTARTS
 
 
 def test_restarts_are_deterministic_from_the_seed(forced):

@@ -181,7 +181,7 @@ def _check_member(path, record) -> str | None:
     except FormatError:
         return "corrupt"
     meta = pk.metadata_dict()
-    have = _with_new_defaults(meta.get("ensemble"), record, meta)
+    have = _as_protocol_now(meta.get("ensemble"), record, meta)
     if have == record:
         want_n = record["params"].get("n")
         ok = meta.get("seed") == member_seed(record["seed"], record["index"]) and (want_n is None or pk.n == want_n)
@@ -202,7 +202,7 @@ RETIRED_KEYWORDS = {"jam": {"early_stop": False}}
 FAILURE_BUDGETS = {"jam": {"max_restarts": "search_restarts"}}
 
 
-def _with_new_defaults(have, record, meta=None):
+def _as_protocol_now(have, record, meta=None):
     """A stored record as the protocol's keywords are now: those it gained since the file was made at their
     defaults, and those it lost (:data:`RETIRED_KEYWORDS`) dropped where they hold what it does now.
 

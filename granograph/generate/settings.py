@@ -242,7 +242,6 @@ def minimizer_settings(box, radii, potential=None, *, tol=1e-12, atol=None, max_
     if not box.periodic:
         raise ValidationError("the minimizer needs a periodic box (open boxes have no confining walls)")
     potential = potential or DEFAULT_POTENTIAL
-    potential_code(potential)
     tol = nonnegative_number("tol", tol)
     atol = default_atol(box, radii, potential) if atol is None else nonnegative_number("atol", atol)
     settings = MinimizerSettings(potential, tol, atol, max_steps, stall_steps, skin, fire, polish, precision)
