@@ -9,7 +9,7 @@ import warnings
 
 import numpy as np
 import pytest
-from hypothesis import HealthCheck, given, settings
+from hypothesis import HealthCheck, example, given, settings
 from hypothesis import strategies as st
 
 import granograph as gg
@@ -388,6 +388,9 @@ def valid_run(tmp_path_factory):
 
 @settings(max_examples=FUZZ_EXAMPLES, deadline=None, suppress_health_check=list(HealthCheck))
 @given(cut=st.integers(0, 10**9))
+# found by this test in CI: the local ends inside its last timestep line ("3" of "300"), which was read as
+# timestep 3 and reported as a mismatch instead of the damage of frame 3
+@example(cut=len(b"ITEM: TIMESTEP\n3"))
 def test_a_local_killed_in_its_last_frame_loses_only_that_frame(valid_run, tmp_path_factory, cut):
     _, _, dump, data = valid_run
     last = data.rindex(b"ITEM: TIMESTEP")

@@ -385,8 +385,10 @@ class _Stream:
             if src.cut:
                 raise window.error("the file ends inside a line: the frame was cut short", first + len(lines) - 1)
         except FormatError as exc:
+            # a last line cut short (no line end) is no evidence: "3" may be the start of "300"
+            timestep = _timestep_of(lines[:-1] if src.cut else lines)
             self._resync(lines)
-            return index, _timestep_of(lines), None, None, exc
+            return index, timestep, None, None, exc
         return index, fr.timestep, window, fr, None
 
     def _count(self, lines) -> int:
