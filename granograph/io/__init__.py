@@ -5,8 +5,8 @@ format                    read                                    write
 ========================  ======================================  =========================
 ``npz``                   :meth:`Packing.load` (native)            :meth:`Packing.save`
 ``lammps-dump``           :func:`read_lammps_dump`                 :func:`write_lammps_dump`
-  every frame             :func:`iter_lammps_frames` (streamed)    --
-  + ``lammps-local``      :func:`read_lammps_local` (contacts)     --
+  every frame             :func:`iter_lammps_frames` (streamed)    ``write_lammps_dump(append=True)``
+  + ``lammps-local``      :func:`read_lammps_local` (contacts)     :func:`write_lammps_local`
 ``lammps-data``           :func:`read_lammps_data`                 :func:`write_lammps_data`
 ``csv``                   :func:`read_csv` (+ contacts table)      :func:`write_csv`
 ``gsd`` (needs ``gsd``)   :func:`read_gsd`                         :func:`write_gsd`
@@ -18,6 +18,11 @@ file extension; both take ``format=`` to say it. Every reader raises
 :class:`~granograph.errors.FormatError` naming the file (and line) for bad
 input, and warns with :class:`~granograph.errors.PrecisionWarning` for
 low-precision coordinates.
+
+Trajectories (a LAMMPS dump with its dump local, a GSD file, a PeGS table
+over an image series) are read a frame at a time by :func:`iter_frames`,
+indexed by :func:`index_frames` and read back a frame at a time by
+:func:`read_frame` (:mod:`granograph.io.frames`).
 """
 from __future__ import annotations
 
@@ -32,14 +37,18 @@ from .csv import contacts_path_for, parse_box, read_csv, write_csv
 from .gsd import GSD_MAGIC, read_gsd, write_gsd
 from .lammps_data import looks_like_data, read_lammps_data, write_lammps_data
 from .lammps_dump import parse_type_radius, read_lammps_dump, write_lammps_dump
-from .lammps_frames import Frame, iter_lammps_frames, parse_frames
-from .lammps_local import parse_columns, read_lammps_local
+from .frames import (TRAJECTORY_FORMATS, Frame, FrameLocator, index_frames, iter_frames, parse_frames,
+                     parse_timesteps, read_frame)
+from .lammps_frames import iter_lammps_frames
+from .lammps_local import parse_columns, read_lammps_local, write_lammps_local
 from .pegs import read_pegs
 from ._text import is_number, read_bytes
 
 __all__ = [
     "read", "write", "detect_format", "FORMATS", "WRITERS", "READ_OPTIONS",
-    "read_lammps_dump", "write_lammps_dump", "read_lammps_local", "iter_lammps_frames", "Frame", "parse_frames",
+    "read_lammps_dump", "write_lammps_dump", "read_lammps_local", "write_lammps_local", "iter_lammps_frames",
+    "iter_frames", "index_frames", "read_frame", "Frame", "FrameLocator", "parse_frames", "parse_timesteps",
+    "TRAJECTORY_FORMATS",
     "read_lammps_data", "write_lammps_data",
     "read_csv", "write_csv", "read_gsd", "write_gsd", "read_pegs",
     "parse_type_radius", "parse_columns", "parse_box", "contacts_path_for",

@@ -385,12 +385,19 @@ def warn_double_double_output(packing, path, fmt: str) -> None:
             PrecisionWarning, stacklevel=3)
 
 
-def write_lines(path, lines: Iterable[str]) -> None:
-    """Write text lines (each ended by a newline) to ``path``, atomically.
+def write_lines(path, lines: Iterable[str], append: bool = False) -> None:
+    """Write text lines (each ended by a newline) to ``path``, atomically, or append them (``append``).
 
     The text goes to a temporary file in the same folder that is then
-    renamed, so a failed writer never leaves a truncated file behind.
+    renamed, so a failed writer never leaves a truncated file behind. An
+    append (one frame more of a trajectory) is one write at the file's
+    end: a writer killed during it leaves a last frame cut short, which the
+    frame readers report as that frame's damage.
     """
+    if append:
+        with open(path, "a", encoding="utf-8") as fh:
+            fh.write("".join(line + "\n" for line in lines))
+        return
     with atomic_open(path, "w") as fh:
         for line in lines:
             fh.write(line)

@@ -230,8 +230,11 @@ def radii_of_types(f: TextFile, types: np.ndarray, tmap: dict[int, float], first
     return np.array([tmap[int(t)] for t in known], dtype=np.float64)[pos]
 
 
-def write_lammps_dump(packing: Packing, path, timestep: int = 0) -> None:
+def write_lammps_dump(packing: Packing, path, timestep: int = 0, append: bool = False) -> None:
     """Write a packing as a one-frame ``dump custom`` file (``id type xu yu radius``, 17 digits).
+
+    With ``append`` the frame is added at the end of ``path`` (made when
+    missing): a trajectory, one frame a call, as LAMMPS writes one.
 
     Positions are written as stored (unwrapped coordinates, hence ``xu yu``),
     ids 1..N in packing order, type = species + 1; the box is ``pp pp pp``
@@ -251,4 +254,4 @@ def write_lammps_dump(packing: Packing, path, timestep: int = 0) -> None:
     ]
     body = [f"{k + 1} {int(s) + 1} {float(p[0])!r} {float(p[1])!r} {float(r)!r}"
             for k, (p, r, s) in enumerate(zip(pk.positions, pk.radii, pk.species))]
-    write_lines(path, head + body)
+    write_lines(path, head + body, append=append)

@@ -19,92 +19,21 @@ from __future__ import annotations
 
 import itertools
 import os
-import warnings
-from dataclasses import dataclass
 
-from ..contacts import ContactNetwork
-from ..errors import DamagedFrameWarning, FormatError, ValidationError
-from ..packing import Packing
+from ..errors import FormatError, ValidationError
 from ..potentials import potential_code
 from ._lammps import is_rows_item, scan_frames
 from ._text import TextFile, integer_option, is_integer, open_bytes
 from .lammps_dump import frame_packing, parse_type_radius
+from .frames import Frame, FrameLocator, check_on_damage, parse_frames, parse_timesteps, report, selected
 from .lammps_local import frame_network, parse_columns
 
-__all__ = ["Frame", "iter_lammps_frames", "parse_frames"]
+__all__ = ["Frame", "iter_lammps_frames", "parse_frames", "locate_frames", "load_frame"]
 
 # the items a frame may begin with (LAMMPS writes UNITS, TIME, TIMESTEP in this order)
 _STARTS = ("ITEM: UNITS", "ITEM: TIME", "ITEM: TIMESTEP")
 # a sound frame header has 13 lines (UNITS, TIME, TIMESTEP, count, box); more without the rows item is damage
 _MAX_HEADER = 32
-
-
-@dataclass(frozen=True)
-class Frame:
-    """One frame of a trajectory.
-
-    Attributes
-    ----------
-    index : int
-        Position of the frame in the dump file (0-based; damaged frames count).
-    timestep : int
-        The frame's ``ITEM: TIMESTEP``.
-    packing : Packing
-        As :func:`~granograph.io.read_lammps_dump` reads frame ``index``
-        (``metadata["source"]["n_frames"]`` is None: a stream does not know it).
-    network : ContactNetwork or None
-        The forces of the paired ``dump local`` frame, as
-        :func:`~granograph.io.read_lammps_local` reads it; None without one.
-    """
-
-    index: int
-    timestep: int
-    packing: Packing
-    network: ContactNetwork | None = None
-
-
-def parse_frames(frames) -> slice | None:
-    """A frame selection as a slice: a ``slice``, its text ``"start:stop:step"``, or None (all).
-
-    Start and stop must be >= 0 and the step > 0: a stream does not know
-    the number of frames until it ends, so indices from the end are refused.
-
-    Raises
-    ------
-    ValidationError
-        Text that is not a slice, a negative start or stop, a step <= 0.
-    """
-    if frames is None:
-        return None
-    if isinstance(frames, str):
-        parts = frames.strip().split(":")
-        if not 2 <= len(parts) <= 3:
-            raise ValidationError(f"frames: expected start:stop[:step], got {frames!r}")
-        try:
-            values = [int(p) if p.strip() else None for p in parts]
-        except ValueError:
-            raise ValidationError(f"frames: expected integers in start:stop[:step], got {frames!r}") from None
-        frames = slice(*values)
-    if not isinstance(frames, slice):
-        raise ValidationError(f"frames must be a slice or its text 'start:stop:step', got {frames!r}")
-    start, stop, step = (integer_option(v, "frames") for v in (frames.start, frames.stop, frames.step))
-    if (start is not None and start < 0) or (stop is not None and stop < 0):
-        raise ValidationError(f"frames {frames}: indices from the end are not supported while streaming "
-                              "(the number of frames is known only at the end of the file)")
-    if step is not None and step <= 0:
-        raise ValidationError(f"frames {frames}: the step must be > 0")
-    return slice(start or 0, stop, step or 1)
-
-
-def _timestep_range(timesteps):
-    if timesteps is None:
-        return None, None
-    try:
-        lo, hi = timesteps
-    except (TypeError, ValueError):
-        raise ValidationError(f"timesteps must be a (lo, hi) pair (inclusive, None for open), got {timesteps!r}") \
-            from None
-    return integer_option(lo, "timesteps lo"), integer_option(hi, "timesteps hi")
 
 
 def iter_lammps_frames(dump, local=None, *, frames=None, timesteps=None, on_damage: str = "stop",
@@ -191,9 +120,15 @@ def iter_lammps_frames(dump, local=None, *, frames=None, timesteps=None, on_dama
     [(1, 100), (2, 200)]
     """
     selection = parse_frames(frames) or slice(0, None, 1)
-    lo, hi = _timestep_range(timesteps)
-    if on_damage not in ("stop", "skip"):
-        raise ValidationError(f"on_damage must be 'stop' or 'skip', got {on_damage!r}")
+    span = parse_timesteps(timesteps)
+    check_on_damage(on_damage)
+    options = _options(dump, local, type_radius, potential, columns, mu)
+    return _frames((os.fspath(dump), None if local is None else os.fspath(local)), selection, span, on_damage,
+                   options)
+
+
+def _options(dump, local, type_radius, potential, columns, mu) -> dict:
+    """The reader options checked (``type_radius`` and ``columns`` parsed), the files opened once."""
     if potential is not None:
         potential_code(potential)
     tmap = None if type_radius is None else parse_type_radius(type_radius)
@@ -203,11 +138,112 @@ def iter_lammps_frames(dump, local=None, *, frames=None, timesteps=None, on_dama
     for path in (dump, local):
         if path is not None:
             open_bytes(path).close()  # a missing file fails here, not at the first frame
-    options = {"type_radius": tmap, "potential": potential, "override": override, "mu": mu}
-    return _frames((dump, local), selection, (lo, hi), on_damage, options)
+    return {"type_radius": tmap, "potential": potential, "override": override, "mu": mu}
+
+
+def _frozen(options: dict) -> tuple:
+    """The options as a sorted tuple of (name, value), mappings as sorted item tuples (a locator's options)."""
+    return tuple(sorted((k, tuple(sorted(v.items())) if isinstance(v, dict) else v) for k, v in options.items()))
+
+
+def _thawed(options: tuple) -> dict:
+    out = dict(options)
+    out["type_radius"] = None if out.get("type_radius") is None else dict(out["type_radius"])
+    out["override"] = dict(out.get("override") or ())
+    return out
+
+
+def _convert(raw, lraw, options):
+    """The (packing, network) of a raw dump frame and its raw local frame (None without a local)."""
+    index, _, window, fr, _ = raw
+    pk = frame_packing(window, fr, index=index, n_frames=None, type_radius=options["type_radius"],
+                       potential=options["potential"])
+    net = None if lraw is None else frame_network(lraw[2], lraw[3], pk, override=options["override"],
+                                                  mu=options["mu"])
+    return pk, net
+
+
+def _locator(paths, raw, lraw, where, options, err) -> FrameLocator:
+    return FrameLocator("lammps-dump", os.path.abspath(paths[0]),
+                        None if paths[1] is None else os.path.abspath(paths[1]), raw[0], raw[1], where,
+                        _frozen(options), "" if err is None else err.reason)
 
 
 def _frames(paths, selection: slice, timesteps, on_damage: str, options):
+    for raw, lraw, where, err in _paired(paths, selection):
+        if err is None and selected(raw[0], raw[1], selection, timesteps):
+            try:
+                pk, net = _convert(raw, lraw, options)
+            except FormatError as exc:
+                err = exc
+            else:
+                yield Frame(raw[0], raw[1], pk, net, _locator(paths, raw, lraw, where, options, None))
+                continue
+        if err is not None:
+            report(err, raw[0], raw[1], on_damage)
+
+
+def locate_frames(path, contacts, selection: slice, timesteps, options: dict):
+    """:func:`~granograph.io.index_frames` of a LAMMPS dump: a locator per selected frame, no number converted."""
+    paths = (path, contacts)
+    options = _options(path, contacts, **{k: options.get(k) for k in ("type_radius", "potential", "columns", "mu")})
+    for raw, lraw, where, err in _paired(paths, selection):
+        if selected(raw[0], raw[1], selection, timesteps):
+            yield _locator(paths, raw, lraw, where, options, err)
+
+
+def load_frame(locator: FrameLocator) -> Frame:
+    """:func:`~granograph.io.read_frame` of a LAMMPS frame: the dump (and local) read from the frame's offsets."""
+    paths = (locator.path, locator.contacts)
+    options = _thawed(locator.options)
+    if not locator.where:  # no offset known: stream to it
+        only = slice(locator.index, locator.index + 1, 1)
+        for raw, lraw, where, err in _paired(paths, only):
+            if raw[0] == locator.index:
+                return _checked_frame(locator, raw, lraw, where, err, options)
+        raise FormatError(f"frame {locator.index} is not in the file any more (it changed since it was indexed)",
+                          locator.path)
+    offset, line, loffset, lline = locator.where
+    streams = [_Stream(paths[0], "ATOMS", (offset, line, locator.index)), None]
+    try:
+        if paths[1] is not None:
+            streams[1] = _Stream(paths[1], "ENTRIES", (loffset, lline, locator.index))
+        raw = streams[0].read()
+        lraw = None if streams[1] is None else streams[1].read()
+        if raw is None or (streams[1] is not None and lraw is None):
+            raise FormatError(f"frame {locator.index} is not at its place any more (the file changed since it "
+                              "was indexed)", locator.path)
+        err = raw[4]
+        if lraw is not None:
+            _check_pair(streams[0], streams[1], raw, lraw)
+            err = err or lraw[4]
+        return _checked_frame(locator, raw, lraw, locator.where, err, options)
+    finally:
+        for s in streams:
+            if s is not None:
+                s.close()
+
+
+def _checked_frame(locator, raw, lraw, where, err, options) -> Frame:
+    if raw[1] != locator.timestep and raw[1] is not None:
+        raise FormatError(f"frame {locator.index} is at timestep {raw[1]}, indexed at {locator.timestep} "
+                          "(the file changed since it was indexed)", locator.path)
+    if err is not None:
+        raise err
+    pk, net = _convert(raw, lraw, options)
+    return Frame(raw[0], raw[1], pk, net, _locator((locator.path, locator.contacts), raw, lraw, where, options,
+                                                   None))
+
+
+def _paired(paths, selection: slice):
+    """``(raw dump frame, raw local frame or None, where, error or None)`` of every frame up to ``selection.stop``.
+
+    ``where`` is ``(dump offset, dump line, local offset, local line)`` of
+    the frame's first lines, or ``()`` when an offset is not known. A
+    local that misses the dump's last frame, or has one more (a run killed
+    between the two writes), gives that frame an error; pairing faults
+    beyond that raise.
+    """
     streams = [_Stream(paths[0], "ATOMS"), None]
     try:
         if paths[1] is not None:
@@ -218,9 +254,11 @@ def _frames(paths, selection: slice, timesteps, on_damage: str, options):
             raw, lraw = dump.read(), None if local is None else local.read()
             if raw is None:
                 if lraw is not None and not damaged_last:
-                    _dump_ended(dump, local, lraw, on_damage)
+                    # the local's extra frame is damage of a frame the dump lacks (or a mismatch: raises)
+                    yield (lraw[0], lraw[1], None, None, None), None, (), _dump_ended(dump, local, lraw)
                 return
-            index, ts, window, fr, err = raw
+            index, ts, _, _, err = raw
+            where = (dump.start, dump.start_line) + ((0, 0) if local is None else (local.start, local.start_line))
             if local is not None:
                 if lraw is None and err is None:
                     # one frame short: the run was killed between the two writes; more is a mismatch
@@ -233,33 +271,19 @@ def _frames(paths, selection: slice, timesteps, on_damage: str, options):
                     _check_pair(dump, local, raw, lraw)
                     err = err or lraw[4]
             damaged_last = err is not None
-            if err is None and _selected(index, ts, selection, timesteps):
-                try:
-                    pk = frame_packing(window, fr, index=index, n_frames=None, type_radius=options["type_radius"],
-                                       potential=options["potential"])
-                    net = None if local is None else frame_network(lraw[2], lraw[3], pk,
-                                                                    override=options["override"], mu=options["mu"])
-                except FormatError as exc:
-                    err = exc
-                else:
-                    yield Frame(index, ts, pk, net)
-                    continue
-            if err is not None:
-                damaged_last = True
-                _report(err, index, ts, on_damage)
+            yield raw, lraw, where if None not in where else (), err
     finally:
         for s in streams:
             if s is not None:
                 s.close()
 
 
-def _dump_ended(dump, local, lraw, on_damage: str) -> None:
-    """The dump has ended and its local has frame ``lraw`` more: damage if it is the local's last, else a mismatch."""
+def _dump_ended(dump, local, lraw) -> FormatError:
+    """The dump has ended and its local has frame ``lraw`` more: the error of that frame's damage if it is the
+    local's last, else raises the mismatch."""
     index, ts = lraw[0], lraw[1]
     if local.read() is None:  # one frame more: the run was killed between the two writes
-        _report(FormatError(f"the dump {dump.path} ends before this frame's timestep {ts}", local.path), index, ts,
-                on_damage)
-        return
+        return FormatError(f"the dump {dump.path} ends before this frame's timestep {ts}", local.path)
     raise FormatError(f"frame {index} at timestep {ts} has no frame in the dump {dump.path} "
                       f"(which ends after {dump.index} frames)", local.path)
 
@@ -272,21 +296,6 @@ def _check_pair(dump, local, raw, lraw) -> None:
                           f"{dump.path}: a dump local must hold the dump's timesteps in the same order", local.path)
 
 
-def _selected(index: int, ts: int, selection: slice, timesteps) -> bool:
-    lo, hi = timesteps
-    return (index >= selection.start and (index - selection.start) % selection.step == 0
-            and (lo is None or ts >= lo) and (hi is None or ts <= hi))
-
-
-def _report(err: FormatError, index: int, ts, on_damage: str) -> None:
-    """Raise (``stop``) or warn (``skip``) that frame ``index`` is damaged."""
-    when = "unreadable" if ts is None else ts
-    damaged = FormatError(f"frame {index} (timestep {when}) is damaged: {err.reason}", err.path, err.line)
-    if on_damage == "stop":
-        raise damaged from None
-    warnings.warn(str(damaged), DamagedFrameWarning, stacklevel=3)
-
-
 class _Lines:
     """The lines of an open binary file, one at a time, numbered from 1, with push-back.
 
@@ -295,11 +304,15 @@ class _Lines:
     line returned is the file's last and lacks its line end.
     """
 
-    def __init__(self, fh):
+    def __init__(self, fh, next_line: int = 1):
         self._fh = fh
         self._pending: list[str] = []   # reversed: the next line is the last
-        self.next_line = 1               # number of the line next() returns
+        self.next_line = next_line       # number of the line next() returns
         self._ended = True
+
+    def tell(self) -> int | None:
+        """Byte offset of the line next() returns; None when it was read already (pushed back, split)."""
+        return None if self._pending else self._fh.tell()
 
     def next(self) -> str | None:
         if not self._pending:
@@ -340,13 +353,17 @@ class _Lines:
 class _Stream:
     """One dump (``kind`` ``"ATOMS"``) or dump local (``"ENTRIES"``) file, read a frame at a time."""
 
-    def __init__(self, path, kind: str):
+    def __init__(self, path, kind: str, at=None):
+        """``at``: ``(byte offset, line number, frame index)`` of a frame to start at (default: the file's start)."""
         self.path = os.fspath(path)
         self.kind = kind
         self.count_item = "ITEM: NUMBER OF ATOMS" if kind == "ATOMS" else "ITEM: NUMBER OF ENTRIES"
         self._fh = open_bytes(self.path)
-        self._src = _Lines(self._fh)
-        self.index = 0
+        offset, line, self.index = (0, 1, 0) if at is None else at
+        if offset:
+            self._fh.seek(offset)
+        self._src = _Lines(self._fh, line)
+        self.start = self.start_line = None  # where the frame read last begins
 
     def close(self):
         self._fh.close()
@@ -361,12 +378,14 @@ class _Stream:
         are converted by the caller, for the frames it wants.
         """
         src = self._src
+        self.start = src.tell()
         t = src.next()
         while t is not None and not t.strip():  # blank lines between frames
+            self.start = src.tell()
             t = src.next()
         if t is None:
             return None
-        first = src.next_line - 1
+        first = self.start_line = src.next_line - 1
         lines = [t]
         header_done = is_rows_item(t.strip(), self.kind)
         while not header_done and len(lines) <= _MAX_HEADER:

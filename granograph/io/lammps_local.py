@@ -39,6 +39,7 @@ are dropped.
 """
 from __future__ import annotations
 
+import math
 import os
 
 import numpy as np
@@ -49,9 +50,9 @@ from ..packing import Packing
 from ..potentials import pair_energy
 from ._ids import indices_of
 from ._lammps import choose_frame, frame_box, scan_frames
-from ._text import TextFile, is_integer, significant_digits
+from ._text import TextFile, is_integer, significant_digits, write_lines
 
-__all__ = ["read_lammps_local", "parse_columns"]
+__all__ = ["read_lammps_local", "write_lammps_local", "parse_columns"]
 
 _ROLES = {
     "i": ("patom1", "id1", "atom1", "i"), "j": ("patom2", "id2", "atom2", "j"),
@@ -313,3 +314,36 @@ def _scalar_columns(vals, col, packing, gi, gj, r, tol):
               and np.all(np.abs(v - eng) <= tol[0] * np.max(eng) + 2.0 * tol[1] * eng_slope)):
             out["eng"] = c
     return out
+
+
+def write_lammps_local(network: ContactNetwork, path, timestep: int = 0, append: bool = False) -> None:
+    """Write a network's contact forces as a one-frame ``dump local`` (the layout of the input above).
+
+    Columns ``index patom1 patom2 dist eng force fx fy``, 17 digits: ids
+    1..N in packing order, ``(fx, fy) = -f_ij`` (the force on ``patom1``
+    due to ``patom2``, LAMMPS's sign), ``eng`` the pair energy of the
+    network's potential (0 when it has none), the box as
+    :func:`~granograph.io.write_lammps_dump` writes it. With ``append``
+    the frame is added at the end of ``path``: the dump local of a
+    trajectory, written beside ``write_lammps_dump(..., append=True)`` at the same timesteps.
+    ``io.read(dump, contacts=path)`` gives the network back (its forces bit for bit).
+    """
+    net = network
+    if not isinstance(net, ContactNetwork):
+        raise ValidationError(f"write_lammps_local needs a ContactNetwork, got {type(net).__name__}")
+    pk = net.packing
+    box = pk.box
+    flag = "pp" if box.periodic else "ff"
+    (x0, y0), (lx, ly) = box.origin, (box.lx, box.ly)
+    r = pk.radii
+    sigma = r[net.edges[:, 0]] + r[net.edges[:, 1]]
+    eng = (pair_energy(np.maximum(net.overlaps, 0.0), sigma, net.potential) if net.potential
+           else np.zeros(len(net.edges)))
+    forces = np.asarray(net.forces, np.float64)
+    head = ["ITEM: TIMESTEP", str(int(timestep)), "ITEM: NUMBER OF ENTRIES", str(len(net.edges)),
+            f"ITEM: BOX BOUNDS {flag} {flag} pp", f"{x0!r} {x0 + lx!r}", f"{y0!r} {y0 + ly!r}", "-0.5 0.5",
+            "ITEM: ENTRIES index patom1 patom2 dist eng force fx fy"]
+    body = [f"{c + 1} {int(i) + 1} {int(j) + 1} {float(d)!r} {float(e)!r} {float(math.hypot(f[0], f[1]))!r} "
+            f"{float(-f[0])!r} {float(-f[1])!r}"
+            for c, ((i, j), d, e, f) in enumerate(zip(net.edges, net.distances, eng, forces))]
+    write_lines(path, head + body, append=append)
