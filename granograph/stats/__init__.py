@@ -12,6 +12,8 @@
   :func:`alphas_joint_area` (:class:`AlphasArea`), :func:`constraint_test` (:class:`ConstraintTest`)
 - tensorial: :func:`deviatoric` (:class:`DeviatoricParts`), :func:`deviatoric_stats`
   (:class:`DeviatoricStats`, :class:`ComponentStats`)
+- autocorrelation (correlated frames of one run): :func:`integrated_autocorrelation_time`
+  (:class:`AutocorrelationTime`), :func:`block_length`, :func:`time_blocks`, :func:`block_mean_error`
 
 Formulas, assumptions and how each error is computed: docs/stats.md.
 """
@@ -24,6 +26,8 @@ from .scaling import GammaLawFit, fit_gamma_law, scaling_x
 from .constraints import (CONSTRAINTS, AlphasArea, ConstraintTest, DeltaAlphas, alphas_joint_area, constraint_test,
                           delta_alphas_tilt)
 from .tensorial import ComponentStats, DeviatoricParts, DeviatoricStats, deviatoric, deviatoric_stats
+from .autocorrelation import (AutocorrelationTime, block_length, block_mean_error, integrated_autocorrelation_time,
+                              time_blocks)
 
 __all__ = [
     "Histograms", "shared_bins", "histograms", "bin_index",
@@ -34,4 +38,5 @@ __all__ = [
     "CONSTRAINTS", "DeltaAlphas", "AlphasArea", "ConstraintTest", "delta_alphas_tilt", "alphas_joint_area",
     "constraint_test",
     "DeviatoricParts", "DeviatoricStats", "ComponentStats", "deviatoric", "deviatoric_stats",
+    "AutocorrelationTime", "integrated_autocorrelation_time", "block_length", "time_blocks", "block_mean_error",
 ]
