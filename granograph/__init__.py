@@ -21,7 +21,7 @@ from .summary import summarize
 from .hessian import Hessian, ZeroModes, hessian
 from .generate import FireParams, fixed_phi, jam, relax
 from .generate import make_ensemble
-from .ensemble import Ensemble, GammaSamples, open_and_sample, open_ensemble
+from .ensemble import Ensemble, GammaSamples, Trajectory, open_and_sample, open_ensemble, open_trajectory
 from .analysis import Analysis, GroupResult, analyze
 from .fne import FNESamples, ForcePolytope, force_polytope, sample_force_network_ensemble
 from . import fne  # the force network ensemble (docs/fne.md)
@@ -42,7 +42,8 @@ __all__ = [
     "Cluster", "ClusterSet", "sample_clusters", "cluster_stresses", "cluster_gamma", "cluster_kappa", "cluster_areas",
     "cluster_tile_areas",
     "summarize", "Hessian", "ZeroModes", "hessian", "fixed_phi", "jam", "relax", "FireParams",
-    "make_ensemble", "Ensemble", "GammaSamples", "open_ensemble", "open_and_sample", "Analysis", "GroupResult", "analyze",
+    "make_ensemble", "Ensemble", "GammaSamples", "open_ensemble", "open_and_sample", "Trajectory",
+    "open_trajectory", "Analysis", "GroupResult", "analyze",
     "reuse_buffers", "buffer_pool_info",
     "FNESamples", "ForcePolytope", "force_polytope", "sample_force_network_ensemble",
 ]

@@ -84,10 +84,15 @@ def test_module_level_imports_have_no_cycle():
 
 #: The only imports made at call time that point back at a module importing this one: the convenience
 #: methods of the cluster values (Cluster.stress, .gamma, .area, ._groups) delegate to the sums, and those
-#: of the ensemble value (Ensemble.samples, .network) to the sampling and the reading of its files.
+#: of the ensemble value (Ensemble.samples, .network) to the sampling and the reading of its files; the
+#: trajectory API of granograph.io.frames dispatches to the module of each trajectory format (which takes
+#: the Frame and FrameLocator records from it).
 CALL_TIME_BACK_EDGES = {("granograph.clusters.values", "granograph.clusters.sums"),
                         ("granograph.ensemble.values", "granograph.ensemble.sampling"),
-                        ("granograph.ensemble.values", "granograph.ensemble.reading")}
+                        ("granograph.ensemble.values", "granograph.ensemble.reading"),
+                        ("granograph.io.frames", "granograph.io.lammps_frames"),
+                        ("granograph.io.frames", "granograph.io.gsd"),
+                        ("granograph.io.frames", "granograph.io.pegs")}
 
 
 def test_call_time_imports_only_where_documented():

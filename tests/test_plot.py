@@ -315,6 +315,9 @@ def _every_figure(chain, cluster):
     g = np.geomspace(1e-4, 1e-1, 12)
     fit = SimpleNamespace(b=3.0, b_err=0.1, C=2.0, C_err=0.5, u=100 / g, alpha=2.0 + 300 / g)
     z = np.linspace(4.1, 5.5, 6)
+    run = {"phi": [0.83, 0.835, 0.84, 0.85, 0.86], "z": [0.0, 0.0, 4.1, 4.3, 4.5], "gamma": [0, 0, 1e-3, 1e-2, 2e-2],
+           "pressure": [0, 0, 1e-5, 1e-4, 2e-4], "jammed": [False, False, True, True, True],
+           "n_nonrattlers": [0, 0, 500, 500, 500]}
     return {
         "force_chains": lambda ax: plot.force_chains(net, ax=ax),
         "grain_cells": lambda ax: plot.grain_cells(cells, ax=ax),
@@ -329,6 +332,8 @@ def _every_figure(chain, cluster):
                                                              ax=ax, values=[1e-4, 1e-3, 1e-2]),
         "alpha_vs_gamma": lambda ax: plot.alpha_vs_gamma(g, fit.alpha, 0.05 * fit.alpha, fit, ax=ax),
         "a_vs_z": lambda ax: plot.a_vs_z(z, 1.5 * z, 0.05 + 0 * z, 8, ax=ax),
+        "run_series": lambda ax: plot.run_series(run, "gamma", ax=ax),
+        "jamming_scaling": lambda ax: plot.jamming_scaling(run, ax=ax),
     }
 
 
@@ -337,7 +342,8 @@ def test_every_function_draws_into_the_axes_it_is_given(chain, cluster):
     from matplotlib.figure import Figure
 
     calls = _every_figure(chain, cluster)
-    assert set(calls) == set(plot.__all__) - {"OKABE_ITO", "MARKERS", "CMAP"}
+    # trajectory_overview draws four panels from the two above (tests/test_trajectory.py)
+    assert set(calls) == set(plot.__all__) - {"OKABE_ITO", "MARKERS", "CMAP", "trajectory_overview"}
     open_before = plt.get_fignums()
     for name, call in calls.items():
         fig = Figure()

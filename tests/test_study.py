@@ -129,9 +129,9 @@ def test_plot_cli(run, tmp_path, capsys):
     out = tmp_path / "a_z.png"
     assert main(["plot", "a_z", str(run[0]), "-o", str(out)]) == 0
     assert out.stat().st_size > 1000
-    with pytest.raises(SystemExit) as exc:
-        main(["plot", "pie", str(run[0]), "-o", str(out)])
-    assert exc.value.code == 2
+    assert main(["plot", "pie", str(run[0]), "-o", str(out)]) == 2  # bad usage: exit 2, one line naming the kinds
+    assert "KIND one of height_map" in capsys.readouterr().err
+    assert main(["plot", str(run[0]), "--kind", "a_z", "-o", str(out)]) == 0
     assert main(["plot", "a_z", str(tmp_path / "missing"), "-o", str(out)]) == 2
     assert "no such folder" in capsys.readouterr().err
 

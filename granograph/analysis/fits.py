@@ -104,7 +104,9 @@ class _GroupPlan:
     depend on how the pieces were run.
     """
 
-    def __init__(self, key, label: str, rows, s: GammaSamples, table, neighbours: int, constraints: str):
+    def __init__(self, key, label: str, rows, s: GammaSamples, table, neighbours: int, constraints: str,
+                 time: bool = False):
+        """``time``: the rows are frames of one run, in order (their errors come from blocks of frames)."""
         self.key, self.label, self.rows, self.s, self.table = key, label, rows, s, table
         self.constraints = constraints
         ks = _sample_index(s, rows)
@@ -117,8 +119,11 @@ class _GroupPlan:
         blocks = [s.blocks_of(k) for k in ks]
         gammas = [s.gamma_of(k) for k in ks]
         at = np.concatenate([np.arange(s.offsets[k], s.offsets[k + 1]) for k in ks])
+        self.time_skips = _Skips()
+        self.time = _time_plan(self.gn / self.nn, self.x_mean, self.time_skips) if time else None
+        units = self.time["labels"] if self.time is not None and self.time["n_blocks"] >= 2 else None
         self.pieces = [(_scaling_piece, (s.m, _Ragged(xs), _Ragged(blocks), s.gamma[at], s.shear[at],
-                                         s.normal_diff[at]))]
+                                         s.normal_diff[at], units))]
         self.order = np.argsort(self.gn / self.nn, kind="stable")
         self.n_pair_pieces = 0
         if P >= 2:
@@ -142,10 +147,12 @@ class _GroupPlan:
         nn, gn, P = self.nn, self.gn, rows.size
         skips = _Skips()
         results = list(results)
-        (scaling_skips, (a_p, a_p_err, pooled, deviatoric)) = results.pop(0)
+        (scaling_skips, (a_p, a_p_err, pooled, deviatoric, pooled_frames)) = results.pop(0)
         skips.merge(scaling_skips)
+        skips.merge(self.time_skips)
         a = pooled.a if pooled is not None else math.nan
-        extra = {"constraints": self.constraints, "deviatoric_fit": deviatoric}
+        extra = {"constraints": self.constraints, "deviatoric_fit": deviatoric,
+                 "trajectory": _time_summary(self.time, pooled_frames, self.rows, t)}
         phis = t["phi"][rows]
         res = dict(key=self.key, label=self.label, m=s.m, rows=np.asarray(rows, np.int64),
                    phi=float(np.mean(phis)), phi_range=(float(phis.min()), float(phis.max())),
@@ -176,6 +183,12 @@ class _GroupPlan:
                 res.update(_gauged(al, anchor, "alpha", skips))
                 if res["spans_gamma"]:
                     res.update(_equation_of_state(al, nn, gn, anchor, "", skips))
+                    if self.time is not None and self.time["n_blocks"] >= 2 and "b" in res:
+                        summary = extra["trajectory"]
+                        summary["b_err_frames"] = res["b_err"]
+                        summary["b_err_blocks"] = _b_jackknife(self.time["labels"], res, nn, gn, anchor)
+                        if math.isfinite(summary["b_err_blocks"]):
+                            res["b_err"] = summary["b_err_blocks"]
         else:
             skips.add("alphas from pairs", "no pair of packings overlaps")
         joint_skips, al = results.pop(0)
@@ -197,8 +210,13 @@ def _run_piece(fn, args):
     return skips, fn(skips, *args)
 
 
-def _scaling_piece(skips, m, xs, blocks, gamma, shear, normal_diff):
-    """Scaling fits of every packing and pooled, and the deviatoric statistics of a group."""
+def _scaling_piece(skips, m, xs, blocks, gamma, shear, normal_diff, units=None):
+    """Scaling fits of every packing and pooled, and the deviatoric statistics of a group.
+
+    ``units``: per packing, the block of consecutive frames it belongs to
+    (frames of one run); the pooled fits then resample those blocks whole,
+    and the fit as if frames were independent is returned beside them (else None).
+    """
     P = len(xs)
     a_p, a_p_err = np.full(P, np.nan), np.full(P, np.nan)
     for i in range(P):
@@ -208,8 +226,83 @@ def _scaling_piece(skips, m, xs, blocks, gamma, shear, normal_diff):
     # pooled over packings: (packing, block) labels, so packings and blocks are resampled independently
     width = int(max((b.max() for b in blocks), default=0)) + 1
     pooled_blocks = np.concatenate([i * width + b for i, b in enumerate(blocks)])
-    pooled = _fit(skips, "scaling fit", stats.fit_gamma_law, xs.flat, m, blocks=pooled_blocks)
-    return a_p, a_p_err, pooled, _deviatoric(gamma, shear, normal_diff, pooled_blocks, skips)
+    if units is None:
+        pooled = _fit(skips, "scaling fit", stats.fit_gamma_law, xs.flat, m, blocks=pooled_blocks)
+        return a_p, a_p_err, pooled, _deviatoric(gamma, shear, normal_diff, pooled_blocks, skips), None
+    # correlated frames: every sample of a block of consecutive frames is one resampling unit
+    frame_blocks = np.repeat(np.asarray(units, np.int64), [x.size for x in xs])
+    pooled = _fit(skips, "scaling fit", stats.fit_gamma_law, xs.flat, m, blocks=frame_blocks)
+    as_independent = _fit(_Skips(), "scaling fit", stats.fit_gamma_law, xs.flat, m, blocks=pooled_blocks)
+    return a_p, a_p_err, pooled, _deviatoric(gamma, shear, normal_diff, frame_blocks, skips), as_independent
+
+
+def _time_plan(gamma_per_grain, x_mean, skips) -> dict:
+    """Autocorrelation times of Gamma_N / N' and of the mean x along the frames, and the blocks of frames.
+
+    The block length follows the longer of the two times
+    (:func:`granograph.stats.block_length`); a series too short or constant
+    for an estimate counts as uncorrelated only when both are, with
+    ``reliable`` False.
+    """
+    taus = {}
+    for name, series in (("gamma", gamma_per_grain), ("x", x_mean)):
+        series = np.asarray(series, np.float64)
+        ok = np.isfinite(series)
+        taus[name] = _fit(skips, "autocorrelation time", stats.integrated_autocorrelation_time, series[ok]) \
+            if ok.sum() == series.size else None
+    known = [t.tau for t in taus.values() if t is not None]
+    tau = max(known) if known else 0.5
+    P = int(np.asarray(x_mean).size)
+    longest = max((t for t in taus.values() if t is not None), key=lambda t: t.tau, default=None)
+    length = stats.block_length(tau)
+    labels = stats.time_blocks(P, length)
+    return {"taus": taus, "tau": tau, "block_length": int(length), "labels": labels,
+            "n_effective": float(P) if longest is None else float(longest.n_effective),
+            "n_blocks": int(labels.max()) + 1 if labels.size else 0,
+            "reliable": bool(known) and all(t.reliable for t in taus.values() if t is not None)
+            and len(known) == len(taus)}
+
+
+def _time_summary(plan, pooled_frames, rows, table) -> dict:
+    """The JSON-ready summary of a group's correlated frames (empty for an ensemble of independent packings)."""
+    if plan is None:
+        return {}
+    out = {"n_frames": int(rows.size), "frames": [int(table["frame"][rows].min()), int(table["frame"][rows].max())],
+           "timesteps": [int(table["timestep"][rows].min()), int(table["timestep"][rows].max())]}
+    for name, t in plan["taus"].items():
+        out[f"tau_{name}"] = None if t is None else t.tau
+        out[f"tau_{name}_err"] = None if t is None else t.tau_err
+    out.update(tau=plan["tau"], block_length=plan["block_length"], n_blocks=plan["n_blocks"],
+               n_effective=plan["n_effective"], reliable=plan["reliable"],
+               errors="blocks of frames" if plan["n_blocks"] >= 2 else "frames as independent (fewer than 2 blocks)",
+               a_err_frames=None if pooled_frames is None else pooled_frames.a_err)
+    return out
+
+
+def _b_jackknife(labels, res, nn, gn, anchor) -> float:
+    """Delete-one-block jackknife error of b over the blocks of consecutive frames (NaN with < 2 estimates)."""
+    pairs, d, e = res["pairs"], res["delta_alpha"], res["delta_alpha_err"]
+    n_blocks = int(labels.max()) + 1
+    estimates = []
+    for j in range(n_blocks):
+        keep = np.flatnonzero(labels != j)
+        where = np.full(labels.size, -1, np.int64)
+        where[keep] = np.arange(keep.size)
+        use = (where[pairs[:, 0]] >= 0) & (where[pairs[:, 1]] >= 0)
+        if not use.any():
+            continue
+        trial = _Skips()  # the fits left out of a replicate are not the group's
+        al = _fit(trial, "alphas from pairs", stats.alphas_from_pairs, keep.size, where[pairs[use]], d[use], e[use])
+        if al is None:
+            continue
+        fit = _equation_of_state(al, nn[keep], gn[keep], anchor[keep], "", trial)
+        if "b" in fit and math.isfinite(fit["b"]):
+            estimates.append(fit["b"])
+    if len(estimates) < 2:
+        return math.nan
+    b = np.asarray(estimates)
+    k = b.size
+    return float(math.sqrt((k - 1) / k * math.fsum((b - b.mean()) ** 2)))
 
 
 def _pairs_piece(skips, pairs, used, gammas, blocks):

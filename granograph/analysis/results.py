@@ -63,6 +63,11 @@ class GroupResult(FrozenValue):
         (``alpha_A``, ``model_test``; docs/analysis.md); empty otherwise.
     deviatoric_fit : DeviatoricStats or None
         The deviatoric statistics of the group's pooled clusters.
+    trajectory : mapping
+        For frames of one run (a :class:`~granograph.Trajectory`): the
+        autocorrelation times along the frames, the blocks of consecutive
+        frames the errors come from and the effective number of frames
+        (docs/analysis.md, "Trajectories"); empty otherwise.
     """
 
     key: tuple
@@ -103,6 +108,7 @@ class GroupResult(FrozenValue):
     constraints: str = "gamma"
     two_constraints: dict = field(default_factory=dict)
     deviatoric_fit: object = None
+    trajectory: dict = field(default_factory=dict)
 
     def __post_init__(self):
         # read-only like every value: arrays not writeable, the skip counts a read-only mapping
@@ -129,6 +135,11 @@ class GroupResult(FrozenValue):
                      b_joint=_num(self.b_joint), b_joint_err=_num(self.b_joint_err), C_joint=_num(self.C_joint),
                      C_joint_err=_num(self.C_joint_err))
         d["deviatoric"] = _deviatoric_dict(self.deviatoric_fit)
+        if len(self.key) > 4:
+            d["group_by"] = self.key[3]
+            d["bin"] = [_num(self.key[5]), _num(self.key[6])]
+        if self.trajectory:
+            d["trajectory"] = _thaw(self.trajectory)
         if self.constraints != "gamma":
             d["constraints"] = self.constraints
             d.update(_thaw(self.two_constraints))

@@ -12,12 +12,13 @@ import numpy as np
 
 from .. import stats
 from .._parallel import engine, map_items
-from ..ensemble import Ensemble, open_and_sample, sampling_args
+from ..ensemble import Ensemble, Trajectory, open_and_sample, open_trajectory_and_sample, sampling_args
 from ..errors import ValidationError
 from .fits import _PIECE_RANK, _GroupPlan, _run_piece
+from .groups import group_by_arg, group_key, group_rows
 from .results import Analysis
 
-__all__ = ["analyze", "group_key", "constraints_arg", "DEFAULT_M", "NEIGHBOURS"]
+__all__ = ["analyze", "group_key", "constraints_arg", "DEFAULT_M", "NEIGHBOURS", "trajectory_source"]
 
 #: Cluster sizes of ``granograph analyze`` when none are given.
 DEFAULT_M = (8, 24, 128)
@@ -25,35 +26,19 @@ DEFAULT_M = (8, 24, 128)
 NEIGHBOURS = 3
 
 
-def group_key(table, k: int) -> tuple:
-    """The group of table row ``k``: ``("jam", potential, N)`` or ``(protocol, potential, N, phi)``.
-
-    phi is rounded to 3 decimals, so imported packings made at one nominal
-    packing fraction fall into one group.
-    """
-    protocol = table["protocol"][k] or "imported"
-    n = int(table["n"][k])
-    if protocol == "jam":
-        return ("jam", table["potential"][k], n)
-    return (protocol, table["potential"][k], n, round(float(table["phi"][k]), 3))
-
-
-def _label(key) -> str:
-    text = f"{key[0]} N={key[2]}"
-    if len(key) > 3:
-        text += f" phi={key[3]:g}"
-    return text + (f" {key[1]}" if key[1] else "")
-
-
 def analyze(source, m=DEFAULT_M, *, method: str = "grow", boundary: str = "half", workers: int = 1,
             executor=None, progress: bool = False, neighbours: int = NEIGHBOURS, rng: int = 0,
-            constraints: str = "gamma") -> Analysis:
+            constraints: str = "gamma", group_by=None, contacts=None, frames=None, timesteps=None,
+            read_options=None) -> Analysis:
     """Run the stress-ensemble test over an ensemble (:mod:`granograph.analysis` says what is fitted).
 
     Parameters
     ----------
-    source : Ensemble, path-like, or sequence of path-like
-        An :class:`~granograph.Ensemble`, or folders for :func:`~granograph.open_ensemble`.
+    source : Ensemble, Trajectory, path-like, or sequence of path-like
+        An :class:`~granograph.Ensemble` (or :class:`~granograph.Trajectory`),
+        folders for :func:`~granograph.open_ensemble`, or one trajectory file
+        (a LAMMPS dump, GSD file or PeGS table: every frame of it, through
+        :func:`~granograph.open_trajectory`).
     m : int or sequence of int
         Cluster sizes (default 8, 24, 128).
     method, boundary : str
@@ -75,6 +60,15 @@ def analyze(source, m=DEFAULT_M, *, method: str = "grow", boundary: str = "half"
     constraints : {"gamma", "gamma,area"}
         ``"gamma,area"`` adds the two-constraint fits (Gamma_m and the tile
         area A_m) and the model test to every group.
+    group_by : str, optional
+        Which packings are fitted together (:mod:`granograph.analysis.groups`):
+        ``"protocol"``, ``"run"``, ``"gamma:K"`` (K bins of Gamma_N / N'),
+        ``"phi:K"``. Default: ``"protocol"``; for a trajectory ``"run"``
+        unless its frames carry a protocol.
+    contacts, frames, timesteps, read_options
+        With a trajectory file: its forces file, the frame selection and
+        the reader options (a mapping: ``format``, ``potential``,
+        ``type_radius`` ...), as :func:`~granograph.open_trajectory` takes them.
 
     Returns
     -------
@@ -94,10 +88,19 @@ def analyze(source, m=DEFAULT_M, *, method: str = "grow", boundary: str = "half"
         raise ValidationError(f"neighbours must be an integer >= 1, got {neighbours!r}")
     ms = sampling_args(m, method, boundary)
     constraints = constraints_arg(constraints)
+    group_by = group_by_arg(group_by)
+    run = None if isinstance(source, Ensemble) else trajectory_source(source)
+    if run is None and (contacts, frames, timesteps, read_options) != (None, None, None, None):
+        raise ValidationError("contacts, frames and timesteps apply to a trajectory file (a LAMMPS dump, GSD file "
+                              "or PeGS table), not to an ensemble or folders")
     with engine(workers, executor) as ex:  # one local pool (when there is one) reads and samples
         if isinstance(source, Ensemble):
             ens = source
             per_m = ens.samples(ms, method=method, boundary=boundary, executor=ex, progress=progress, rng=rng)
+        elif run is not None:
+            ens, per_m = open_trajectory_and_sample(run, contacts, frames, timesteps=timesteps, m=ms, method=method,
+                                                    boundary=boundary, rng=rng, executor=ex, progress=progress,
+                                                    **(read_options or {}))
         else:
             # one pass over the files: each is read and its network made once
             dirs = (source,) if isinstance(source, (str, os.PathLike)) else tuple(source)
@@ -110,15 +113,13 @@ def analyze(source, m=DEFAULT_M, *, method: str = "grow", boundary: str = "half"
         for s in per_m:
             for r, why in s.skipped.items():
                 skipped.setdefault(int(r), why)
-        groups = {}
-        for k in range(len(ens)):
-            if k not in skipped:
-                groups.setdefault(group_key(t, k), []).append(k)
+        groups, labels = group_rows(t, [k for k in range(len(ens)) if k not in skipped], group_by,
+                                    trajectory=isinstance(ens, Trajectory))
         # the fits are independent and deterministic: they run on the same engine, in pieces (one task
         # per (group, m) would leave most workers idle)
-        plans = [_GroupPlan(key, _label(key), np.array(groups[key], np.int64), samples[mm], t, neighbours,
-                            constraints)
-                 for key in sorted(groups, key=lambda kk: tuple(str(v) for v in kk)) for mm in ms]
+        plans = [_GroupPlan(key, labels[key], np.array(groups[key], np.int64), samples[mm], t, neighbours,
+                            constraints, time=isinstance(ens, Trajectory))
+                 for key in groups for mm in ms]
         pieces = [(plan_k, j, piece) for plan_k, plan in enumerate(plans) for j, piece in enumerate(plan.pieces)]
         # the longest first (joint fits, then scaling fits, then pair fits), so that the last to finish are short
         pieces.sort(key=lambda x: _PIECE_RANK[x[2][0]])
@@ -144,3 +145,21 @@ def constraints_arg(constraints) -> str:
     if names is None or len(set(names)) != len(names) or set(names) not in ({"gamma"}, {"gamma", "area"}):
         raise ValidationError(f"constraints must be one of {stats.CONSTRAINTS}, got {constraints!r}")
     return "gamma" if names == ["gamma"] else "gamma,area"
+
+
+def trajectory_source(source):
+    """The path when ``source`` is one trajectory file (a LAMMPS dump, GSD file or PeGS table), else None."""
+    from ..errors import FormatError
+    from ..io import TRAJECTORY_FORMATS, detect_format
+
+    if not isinstance(source, (str, os.PathLike)):
+        items = list(source) if isinstance(source, (list, tuple)) else []
+        if len(items) != 1:
+            return None
+        source = items[0]
+    if not os.path.isfile(source):
+        return None
+    try:
+        return source if detect_format(source) in TRAJECTORY_FORMATS else None
+    except FormatError:
+        return None

@@ -14,18 +14,23 @@ centroid lies in, for the block bootstrap and the cluster-robust errors of
 :mod:`granograph.stats`.
 
 This package re-exports, so that ``granograph.ensemble.X`` keeps working, the
-names of its three modules, one concept each:
+names of its four modules, one concept each:
 
 - :mod:`~granograph.ensemble.values`: the value types, :class:`Ensemble` and
   :class:`GammaSamples` (:data:`TABLE_COLUMNS`, which rows are usable);
 - :mod:`~granograph.ensemble.reading`: :func:`open_ensemble`, which reads
   folders of packing files into an :class:`Ensemble`;
+- :mod:`~granograph.ensemble.trajectory`: :func:`open_trajectory`, the
+  frames of one run as a :class:`Trajectory` (an Ensemble with the frame
+  index and timestep of each row);
 - :mod:`~granograph.ensemble.sampling`: the per-packing chain that fills
   :class:`GammaSamples` (:meth:`Ensemble.samples`, :func:`open_and_sample`,
   :func:`block_side`, :data:`SAMPLE_METHODS`).
 """
 from .reading import open_ensemble
+from .trajectory import TRAJECTORY_COLUMNS, Trajectory, open_trajectory, open_trajectory_and_sample  # noqa: F401
 from .sampling import SAMPLE_METHODS, block_side, open_and_sample, sampling_args  # noqa: F401
 from .values import GOOD_STATUS, TABLE_COLUMNS, Ensemble, GammaSamples  # noqa: F401
 
-__all__ = ["Ensemble", "GammaSamples", "open_ensemble", "TABLE_COLUMNS", "SAMPLE_METHODS", "block_side"]
+__all__ = ["Ensemble", "GammaSamples", "open_ensemble", "TABLE_COLUMNS", "SAMPLE_METHODS", "block_side",
+           "Trajectory", "open_trajectory", "TRAJECTORY_COLUMNS"]

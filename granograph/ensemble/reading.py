@@ -23,8 +23,12 @@ _CONTACT_SUFFIXES = ("_contacts", ".contacts", "-contacts")
 
 
 def _read(path, contacts_path):
+    """A packing file (with its contacts file), or the frame a :class:`~granograph.io.FrameLocator` names."""
     from .. import io
 
+    if isinstance(path, io.FrameLocator):
+        frame = io.read_frame(path)
+        return frame.packing if frame.network is None else frame.network
     return io.read(path, contacts=contacts_path)
 
 
@@ -45,7 +49,7 @@ def _describe(path, contacts_path):
 def _describe_network(path, contacts_path):
     """The table row, the metadata and the contact network (None when unreadable) of ``path``."""
     row = dict.fromkeys(TABLE_COLUMNS)
-    row.update(file=path, error="", status="", protocol="", potential="", jammed=False)
+    row.update(file=getattr(path, "label", path), error="", status="", protocol="", potential="", jammed=False)
     try:
         obj = _read(path, contacts_path)
         net = _network(obj)
@@ -60,7 +64,8 @@ def _describe_network(path, contacts_path):
                z=net.z, residual=net.residual, jammed=net.jammed, status=meta.get("status") or "",
                protocol=meta.get("protocol") or "", seed=seed if isinstance(seed, int) else None,
                potential=net.potential or meta.get("potential") or "",
-               target_gamma=params.get("target_gamma"), target_pressure=params.get("target_pressure"))
+               target_gamma=params.get("target_gamma"), target_pressure=params.get("target_pressure"),
+               frictional=net.frictional)
     return row, meta, net
 
 

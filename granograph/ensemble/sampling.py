@@ -30,7 +30,7 @@ from ..voids import void_graph
 from .reading import _describe_network, _ensemble, _ensemble_files, _load_network
 from .values import GammaSamples, _column, _skip_reason
 
-__all__ = ["SAMPLE_METHODS", "block_side", "sampling_args", "open_and_sample"]
+__all__ = ["SAMPLE_METHODS", "block_side", "sampling_args", "open_and_sample", "sample_items"]
 
 #: Cluster sampling methods of :meth:`Ensemble.samples` (those of :func:`granograph.sample_clusters`).
 SAMPLE_METHODS = ("grow", "disjoint")
@@ -56,8 +56,7 @@ def ensemble_samples(ensemble, m, *, method, boundary, packings, workers, execut
     rows = np.flatnonzero(ensemble.usable) if packings is None else np.asarray(packings, np.int64).reshape(-1)
     if rows.size and (rows.min() < 0 or rows.max() >= len(ensemble)):
         raise ValidationError(f"packings must be table rows 0..{len(ensemble) - 1}")
-    items = [(ensemble.files[r], ensemble.contacts_files[r], int(r), tuple(ms), method, boundary, rng, block_size)
-             for r in rows]
+    items = [(*ensemble.source(int(r)), int(r), tuple(ms), method, boundary, rng, block_size) for r in rows]
     results = map_items(_sample_one, items, workers=workers, executor=executor, progress=progress, unit="packing",
                         desc="clusters m=" + ",".join(map(str, ms)))
     return _samples_per_m(results, rows, ms, method, boundary, many)
@@ -184,14 +183,22 @@ def open_and_sample(*dirs, m, method: str = "grow", boundary: str = "half", rng=
     (Ensemble, GammaSamples or tuple of GammaSamples)
         The second as :meth:`Ensemble.samples` returns it for ``m``.
     """
+    sampling_args(m, method, boundary)  # bad arguments fail before any file is listed
+    items = _ensemble_files(dirs, pattern)
+    return sample_items(items, _ensemble, m=m, method=method, boundary=boundary, rng=rng, workers=workers,
+                        executor=executor, progress=progress)
+
+
+def sample_items(items, build, *, m, method, boundary, rng, workers, executor, progress):
+    """:func:`open_and_sample` of ``items`` (``(source, contacts)`` pairs): ``build(items, described)`` makes the
+    ensemble value (an :class:`Ensemble`, a :class:`~granograph.Trajectory`) from their rows."""
     many = np.ndim(m) > 0
     ms = sampling_args(m, method, boundary)
     rng = _int_value(rng, "rng")
-    items = _ensemble_files(dirs, pattern)
     work = [(path, contacts, k, tuple(ms), method, boundary, rng, None) for k, (path, contacts) in enumerate(items)]
     done = map_items(_describe_and_sample, work, workers=workers, executor=executor, progress=progress,
                      unit="packing", desc="reading, clusters m=" + ",".join(map(str, ms)))
-    ens = _ensemble(items, [(row, meta) for row, meta, _ in done])
+    ens = build(items, [(row, meta) for row, meta, _ in done])
     rows = np.flatnonzero(ens.usable)
     results = [done[r][2] for r in rows]
     return ens, _samples_per_m(results, rows, ms, method, boundary, many)

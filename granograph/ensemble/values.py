@@ -190,7 +190,11 @@ class Ensemble(FrozenValue):
         """The contact network of row ``k`` (read from its file, with its contacts file when there is one)."""
         from .reading import _load_network
 
-        return _load_network(self.files[k], self.contacts_files[k])
+        return _load_network(*self.source(k))
+
+    def source(self, k: int) -> tuple:
+        """What row ``k`` is read from: ``(packing file, contacts file or None)`` (a trajectory: ``(FrameLocator, None)``)."""
+        return self.files[k], self.contacts_files[k]
 
     def skip_reason(self, k: int) -> str | None:
         """Why row ``k`` is not analysed (``None`` when it is usable): unreadable, not converged, or unjammed."""

@@ -34,28 +34,26 @@ from ..errors import FormatError, ValidationError
 from ..packing import Packing
 from ..potentials import potential_code
 from .csv import contacts_path_for, parse_box, read_csv, write_csv
-from .gsd import GSD_MAGIC, read_gsd, write_gsd
-from .lammps_data import looks_like_data, read_lammps_data, write_lammps_data
+from .formats import FORMATS, canonical, detect_format
+from .gsd import read_gsd, write_gsd
+from .lammps_data import read_lammps_data, write_lammps_data
 from .lammps_dump import parse_type_radius, read_lammps_dump, write_lammps_dump
 from .frames import (TRAJECTORY_FORMATS, Frame, FrameLocator, index_frames, iter_frames, parse_frames,
-                     parse_timesteps, read_frame)
+                     parse_timesteps, read_frame, trajectory_format)
 from .lammps_frames import iter_lammps_frames
 from .lammps_local import parse_columns, read_lammps_local, write_lammps_local
 from .pegs import read_pegs
-from ._text import is_number, read_bytes
 
 __all__ = [
     "read", "write", "detect_format", "FORMATS", "WRITERS", "READ_OPTIONS",
     "read_lammps_dump", "write_lammps_dump", "read_lammps_local", "write_lammps_local", "iter_lammps_frames",
     "iter_frames", "index_frames", "read_frame", "Frame", "FrameLocator", "parse_frames", "parse_timesteps",
-    "TRAJECTORY_FORMATS",
+    "TRAJECTORY_FORMATS", "trajectory_format",
     "read_lammps_data", "write_lammps_data",
     "read_csv", "write_csv", "read_gsd", "write_gsd", "read_pegs",
     "parse_type_radius", "parse_columns", "parse_box", "contacts_path_for",
 ]
 
-#: Formats :func:`read` knows (``lammps-local`` only as the contacts of a ``lammps-dump``).
-FORMATS = ("npz", "lammps-dump", "lammps-local", "lammps-data", "csv", "gsd", "pegs")
 #: Formats :func:`write` knows, and the extensions that select them.
 WRITERS = {"npz": (".npz",), "lammps-dump": (".dump", ".lammpstrj"), "lammps-data": (".data", ".lmp"),
            "csv": (".csv",), "gsd": (".gsd",)}
@@ -70,61 +68,6 @@ READ_OPTIONS = {
 }
 _WRITE_OPTIONS = {"npz": (), "lammps-dump": ("timestep",), "lammps-data": ("atom_style", "density"),
                   "csv": ("contacts_path",), "gsd": ()}
-_ALIASES = {"lammps": "lammps-dump", "dump": "lammps-dump", "data": "lammps-data", "hoomd": "gsd",
-            "photoelastic": "pegs", "peg": "pegs"}
-
-
-def _canonical(fmt: str) -> str:
-    name = _ALIASES.get(str(fmt).lower(), str(fmt).lower())
-    if name not in FORMATS:
-        raise ValidationError(f"unknown format {fmt!r}; known: {', '.join(FORMATS)}")
-    return name
-
-
-def detect_format(path) -> str:
-    """Name of the format of ``path``, from its content.
-
-    Raises
-    ------
-    FormatError
-        Unreadable file, or content that matches no format (name one with
-        ``format=`` / ``--format``).
-    """
-    path = os.fspath(path)
-    head = read_bytes(path, 8192)
-    if head.startswith(b"PK"):
-        return "npz"
-    if head.startswith(GSD_MAGIC):
-        return "gsd"
-    lines = [ln.strip() for ln in head.decode("utf-8", "replace").splitlines()]
-    text = [ln for ln in lines if ln]
-    if not text:
-        raise FormatError("empty file: cannot tell its format", path, 1)
-    if text[0].startswith("ITEM:"):
-        items = " ".join(ln for ln in text if ln.startswith("ITEM:"))
-        if "ENTRIES" in items:
-            return "lammps-local"
-        return "lammps-dump"
-    if looks_like_data(lines):
-        return "lammps-data"
-    body = [ln for ln in text if not ln.startswith("#")]
-    if body:
-        first = [t.strip().lower() for t in (body[0].split(",") if "," in body[0] else body[0].split())]
-        numeric = all(is_number(t) for t in first)
-        if not numeric and "x" in first and "y" in first:
-            return "pegs" if ("edge" in first or "frame" in first) else "csv"
-        if not numeric and {"i", "j", "fx", "fy"} <= set(first):
-            return "csv"  # a contacts table: read_csv says it needs the grains table
-        if not numeric and {"id1", "id2"} <= set(first):
-            return "pegs"  # an adjacency list: read_pegs says it needs the particle table
-        if numeric and len(first) in (4, 6) and len(text) == len(body):
-            return "pegs"
-    if any(ln.startswith("# box") for ln in text):
-        return "csv"
-    first_line = next(k for k, ln in enumerate(lines, 1) if ln)
-    raise FormatError("unrecognised file format (name one with --format: " + ", ".join(FORMATS) + ")", path,
-                      first_line)
-
 
 def _options(fmt: str, table, options) -> dict:
     given = {k: v for k, v in options.items() if v is not None}
@@ -171,7 +114,7 @@ def read(path, contacts=None, format=None, **options):
     >>> gg.io.read(p).n
     2
     """
-    fmt = _canonical(format) if format else detect_format(path)
+    fmt = canonical(format) if format else detect_format(path)
     if fmt == "lammps-local":
         raise FormatError("a dump local file holds contacts only: read the per-atom dump and pass this file "
                           "as its contacts (--contacts)", os.fspath(path))
@@ -236,7 +179,7 @@ def write(obj, path, format=None, **options) -> None:
     """
     path = os.fspath(path)
     if format:
-        fmt = _canonical(format)
+        fmt = canonical(format)
     else:
         low = path.lower()
         fmt = next((name for name, exts in WRITERS.items() if low.endswith(exts)), None)

@@ -33,7 +33,7 @@ from ..packing import Packing
 from ._text import integer_option
 
 __all__ = ["Frame", "FrameLocator", "iter_frames", "index_frames", "read_frame", "parse_frames",
-           "parse_timesteps", "TRAJECTORY_FORMATS"]
+           "parse_timesteps", "trajectory_format", "TRAJECTORY_FORMATS"]
 
 #: Formats that hold several frames, and the reader options each takes.
 TRAJECTORY_FORMATS = {
@@ -202,10 +202,11 @@ def check_on_damage(on_damage) -> str:
     return on_damage
 
 
-def _format_of(path, format) -> str:
-    from . import _canonical, detect_format
+def trajectory_format(path, format=None) -> str:
+    """The trajectory format of ``path`` (``format``, else detected); ValidationError for a one-packing format."""
+    from .formats import canonical, detect_format
 
-    fmt = detect_format(path) if format is None else _canonical(format)
+    fmt = detect_format(path) if format is None else canonical(format)
     if fmt not in TRAJECTORY_FORMATS:
         raise ValidationError(f"{os.fspath(path)}: a {fmt} file holds one packing, not a trajectory "
                               f"(trajectory formats: {', '.join(TRAJECTORY_FORMATS)})")
@@ -264,7 +265,7 @@ def index_frames(path, contacts=None, *, format: str | None = None, frames=None,
     ValidationError
         A bad selection or option.
     """
-    fmt = _format_of(path, format)
+    fmt = trajectory_format(path, format)
     selection = parse_frames(frames) or slice(0, None, 1)
     span = parse_timesteps(timesteps)
     locate, _ = _handlers(fmt)
@@ -337,7 +338,7 @@ def iter_frames(path, contacts=None, *, format: str | None = None, frames=None, 
     >>> [(fr.index, fr.timestep) for fr in gg.io.iter_frames(p, frames="1:")]
     [(1, 100), (2, 200)]
     """
-    fmt = _format_of(path, format)
+    fmt = trajectory_format(path, format)
     check_on_damage(on_damage)
     if fmt == "lammps-dump":
         from .lammps_frames import iter_lammps_frames

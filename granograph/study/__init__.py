@@ -24,7 +24,7 @@ names of its modules, one concept each:
   exponents (``JAM_EXPONENT``, ``FIXED_PHI_EXPONENT``);
 - :mod:`~granograph.study.calibration`: :func:`calibrate`, which measures it
   on this machine, and the calibration a run records (``CALIBRATION_FILE``);
-- :mod:`~granograph.study.figures`: :func:`draw`, :func:`save_figure`,
+- :mod:`~granograph.study.figures`: :func:`draw`, :func:`save_figure`, :func:`save_drawn`,
   :func:`draw_all` and the figure names :data:`FIGURES` (the groups they show:
   :mod:`~granograph.study.groups`);
 - :mod:`~granograph.study.report`: the reference numbers :data:`STUDY`,
@@ -37,11 +37,11 @@ test's monkeypatch) must be made there, e.g. ``granograph.study.calibration.cali
 """
 from .calibration import CALIBRATION_FILE, CALIBRATION_N, calibrate  # noqa: F401
 from .cost import FIXED_PHI_EXPONENT, JAM_EXPONENT, Calibration  # noqa: F401
-from .figures import FIGURES, draw, draw_all, save_figure
+from .figures import FIGURES, draw, draw_all, save_drawn, save_figure
 from .load import load_analysis
 from .report import STUDY, delta_alpha_across_m
 from .run import reproduce
 from .scales import SCALES, Scale
 
-__all__ = ["reproduce", "draw", "draw_all", "save_figure", "load_analysis", "delta_alpha_across_m", "SCALES",
+__all__ = ["reproduce", "draw", "draw_all", "save_figure", "save_drawn", "load_analysis", "delta_alpha_across_m", "SCALES",
            "FIGURES", "STUDY", "Scale", "Calibration", "calibrate"]

@@ -281,6 +281,14 @@ def save_figure(kind: str, analysis: Analysis, path) -> str:
     return _save(_draw(kind, analysis, None, None, _detached_figure), path)
 
 
+def save_drawn(draw_on, path, figsize=(6.4, 4.8)) -> str:
+    """Call ``draw_on(fig)`` on a new figure that pyplot never sees and write it to ``path``, as :func:`save_figure`."""
+    fig = _detached_figure(figsize)
+    fig.set_layout_engine("constrained")
+    draw_on(fig)
+    return _save(fig, path)
+
+
 def draw_all(analysis: Analysis, out_dir, kinds=FIGURES, formats=("png", "pdf"), progress=False) -> dict:
     """Every figure as PNG and PDF in ``out_dir``; returns name -> paths (or the reason it was left out).
 
