@@ -82,8 +82,8 @@ def test_every_seed_of_the_last_bit_case_follows_the_reference():
 #: Kernel modules whose results decide discrete outcomes (contacts, rattlers, faces, growth, the minimizer's
 #: counts and sums): compiled without fastmath, so LLVM may neither contract a * b + c into an FMA nor
 #: reorder a sum. (fne.py alone opts in, for its hit-and-run chords: continuous samples, no decision.)
-STRICT_MODULES = ["autocorrelation", "cells", "clusters", "csr", "ddouble", "faces", "fire", "forces", "heights", "hessian",
-                  "neighbors", "rattlers"]
+STRICT_MODULES = ["autocorrelation", "cells", "clusters", "csr", "ddouble", "faces", "fire", "forces", "heights",
+                  "hessian", "neighbors", "rattlers"]
 
 
 @pytest.mark.parametrize("name", STRICT_MODULES)
