@@ -449,3 +449,58 @@ def test_line_numbers_after_a_frame_cut_short(tmp_path):
     assert where[0].endswith(f":{per + 9 + 5 + 1}") and "5 of its 24 rows" in str(record[0].message)
     garbled = text.splitlines().index("1 1 0.3x5 1.0 0.5") + 1
     assert where[1].endswith(f":{garbled}") and "frame 3 (timestep 300)" in str(record[1].message)
+
+
+def test_index_frames_and_read_frame_give_the_stream_s_frames(tmp_path):
+    import pickle
+
+    dump, local = _run(tmp_path, 6)
+    stream = list(io.iter_frames(dump, local, frames="1::2"))
+    locators = io.index_frames(dump, local, frames="1::2")
+    assert [(loc.index, loc.timestep, loc.damage) for loc in locators] == [(1, 100, ""), (3, 300, ""), (5, 500, "")]
+    for fr, loc in zip(stream, locators):
+        assert fr.locator == loc and len(loc.where) == 4  # byte offsets and line numbers of both files
+        again = io.read_frame(pickle.loads(pickle.dumps(loc)))  # a locator travels to another process
+        assert (again.index, again.timestep) == (fr.index, fr.timestep)
+        _same_network(again.network, io.read(dump, contacts=local, frame=fr.index))
+    # without offsets (a locator made by hand), read_frame streams to the frame: the same frame
+    bare = locators[1].__class__(**{**locators[1].__dict__, "where": ()})
+    assert io.read_frame(bare).network.forces.tobytes() == stream[1].network.forces.tobytes()
+    assert io.read_frame(bare).packing.positions.tobytes() == stream[1].packing.positions.tobytes()
+
+
+def test_index_frames_lists_a_damaged_frame_with_its_reason(tmp_path):
+    dump, local = _run(tmp_path, 4)
+    text = dump.read_text()
+    dump.write_text(text[: len(text) - 200])  # killed while writing frame 3
+    locs = io.index_frames(dump, local)
+    assert [bool(loc.damage) for loc in locs] == [False, False, False, True]
+    assert "rows" in locs[3].damage and locs[3].timestep == 300
+    with pytest.raises(FormatError, match=r"frame 3 \(timestep 300\) is damaged"):
+        io.read_frame(locs[3])
+    # the file changed since it was indexed: said, not read from the wrong place
+    dump.write_text(text.replace("ITEM: TIMESTEP\n100\n", "ITEM: TIMESTEP\n100\n\n\n", 1))
+    with pytest.raises(FormatError, match="changed since it was indexed"):
+        io.read_frame(locs[2])
+    with pytest.raises(ValidationError, match="holds one packing, not a trajectory"):
+        io.index_frames(_npz(tmp_path))
+
+
+def _npz(tmp_path):
+    p = tmp_path / "one.npz"
+    _packing(0).save(p)
+    return p
+
+
+def test_write_lammps_local_round_trips_the_forces(tmp_path):
+    net = gg.contacts(_packing(3))
+    dump, local = tmp_path / "a.dump", tmp_path / "a.local"
+    for t in (0, 50):
+        io.write_lammps_dump(net.packing, dump, timestep=t, append=t > 0)
+        io.write_lammps_local(net, local, timestep=t, append=t > 0)
+    for k in (0, 1):
+        back = io.read(dump, contacts=local, frame=k)
+        assert back.forces.tobytes() == net.forces.tobytes() and back.edges.tobytes() == net.edges.tobytes()
+    assert [fr.timestep for fr in io.iter_frames(dump, local)] == [0, 50]
+    with pytest.raises(ValidationError, match="needs a ContactNetwork"):
+        io.write_lammps_local(net.packing, local)

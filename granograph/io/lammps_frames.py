@@ -204,6 +204,10 @@ def load_frame(locator: FrameLocator) -> Frame:
         raise FormatError(f"frame {locator.index} is not in the file any more (it changed since it was indexed)",
                           locator.path)
     offset, line, loffset, lline = locator.where
+    for path, at in ((paths[0], offset), (paths[1], loffset)):
+        if path is not None and not _begins_frame(path, at):
+            raise FormatError(f"frame {locator.index} is not at its place any more (no 'ITEM:' line at byte {at}): "
+                              "the file changed since it was indexed", path)
     streams = [_Stream(paths[0], "ATOMS", (offset, line, locator.index)), None]
     try:
         if paths[1] is not None:
@@ -224,10 +228,19 @@ def load_frame(locator: FrameLocator) -> Frame:
                 s.close()
 
 
+def _begins_frame(path, offset: int) -> bool:
+    """Whether a frame's first line (``ITEM: ...``) begins at byte ``offset`` of ``path``."""
+    with open_bytes(path) as fh:
+        fh.seek(offset)
+        return fh.read(5) == b"ITEM:"
+
+
 def _checked_frame(locator, raw, lraw, where, err, options) -> Frame:
-    if raw[1] != locator.timestep and raw[1] is not None:
-        raise FormatError(f"frame {locator.index} is at timestep {raw[1]}, indexed at {locator.timestep} "
-                          "(the file changed since it was indexed)", locator.path)
+    if raw[1] != locator.timestep:
+        # what lies at the frame's offset is not the frame indexed there (unreadable, or another timestep)
+        raise FormatError(f"frame {locator.index} was indexed at timestep {locator.timestep}, read at "
+                          f"{'an unreadable one' if raw[1] is None else raw[1]}: the file changed since it "
+                          "was indexed", locator.path)
     if err is not None:
         raise err
     pk, net = _convert(raw, lraw, options)
