@@ -32,65 +32,174 @@ Positions and radii are multiplied by ``scale`` (length per pixel; forces
 are kept in the file's unit). The box is open (``Box(periodic=False)``),
 the bounding box of the disks. Photoelastic disks are frictional: the
 network has ``frictional=True`` and rattler threshold 2.
+
+A frame of the particle table that has no row in an adjacency list holding
+other frames has no contacts (PeGS writes no row for an image in which it
+found none); an adjacency list holding a frame the particle table lacks is
+a FormatError naming both files.
+
+Image series. The tables of a whole series (one particle table, one
+adjacency list, a ``frame`` column in each) are a trajectory:
+:func:`~granograph.io.iter_frames` streams it a frame at a time through
+:func:`locate_frames` and :func:`load_frame`:
+
+- a frame is a run of consecutive rows with the same ``frame`` number;
+  ``index`` counts the runs (0, 1, 2, ... in file order) and ``timestep``
+  is the frame number. A frame whose rows are not together (frame 3, then
+  4, then 3 again) is a FormatError: sort the table by frame. A particle
+  table without a ``frame`` column is one frame, at timestep 0 (read as
+  ``read_pegs(path, contacts)`` reads it).
+- the adjacency list holds the particle table's frames in the same order;
+  a frame it skips has no contacts, a frame number the particle table
+  lacks (or holds elsewhere in the order) is a FormatError naming both
+  files. Without a ``frame`` column it goes with a particle table of one
+  frame.
+- damage: a file that ends inside its last line (no line end: the writer
+  was killed mid-row), a row with the wrong number of fields, an unreadable
+  frame number, a blank line among the rows, or (when the frame is read) a
+  number that does not convert, makes that frame damaged; the frames before
+  it, and after a garbled row, stay usable. A last row cut inside its frame
+  number counts with the frame before it when it could be one of its rows
+  (``"1"`` of ``"12"``), else it begins a damaged frame. The frames of the
+  particle table after the end of an adjacency list cut short are damaged
+  (their contacts are lost), and so are the frames of the adjacency list
+  after the end of a particle table cut short. A file cut exactly at a line
+  end cannot be told from a complete one: a particle table that lacks the
+  adjacency list's last frames is then a FormatError, and the frames after
+  the end of such an adjacency list read as frames without contacts.
 """
 from __future__ import annotations
 
 import math
 import os
+from collections import namedtuple
+from dataclasses import dataclass
 
 import numpy as np
 
 from ..box import Box
 from ..contacts import ContactNetwork
-from ..errors import ValidationError
+from ..errors import FormatError, ValidationError
 from ..packing import Packing
 from ._ids import ids_metadata, indices_of
-from ._text import TextFile, integer_option, is_number
+from .frames import Frame, FrameLocator, selected
+from ._text import TextFile, integer_option, is_integer, is_number, open_bytes
 
-__all__ = ["read_pegs", "WALL"]
+__all__ = ["read_pegs", "locate_frames", "load_frame", "WALL"]
 
 #: Id of a wall in the adjacency list.
 WALL = -1
 _EDGE_ANGLE = {1: 0.0, -1: math.pi, 2: math.pi / 2, -2: -math.pi / 2}
-_P_ROLES = {"frame": ("frame",), "id": ("id",), "x": ("x",), "y": ("y",), "r": ("r", "radius"), "edge": ("edge",)}
-_A_ROLES = {"frame": ("frame",), "id1": ("id1", "i"), "id2": ("id2", "j"),
-            "ft": ("tangential", "ft", "ftan", "f_t"), "fn": ("normal", "fn", "fnorm", "f_n"),
-            "beta": ("beta", "angle", "contact_angle")}
-_P_LAYOUT = {4: ["x", "y", "r", "edge"], 6: ["frame", "id", "x", "y", "r", "edge"]}
-_A_LAYOUT = {5: ["frame", "id1", "id2", "ft", "fn"], 6: ["frame", "id1", "id2", "ft", "fn", "beta"]}
 
 
-def _table(f: TextFile, roles, layouts, required, what, particles=False):
-    """(column roles, token rows, first row line) of a headerless or headed table.
+@dataclass(frozen=True)
+class _Spec:
+    """One kind of PeGS table: its column roles, headerless layouts, and the roles converted (in order)."""
 
-    ``particles``: this is the particle table, so a headed adjacency list given instead is named as such.
+    what: str
+    roles: dict
+    layouts: dict
+    required: tuple
+    convert: tuple
+    integer: frozenset
+
+
+_PARTICLES = _Spec(
+    "particle",
+    {"frame": ("frame",), "id": ("id",), "x": ("x",), "y": ("y",), "r": ("r", "radius"), "edge": ("edge",)},
+    {4: ["x", "y", "r", "edge"], 6: ["frame", "id", "x", "y", "r", "edge"]},
+    ("x", "y", "r"), ("x", "y", "r", "edge", "id", "frame"), frozenset({"edge", "id", "frame"}))
+_ADJACENCY = _Spec(
+    "adjacency",
+    {"frame": ("frame",), "id1": ("id1", "i"), "id2": ("id2", "j"),
+     "ft": ("tangential", "ft", "ftan", "f_t"), "fn": ("normal", "fn", "fnorm", "f_n"),
+     "beta": ("beta", "angle", "contact_angle")},
+    {5: ["frame", "id1", "id2", "ft", "fn"], 6: ["frame", "id1", "id2", "ft", "fn", "beta"]},
+    ("id1", "id2", "ft", "fn"), ("id1", "id2", "ft", "fn", "beta", "frame"), frozenset({"id1", "id2", "frame"}))
+
+
+# ---- the shared parsing: one table's layout, its rows as arrays, a frame's packing and network -------------
+
+def _layout(f: TextFile, k0: int, spec: _Spec):
+    """(column of each role, column names, separator, whether line ``k0`` is a header) of a table.
+
+    ``k0`` is the table's first non-blank line: a header, or its first row.
     """
-    body = [k for k in range(1, len(f) + 1) if f.lines[k - 1].strip()]
-    if not body:
-        raise f.error(f"empty {what} table", 1)
-    k0 = body[0]
     head = f.lines[k0 - 1]
     sep = "," if "," in head else None
     tokens = [t.strip() for t in (head.split(",") if sep else head.split())]
-    if all(is_number(t) for t in tokens):
-        names = layouts.get(len(tokens))
-        if names is None:
-            raise f.error(f"{what} table: expected {' or '.join(map(str, sorted(layouts)))} columns "
-                          f"(or a header line), got {len(tokens)}", k0)
-        first = k0
-    else:
+    header = not all(is_number(t) for t in tokens)
+    if header:
         names = tokens
-        first = k0 + 1
-        if first > len(f) or not any(f.lines[k - 1].strip() for k in range(first, len(f) + 1)):
-            raise f.error(f"no {what} rows after the header", k0)
-    rows_at = [k for k in range(first, len(f) + 1) if f.lines[k - 1].strip()]
-    f.check_contiguous(rows_at, f"blank line inside the {what} table")
-    if particles and first > k0 and {"id1", "id2"} <= {n.lower() for n in names}:
-        raise f.error("this is an adjacency list (id1, id2): read the particle table and give this file as its "
-                      "contacts (contacts=, --contacts)", k0)
-    col = f.pick_columns(names, roles, max(first - 1, 1), required=required)
-    rows = f.split_rows(rows_at[0], len(rows_at), len(names), what, sep)
+        if spec is _PARTICLES and {"id1", "id2"} <= {n.lower() for n in names}:
+            raise f.error("this is an adjacency list (id1, id2): read the particle table and give this file as "
+                          "its contacts (contacts=, --contacts)", k0)
+    else:
+        names = spec.layouts.get(len(tokens))
+        if names is None:
+            raise f.error(f"{spec.what} table: expected {' or '.join(map(str, sorted(spec.layouts)))} columns "
+                          f"(or a header line), got {len(tokens)}", k0)
+    col = f.pick_columns(names, spec.roles, k0, required=spec.required)
+    return col, names, sep, header
+
+
+def _table(f: TextFile, spec: _Spec):
+    """(column roles, column names, token rows, first row line) of a whole headerless or headed table."""
+    body = [k for k in range(1, len(f) + 1) if f.lines[k - 1].strip()]
+    if not body:
+        raise f.error(f"empty {spec.what} table", 1)
+    col, names, sep, header = _layout(f, body[0], spec)
+    rows_at = body[1:] if header else body
+    if not rows_at:
+        raise f.error(f"no {spec.what} rows after the header", body[0])
+    f.check_contiguous(rows_at, f"blank line inside the {spec.what} table")
+    rows = f.split_rows(rows_at[0], len(rows_at), len(names), spec.what, sep)
     return col, names, rows, rows_at[0]
+
+
+def _arrays(f: TextFile, spec: _Spec, col, rows, first: int) -> dict:
+    """The columns of token ``rows`` (lines ``first``, ``first + 1``, ...) by role, as arrays."""
+    roles = [r for r in spec.convert if r in col]
+    return dict(zip(roles, f.table(rows, first, [col[r] for r in roles], roles,
+                                   [r in spec.integer for r in roles])))
+
+
+def _no_rows(spec: _Spec, col) -> dict:
+    """The columns of a frame without rows (as a table of ``col`` selects them)."""
+    return {r: np.zeros(0, np.int64 if r in spec.integer else np.float64) for r in spec.convert if r in col}
+
+
+def _select_frame(f, a, lines, frame, first, what, known=None):
+    """Rows of one frame: ``frame``, else the only one; (columns, lines, frame).
+
+    ``known``: ``(frames, path)`` of the particle table, for the adjacency
+    list: a frame without adjacency rows has no contacts when every frame
+    of the adjacency list is one of the particle table's.
+    """
+    if "frame" not in a:
+        return a, lines, frame
+    frames = np.unique(a["frame"])
+    want = frame if frame is not None else (int(frames[0]) if frames.size == 1 else None)
+    if want is None:
+        raise f.error(f"the {what} table holds frames {frames[:10].tolist()}: choose one (frame)", first)
+    pick = np.flatnonzero(a["frame"] == want)
+    if not pick.size:
+        if known is None:
+            raise f.error(f"no {what} row of frame {want} (frames {frames[:10].tolist()})", first)
+        stray = frames[~np.isin(frames, known[0])]
+        if stray.size:
+            raise f.error(f"no {what} row of frame {want}, and frame(s) {stray[:10].tolist()} of this list are not "
+                          f"in the particle table {known[1]}: the two files do not go together", first)
+    return {k: v[pick] for k, v in a.items()}, lines[pick], int(want)
+
+
+def _check_options(scale, rtol, mu, contacts) -> None:
+    if not (isinstance(scale, (int, float)) and math.isfinite(scale) and scale > 0):
+        raise ValidationError(f"scale must be a finite number > 0, got {scale!r}")
+    if not (isinstance(rtol, (int, float)) and rtol >= 0):
+        raise ValidationError(f"rtol must be >= 0, got {rtol!r}")
+    if mu is not None and contacts is None:
+        raise ValidationError("mu is the friction of the contact forces: give the adjacency list (contacts) too")
 
 
 def read_pegs(path, contacts=None, scale: float = 1.0, frame: int | None = None, rtol: float = 1e-6,
@@ -108,6 +217,8 @@ def read_pegs(path, contacts=None, scale: float = 1.0, frame: int | None = None,
     frame : int, optional
         Frame number to take from tables that hold several (the ``frame``
         column). Default: the particle table's frame, else the only frame.
+        A frame of the particle table without adjacency rows has no
+        contacts (when the adjacency list holds only the table's frames).
     rtol : float
         Largest relative disagreement between the two rows of one contact.
     mu : float, optional
@@ -124,20 +235,30 @@ def read_pegs(path, contacts=None, scale: float = 1.0, frame: int | None = None,
     FormatError
         Naming the file and line; rows of one contact that disagree name
         both lines.
+
+    See Also
+    --------
+    granograph.io.iter_frames : every frame of the tables of an image series, streamed.
     """
-    if not (isinstance(scale, (int, float)) and math.isfinite(scale) and scale > 0):
-        raise ValidationError(f"scale must be a finite number > 0, got {scale!r}")
-    if not (isinstance(rtol, (int, float)) and rtol >= 0):
-        raise ValidationError(f"rtol must be >= 0, got {rtol!r}")
+    _check_options(scale, rtol, mu, contacts)
     frame = integer_option(frame, "frame")
-    if mu is not None and contacts is None:
-        raise ValidationError("mu is the friction of the contact forces: give the adjacency list (contacts) too")
     f = TextFile(path)
-    col, names, rows, first = _table(f, _P_ROLES, _P_LAYOUT, ("x", "y", "r"), "particle", particles=True)
-    roles = [r for r in ("x", "y", "r", "edge", "id", "frame") if r in col]
-    a = dict(zip(roles, f.table(rows, first, [col[r] for r in roles], roles,
-                                [r in ("edge", "id", "frame") for r in roles])))
+    col, _, rows, first = _table(f, _PARTICLES)
+    a = _arrays(f, _PARTICLES, col, rows, first)
+    known = (np.unique(a["frame"]), os.path.abspath(f.path)) if "frame" in a else None
     a, lines, frame = _select_frame(f, a, first + np.arange(len(rows)), frame, first, "particle")
+    pk, edge = _packing(f, a, lines, first, frame, scale)
+    if contacts is None:
+        return pk
+    g = TextFile(contacts)
+    col, _, rows, first = _table(g, _ADJACENCY)
+    a = _arrays(g, _ADJACENCY, col, rows, first)
+    a, lines, _ = _select_frame(g, a, first + np.arange(len(rows)), frame, first, "adjacency", known)
+    return _network(g, a, lines, first, pk, edge, rtol, mu)
+
+
+def _packing(f: TextFile, a: dict, lines, first: int, frame, scale: float):
+    """(Packing, edge flag of each grain) of the particle rows ``a`` of one frame (lines ``lines``)."""
     n = a["x"].shape[0]
     ids = a.get("id", np.arange(1, n + 1, dtype=np.int64))
     f.unique_ids(ids, lines, "particle id")
@@ -163,32 +284,11 @@ def read_pegs(path, contacts=None, scale: float = 1.0, frame: int | None = None,
         pk = Packing(pos, radii, Box(size[0], size[1], False, (lo[0], lo[1])), None, meta)
     except ValueError as exc:
         raise f.error(f"invalid packing: {exc}", first) from None
-    if contacts is None:
-        return pk
-    return _read_adjacency(contacts, pk, edge, frame, rtol, mu)
+    return pk, edge
 
 
-def _select_frame(f, a, lines, frame, first, what):
-    """Rows of one frame: ``frame``, else the only one; (columns, lines, frame)."""
-    if "frame" not in a:
-        return a, lines, frame
-    frames = np.unique(a["frame"])
-    want = frame if frame is not None else (int(frames[0]) if frames.size == 1 else None)
-    if want is None:
-        raise f.error(f"the {what} table holds frames {frames[:10].tolist()}: choose one (frame)", first)
-    pick = np.flatnonzero(a["frame"] == want)
-    if not pick.size:
-        raise f.error(f"no {what} row of frame {want} (frames {frames[:10].tolist()})", first)
-    return {k: v[pick] for k, v in a.items()}, lines[pick], int(want)
-
-
-def _read_adjacency(path, pk: Packing, edge, frame, rtol, mu) -> ContactNetwork:
-    f = TextFile(path)
-    col, names, rows, first = _table(f, _A_ROLES, _A_LAYOUT, ("id1", "id2", "ft", "fn"), "adjacency")
-    roles = [r for r in ("id1", "id2", "ft", "fn", "beta", "frame") if r in col]
-    a = dict(zip(roles, f.table(rows, first, [col[r] for r in roles], roles,
-                                [r in ("id1", "id2", "frame") for r in roles])))
-    a, lines, _ = _select_frame(f, a, first + np.arange(len(rows)), frame, first, "adjacency")
+def _network(f: TextFile, a: dict, lines, first: int, pk: Packing, edge, rtol, mu) -> ContactNetwork:
+    """The ContactNetwork on ``pk`` of the adjacency rows ``a`` of one frame (lines ``lines``)."""
     i1, i2 = a["id1"], a["id2"]
     bad = np.flatnonzero(i1 == WALL)
     if bad.size:
@@ -269,3 +369,434 @@ def _read_adjacency(path, pk: Packing, edge, frame, rtol, mu) -> ContactNetwork:
             mu=mu)
     except ValueError as exc:
         raise f.error(f"invalid contacts: {exc}", first) from None
+
+
+# ---- image series: the tables streamed a frame (a run of rows) at a time ------------------------------------
+
+# the characters str.splitlines breaks at: a line ending in one of them has its line end
+_BREAKS = ("\n", "\r", "\x0b", "\x0c", "\x1c", "\x1d", "\x1e", "\x85", "\u2028", "\u2029")
+# one line of a table: byte offset of the file line it is on, lines before it there, 1-based number, text, and
+# whether it is the file's last line without its line end
+_Rec = namedtuple("_Rec", "offset skip number text cut")
+_NO_ROWS = (-1, 0, 0)  # ``where`` of a frame without adjacency rows
+
+
+@dataclass
+class _Run:
+    """Consecutive rows of one frame: the frame number (None: unreadable, or no frame column), where they begin."""
+
+    value: int | None
+    token: str | None
+    offset: int
+    skip: int
+    line: int
+    n: int = 1
+    lines: list | None = None
+    damage: FormatError | None = None
+    remnant: bool = False  # a last line cut short inside its frame number: ``token`` is what is left of it
+
+    @property
+    def where(self) -> tuple:
+        return self.offset, self.skip, self.line
+
+
+class _Table:
+    """A PeGS table read a frame at a time from its open binary file (the lines numbered as read_lines numbers them).
+
+    Parameters
+    ----------
+    path : path-like
+    spec : _Spec
+        ``_PARTICLES`` or ``_ADJACENCY``.
+    at : (offset, skip, line), optional
+        Where a frame begins (``_Run.where``); default the first row.
+
+    Only the frame column of a row is looked at (and its number of fields);
+    :meth:`next_run` keeps a run's lines for the one frame read back.
+    """
+
+    def __init__(self, path, spec: _Spec, at=None):
+        self.path = os.fspath(path)
+        self.spec = spec
+        self._fh = open_bytes(self.path)
+        try:
+            self._open(at)
+        except BaseException:
+            self._fh.close()
+            raise
+
+    def _open(self, at) -> None:
+        self.seen: set = set()       # frame numbers of the runs read (a number seen again: not sorted by frame)
+        self.cut = False             # the file ended inside its last line
+        self._back = None            # a line read ahead, to be read again
+        self._blank = None           # the first blank line before the line _take returned
+        self._tok = self._val = None  # last frame token converted, and its number
+        self._it = self._records(0, 0, 1)
+        head = self._take()
+        if head is None:
+            raise FormatError(f"empty {self.spec.what} table", self.path, 1)
+        window = TextFile.window(self.path, [head.text], head.number)
+        self.col, self.names, self.sep, header = _layout(window, head.number, self.spec)
+        self.fcol = self.col.get("frame")
+        if at is not None:
+            self._it = self._records(*at)
+        elif header:
+            if self._peek() is None:
+                raise FormatError(f"no {self.spec.what} rows after the header", self.path, head.number)
+        else:
+            self._back = head
+
+    def close(self) -> None:
+        self._fh.close()
+
+    def _records(self, offset: int, skip: int, number: int):
+        fh = self._fh
+        fh.seek(offset)
+        for raw in fh:
+            text = raw.decode("utf-8", "surrogateescape")
+            parts = text.splitlines()
+            ended = text.endswith(_BREAKS)
+            for s in range(skip, len(parts)):
+                yield _Rec(offset, s, number, parts[s], s == len(parts) - 1 and not ended)
+                number += 1
+            skip = 0
+            offset += len(raw)
+
+    def _take(self):
+        """The next non-blank line (None at the end), noting the first blank line before it."""
+        self._blank = None
+        if self._back is not None:
+            rec, self._back = self._back, None
+            return rec
+        for rec in self._it:
+            if rec.text.strip():
+                self.cut = self.cut or rec.cut
+                return rec
+            if self._blank is None:
+                self._blank = rec.number
+        return None
+
+    def _peek(self):
+        rec = self._take()
+        self._back = rec
+        return rec
+
+    def _error(self, message: str, line: int) -> FormatError:
+        return FormatError(message, self.path, line)
+
+    def _classify(self, rec):
+        """(frame number, token, error, kind) of a row.
+
+        ``kind`` is ``"row"``, ``"garbled"`` (frame unreadable: the row goes
+        with the rows before it) or ``"remnant"`` (the last line, cut short
+        inside its frame number: ``token`` is what is left of it).
+        """
+        text, what = rec.text, self.spec.what
+        if self.sep is None:
+            cut = text.find("#")
+            body = text if cut < 0 else text[:cut]
+            fields = body.split()
+        else:
+            body = text
+            fields = text.split(self.sep)
+        err = None
+        if "\0" in text:
+            err = self._error("binary data (NUL byte) in a text file", rec.number)
+        elif not text.isascii() and any(0xDC80 <= ord(ch) <= 0xDCFF for ch in text):
+            err = self._error("not UTF-8 text", rec.number)
+        elif rec.cut:
+            err = self._error(f"the file ends inside this {what} row (no line end): the frame was cut short",
+                              rec.number)
+        elif len(fields) != len(self.names):
+            err = self._error(f"{what} row: expected {len(self.names)} fields, got {len(fields)}", rec.number)
+        c = self.fcol
+        if c is None:
+            return None, None, err, "row"
+        if rec.cut and not (len(fields) > c + 1 or (len(fields) == c + 1 and body != body.rstrip())):
+            # "2" may be the start of "25": the number is no evidence
+            return None, fields[c].strip() if c < len(fields) else "", err, "remnant"
+        if c >= len(fields):
+            return None, None, err, "garbled"
+        token = fields[c].strip()
+        if token == self._tok:  # the rows of a frame repeat its number: convert it once
+            return self._val, token, err, "row"
+        if not is_integer(token):
+            return None, None, err or self._error(f"column 'frame': expected an integer, got {token!r}",
+                                                  rec.number), "garbled"
+        self._tok, self._val = token, int(token)
+        return self._val, token, err, "row"
+
+    def next_run(self, keep: bool = False):
+        """The next frame's rows as a :class:`_Run` (its lines in ``lines`` when ``keep``), or None at the end.
+
+        Raises
+        ------
+        FormatError
+            The rows of a frame resume after other frames (the table is not sorted by frame).
+        """
+        rec = self._take()
+        if rec is None:
+            return None
+        value, token, err, kind = self._classify(rec)
+        run = _Run(value, token, rec.offset, rec.skip, rec.number, 1, [rec.text] if keep else None, err)
+        if kind == "remnant":
+            run.remnant = True
+            return run
+        while (nxt := self._take()) is not None:
+            blank = self._blank
+            v, tok, e, kind = self._classify(nxt)
+            if kind == "remnant":
+                joins = run.token is None or run.token.startswith(tok)
+            else:
+                joins = kind == "garbled" or self.fcol is None or run.value is None or v == run.value
+            if blank is not None and run.damage is None:
+                run.damage = self._error(f"blank line inside the {self.spec.what} table", blank)
+            if not joins:
+                self._back = nxt
+                break
+            if run.value is None and kind == "row":
+                run.value, run.token = v, tok
+            run.n += 1
+            run.damage = run.damage or e
+            if keep:
+                run.lines.append(nxt.text)
+        if run.value is not None:
+            if run.value in self.seen:
+                raise self._error(f"the rows of frame {run.value} resume here after other frames: the rows of a "
+                                  f"frame must be together (sort the {self.spec.what} table by frame)", run.line)
+            self.seen.add(run.value)
+        return run
+
+
+def _options(options: dict, contacts) -> dict:
+    """The reader options with their defaults, checked."""
+    opts = {"scale": options.get("scale"), "rtol": options.get("rtol"), "mu": options.get("mu")}
+    opts["scale"] = 1.0 if opts["scale"] is None else opts["scale"]
+    opts["rtol"] = 1e-6 if opts["rtol"] is None else opts["rtol"]
+    _check_options(opts["scale"], opts["rtol"], opts["mu"], contacts)
+    return opts
+
+
+def _pairs(p: _Table, a: _Table, prun: _Run, arun: _Run, index: int) -> bool:
+    """Whether adjacency run ``arun`` holds the contacts of particle run ``prun`` (frame ``index``)."""
+    if p.fcol is None or a.fcol is None:
+        return index == 0  # a table without frame column is one frame
+    if prun.remnant:  # the particle table cut inside the frame number of this frame's first row
+        return arun.value is not None and str(arun.value).startswith(prun.token)
+    return prun.value is not None and prun.value == arun.value
+
+
+def _pending(p: _Table, a: _Table, arun: _Run | None, after: _Run | None):
+    """``arun``, the adjacency run next to pair, checked not to be one of the frames the particle table has passed."""
+    if arun is not None and p.fcol is not None and arun.value in p.seen:
+        place = "" if after is None else f" after frame {after.value}"
+        raise FormatError(f"frame {arun.value} comes{place} here but before it in the particle table {p.path}: the "
+                          "adjacency list must hold the particle table's frames in the same order", a.path, arun.line)
+    return arun
+
+
+def _paired(p: _Table, a: _Table | None, stop):
+    """``(index, timestep, particle run or None, adjacency run or None, damage or None)`` of every frame up to stop.
+
+    A frame beyond the end of a particle table cut short has no particle run
+    (it is damaged); one that the adjacency list skips has no adjacency run
+    (no contacts), and is damaged when the adjacency list ended cut short
+    before it.
+    """
+    pending = None if a is None else _pending(p, a, a.next_run(), None)
+    waiting = False  # frames were given no contacts while `pending` waits for its frame
+    lost = False     # the adjacency list ended cut short: the frames after it lost their contacts
+    index = 0
+    while stop is None or index < stop:
+        prun = p.next_run()
+        if prun is None:
+            break
+        timestep = 0 if p.fcol is None else prun.value
+        arun, damage = None, prun.damage
+        if a is not None:
+            if pending is not None and _pairs(p, a, prun, pending, index):
+                arun, waiting = pending, False
+                if prun.remnant:
+                    timestep = arun.value  # the particle table lost it: the adjacency list has it
+                pending = _pending(p, a, a.next_run(), arun)
+                damage = damage or arun.damage
+            elif a.fcol is None and not prun.remnant:
+                raise FormatError(f"the adjacency list {a.path} has no frame column: it goes with a particle table of "
+                                  "one frame, this one holds several", p.path, prun.line)
+            else:
+                if pending is not None and pending.value is None and a.fcol is not None:
+                    pending, lost = None, True  # a row cut short inside its frame number ends the list
+                if lost or (pending is None and a.cut):
+                    damage = damage or FormatError(f"the adjacency list {a.path} ends cut short before this frame "
+                                                   "(its contacts are lost)", p.path, prun.line)
+                waiting = waiting or pending is not None
+        yield index, timestep, prun, arun, damage
+        index += 1
+    else:
+        if not waiting or pending is None:
+            return
+        while (prun := p.next_run()) is not None:  # frames were given no contacts: check that `pending` comes
+            if _pairs(p, a, prun, pending, index):
+                return
+            index += 1
+    while a is not None and pending is not None:
+        if p.cut:
+            damage = FormatError(f"the particle table {p.path} ends cut short before this frame", a.path,
+                                 pending.line)
+        elif pending.value is None and a.fcol is not None:
+            damage = pending.damage  # a row cut short inside its frame number, of a frame after the particle table's
+        else:
+            whose = (" (which has no frame column: one frame)" if p.fcol is None else
+                     " after the frames of this list before it" if p.seen else "")
+            raise FormatError(f"frame {pending.value} is not in the particle table {p.path}{whose}: the adjacency "
+                              "list must hold the particle table's frames in the same order", a.path, pending.line)
+        yield index, pending.value, None, pending, damage
+        index += 1
+        pending = a.next_run()
+
+
+def _locator(path, contacts, index, timestep, prun, arun, options, damage) -> FrameLocator:
+    where = () if prun is None else prun.where + (_NO_ROWS if arun is None else arun.where)
+    return FrameLocator("pegs", path, contacts, index, timestep, where, tuple(sorted(options.items())),
+                        _damage_text(damage, path))
+
+
+def _damage_text(err: FormatError | None, path) -> str:
+    """A locator's ``damage``: the reason with its line (and its file, unless the particle table ``path``),
+    since read_frame's message names the particle table only."""
+    if err is None:
+        return ""
+    where = f"line {err.line}" if err.path == path else f"{err.path}:{err.line}"
+    return f"{where}: {err.reason}"
+
+
+def locate_frames(path, contacts, selection: slice, timesteps, options: dict):
+    """:func:`~granograph.io.index_frames` of a PeGS image series: a locator per selected frame.
+
+    Parameters
+    ----------
+    path : str
+        The particle table (absolute).
+    contacts : str or None
+        Its adjacency list (absolute).
+    selection : slice
+        Frame indices (start >= 0, step > 0; stop None or >= 0).
+    timesteps : (int or None, int or None)
+        Inclusive range of frame numbers.
+    options : dict
+        ``scale``, ``rtol``, ``mu`` (as for :func:`read_pegs`).
+
+    Yields
+    ------
+    FrameLocator
+        ``where`` is ``(offset, skip, line)`` of the frame's first row in
+        the particle table (byte offset of its file line, lines before it
+        there, line number) followed by the same for the adjacency list
+        (``(-1, 0, 0)``: no adjacency row); empty for a frame beyond the
+        end of a particle table cut short. A damaged frame has its reason
+        in ``damage``.
+
+    Raises
+    ------
+    FormatError
+        A table that cannot be read, a frame whose rows are not together,
+        adjacency frames the particle table lacks or holds in another order
+        (naming both files).
+    ValidationError
+        A bad option.
+
+    Notes
+    -----
+    One pass over each file, a line at a time, converting only the frame
+    numbers (once per frame); the pass ends once past ``selection.stop``
+    (read on only to find a frame that the adjacency list holds next).
+    """
+    opts = _options(options, contacts)
+    p = _Table(path, _PARTICLES)
+    a = None
+    try:
+        a = None if contacts is None else _Table(contacts, _ADJACENCY)
+        for index, timestep, prun, arun, damage in _paired(p, a, selection.stop):
+            if selected(index, timestep, selection, timesteps):
+                yield _locator(path, contacts, index, timestep, prun, arun, opts, damage)
+    finally:
+        p.close()
+        if a is not None:
+            a.close()
+
+
+def load_frame(locator: FrameLocator) -> Frame:
+    """:func:`~granograph.io.read_frame` of a PeGS frame: its rows read from their byte offsets in both tables.
+
+    Parameters
+    ----------
+    locator : FrameLocator
+        From :func:`locate_frames`.
+
+    Returns
+    -------
+    Frame
+        ``packing`` and ``network`` equal to ``read_pegs(path, contacts,
+        scale, frame=timestep, rtol, mu)`` (``frame`` not given for a
+        particle table without frame column), bit for bit, metadata included.
+
+    Raises
+    ------
+    FormatError
+        The frame is damaged (a row cut short or garbled, a number that
+        does not convert: the file and line are named), or the files
+        changed since they were indexed.
+    """
+    opts = dict(locator.options)
+    if not locator.where:  # no offset known: index to it
+        only = slice(locator.index, locator.index + 1, 1)
+        for loc in locate_frames(locator.path, locator.contacts, only, (None, None), opts):
+            if loc.damage:
+                raise FormatError(loc.damage, locator.path)
+            if loc.timestep == locator.timestep:
+                return load_frame(loc)
+        raise FormatError(f"frame {locator.index} is not in the file any more (it changed since it was indexed)",
+                          locator.path)
+    _check_options(opts["scale"], opts["rtol"], opts["mu"], locator.contacts)
+    p = _Table(locator.path, _PARTICLES, locator.where[:3])
+    try:
+        prun = _read_run(p, locator.where[:3], None if p.fcol is None else locator.timestep, locator)
+        f, a, lines, frame = _run_arrays(p, prun, None if p.fcol is None else prun.value)
+        pk, edge = _packing(f, a, lines, prun.line, frame, opts["scale"])
+    finally:
+        p.close()
+    if locator.contacts is None:
+        return Frame(locator.index, locator.timestep, pk, None, locator)
+    at = locator.where[3:]
+    g = _Table(locator.contacts, _ADJACENCY, None if at == _NO_ROWS else at)
+    try:
+        if at == _NO_ROWS:
+            f, a, lines, first = TextFile.window(g.path, [], 1), _no_rows(_ADJACENCY, g.col), np.zeros(0, int), 1
+        else:
+            arun = _read_run(g, at, frame if p.fcol is not None and g.fcol is not None else None, locator)
+            f, a, lines, _ = _run_arrays(g, arun, frame)
+            first = arun.line
+    finally:
+        g.close()
+    net = _network(f, a, lines, first, pk, edge, opts["rtol"], opts["mu"])
+    return Frame(locator.index, locator.timestep, pk, net, locator)
+
+
+def _run_arrays(table: _Table, run: _Run, frame):
+    """(window, columns, lines, frame) of the rows of ``run``, converted as read_pegs converts a whole table's."""
+    f = TextFile.window(table.path, run.lines, run.line)
+    rows = f.split_rows(run.line, run.n, len(table.names), table.spec.what, table.sep)
+    a = _arrays(f, table.spec, table.col, rows, run.line)
+    a, lines, frame = _select_frame(f, a, run.line + np.arange(run.n), frame, run.line, table.spec.what)
+    return f, a, lines, frame
+
+
+def _read_run(table: _Table, at, value, locator) -> _Run:
+    """The rows of the frame at ``at`` (frame number ``value``; None: not checked); FormatError for damage."""
+    run = table.next_run(keep=True)
+    if run is None or run.line != at[2] or (value is not None and run.value != value):
+        raise FormatError(f"frame {locator.index} is not at its place any more (the file changed since it was "
+                          "indexed)", table.path, at[2])
+    if run.damage is not None:
+        raise run.damage
+    return run
