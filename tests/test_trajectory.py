@@ -242,3 +242,37 @@ def test_convert_out_dir_writes_every_frame_with_provenance(runs, tmp_path):
     assert dict(pk.metadata["trajectory"]) == {"file": str(dump), "contacts": None, "frame": 33, "timestep": 3300}
     same = io.read(dump, frame=33)
     assert pk.positions.tobytes() == same.positions.tobytes()
+
+
+def test_a_gsd_run_is_a_trajectory_too(packings, tmp_path):
+    pytest.importorskip("gsd")
+    path = tmp_path / "run.gsd"
+    for k, pk in enumerate(packings[:8]):
+        io.write_gsd(pk, path, append=k > 0, step=10 * k)
+    traj = gg.open_trajectory(path, frames="::2")
+    assert traj.format == "gsd" and traj.table["timestep"].tolist() == [0, 20, 40, 60]
+    expect = [gg.contacts(io.read_gsd(path, frame=k)) for k in (0, 2, 4, 6)]
+    assert traj.table["gamma"].tolist() == [net.gamma for net in expect]
+    # granograph's GSD frames carry their protocol (fixed-phi at four packing fractions): grouped by it
+    res = gg.analyze(str(path), m=[8], frames="::2")
+    assert [g.key[0] for g in res.groups] == ["fixed-phi"] * 4
+    res = gg.analyze(str(path), m=[8], frames="::2", group_by="run")
+    assert res.groups[0].n_packings == 4 and res.groups[0].trajectory["n_frames"] == 4
+
+
+def test_a_pegs_image_series_is_a_trajectory_too(tmp_path):
+    # three images of a chain of three disks between two walls, squeezed harder in each image
+    centers, adjacency = tmp_path / "centers.txt", tmp_path / "adjacency.txt"
+    c_rows, a_rows = [], []
+    for f, load in ((1, 0.5), (2, 0.7), (3, 0.9)):
+        c_rows += [f"{f},1,100,200,50,-1", f"{f},2,199,200,50,0", f"{f},3,298,200,50,1"]
+        a_rows += [f"{f},1,2,0,{load}", f"{f},2,1,0,{load}", f"{f},2,3,0,{load}", f"{f},3,2,0,{load}",
+                   f"{f},1,-1,0,{load}", f"{f},3,-1,0,{load}"]
+    centers.write_text("\n".join(c_rows) + "\n")
+    adjacency.write_text("\n".join(a_rows) + "\n")
+    traj = gg.open_trajectory(centers, adjacency, scale=0.01)
+    assert traj.format == "pegs" and traj.table["timestep"].tolist() == [1, 2, 3]
+    for k, f in enumerate((1, 2, 3)):
+        net = io.read(centers, contacts=adjacency, scale=0.01, frame=f)
+        assert traj.table["gamma"][k] == net.gamma and traj.table["frictional"][k]
+    assert traj.table["gamma"][2] > traj.table["gamma"][0]

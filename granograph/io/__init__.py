@@ -9,7 +9,7 @@ format                    read                                    write
   + ``lammps-local``      :func:`read_lammps_local` (contacts)     :func:`write_lammps_local`
 ``lammps-data``           :func:`read_lammps_data`                 :func:`write_lammps_data`
 ``csv``                   :func:`read_csv` (+ contacts table)      :func:`write_csv`
-``gsd`` (needs ``gsd``)   :func:`read_gsd`                         :func:`write_gsd`
+``gsd``                   :func:`read_gsd` (+ every frame)         :func:`write_gsd` (needs ``gsd``)
 ``pegs``                  :func:`read_pegs` (+ adjacency list)     --
 ========================  ======================================  =========================
 
@@ -66,8 +66,8 @@ READ_OPTIONS = {
     "gsd": ("frame", "potential"),
     "pegs": ("scale", "frame", "rtol", "mu"),
 }
-_WRITE_OPTIONS = {"npz": (), "lammps-dump": ("timestep",), "lammps-data": ("atom_style", "density"),
-                  "csv": ("contacts_path",), "gsd": ()}
+_WRITE_OPTIONS = {"npz": (), "lammps-dump": ("timestep", "append"), "lammps-data": ("atom_style", "density"),
+                  "csv": ("contacts_path",), "gsd": ("append", "step")}
 
 def _options(fmt: str, table, options) -> dict:
     given = {k: v for k, v in options.items() if v is not None}
@@ -169,7 +169,8 @@ def write(obj, path, format=None, **options) -> None:
     format : str, optional
         One of :data:`WRITERS`.
     **options
-        ``timestep`` (lammps-dump); ``atom_style``, ``density``
+        ``timestep``, ``append`` (lammps-dump: one frame more at the end);
+        ``append``, ``step`` (gsd); ``atom_style``, ``density``
         (lammps-data); ``contacts_path`` (csv). None values are ignored.
 
     Raises
@@ -206,4 +207,4 @@ def write(obj, path, format=None, **options) -> None:
     elif fmt == "lammps-data":
         write_lammps_data(pk, path, **opts)
     else:
-        write_gsd(pk, path)
+        write_gsd(pk, path, **opts)

@@ -62,8 +62,9 @@ class FrameLocator:
         The frame's timestep (LAMMPS ``ITEM: TIMESTEP``, GSD
         ``configuration/step``, the PeGS ``frame`` column); None when damage hides it.
     where : tuple of int
-        The format's own position of the frame (byte offsets and line
-        numbers in the files); empty when only a scan from the start finds it.
+        The format's own position of the frame: byte offsets and line
+        numbers in the files (LAMMPS, PeGS; empty when only a scan from the
+        start finds it), empty for GSD (whose chunk index finds a frame by its index).
     options : tuple of (str, value)
         The reader options (sorted by name).
     damage : str
