@@ -29,12 +29,14 @@ data (pairs that do not overlap, groups of one packing) are skipped and
 counted with their reason, never fitted silently.
 
 This package re-exports, so that ``granograph.analysis.X`` keeps working, the
-names of its four modules, one concept each:
+names of its five modules, one concept each:
 
 - :mod:`~granograph.analysis.results`: the values, :class:`Analysis` and
   :class:`GroupResult` (with their JSON form, ``to_dict``);
-- :mod:`~granograph.analysis.run`: :func:`analyze`, :func:`group_key`,
+- :mod:`~granograph.analysis.run`: :func:`analyze`,
   :func:`constraints_arg`, :data:`DEFAULT_M`;
+- :mod:`~granograph.analysis.groups`: which packings are fitted together
+  (``group_by``: :data:`GROUP_BY`, :func:`group_key`, :class:`GroupBy`);
 - :mod:`~granograph.analysis.fits`: the fits of one (group, m) and the
   counting of skipped fits (their limits, ``JOINT_MAX`` ... ``PAIRS_PER_TASK``,
   are read from that module: a change must be made there);
@@ -43,10 +45,11 @@ names of its four modules, one concept each:
 """
 from .output import format_table, group_bins
 from .results import X_NOTE, Analysis, GroupResult
-from .run import DEFAULT_M, analyze, constraints_arg, group_key
+from .groups import GROUP_BY, GroupBy, group_key
+from .run import DEFAULT_M, analyze, constraints_arg
 # the limits of the fits, importable here as before (analyze reads them from .fits and .run)
 from .fits import DEVIATORIC_BINS, JOINT_MAX, JOINT_MAX_AREA, MODEL_TEST_LEVEL, PAIRS_PER_TASK, SPAN  # noqa: F401
 from .run import NEIGHBOURS  # noqa: F401
 
 __all__ = ["analyze", "Analysis", "GroupResult", "group_key", "group_bins", "format_table", "constraints_arg",
-           "DEFAULT_M", "X_NOTE"]
+           "DEFAULT_M", "X_NOTE", "GROUP_BY", "GroupBy"]

@@ -1,7 +1,7 @@
-"""Running the analysis over an ensemble: :func:`analyze`, the grouping of packings and the checks of its arguments.
+"""Running the analysis over an ensemble or a run: :func:`analyze` and the checks of its arguments.
 
 :func:`analyze` reads and samples the packings on one engine, groups them
-(:func:`group_key`), runs the fits of every (group, m) on the same engine
+(:mod:`granograph.analysis.groups`), runs the fits of every (group, m) on the same engine
 (:mod:`granograph.analysis.fits`) and returns an :class:`~granograph.Analysis`.
 """
 from __future__ import annotations
@@ -15,10 +15,10 @@ from .._parallel import engine, map_items
 from ..ensemble import Ensemble, Trajectory, open_and_sample, open_trajectory_and_sample, sampling_args
 from ..errors import ValidationError
 from .fits import _PIECE_RANK, _GroupPlan, _run_piece
-from .groups import group_by_arg, group_key, group_rows
+from .groups import group_by_arg, group_rows
 from .results import Analysis
 
-__all__ = ["analyze", "group_key", "constraints_arg", "DEFAULT_M", "NEIGHBOURS", "trajectory_source"]
+__all__ = ["analyze", "constraints_arg", "DEFAULT_M", "NEIGHBOURS", "trajectory_source"]
 
 #: Cluster sizes of ``granograph analyze`` when none are given.
 DEFAULT_M = (8, 24, 128)
