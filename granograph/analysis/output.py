@@ -144,6 +144,10 @@ def format_table(result: dict) -> str:
     tested = any("model_test" in g for g in result["groups"])
     if tested:
         head.append("constraints (p)")
+    # frames of one run: the autocorrelation time, the blocks of frames and the effective number of frames
+    run = any("trajectory" in g for g in result["groups"])
+    if run:
+        head += ["tau", "blocks", "n_eff"]
     rows = []
     for g in result["groups"]:
         phi = g["phi"]
@@ -154,12 +158,20 @@ def format_table(result: dict) -> str:
         if tested:
             test = g.get("model_test")
             rows[-1].append("-" if not test else f"{test['preferred']} ({test['p_value']:.2g})")
+        if run:
+            t = g.get("trajectory") or {}
+            rows[-1] += ([_pm(t.get("tau"), None, "{:.3g}"), f"{t['n_blocks']} x {t['block_length']}",
+                          _pm(t.get("n_effective"), None, "{:.3g}") + ("" if t.get("reliable") else "?")]
+                         if t else ["-", "-", "-"])
     width = [max(len(r[i]) for r in rows + [head]) for i in range(len(head))]
     lines = ["  ".join(c.ljust(w) for c, w in zip(r, width)).rstrip() for r in [head] + rows]
     p = result["packings"]
     reasons = ", ".join(f"{k}: {v}" for k, v in p["reasons"].items())
     lines.append(f"packings: {p['used']} used, {p['skipped']} skipped" + (f" ({reasons})" if reasons else ""))
     lines.append(X_NOTE + "; a: P_m(x) ~ x^(m a) exp(-a x); b, C: alpha = C + b N'/Gamma_N")
+    if run:
+        lines.append("tau: autocorrelation time of the frames (in frames); blocks: consecutive frames the errors come "
+                     "from (count x length); n_eff: effective frames (? when the run is short for its tau)")
     if tested:
         lines.append("constraints: the model the test prefers (gamma: one, gamma,area: two) and its p-value "
                      "(Wald, block-robust; two preferred below the level)")
