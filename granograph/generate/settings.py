@@ -25,7 +25,8 @@ from ..packing import PRECISIONS
 from ..potentials import DEFAULT_POTENTIAL, potential_code
 
 __all__ = ["FireParams", "MinimizerSettings", "SearchSettings", "minimizer_settings", "search_settings",
-           "default_atol", "POLISH_SWITCH", "PRECISION_CHOICES", "NUMBERINGS", "MAX_RESTARTS"]
+           "default_atol", "POLISH_SWITCH", "PRECISION_CHOICES", "NUMBERINGS", "MAX_RESTARTS",
+           "ContactLaw", "FrictionalSettings", "FrictionalSearch"]
 
 _EPS = np.finfo(np.float64).eps
 
@@ -318,3 +319,168 @@ def search_settings(target_gamma=None, target_pressure=None, **fields) -> Search
         raise ValidationError("give exactly one of target_gamma and target_pressure")
     pressure = target_pressure is not None
     return SearchSettings(target_pressure if pressure else target_gamma, pressure, **fields)
+
+
+@dataclass(frozen=True)
+class ContactLaw:
+    """The frictional contact law of :func:`granograph.frictional_fixed_phi` and :func:`granograph.frictional_jam`.
+
+    LAMMPS ``pair_style granular`` with ``hooke kn eta_n``, ``damping mass_velocity`` and ``tangential
+    linear_history kt x_gamma_t mu`` (docs/generate.md, "Frictional packings"; the equations are in
+    :mod:`granograph._kernels.granular`). Disks of mass ``density pi R^2`` and moment of inertia
+    ``m R^2 / 2``. The defaults are those of ``shared/peers/frictional_packing.in``.
+
+    Parameters
+    ----------
+    mu : float
+        Friction coefficient, >= 0 (0: frictionless contacts, still with the tangential damping off the limit).
+    kn : float
+        Normal stiffness (1: the normal force is the overlap, as the ``linear-spring`` potential).
+    kt : float
+        Tangential stiffness (0.5), > 0.
+    eta_n : float
+        Normal damping per effective mass (0.5, LAMMPS ``mass_velocity``: ``F = -eta_n m_eff v_n``), >= 0.
+    x_gamma_t : float
+        Tangential damping over normal damping (1.0, LAMMPS ``xgammat``), >= 0.
+    density : float
+        Mass per area of the disks (1.0, LAMMPS ``set density/disc``), > 0.
+    """
+
+    mu: float
+    kn: float = 1.0
+    kt: float = 0.5
+    eta_n: float = 0.5
+    x_gamma_t: float = 1.0
+    density: float = 1.0
+
+    def __post_init__(self):
+        put = object.__setattr__
+        put(self, "mu", nonnegative_number("mu", self.mu))
+        for name in ("kn", "kt", "density"):
+            put(self, name, positive_number(name, getattr(self, name)))
+        for name in ("eta_n", "x_gamma_t"):
+            put(self, name, nonnegative_number(name, getattr(self, name)))
+
+    def to_dict(self) -> dict:
+        """JSON-able fields, with the name of the law (recorded in ``metadata["contact_law"]``)."""
+        return {"name": "hooke/mass_velocity/linear_history", **asdict(self)}
+
+    def kernel(self) -> tuple:
+        """``(kn, kt, eta_n, x_gamma_t, mu)``: the ``law`` tuple of :mod:`granograph._kernels.granular`."""
+        return (self.kn, self.kt, self.eta_n, self.x_gamma_t, self.mu)
+
+    @property
+    def potential(self) -> str | None:
+        """``"linear-spring"`` when ``kn == 1`` (the normal force is that potential's), else None."""
+        return "linear-spring" if self.kn == 1.0 else None
+
+
+@dataclass(frozen=True)
+class FrictionalSettings:
+    """The dynamics and stopping rule of the frictional protocols (docs/generate.md, "Frictional packings").
+
+    The defaults are those of ``shared/peers/frictional_packing.in``.
+
+    Parameters
+    ----------
+    dt : float
+        Time step (0.05; the collision time of two large disks is about 2.5).
+    drag, drag_rot : float
+        Viscous drag on the velocities and on the angular velocities (0.02 and 0.005: LAMMPS ``fix viscous``
+        and ``fix viscous/sphere``), >= 0.
+    skin : float
+        Verlet skin (0.2), > 0.
+    phi_start : float
+        Packing fraction of the random start, relaxed without friction before the compression (0.80).
+    compress_steps : int
+        Steps of the compression at constant rate over 90 % of the change of box length (200 000).
+    tail_stages : int
+        Stages of the decelerating tail: each removes half of what is left at half the rate, in
+        ``compress_steps // 18`` steps, and a last one ends exactly on the target (20).
+    tol : float
+        Relative static residual: ``max_i |F_i|`` and ``max_i |tau_i| / R_i`` both ``<= tol <|f|>`` (1e-11).
+    max_relax_steps : int
+        Step limit of the relaxation at fixed box (4 000 000).
+    check_every : int
+        Steps between two static checks during the relaxation (1000, like LAMMPS ``fix halt 1000``).
+    """
+
+    dt: float = 0.05
+    drag: float = 0.02
+    drag_rot: float = 0.005
+    skin: float = 0.2
+    phi_start: float = 0.80
+    compress_steps: int = 200_000
+    tail_stages: int = 20
+    tol: float = 1e-11
+    max_relax_steps: int = 4_000_000
+    check_every: int = 1000
+
+    def __post_init__(self):
+        put = object.__setattr__
+        for name in ("dt", "skin", "phi_start", "tol"):
+            put(self, name, positive_number(name, getattr(self, name)))
+        for name in ("drag", "drag_rot"):
+            put(self, name, nonnegative_number(name, getattr(self, name)))
+        for name in ("compress_steps", "max_relax_steps", "check_every"):
+            put(self, name, positive_int(name, getattr(self, name)))
+        put(self, "tail_stages", integer("tail_stages", self.tail_stages, 0))
+        if self.compress_steps < 18:
+            raise ValidationError(f"compress_steps must be >= 18 (the tail stages take compress_steps // 18 steps), "
+                                  f"got {self.compress_steps}")
+
+    def to_dict(self) -> dict:
+        """JSON-able fields (recorded in ``metadata["dynamics"]``)."""
+        return asdict(self)
+
+    def kernel_run(self) -> tuple:
+        """``(dt, drag, drag_rot, skin)``: the ``run`` tuple of :func:`granograph._kernels.granular.granular_run`."""
+        return (self.dt, self.drag, self.drag_rot, self.skin)
+
+    def replace(self, **changes) -> "FrictionalSettings":
+        """A copy with ``changes`` applied (and checked)."""
+        return dataclasses.replace(self, **changes)
+
+
+@dataclass(frozen=True)
+class FrictionalSearch:
+    """The pressure search of :func:`granograph.frictional_jam` (docs/generate.md, "Frictional packings").
+
+    Parameters
+    ----------
+    target_pressure : float
+        Target pressure ``Gamma_N / (2 lx ly)``, > 0.
+    window : float
+        Relative half-width of the accepted window, in (0, 1) (0.1).
+    phi_max : float
+        Largest packing fraction the search may compress to (1.2).
+    max_iterations : int
+        Relaxed states (trials) the search may make (30).
+    slope : float
+        Guess of ``dP / dphi`` for the first correction, before two trials give a secant (0.5, about the
+        affine value of the linear spring near jamming), > 0.
+    """
+
+    target_pressure: float
+    window: float = 0.1
+    phi_max: float = 1.2
+    max_iterations: int = 30
+    slope: float = 0.5
+
+    def __post_init__(self):
+        put = object.__setattr__
+        put(self, "target_pressure", positive_number("target_pressure", self.target_pressure))
+        put(self, "window", positive_number("window", self.window))
+        if self.window >= 1.0:
+            raise ValidationError(f"window is relative and must be in (0, 1), got {self.window!r}")
+        put(self, "phi_max", positive_number("phi_max", self.phi_max))
+        put(self, "max_iterations", positive_int("max_iterations", self.max_iterations))
+        put(self, "slope", positive_number("slope", self.slope))
+
+    @property
+    def bounds(self) -> tuple[float, float]:
+        """The accepted window ``(target (1 - window), target (1 + window))``."""
+        return self.target_pressure * (1.0 - self.window), self.target_pressure * (1.0 + self.window)
+
+    def to_dict(self) -> dict:
+        return asdict(self)
