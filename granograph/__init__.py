@@ -21,6 +21,7 @@ from .summary import summarize
 from .hessian import Hessian, ZeroModes, hessian
 from .generate import FireParams, fixed_phi, jam, relax
 from .generate import make_ensemble
+from .generate import frictional_contacts, frictional_fixed_phi, frictional_jam
 from .ensemble import Ensemble, GammaSamples, Trajectory, open_and_sample, open_ensemble, open_trajectory
 from .analysis import Analysis, GroupResult, analyze
 from .fne import FNESamples, ForcePolytope, force_polytope, sample_force_network_ensemble
@@ -46,4 +47,5 @@ __all__ = [
     "open_trajectory", "Analysis", "GroupResult", "analyze",
     "reuse_buffers", "buffer_pool_info",
     "FNESamples", "ForcePolytope", "force_polytope", "sample_force_network_ensemble",
+    "frictional_fixed_phi", "frictional_jam", "frictional_contacts",
 ]

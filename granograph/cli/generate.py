@@ -1,7 +1,9 @@
-"""``granograph generate {fixed-phi,jam} ...``: one packing (``-o FILE``) or an ensemble (``--count K --out-dir DIR``).
+"""``granograph generate {fixed-phi,jam,frictional} ...``: one packing (``-o FILE``) or an ensemble (``--count K --out-dir DIR``).
 
 Each form is one library call: :func:`granograph.fixed_phi`,
-:func:`granograph.jam` or :func:`granograph.make_ensemble`. An ensemble of
+:func:`granograph.jam`, :func:`granograph.frictional_fixed_phi` /
+:func:`granograph.frictional_jam` (``frictional --phi`` / ``--target-pressure``)
+or :func:`granograph.make_ensemble`. An ensemble of
 ``jam`` may span targets: ``--target-gamma LO:HI --count K`` jams packing k at
 ``LO (HI/LO)^(k/(K-1))``. An ensemble runs on ``--workers W`` local
 processes, on a running dask cluster (``--scheduler ADDRESS``) or on a dask
@@ -16,7 +18,8 @@ from ..potentials import DEFAULT_POTENTIAL, POTENTIALS
 from ._engine import add_engine_arguments, engine, engine_flags
 
 
-def _common(p):
+def _output(p):
+    """--n, --seed and the output group (one file or an ensemble, its engine, --numbering)."""
     p.add_argument("--n", type=int, required=True, help="number of grains")
     p.add_argument("--seed", type=int, help="random seed (one packing: default fresh entropy, recorded in the file; "
                                             "an ensemble needs it)")
@@ -29,6 +32,10 @@ def _common(p):
     out.add_argument("--numbering", default=NUMBERINGS[0], choices=NUMBERINGS,
                      help="grain order of the result: along a Hilbert curve (default; faster graph chain at "
                           "large N) or as drawn (small grains first, like the LAMMPS peer scripts)")
+
+
+def _common(p):
+    _output(p)
     g = p.add_argument_group("system")
     g.add_argument("--potential", default=DEFAULT_POTENTIAL, choices=tuple(POTENTIALS),
                    help=f"pair potential (default {DEFAULT_POTENTIAL})")
@@ -68,6 +75,100 @@ def register(sub):
                         f"(default {MAX_RESTARTS})")
     _common(j)
     j.set_defaults(func=run)
+    _register_frictional(gsub)
+
+
+def _register_frictional(gsub):
+    fr = gsub.add_parser("frictional", help="static frictional packing (damped granular dynamics) at a packing "
+                                            "fraction or a target pressure")
+    t = fr.add_mutually_exclusive_group(required=True)
+    t.add_argument("--phi", type=float, help="packing fraction (frictional_fixed_phi)")
+    t.add_argument("--target-pressure", metavar="P|LO:HI",
+                   help="target pressure (frictional_jam); with --count, LO:HI spans the ensemble log-spaced")
+    fr.add_argument("--mu", type=float, required=True, help="friction coefficient")
+    _output(fr)
+    g = fr.add_argument_group("system")
+    g.add_argument("--size-ratio", type=float, default=1.4, help="large over small diameter (default 1.4)")
+    g.add_argument("--fraction-small", type=float, default=0.5, help="number fraction of small grains (default 0.5)")
+    g.add_argument("--aspect", type=float, default=1.0, help="box aspect ratio lx/ly (default 1)")
+    law = fr.add_argument_group("contact law (LAMMPS pair_style granular hooke / linear_history; kn = 1)")
+    law.add_argument("--kt", type=float, default=0.5, help="tangential stiffness (default 0.5)")
+    law.add_argument("--eta-n", type=float, default=0.5, help="normal damping per effective mass (default 0.5)")
+    law.add_argument("--x-gamma-t", type=float, default=1.0, help="tangential over normal damping (default 1)")
+    d = fr.add_argument_group("protocol")
+    d.add_argument("--dt", type=float, default=0.05, help="time step (default 0.05)")
+    d.add_argument("--phi-start", type=float, default=0.80, help="packing fraction of the random start (default 0.80)")
+    d.add_argument("--compress-steps", type=int, default=200_000,
+                   help="steps of the constant-rate compression (default 200000)")
+    d.add_argument("--tail-stages", type=int, default=20, help="stages of the decelerating tail (default 20)")
+    d.add_argument("--tol", type=float, default=1e-11,
+                   help="relative static residual of forces and torques / radius (default 1e-11)")
+    d.add_argument("--max-relax-steps", type=int, default=4_000_000,
+                   help="step limit of the relaxation at fixed box (default 4e6)")
+    d.add_argument("--window", type=float, default=0.1,
+                   help="relative half-width of the pressure window (--target-pressure; default 0.1)")
+    d.add_argument("--max-iterations", type=int, default=30,
+                   help="relaxed states the pressure search may make (--target-pressure; default 30)")
+    fr.set_defaults(func=run_frictional)
+
+
+def _frictional_params(args):
+    """``(protocol, params)`` of ``granograph generate frictional``."""
+    from ..errors import ValidationError
+
+    params = {"n": args.n, "mu": args.mu, "size_ratio": args.size_ratio, "fraction_small": args.fraction_small,
+              "aspect": args.aspect, "kt": args.kt, "eta_n": args.eta_n, "x_gamma_t": args.x_gamma_t,
+              "dt": args.dt, "phi_start": args.phi_start, "compress_steps": args.compress_steps,
+              "tail_stages": args.tail_stages, "tol": args.tol, "max_relax_steps": args.max_relax_steps,
+              "numbering": args.numbering}
+    if args.phi is not None:
+        if args.window != 0.1 or args.max_iterations != 30:
+            raise ValidationError("--window and --max-iterations go with --target-pressure")
+        return "frictional-fixed-phi", {**params, "phi": args.phi}
+    return "frictional-jam", {**params, "target_pressure": _target(args.target_pressure, "--target-pressure"),
+                              "window": args.window, "max_iterations": args.max_iterations}
+
+
+def run_frictional(args) -> int:
+    """``granograph generate frictional``: :func:`granograph.frictional_fixed_phi` or
+    :func:`granograph.frictional_jam`, one packing or an ensemble."""
+    from ..errors import ValidationError
+    from ..generate import frictional_fixed_phi, frictional_jam, make_ensemble
+
+    protocol, params = _frictional_params(args)
+    if args.count is None:
+        if args.output is None:
+            raise ValidationError("give -o FILE for one packing, or --count K --out-dir DIR for an ensemble")
+        if args.out_dir is not None or engine_flags(args):
+            raise ValidationError(f"{', '.join((['--out-dir'] if args.out_dir else []) + engine_flags(args))} "
+                                  "go with --count")
+        if isinstance(params.get("target_pressure"), tuple):
+            raise ValidationError("a --target-pressure range LO:HI makes an ensemble: give --count K --out-dir DIR, "
+                                  "not -o FILE")
+        make = frictional_fixed_phi if protocol == "frictional-fixed-phi" else frictional_jam
+        pk = make(rng=args.seed, **params)
+        try:
+            pk.save(args.output)
+        except OSError as exc:  # name the file asked for, not the temporary one
+            raise OSError(exc.errno, exc.strerror, args.output) from None
+        if not args.quiet:
+            m = pk.metadata
+            print(f"{args.output}: n={pk.n} phi={pk.phi:.6g} mu={m['mu']:g} status={m['status']} "
+                  f"steps={m['steps']} pressure={m['pressure']:.6g} z={m['z']:.4g} n_mobilised={m['n_mobilised']} "
+                  f"jammed={m['jammed']} residual={m['residual']:.3g} torque_residual={m['torque_residual']:.3g} "
+                  f"seed={m['seed']}")
+        return 0
+    if args.output is not None:
+        raise ValidationError("-o is for one packing; an ensemble (--count) writes into --out-dir")
+    if args.out_dir is None:
+        raise ValidationError("--count needs --out-dir DIR")
+    if args.seed is None:
+        raise ValidationError("--count needs --seed (packing k's seed derives from it, so a rerun can resume)")
+    with engine(args, workers_default=1) as how:
+        paths = make_ensemble(protocol, args.count, args.out_dir, args.seed, progress=not args.quiet, **how, **params)
+    if not args.quiet:
+        print(f"{len(paths)} packings in {args.out_dir}", file=sys.stderr)
+    return 0
 
 
 def _target(text, option):

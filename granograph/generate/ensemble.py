@@ -34,12 +34,14 @@ from .._checks import positive_number
 from .settings import FireParams
 from .fixed_fraction import fixed_phi
 from .jamming import jam
+from .frictional import frictional_fixed_phi, frictional_jam
 
 __all__ = ["make_ensemble", "member_seed", "member_path", "member_target", "target_range", "PROTOCOLS",
            "RANGE_PARAMS"]
 
 #: Protocol names of the CLI and of :func:`make_ensemble`, mapped to the library function.
-PROTOCOLS = {"fixed-phi": fixed_phi, "jam": jam}
+PROTOCOLS = {"fixed-phi": fixed_phi, "jam": jam, "frictional-fixed-phi": frictional_fixed_phi,
+             "frictional-jam": frictional_jam}
 #: Protocol parameters that :func:`make_ensemble` takes as a ``(lo, hi)`` range of log-spaced member targets.
 RANGE_PARAMS = ("target_gamma", "target_pressure")
 
@@ -247,8 +249,9 @@ def make_ensemble(protocol: str, count: int, out_dir, seed: int, *, workers: int
 
     Parameters
     ----------
-    protocol : {"fixed-phi", "jam"}
-        :func:`granograph.fixed_phi` or :func:`granograph.jam`.
+    protocol : {"fixed-phi", "jam", "frictional-fixed-phi", "frictional-jam"}
+        :func:`granograph.fixed_phi`, :func:`granograph.jam`, :func:`granograph.frictional_fixed_phi` or
+        :func:`granograph.frictional_jam` (whose ``target_pressure`` may be a range too).
     count : int
         Number of packings, > 0.
     out_dir : path

@@ -1,0 +1,343 @@
+"""Static frictional packings: :func:`frictional_fixed_phi` and :func:`frictional_jam` (docs/generate.md,
+"Frictional packings").
+
+Both start from the seeded random start of the frictionless protocols (:func:`initial.initial`, at
+``phi_start``), relax it without friction (FIRE, :func:`granograph.relax` with the ``linear-spring``
+potential, which is the law's normal force), switch the contact law of :mod:`granograph.generate.granular`
+on, compress the box isotropically and affinely (constant rate, then a decelerating tail) and relax the
+damped dynamics at fixed box until the largest net force and the largest net torque over radius are below
+``tol`` times the mean contact force. :func:`frictional_jam` repeats compression (or decompression) and
+relaxation, by secant steps inside a bracket, until the static pressure is in a window around the target.
+The packing's metadata carry the law, the tangential history (so that
+:func:`~granograph.generate.granular.frictional_contacts` rebuilds the network with its full force vectors),
+what every stage did, and the residuals of that network.
+"""
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from .._checks import flag, one_of, positive_number
+from .._provenance import VERSION
+from ..box import Box
+from ..packing import Packing
+from ..errors import ConvergenceError, ValidationError
+from .granular import GranularState, compression_schedule, frictional_contacts, history_record, run_stage, \
+    torque_residual
+from .initial import bidisperse, box_for, initial
+from .minimize import relax
+from .settings import NUMBERINGS, ContactLaw, FrictionalSearch, FrictionalSettings
+
+__all__ = ["frictional_fixed_phi", "frictional_jam", "FINAL_RETRIES", "FRICTIONLESS_TOL"]
+
+#: Relaxations the final check may add, each with the tolerance halved, when the network of the returned
+#: packing (its own summation order) misses ``tol`` although the compiled loop's check passed.
+FINAL_RETRIES = 4
+#: Relative residual of the frictionless FIRE relaxation of the start (far below jamming it ends without
+#: overlaps long before).
+FRICTIONLESS_TOL = 1e-8
+
+
+def _setup(n, rng, system, law, settings):
+    """The random start at ``phi_start``, relaxed without friction: ``(GranularState, seed, record)``."""
+    size_ratio, fraction_small, aspect = system
+    start, seed, _ = initial(n, settings.phi_start, rng, size_ratio, fraction_small, aspect)
+    # the frictionless relaxation runs with FIRE's skin of 0.3
+    reach = 2.0 * float(np.max(start.radii)) + max(settings.skin, 0.3)
+    if start.box.lx < 2.0 * reach or start.box.ly < 2.0 * reach:
+        raise ValidationError(f"n = {n} grains make a box {start.box.lx:g} x {start.box.ly:g} at phi_start, smaller "
+                              f"than twice the interaction range plus skin ({reach:g}); use more grains")
+    pre = relax(start, "linear-spring", tol=FRICTIONLESS_TOL, polish=False, strict=False, skin=0.3)
+    record = {"kind": "frictionless", "status": pre.metadata["status"], "steps": int(pre.metadata["steps"]),
+              "residual": pre.metadata["residual"], "phi": pre.phi}
+    return GranularState.at_rest(pre, law), seed, record
+
+
+def _compress(state, target_sides, law, settings, stages, n_first=None):
+    """Run the compression schedule to ``target_sides``; appends one record per stage to ``stages``."""
+    for lx1, ly1, steps in compression_schedule((state.lx, state.ly), target_sides, settings, n_first):
+        rec = run_stage(state, law, settings, box=(lx1, ly1), n_ramp=steps)
+        stages.append({"kind": "compression", **rec})
+
+
+def _relax(state, law, settings, stages, tol=None, max_steps=None):
+    rec = run_stage(state, law, settings, tol=settings.tol if tol is None else tol,
+                    max_steps=settings.max_relax_steps if max_steps is None else max_steps)
+    stages.append({"kind": "relaxation", **rec})
+    return rec
+
+
+def _packing(state, species):
+    """The state as a Packing in its periodic box."""
+    return Packing(state.pos.copy(), state.radii, Box(state.lx, state.ly), species)
+
+
+def _finish(state, species, law, settings, stages, numbering):
+    """Relax to the static state, check it on the returned packing's own network (relaxing on with the
+    tolerance halved, at most :data:`FINAL_RETRIES` times), renumber; ``(packing, network, record)``."""
+    rec = _relax(state, law, settings, stages)
+    tol = settings.tol
+    retries = 0
+    while True:
+        pk = _packing(state, species)
+        order = None
+        if numbering == "hilbert":
+            pk, order = pk.spatially_sorted()
+        hist = history_record(state.keys, state.vals, state.pos.shape[0], order)
+        pk = pk.replace(metadata={"contact_law": law.to_dict(), "tangential_history": hist})
+        net = frictional_contacts(pk)
+        fres, tres = net.residual, torque_residual(net)
+        status = rec["status"]
+        if status == "no-contacts" or net.n_contacts == 0:
+            status = "unjammed-no-contacts"
+            break
+        if status != "converged":
+            break
+        if fres <= settings.tol and tres <= settings.tol:
+            break
+        if retries >= FINAL_RETRIES:
+            status = "final-check"
+            break
+        retries += 1
+        tol *= 0.5
+        rec = _relax(state, law, settings, stages, tol=tol)
+    final = {"status": status, "residual": fres, "torque_residual": tres, "final_retries": retries}
+    return pk, net, final
+
+
+def _metadata(pk, net, final, stages, head):
+    sliding = int(net.metadata["n_sliding"])
+    return {**head, "potential": net.potential, "mu": net.mu, "status": final["status"],
+            "residual": final["residual"], "torque_residual": final["torque_residual"],
+            "final_retries": final["final_retries"], "steps": int(sum(s["steps"] for s in stages)),
+            "neighbor_builds": int(sum(s.get("builds", 0) for s in stages)), "stages": stages,
+            "gamma": net.gamma, "pressure": net.pressure, "z": net.z, "n_contacts": net.n_contacts,
+            "n_rattlers": net.n_rattlers, "n_mobilised": net.n_mobilised, "n_sliding": sliding,
+            "jammed": bool(net.jammed), "granograph_version": VERSION}
+
+
+def _records(mu, kt, eta_n, x_gamma_t, density, dynamics):
+    law = ContactLaw(mu, 1.0, kt, eta_n, x_gamma_t, density)
+    return law, FrictionalSettings(**dynamics)
+
+
+def _raise_if(strict, pk):
+    status = pk.metadata["status"]
+    if strict and status in ("max_steps", "final-check"):
+        raise ConvergenceError(f"the frictional relaxation ended with status {status!r} (residual "
+                               f"{pk.metadata['residual']:.3g}, torque residual {pk.metadata['torque_residual']:.3g}, "
+                               f"tol {pk.metadata['dynamics']['tol']:g}); raise max_relax_steps", status=status)
+
+
+def frictional_fixed_phi(n, phi, mu, rng=None, *, size_ratio=1.4, fraction_small=0.5, aspect=1.0,
+                         kt=0.5, eta_n=0.5, x_gamma_t=1.0, density=1.0, dt=0.05, drag=0.02, drag_rot=0.005,
+                         skin=0.2, phi_start=0.80, compress_steps=200_000, tail_stages=20, tol=1e-11,
+                         max_relax_steps=4_000_000, check_every=1000, strict=True, numbering="hilbert"):
+    """A static frictional packing at packing fraction ``phi``.
+
+    The random start of :func:`granograph.fixed_phi` at ``phi_start``, relaxed without friction (FIRE), the
+    contact law switched on, an isotropic affine compression to ``phi`` (constant rate over 90 % of the
+    change of box length in ``compress_steps`` steps, then ``tail_stages`` stages that each remove half of
+    what is left at half the rate, and a last one to ``phi`` exactly), then damped dynamics at fixed box
+    until ``max_i |F_i|`` and ``max_i |tau_i| / R_i`` are both ``<= tol <|f|>`` (static forces: velocities
+    zero). The protocol of ``shared/peers/frictional_packing.in``, with FIRE for its frictionless stage.
+
+    Parameters
+    ----------
+    n : int
+        Number of grains.
+    phi : float
+        Target packing fraction, > 0 (below the frictional jamming point the packing unjams: status
+        ``unjammed-no-contacts``).
+    mu : float
+        Friction coefficient, >= 0.
+    rng : int, numpy.random.Generator or None
+        Seed of the start; the same seed gives the same packing bit for bit.
+    size_ratio, fraction_small, aspect : float
+        The mixture and the box aspect ``lx / ly``, as :func:`granograph.fixed_phi`.
+    kt, eta_n, x_gamma_t, density : float
+        The contact law (:class:`~granograph.generate.settings.ContactLaw`; ``kn`` is 1, the unit of force).
+    dt, drag, drag_rot, skin, phi_start, compress_steps, tail_stages, tol, max_relax_steps, check_every
+        The dynamics and the stopping rule (:class:`~granograph.generate.settings.FrictionalSettings`).
+    strict : bool
+        Raise :class:`~granograph.ConvergenceError` when the relaxation reaches ``max_relax_steps`` (else
+        return the packing with status ``max_steps``).
+    numbering : {"hilbert", "drawn"}
+        Grain order of the result, as :func:`granograph.fixed_phi`.
+
+    Returns
+    -------
+    Packing
+        Wrapped positions; metadata: ``protocol`` ``"frictional-fixed-phi"``, ``protocol_params``, ``seed``,
+        ``mu``, ``contact_law``, ``dynamics``, ``tangential_history`` (read by
+        :func:`granograph.frictional_contacts`, which gives the network with the full force vectors),
+        ``status`` (``converged``, ``unjammed-no-contacts``, ``max_steps``), ``residual`` and
+        ``torque_residual`` (of that network), ``stages`` (each stage: kind, status, steps, phi, pressure,
+        the last static check), ``steps``, ``gamma``, ``pressure``, ``z``, ``n_contacts``, ``n_rattlers``,
+        ``n_mobilised``, ``n_sliding`` and ``jammed`` (the generalized isostatic rule).
+
+    Examples
+    --------
+    >>> import granograph as gg
+    >>> pk = gg.frictional_fixed_phi(64, 0.86, 0.5, rng=1, compress_steps=2000, tail_stages=4)
+    >>> pk.metadata["status"], pk.metadata["mu"]
+    ('converged', 0.5)
+    """
+    dynamics = dict(dt=dt, drag=drag, drag_rot=drag_rot, skin=skin, phi_start=phi_start,
+                    compress_steps=compress_steps, tail_stages=tail_stages, tol=tol, max_relax_steps=max_relax_steps,
+                    check_every=check_every)
+    law, settings = _records(mu, kt, eta_n, x_gamma_t, density, dynamics)
+    phi = positive_number("phi", phi)
+    strict = flag("strict", strict)
+    numbering = one_of("numbering", numbering, NUMBERINGS)
+    state, seed, pre = _setup(n, rng, (size_ratio, fraction_small, aspect), law, settings)
+    species = _species(n, size_ratio, fraction_small)
+    target = box_for(state.radii, phi, aspect)
+    stages = [pre]
+    _compress(state, (target.lx, target.ly), law, settings, stages)
+    pk, net, final = _finish(state, species, law, settings, stages, numbering)
+    params = {"n": int(n), "phi": float(phi), "mu": law.mu, "size_ratio": float(size_ratio),
+              "fraction_small": float(fraction_small), "aspect": float(aspect), "numbering": numbering}
+    head = {"protocol": "frictional-fixed-phi", "protocol_params": params, "seed": seed,
+            "contact_law": law.to_dict(), "dynamics": settings.to_dict()}
+    pk = pk.replace(metadata=_metadata(pk, net, final, stages, head))
+    _raise_if(strict, pk)
+    return pk
+
+
+def _species(n, size_ratio, fraction_small):
+    return bidisperse(n, size_ratio, fraction_small)[1]
+
+
+def _sides(state, phi):
+    """Box sides at packing fraction ``phi`` with the state's aspect."""
+    f = math.sqrt(state.phi / phi)
+    return state.lx * f, state.ly * f
+
+
+def frictional_jam(n, mu, target_pressure, rng=None, *, window=0.1, phi_max=1.2, max_iterations=30, slope=0.5,
+                   size_ratio=1.4, fraction_small=0.5, aspect=1.0, kt=0.5, eta_n=0.5, x_gamma_t=1.0, density=1.0,
+                   dt=0.05, drag=0.02, drag_rot=0.005, skin=0.2, phi_start=0.80, compress_steps=200_000,
+                   tail_stages=20, tol=1e-11, max_relax_steps=4_000_000, check_every=1000, strict=True,
+                   numbering="hilbert"):
+    """A static frictional packing at a target pressure (within ``window``).
+
+    The start of :func:`frictional_fixed_phi`; the box is compressed at the constant rate that takes phi
+    from ``phi_start`` up by 0.05 in ``compress_steps`` steps until the pressure (of the moving packing)
+    reaches ``target_pressure``, and relaxed to a static state. Then, while the static pressure is outside
+    ``target (1 +- window)``, the box is compressed or decompressed to the phi of a secant step on
+    P(phi) (the last two static states, or the first with the guess ``slope``; bisection inside the bracket
+    of states below and above the window when the secant leaves it) with the decelerating schedule of
+    :func:`frictional_fixed_phi` at that rate, and relaxed again: at most ``max_iterations`` relaxed states.
+
+    Parameters
+    ----------
+    n, mu, rng
+        As :func:`frictional_fixed_phi`.
+    target_pressure : float
+        Target pressure ``Gamma_N / (2 lx ly)``, > 0.
+    window, phi_max, max_iterations, slope
+        The search (:class:`~granograph.generate.settings.FrictionalSearch`).
+    size_ratio, fraction_small, aspect, kt, eta_n, x_gamma_t, density, dt, drag, drag_rot, skin, phi_start,
+    compress_steps, tail_stages, tol, max_relax_steps, check_every, strict, numbering
+        As :func:`frictional_fixed_phi`.
+
+    Returns
+    -------
+    Packing
+        As :func:`frictional_fixed_phi`, with ``protocol`` ``"frictional-jam"`` and ``trials`` (every
+        relaxed state: ``phi``, ``pressure``, ``side`` ``"below"``, ``"window"``, ``"above"``, ``status``);
+        ``phi_j`` is None (frictional packings have no one jamming point).
+
+    Raises
+    ------
+    ConvergenceError
+        No static state in the window after ``max_iterations`` (with ``strict``), or the target above the
+        pressure at ``phi_max`` ("out of reach").
+
+    Examples
+    --------
+    >>> import granograph as gg
+    >>> pk = gg.frictional_jam(64, 0.5, target_pressure=1e-3, rng=2, compress_steps=4000, tail_stages=4)
+    >>> abs(pk.metadata["pressure"] / 1e-3 - 1) <= 0.1
+    True
+    """
+    search = FrictionalSearch(target_pressure, window, phi_max, max_iterations, slope)
+    dynamics = dict(dt=dt, drag=drag, drag_rot=drag_rot, skin=skin, phi_start=phi_start,
+                    compress_steps=compress_steps, tail_stages=tail_stages, tol=tol, max_relax_steps=max_relax_steps,
+                    check_every=check_every)
+    law, settings = _records(mu, kt, eta_n, x_gamma_t, density, dynamics)
+    strict = flag("strict", strict)
+    numbering = one_of("numbering", numbering, NUMBERINGS)
+    if search.phi_max <= settings.phi_start:
+        raise ValidationError(f"phi_max ({search.phi_max}) must be above phi_start ({settings.phi_start})")
+    state, seed, pre = _setup(n, rng, (size_ratio, fraction_small, aspect), law, settings)
+    species = _species(n, size_ratio, fraction_small)
+    lo_w, hi_w = search.bounds
+    target = search.target_pressure
+    # the rate: phi up by 0.05 from phi_start in compress_steps steps, as box length per step
+    l_start = state.lx
+    rate = (l_start - _sides(state, settings.phi_start + 0.05)[0]) / settings.compress_steps
+    stages = [pre]
+    max_sides = _sides(state, search.phi_max)
+    n_ramp = max(1, int(math.ceil((state.lx - max_sides[0]) / rate)))
+    rec = run_stage(state, law, settings, box=max_sides, n_ramp=n_ramp, p_stop=target)
+    stages.append({"kind": "compression", **rec})
+    if rec["status"] != "pressure":
+        raise ConvergenceError(f"target_pressure {target:g} is out of reach: the pressure at phi_max = "
+                               f"{search.phi_max} is {rec['pressure']:.3g}", status="out-of-reach")
+    trials = []
+    below = None  # (phi, pressure) of the last static state below the window
+    above = None
+    prev = None
+    status = None
+    while True:
+        pk, net, final = _finish(state, species, law, settings, stages, numbering)
+        p = net.pressure if net.n_contacts else 0.0
+        side = "below" if p < lo_w else ("above" if p > hi_w else "window")
+        phi_now = state.phi
+        trials.append({"phi": phi_now, "pressure": p, "side": side, "status": final["status"],
+                       "stage": len(stages) - 1})
+        if final["status"] in ("max_steps", "final-check"):
+            status = final["status"]
+            break
+        if side == "window":
+            status = "converged"
+            break
+        if len(trials) >= search.max_iterations:
+            status = "max_iterations"
+            break
+        if side == "below":
+            below = (phi_now, p)
+        else:
+            above = (phi_now, p)
+        s = search.slope
+        if prev is not None and p > 0.0 and prev[1] > 0.0 and prev[0] != phi_now:
+            sec = (p - prev[1]) / (phi_now - prev[0])
+            if sec > 0.0:
+                s = sec
+        nxt = phi_now + (target - p) / s
+        nxt = min(nxt, phi_now + 0.02, search.phi_max)
+        if below is not None and above is not None and not (below[0] < nxt < above[0]):
+            nxt = 0.5 * (below[0] + above[0])
+        prev = (phi_now, p)
+        sides = _sides(state, nxt)
+        n_first = max(18, int(math.ceil(0.9 * abs(state.lx - sides[0]) / rate)))
+        _compress(state, sides, law, settings, stages, n_first)
+    final["status"] = status
+    params = {"n": int(n), "mu": law.mu, "target_pressure": target, "window": search.window,
+              "phi_max": search.phi_max, "max_iterations": search.max_iterations, "slope": search.slope,
+              "size_ratio": float(size_ratio), "fraction_small": float(fraction_small), "aspect": float(aspect),
+              "numbering": numbering}
+    head = {"protocol": "frictional-jam", "protocol_params": params, "seed": seed, "contact_law": law.to_dict(),
+            "dynamics": settings.to_dict(), "search": search.to_dict(), "trials": trials, "iterations": len(trials),
+            "phi_j": None}
+    pk = pk.replace(metadata=_metadata(pk, net, final, stages, head))
+    if strict and status == "max_iterations":
+        raise ConvergenceError(f"frictional_jam found no static state with pressure in [{lo_w:.3g}, {hi_w:.3g}] in "
+                               f"{search.max_iterations} relaxations (last {trials[-1]['pressure']:.3g} at phi "
+                               f"{trials[-1]['phi']:.6g}); raise max_iterations or widen the window",
+                               status="max_iterations")
+    _raise_if(strict, pk)
+    return pk
