@@ -504,3 +504,24 @@ def test_write_lammps_local_round_trips_the_forces(tmp_path):
     assert [fr.timestep for fr in io.iter_frames(dump, local)] == [0, 50]
     with pytest.raises(ValidationError, match="needs a ContactNetwork"):
         io.write_lammps_local(net.packing, local)
+
+
+def test_a_nan_force_of_a_pair_at_its_cutoff_reads_as_no_contact(tmp_path):
+    # LAMMPS's harmonic/cut writes -nan for a pair exactly at its cutoff (0 / 0): no overlap, no force
+    pk = gg.Packing([[1.0, 1.0], [1.875, 1.0], [2.875, 1.0]], [0.5] * 3, gg.Box(8.0, 8.0), None,
+                    {"potential": "linear-spring"})
+    dump, local = tmp_path / "c.dump", tmp_path / "c.local"
+    io.write_lammps_dump(pk, dump)
+    head = ("ITEM: TIMESTEP\n0\nITEM: NUMBER OF ENTRIES\n2\nITEM: BOX BOUNDS pp pp pp\n0.0 8.0\n0.0 8.0\n-0.5 0.5\n"
+            "ITEM: ENTRIES index patom1 patom2 dist eng fx fy\n")
+    local.write_text(head + "1 1 2 0.875 0.0078125 -0.125 -0.0\n2 2 3 1.0 0.0 -nan -nan\n")
+    with pytest.warns(gg.PrecisionWarning, match="1 pair.*NaN force"):
+        net = io.read(dump, contacts=local)
+    assert net.edges.tolist() == [[0, 1]] and net.metadata["source"]["dropped_nan_rows"] == 1
+    with pytest.warns(gg.PrecisionWarning):
+        assert [len(fr.network.edges) for fr in io.iter_frames(dump, local)] == [1]
+    # a NaN anywhere else is not LAMMPS's cutoff case: refused at its line
+    local.write_text(head + "1 1 2 0.875 0.0078125 -nan -0.0\n2 2 3 1.0 0.0 0.0 0.0\n")
+    with pytest.raises(FormatError, match="got NaN") as info:
+        io.read(dump, contacts=local)
+    assert info.value.line == 10

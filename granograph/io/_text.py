@@ -223,15 +223,17 @@ class TextFile:
             raise self.error(message, gap - 1)
 
     def table(self, rows: Sequence[Sequence[str]], first: int, cols: Sequence[int], names: Sequence[str],
-              integer: Sequence[bool] | None = None) -> list[np.ndarray]:
+              integer: Sequence[bool] | None = None, nan: Sequence[bool] | None = None) -> list[np.ndarray]:
         """Columns ``cols`` of token ``rows`` (file lines ``first``, ``first + 1``, ...) as arrays.
 
-        Float columns must be finite; integer columns (``integer[k]`` True)
-        must hold integers. Returns one array per column (float64 or int64).
+        Float columns must be finite (``nan[k]`` True: finite or NaN, for the
+        caller to judge); integer columns (``integer[k]`` True) must hold
+        integers. Returns one array per column (float64 or int64).
         """
         integer = [False] * len(cols) if integer is None else list(integer)
+        nan = [False] * len(cols) if nan is None else list(nan)
         out = []
-        for c, name, is_int in zip(cols, names, integer):
+        for c, name, is_int, may_nan in zip(cols, names, integer, nan):
             tokens = [r[c] for r in rows]
             what = f"column {name!r}"
             one, many = (_INT, _INTS) if is_int else (_FLOAT, _FLOATS)
@@ -244,8 +246,8 @@ class TextFile:
             except OverflowError:
                 k = next(k for k, t in enumerate(tokens) if abs(int(t)) >= 2**63)
                 raise self.error(f"{what}: integer {tokens[k]!r} is out of range", first + k) from None
-            if not is_int and arr.size and not np.all(np.isfinite(arr)):
-                k = int(np.flatnonzero(~np.isfinite(arr))[0])
+            if not is_int and arr.size and not np.all(np.isfinite(arr) | (may_nan & np.isnan(arr))):
+                k = int(np.flatnonzero(~(np.isfinite(arr) | (may_nan & np.isnan(arr))))[0])
                 raise self.error(f"{what}: expected a finite number, got {tokens[k]!r}", first + k)
             out.append(arr)
         return out

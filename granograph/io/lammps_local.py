@@ -41,11 +41,12 @@ from __future__ import annotations
 
 import math
 import os
+import warnings
 
 import numpy as np
 
 from ..contacts import ContactNetwork
-from ..errors import ValidationError
+from ..errors import PrecisionWarning, ValidationError
 from ..packing import Packing
 from ..potentials import pair_energy
 from ._ids import indices_of
@@ -172,10 +173,12 @@ def frame_network(f: TextFile, fr, packing: Packing, *, override=None, mu: float
             raise f.error(f"columns {left} are not recognised (tangential forces?): name the roles, e.g. "
                           "columns fx=NAME,fy=NAME,ftx=NAME,fty=NAME", fr.header_line)
     roles = [k for k in ("fx", "fy", "ftx", "fty", "eng", "dist") if k in col]
-    vals = dict(zip(roles, f.table(rows, fr.first, [col[k] for k in roles], [names[col[k]] for k in roles])))
+    vals = dict(zip(roles, f.table(rows, fr.first, [col[k] for k in roles], [names[col[k]] for k in roles],
+                                   nan=[k in _FORCE_ROLES for k in roles])))
     f_on_i = np.stack([vals["fx"], vals["fy"]], axis=1)
     if "ftx" in vals and "fty" in vals:
         f_on_i = f_on_i + np.stack([vals["ftx"], vals["fty"]], axis=1)
+    n_nan = _touching_nan_rows(f, fr, f_on_i, vals, packing, gi, gj, r, tol, names, col)
     if "dist" in vals:
         bad = np.flatnonzero(np.abs(vals["dist"] - r) > tol[0] * r + 2.0 * tol[1])
         if bad.size:
@@ -190,7 +193,8 @@ def frame_network(f: TextFile, fr, packing: Packing, *, override=None, mu: float
     gi, gj, forces, lines = _merge_duplicates(f, gi, gj, forces, lines)
     meta = {"source": {"program": "LAMMPS", "format": "lammps-local", "file": os.path.abspath(f.path),
                        "timestep": fr.timestep, "columns": {k: names[v] for k, v in col.items()},
-                       "columns_found_by": how, "dropped_zero_rows": int(fr.n - keep.size)}}
+                       "columns_found_by": how, "dropped_zero_rows": int(fr.n - keep.size - n_nan),
+                       "dropped_nan_rows": n_nan}}
     if "eng" in vals:
         meta["energy"] = float(np.sum(vals["eng"][keep]))
     try:
@@ -236,6 +240,40 @@ def _id_columns(f, fr, names, rows, col):
             return {"i": picked[0], "j": picked[1]}
     raise f.error(f"cannot tell which columns hold the atom ids in {names}: name them "
                   "(columns i=NAME,j=NAME) or use patom1/patom2 headers", fr.header_line)
+
+
+_FORCE_ROLES = ("fx", "fy", "ftx", "fty")
+
+
+def _touching_nan_rows(f, fr, f_on_i, vals, packing, gi, gj, r, tol, names, col) -> int:
+    """Set to zero, in place, the NaN forces of pairs that touch at round-off with zero energy; their count.
+
+    LAMMPS's ``pair_style harmonic/cut`` writes ``-nan`` for the force of a
+    pair exactly at its cutoff (0 / 0 in ``compute pair/local``): no
+    overlap, no force. Such a row (energy 0 when there is an ``eng``
+    column, distance equal to the sum of the radii within the file's
+    precision) counts as a pair that does not touch, with a
+    :class:`~granograph.errors.PrecisionWarning`; any other NaN force is a
+    FormatError at its line.
+    """
+    bad = ~np.all(np.isfinite(f_on_i), axis=1)
+    if not bad.any():
+        return 0
+    sigma = packing.radii[gi] + packing.radii[gj]
+    ok = bad & (np.abs(r - sigma) <= tol[0] * r + 2.0 * tol[1])
+    if "eng" in vals:
+        ok &= vals["eng"] == 0.0
+    wrong = np.flatnonzero(bad & ~ok)
+    if wrong.size:
+        k = int(wrong[0])
+        role = next(role for role in _FORCE_ROLES if role in vals and not np.isfinite(vals[role][k]))
+        raise f.error(f"column {names[col[role]]!r}: expected a finite number, got NaN (not a pair touching at its "
+                      f"cutoff with zero energy)", fr.first + k)
+    f_on_i[ok] = 0.0
+    n = int(np.count_nonzero(ok))
+    warnings.warn(f"{f.path}: {n} pair(s) at exactly their contact distance have a NaN force (LAMMPS's 0 / 0 at the "
+                  "cutoff, e.g. pair_style harmonic/cut): read as not touching", PrecisionWarning, stacklevel=4)
+    return n
 
 
 def _float_columns(rows, cands):
