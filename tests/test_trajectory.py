@@ -276,3 +276,35 @@ def test_a_pegs_image_series_is_a_trajectory_too(tmp_path):
         net = io.read(centers, contacts=adjacency, scale=0.01, frame=f)
         assert traj.table["gamma"][k] == net.gamma and traj.table["frictional"][k]
     assert traj.table["gamma"][2] > traj.table["gamma"][0]
+
+
+from hypothesis import given, settings  # noqa: E402
+from hypothesis import strategies as st  # noqa: E402
+
+
+@settings(max_examples=300, deadline=None)
+@given(text=st.text(alphabet="0123456789:-+ x.e", max_size=12))
+def test_selection_and_grouping_texts_parse_or_fail_cleanly(text):
+    # any text is a selection (or a rule) or one ValidationError naming the parameter, never another exception
+    for parse, name in ((io.parse_frames, "frames"), (io.parse_timesteps, "timesteps"),
+                        (gg.analysis.groups.group_by_arg, "group_by")):
+        try:
+            value = parse(text)
+        except ValidationError as exc:
+            assert name in str(exc)
+            continue
+        if parse is io.parse_frames:
+            assert value.start >= 0 and value.step >= 1 and (value.stop is None or value.stop >= 0)
+        elif parse is io.parse_timesteps:
+            assert len(value) == 2
+
+
+@settings(max_examples=200, deadline=None)
+@given(start=st.integers(0, 30), stop=st.one_of(st.none(), st.integers(0, 30)), step=st.integers(1, 7),
+       lo=st.one_of(st.none(), st.integers(0, 3000)), hi=st.one_of(st.none(), st.integers(0, 3000)))
+def test_a_selection_is_python_s_slice_and_the_timestep_range(runs, start, stop, step, lo, hi):
+    dump, local = runs["shuffled"]
+    text = f"{start}:{'' if stop is None else stop}:{step}"
+    got = [loc.index for loc in io.index_frames(dump, local, frames=text, timesteps=(lo, hi))]
+    want = [k for k in range(40)[start:stop:step] if (lo is None or 100 * k >= lo) and (hi is None or 100 * k <= hi)]
+    assert got == want
