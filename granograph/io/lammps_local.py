@@ -178,7 +178,8 @@ def frame_network(f: TextFile, fr, packing: Packing, *, override=None, mu: float
     f_on_i = np.stack([vals["fx"], vals["fy"]], axis=1)
     if "ftx" in vals and "fty" in vals:
         f_on_i = f_on_i + np.stack([vals["ftx"], vals["fty"]], axis=1)
-    n_nan = _touching_nan_rows(f, fr, f_on_i, vals, packing, gi, gj, r, tol, names, col)
+    n_nan = _touching_nan_rows(f, fr, f_on_i, vals, r, packing.radii[gi] + packing.radii[gj], tol,
+                               {role: names[c] for role, c in col.items()})
     if "dist" in vals:
         bad = np.flatnonzero(np.abs(vals["dist"] - r) > tol[0] * r + 2.0 * tol[1])
         if bad.size:
@@ -245,7 +246,7 @@ def _id_columns(f, fr, names, rows, col):
 _FORCE_ROLES = ("fx", "fy", "ftx", "fty")
 
 
-def _touching_nan_rows(f, fr, f_on_i, vals, packing, gi, gj, r, tol, names, col) -> int:
+def _touching_nan_rows(f, fr, f_on_i, vals, r, sigma, tol, header) -> int:
     """Set to zero, in place, the NaN forces of pairs that touch at round-off with zero energy; their count.
 
     LAMMPS's ``pair_style harmonic/cut`` writes ``-nan`` for the force of a
@@ -259,7 +260,6 @@ def _touching_nan_rows(f, fr, f_on_i, vals, packing, gi, gj, r, tol, names, col)
     bad = ~np.all(np.isfinite(f_on_i), axis=1)
     if not bad.any():
         return 0
-    sigma = packing.radii[gi] + packing.radii[gj]
     ok = bad & (np.abs(r - sigma) <= tol[0] * r + 2.0 * tol[1])
     if "eng" in vals:
         ok &= vals["eng"] == 0.0
@@ -267,7 +267,7 @@ def _touching_nan_rows(f, fr, f_on_i, vals, packing, gi, gj, r, tol, names, col)
     if wrong.size:
         k = int(wrong[0])
         role = next(role for role in _FORCE_ROLES if role in vals and not np.isfinite(vals[role][k]))
-        raise f.error(f"column {names[col[role]]!r}: expected a finite number, got NaN (not a pair touching at its "
+        raise f.error(f"column {header[role]!r}: expected a finite number, got NaN (not a pair touching at its "
                       f"cutoff with zero energy)", fr.first + k)
     f_on_i[ok] = 0.0
     n = int(np.count_nonzero(ok))
