@@ -198,9 +198,9 @@ def test_the_contact_law_against_its_equations():
     _, _, nslide, _ = pair_forces(pos, motion, grains, pairs, hist, (kn, kt, eta, xgt, mu), dt, (force, torque))
     assert nslide == 1 and force[1, 1] == pytest.approx(-mu * 0.01, rel=1e-14)
     assert hist[0] == pytest.approx((mu * 0.01 - xgt * eta * meff * 1e-3) / kt, rel=1e-13)
-    # a rolling pair (omega_i a_i + omega_j a_j = (v_j - v_i) . t) does not load the spring
-    a = 0.5 - 0.005
-    pos, motion, grains, pairs = _two_disks(1e-3, omega=(1e-3 / (2 * a), 1e-3 / (2 * a)))
+    # a rolling pair (R_i omega_i + R_j omega_j = (v_j - v_i) . t, LAMMPS's relative tangential velocity with
+    # the full radii) does not load the spring
+    pos, motion, grains, pairs = _two_disks(1e-3, omega=(1e-3, 1e-3))
     hist[0] = 0.0
     pair_forces(pos, motion, grains, pairs, hist, (kn, kt, eta, xgt, mu), dt, (force, torque))
     assert abs(hist[0]) <= 1e-18

@@ -7,8 +7,9 @@ with branch ``b = x_j + shift L - x_i``, distance ``r``, unit normal ``n = b / r
 and the arms ``a_i = R_i - delta / 2``, ``a_j = R_j - delta / 2`` from the centres to the contact point
 (DESIGN §3):
 
-- relative velocity of j's contact point against i's: normal ``v_n = (v_j - v_i) . n`` and tangential
-  ``v_t = (v_j - v_i) . t - (omega_i a_i + omega_j a_j)``;
+- relative velocity: normal ``v_n = (v_j - v_i) . n`` and tangential ``v_t = (v_j - v_i) . t - (omega_i R_i +
+  omega_j R_j)`` (LAMMPS's, with the full radii; the slip of the contact points would have the arms, which
+  differ by ``delta / 2``);
 - normal force ``F_n = k_n delta - eta_n m_eff v_n`` (repulsive positive; it may turn attractive while a
   pair separates fast, as in LAMMPS without ``limit_damping``);
 - the tangential spring: the history ``xi`` is the accumulated tangential displacement, one number a pair
@@ -27,8 +28,12 @@ neighbour-list rebuilds as sorted ``(keys, values)`` arrays of the pairs whose `
 0 when a pair stops touching.
 
 Velocity Verlet with rotations (LAMMPS ``fix nve/sphere disc``: disks of inertia ``m R^2 / 2``), viscous
-drags ``-drag v`` and ``-drag_rot omega`` (``fix viscous``, ``fix viscous/sphere``), and an affine change of
-the box (``fix deform ... remap x``: positions scaled, velocities kept). Status codes: 0 the steps ran out
+drags ``-drag v`` and ``-drag_rot omega`` (``fix viscous``, ``fix viscous/sphere``; in the forces of the
+start of a run too, as LAMMPS's setup applies them), and an affine change of the box at the end of each step
+(``fix deform ... remap x``, ``end_of_step``: the box of step k is ``box0 + (k / n_ramp) (box1 - box0)``,
+positions mapped through ``x / L_old``, velocities kept; the forces of a step see the box of the step before).
+Step for step this is LAMMPS's arithmetic: from one state the two agree to round-off over hundreds of steps
+(``tests/test_granular_lammps.py``). Status codes: 0 the steps ran out
 with a box ramp done (``DONE``), 1 the step limit came first (``MAX_STEPS``), 2 the pressure reached the stop
 (``PRESSURE``), 3 converged (static residual below the tolerance), 5 no contact left (``NO_CONTACTS``), 4
 non-finite forces (``DIVERGED``).
@@ -105,7 +110,7 @@ def pair_forces(pos, motion, grains, pairs, hist, law, dt, out):
         dvx = vel[j, 0] - vel[i, 0]
         dvy = vel[j, 1] - vel[i, 1]
         vn = dvx * nx + dvy * ny
-        vt = (dvy * nx - dvx * ny) - (omega[i] * ai + omega[j] * aj)
+        vt = (dvy * nx - dvx * ny) - (omega[i] * radii[i] + omega[j] * radii[j])
         mi = mass[i]
         mj = mass[j]
         meff = mi * mj / (mi + mj)
@@ -214,7 +219,7 @@ def granular_run(state, grains, history, law, run, box, stop):
     law : tuple ``(kn, kt, eta_n, x_gamma_t, mu)``
     run : tuple ``(dt, drag, drag_rot, skin)``
     box : tuple ``(lx0, ly0, lx1, ly1, n_ramp)``: the box goes linearly from ``(lx0, ly0)`` to ``(lx1, ly1)``
-        over the first ``n_ramp`` steps (affine remap of the positions), then stays
+        at the ends of the first ``n_ramp`` steps (affine remap of the positions), then stays
     stop : tuple ``(max_steps, tol, check_every, p_stop, f_floor)``: at most ``max_steps`` steps; with
         ``tol > 0``, every ``check_every`` steps after the ramp, stop when the static largest net force and
         largest net torque over radius are both ``<= tol`` x the mean contact force (``CONVERGED``), or when
@@ -254,6 +259,11 @@ def granular_run(state, grains, history, law, run, box, stop):
     pairs = (first, second, sx, sy, sigma, lx, ly)
     gm = (radii, mass)
     sum_f, nc, nslide, gamma = pair_forces(pos, (vel, omega), gm, pairs, hist, law, 0.0, out)
+    for i in range(n):
+        force[i, 0] -= drag * vel[i, 0]
+        force[i, 1] -= drag * vel[i, 1]
+        torque[i] -= drag_rot * omega[i]
+    pressure = gamma / (2.0 * lx * ly)
     half = 0.5 * dt
     status = MAX_STEPS
     stats = np.full(6, -1.0)
@@ -264,31 +274,14 @@ def granular_run(state, grains, history, law, run, box, stop):
             vel[i, 0] += im * force[i, 0]
             vel[i, 1] += im * force[i, 1]
             omega[i] += half * torque[i] / inertia[i]
-        sxf = 1.0
-        syf = 1.0
-        if step < n_ramp:
-            f = (step + 1.0) / n_ramp
-            nlx = lx0 + (lx1 - lx0) * f
-            nly = ly0 + (ly1 - ly0) * f
-            if step + 1 == n_ramp:
-                nlx = lx1
-                nly = ly1
-            sxf = nlx / lx
-            syf = nly / ly
-            lx = nlx
-            ly = nly
         disp2 = 0.0
         for i in range(n):
-            x = (pos[i, 0] + dt * vel[i, 0]) * sxf
-            y = (pos[i, 1] + dt * vel[i, 1]) * syf
+            x = pos[i, 0] + dt * vel[i, 0]
+            y = pos[i, 1] + dt * vel[i, 1]
             pos[i, 0] = x
             pos[i, 1] = y
-            rx = ref[i, 0] * sxf
-            ry = ref[i, 1] * syf
-            ref[i, 0] = rx
-            ref[i, 1] = ry
-            ddx = x - rx
-            ddy = y - ry
+            ddx = x - ref[i, 0]
+            ddy = y - ref[i, 1]
             disp2 = max(disp2, ddx * ddx + ddy * ddy)
         # a list built in a larger box loses the pairs that the affine compression brings closer: the
         # skin left is s skin - (1 - s) 2 R_max (s = box now / box at the build), shared by two grains
@@ -311,6 +304,25 @@ def granular_run(state, grains, history, law, run, box, stop):
             vel[i, 1] += im * force[i, 1]
             omega[i] += half * torque[i] / inertia[i]
         pressure = gamma / (2.0 * lx * ly)
+        if step <= n_ramp:
+            # the box change at the end of the step, as LAMMPS fix deform ... remap x (end_of_step): the box
+            # of step k is box0 + (k / n_ramp) (box1 - box0), positions mapped through lamda = x / L_old
+            f = step / n_ramp
+            nlx = lx0 + f * (lx1 - lx0)
+            nly = ly0 + f * (ly1 - ly0)
+            if step == n_ramp:
+                nlx = lx1
+                nly = ly1
+            ix = 1.0 / lx
+            iy = 1.0 / ly
+            for i in range(n):
+                pos[i, 0] = nlx * (pos[i, 0] * ix)
+                pos[i, 1] = nly * (pos[i, 1] * iy)
+                ref[i, 0] = nlx * (ref[i, 0] * ix)
+                ref[i, 1] = nly * (ref[i, 1] * iy)
+            lx = nlx
+            ly = nly
+            pairs = (first, second, sx, sy, sigma, lx, ly)
         if not np.isfinite(sum_f + gamma):
             status = DIVERGED
             break
@@ -334,7 +346,7 @@ def granular_run(state, grains, history, law, run, box, stop):
                 break
     if status == MAX_STEPS and tol <= 0.0 and p_stop <= 0.0:
         status = DONE
-    stats[3] = gamma / (2.0 * lx * ly)
+    stats[3] = pressure
     stats[4] = nc
     stats[5] = nslide
     wrap_in_place(pos, lx, ly)
