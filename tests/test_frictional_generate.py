@@ -130,7 +130,7 @@ def test_same_seed_same_packing_any_worker_count(made, tmp_path):
     (lambda: gg.frictional_fixed_phi(64, 0.84, 0.1, rng=1, compress_steps=0), "compress_steps"),
     (lambda: gg.frictional_fixed_phi(64, 0.84, 0.1, rng=1, tol=0), "tol"),
     (lambda: gg.frictional_fixed_phi(64, 0.84, 0.1, rng=1, numbering="x"), "numbering"),
-    (lambda: gg.frictional_fixed_phi(8, 0.84, 0.1, rng=1), "n = 8"),
+    (lambda: gg.frictional_fixed_phi(6, 0.84, 0.1, rng=1), "n = 6"),
     (lambda: gg.frictional_jam(64, 0.1, target_pressure=0, rng=1), "target_pressure"),
     (lambda: gg.frictional_jam(64, 0.1, target_pressure=1e-3, window=1.5, rng=1), "window"),
     (lambda: gg.frictional_jam(64, 0.1, target_pressure=1e-3, max_iterations=0, rng=1), "max_iterations"),
@@ -212,17 +212,53 @@ def test_the_contact_law_against_its_equations():
 
 
 def test_history_survives_neighbour_list_rebuilds():
-    # a thin skin rebuilds the list often; a thick one rarely: the same dynamics up to round-off
-    thin = gg.frictional_fixed_phi(64, 0.84, 0.5, rng=2, skin=0.05, numbering="drawn", **FAST)
-    thick = gg.frictional_fixed_phi(64, 0.84, 0.5, rng=2, skin=0.6, numbering="drawn", **FAST)
-    # every stage builds its list once at its start; the rebuilds in between carry the history over
-    def rebuilds(pk):
-        return pk.metadata["neighbor_builds"] - (len(pk.metadata["stages"]) - 1)
-    assert rebuilds(thin) >= 4 and rebuilds(thick) == 0
-    np.testing.assert_allclose(thin.positions, thick.positions, rtol=0, atol=1e-6)
-    a, b = thin.metadata["tangential_history"], thick.metadata["tangential_history"]
-    assert a["pairs"] == b["pairs"] and len(a["pairs"]) > 50
-    np.testing.assert_allclose(a["xi"], b["xi"], rtol=0, atol=1e-6 * np.abs(b["xi"]).max())
+    # from one state, a thin skin rebuilds the list often, a thick one never: the same compression and
+    # relaxation up to round-off, the history carried over every rebuild
+    from granograph.generate.frictional import _compress, _relax
+    from granograph.generate.granular import GranularState
+    from granograph.generate.settings import ContactLaw, FrictionalSettings
+
+    start = gg.relax(gg.generate.initial.initial(64, 0.80, 2, 1.4, 0.5, 1.0)[0], "linear-spring", tol=1e-8,
+                     polish=False, strict=False)
+    law = ContactLaw(0.5)
+    runs = {}
+    for skin in (0.05, 0.6):
+        settings = FrictionalSettings(skin=skin, **FAST)
+        state = GranularState.at_rest(start, law)
+        stages = []
+        target = gg.generate.initial.box_for(state.radii, 0.84, 1.0)
+        _compress(state, (target.lx, target.ly), law, settings, stages)
+        rec = _relax(state, law, settings, stages)
+        assert rec["status"] == "converged"
+        # every stage builds its list once at its start; the rebuilds in between carry the history over
+        runs[skin] = (state, sum(s["builds"] for s in stages) - len(stages))
+    (thin, n_thin), (thick, n_thick) = runs[0.05], runs[0.6]
+    assert n_thin >= 4 and n_thick == 0
+    np.testing.assert_allclose(thin.pos, thick.pos, rtol=0, atol=1e-6)
+    assert np.array_equal(thin.keys, thick.keys) and thin.keys.size > 50
+    np.testing.assert_allclose(thin.vals, thick.vals, rtol=0, atol=1e-6 * np.abs(thick.vals).max())
+
+
+def test_a_packing_with_mobilised_contacts():
+    """A long decelerating tail (30 halvings of the rate) leaves the contacts that slide during the
+    compression on their Coulomb cone: a quarter of them mobilised in the static packing, balanced, counted by
+    the generalized isostatic rule (with 6 tail stages they stick again inside the cone: here none is left)."""
+    pk = gg.frictional_fixed_phi(64, 0.84, 0.1, rng=2, frictionless_steps=2000, compress_steps=20000,
+                                 tail_stages=30, numbering="drawn")
+    net = gg.frictional_contacts(pk)
+    m = pk.metadata
+    assert m["status"] == "converged" and net.residual <= 1e-11 and torque_residual(net) <= 1e-11
+    act = net.active
+    fn, ft = net.normal_forces[act], np.abs(net.tangential_forces[act])
+    on = ft >= net.mu * fn * (1 - 1e-9)
+    assert net.n_mobilised == int(on.sum()) == m["n_mobilised"] >= 0.15 * net.n_contacts
+    assert np.all(ft <= net.mu * fn * (1 + 1e-12))
+    assert m["n_sliding"] == 0  # on the cone, not beyond it: the static law did not have to scale them
+    nn = net.n_nonrattlers
+    assert net.jammed == (2 * net.n_contacts - net.n_mobilised >= 3 * (nn - 1) + 2)
+    short = gg.frictional_fixed_phi(64, 0.84, 0.1, rng=2, frictionless_steps=2000, compress_steps=20000,
+                                    tail_stages=6)
+    assert short.metadata["n_mobilised"] < net.n_mobilised
 
 
 def test_frictional_contacts_needs_the_history():

@@ -102,3 +102,23 @@ def test_one_pair_by_hand_from_lammps_formulas():
     t = np.array([n[1], -n[0]])  # n here points from j to i, so t_ij = (-n_ij,y, n_ij,x) = (n_y, -n_x)
     np.testing.assert_allclose(-h[0] * t, hist[:2], rtol=0, atol=1e-17)
 
+
+def test_the_whole_protocol_gives_lammps_packings():
+    """The protocol of ``shared/peers/frictional_packing.in`` (frictionless damped dynamics from the random
+    start, compression with the decelerating tail, relaxation) run by granograph from the same seeded starts as
+    LAMMPS (``tests/data/lammps_frictional_n64.json``): the same static packings up to the chaos of the
+    dynamics, P within 2 % and z within 0.05 seed by seed. With FIRE as the frictionless stage (a zero-energy
+    state whose grains touch, z ~ 3.2 near-contacts a grain) P came out 35-45 % higher and z 0.15 higher."""
+    import granograph as gg
+
+    path = os.path.join(os.path.dirname(DATA), "lammps_frictional_n64.json")
+    with open(path) as fh:
+        ref = json.load(fh)
+    p = dict(ref["protocol"])
+    n, phi = p.pop("n"), p.pop("phi")
+    for run in ref["runs"]:
+        pk = gg.frictional_fixed_phi(n, phi, run["mu"], rng=run["seed"], **p)
+        net = gg.frictional_contacts(pk)
+        assert pk.metadata["status"] == "converged"
+        assert net.pressure == pytest.approx(run["pressure"], rel=0.02), run
+        assert abs(net.z - run["z"]) <= 0.05, run

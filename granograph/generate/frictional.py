@@ -2,9 +2,8 @@
 "Frictional packings").
 
 Both start from the seeded random start of the frictionless protocols (:func:`initial.initial`, at
-``phi_start``), relax it without friction (FIRE, :func:`granograph.relax` with the ``linear-spring``
-potential, which is the law's normal force), switch the contact law of :mod:`granograph.generate.granular`
-on, compress the box isotropically and affinely (constant rate, then a decelerating tail) and relax the
+``phi_start``), run the damped dynamics of :mod:`granograph.generate.granular` from rest with friction off
+(the law at ``mu = 0``, LAMMPS's stage A), switch friction on, compress the box isotropically and affinely (constant rate, then a decelerating tail) and relax the
 damped dynamics at fixed box until the largest net force and the largest net torque over radius are below
 ``tol`` times the mean contact force. :func:`frictional_jam` repeats compression (or decompression) and
 relaxation, by secant steps inside a bracket, until the static pressure is in a window around the target.
@@ -26,32 +25,31 @@ from ..errors import ConvergenceError, ValidationError
 from .granular import GranularState, compression_schedule, frictional_contacts, history_record, run_stage, \
     torque_residual
 from .initial import bidisperse, box_for, initial
-from .minimize import relax
 from .settings import NUMBERINGS, ContactLaw, FrictionalSearch, FrictionalSettings
 
-__all__ = ["frictional_fixed_phi", "frictional_jam", "FINAL_RETRIES", "FRICTIONLESS_TOL"]
+__all__ = ["frictional_fixed_phi", "frictional_jam", "FINAL_RETRIES"]
 
 #: Relaxations the final check may add, each with the tolerance halved, when the network of the returned
 #: packing (its own summation order) misses ``tol`` although the compiled loop's check passed.
 FINAL_RETRIES = 4
-#: Relative residual of the frictionless FIRE relaxation of the start (far below jamming it ends without
-#: overlaps long before).
-FRICTIONLESS_TOL = 1e-8
 
 
 def _setup(n, rng, system, law, settings):
-    """The random start at ``phi_start``, relaxed without friction: ``(GranularState, seed, record)``."""
+    """The random start at ``phi_start`` after the frictionless stage: ``(GranularState, seed, record)``.
+
+    The stage is LAMMPS's stage A of ``shared/peers/frictional_packing.in``: ``settings.frictionless_steps``
+    steps of the damped dynamics from rest with the contact law at ``mu = 0`` (the tangential history it
+    leaves, ``-x_gamma_t eta_n m_eff v_t / k_t`` a pair, is carried on, as LAMMPS carries it).
+    """
     size_ratio, fraction_small, aspect = system
     start, seed, _ = initial(n, settings.phi_start, rng, size_ratio, fraction_small, aspect)
-    # the frictionless relaxation runs with FIRE's skin of 0.3
-    reach = 2.0 * float(np.max(start.radii)) + max(settings.skin, 0.3)
+    reach = 2.0 * float(np.max(start.radii)) + settings.skin
     if start.box.lx < 2.0 * reach or start.box.ly < 2.0 * reach:
         raise ValidationError(f"n = {n} grains make a box {start.box.lx:g} x {start.box.ly:g} at phi_start, smaller "
                               f"than twice the interaction range plus skin ({reach:g}); use more grains")
-    pre = relax(start, "linear-spring", tol=FRICTIONLESS_TOL, polish=False, strict=False, skin=0.3)
-    record = {"kind": "frictionless", "status": pre.metadata["status"], "steps": int(pre.metadata["steps"]),
-              "residual": pre.metadata["residual"], "phi": pre.phi}
-    return GranularState.at_rest(pre, law), seed, record
+    state = GranularState.at_rest(start, law)
+    rec = run_stage(state, law.replace(mu=0.0), settings, max_steps=settings.frictionless_steps)
+    return state, seed, {"kind": "frictionless", **rec}
 
 
 def _compress(state, target_sides, law, settings, stages, n_first=None):
@@ -132,16 +130,17 @@ def _raise_if(strict, pk):
 
 def frictional_fixed_phi(n, phi, mu, rng=None, *, size_ratio=1.4, fraction_small=0.5, aspect=1.0,
                          kt=0.5, eta_n=0.5, x_gamma_t=1.0, density=1.0, dt=0.05, drag=0.02, drag_rot=0.005,
-                         skin=0.2, phi_start=0.80, compress_steps=200_000, tail_stages=20, tol=1e-11,
-                         max_relax_steps=4_000_000, check_every=1000, strict=True, numbering="hilbert"):
+                         skin=0.2, phi_start=0.80, frictionless_steps=20_000, compress_steps=200_000,
+                         tail_stages=20, tol=1e-11, max_relax_steps=4_000_000, check_every=1000, strict=True,
+                         numbering="hilbert"):
     """A static frictional packing at packing fraction ``phi``.
 
-    The random start of :func:`granograph.fixed_phi` at ``phi_start``, relaxed without friction (FIRE), the
-    contact law switched on, an isotropic affine compression to ``phi`` (constant rate over 90 % of the
+    The random start of :func:`granograph.fixed_phi` at ``phi_start``, ``frictionless_steps`` steps of the
+    damped dynamics from rest without friction (the law at ``mu = 0``), friction switched on, an isotropic affine compression to ``phi`` (constant rate over 90 % of the
     change of box length in ``compress_steps`` steps, then ``tail_stages`` stages that each remove half of
     what is left at half the rate, and a last one to ``phi`` exactly), then damped dynamics at fixed box
     until ``max_i |F_i|`` and ``max_i |tau_i| / R_i`` are both ``<= tol <|f|>`` (static forces: velocities
-    zero). The protocol of ``shared/peers/frictional_packing.in``, with FIRE for its frictionless stage.
+    zero). The protocol of ``shared/peers/frictional_packing.in``, step for step.
 
     Parameters
     ----------
@@ -158,7 +157,8 @@ def frictional_fixed_phi(n, phi, mu, rng=None, *, size_ratio=1.4, fraction_small
         The mixture and the box aspect ``lx / ly``, as :func:`granograph.fixed_phi`.
     kt, eta_n, x_gamma_t, density : float
         The contact law (:class:`~granograph.generate.settings.ContactLaw`; ``kn`` is 1, the unit of force).
-    dt, drag, drag_rot, skin, phi_start, compress_steps, tail_stages, tol, max_relax_steps, check_every
+    dt, drag, drag_rot, skin, phi_start, frictionless_steps, compress_steps, tail_stages, tol, max_relax_steps,
+    check_every
         The dynamics and the stopping rule (:class:`~granograph.generate.settings.FrictionalSettings`).
     strict : bool
         Raise :class:`~granograph.ConvergenceError` when the relaxation reaches ``max_relax_steps`` (else
@@ -185,8 +185,8 @@ def frictional_fixed_phi(n, phi, mu, rng=None, *, size_ratio=1.4, fraction_small
     ('converged', 0.5)
     """
     dynamics = dict(dt=dt, drag=drag, drag_rot=drag_rot, skin=skin, phi_start=phi_start,
-                    compress_steps=compress_steps, tail_stages=tail_stages, tol=tol, max_relax_steps=max_relax_steps,
-                    check_every=check_every)
+                    frictionless_steps=frictionless_steps, compress_steps=compress_steps, tail_stages=tail_stages,
+                    tol=tol, max_relax_steps=max_relax_steps, check_every=check_every)
     law, settings = _records(mu, kt, eta_n, x_gamma_t, density, dynamics)
     phi = positive_number("phi", phi)
     strict = flag("strict", strict)
@@ -218,8 +218,8 @@ def _sides(state, phi):
 
 def frictional_jam(n, mu, target_pressure, rng=None, *, window=0.1, phi_max=1.2, max_iterations=30, slope=0.5,
                    size_ratio=1.4, fraction_small=0.5, aspect=1.0, kt=0.5, eta_n=0.5, x_gamma_t=1.0, density=1.0,
-                   dt=0.05, drag=0.02, drag_rot=0.005, skin=0.2, phi_start=0.80, compress_steps=200_000,
-                   tail_stages=20, tol=1e-11, max_relax_steps=4_000_000, check_every=1000, strict=True,
+                   dt=0.05, drag=0.02, drag_rot=0.005, skin=0.2, phi_start=0.80, frictionless_steps=20_000,
+                   compress_steps=200_000, tail_stages=20, tol=1e-11, max_relax_steps=4_000_000, check_every=1000, strict=True,
                    numbering="hilbert"):
     """A static frictional packing at a target pressure (within ``window``).
 
@@ -240,7 +240,7 @@ def frictional_jam(n, mu, target_pressure, rng=None, *, window=0.1, phi_max=1.2,
     window, phi_max, max_iterations, slope
         The search (:class:`~granograph.generate.settings.FrictionalSearch`).
     size_ratio, fraction_small, aspect, kt, eta_n, x_gamma_t, density, dt, drag, drag_rot, skin, phi_start,
-    compress_steps, tail_stages, tol, max_relax_steps, check_every, strict, numbering
+    frictionless_steps, compress_steps, tail_stages, tol, max_relax_steps, check_every, strict, numbering
         As :func:`frictional_fixed_phi`.
 
     Returns
@@ -265,8 +265,8 @@ def frictional_jam(n, mu, target_pressure, rng=None, *, window=0.1, phi_max=1.2,
     """
     search = FrictionalSearch(target_pressure, window, phi_max, max_iterations, slope)
     dynamics = dict(dt=dt, drag=drag, drag_rot=drag_rot, skin=skin, phi_start=phi_start,
-                    compress_steps=compress_steps, tail_stages=tail_stages, tol=tol, max_relax_steps=max_relax_steps,
-                    check_every=check_every)
+                    frictionless_steps=frictionless_steps, compress_steps=compress_steps, tail_stages=tail_stages,
+                    tol=tol, max_relax_steps=max_relax_steps, check_every=check_every)
     law, settings = _records(mu, kt, eta_n, x_gamma_t, density, dynamics)
     strict = flag("strict", strict)
     numbering = one_of("numbering", numbering, NUMBERINGS)

@@ -369,6 +369,10 @@ class ContactLaw:
         """``(kn, kt, eta_n, x_gamma_t, mu)``: the ``law`` tuple of :mod:`granograph._kernels.granular`."""
         return (self.kn, self.kt, self.eta_n, self.x_gamma_t, self.mu)
 
+    def replace(self, **changes) -> "ContactLaw":
+        """A copy with ``changes`` applied (and checked)."""
+        return dataclasses.replace(self, **changes)
+
     @property
     def potential(self) -> str | None:
         """``"linear-spring"`` when ``kn == 1`` (the normal force is that potential's), else None."""
@@ -391,7 +395,10 @@ class FrictionalSettings:
     skin : float
         Verlet skin (0.2), > 0.
     phi_start : float
-        Packing fraction of the random start, relaxed without friction before the compression (0.80).
+        Packing fraction of the random start (0.80).
+    frictionless_steps : int
+        Steps of the damped dynamics without friction (the contact law at ``mu = 0``) from the random start
+        at rest, before the compression (20 000: LAMMPS stage A, ``nA``), >= 0.
     compress_steps : int
         Steps of the compression at constant rate over 90 % of the change of box length (200 000).
     tail_stages : int
@@ -410,6 +417,7 @@ class FrictionalSettings:
     drag_rot: float = 0.005
     skin: float = 0.2
     phi_start: float = 0.80
+    frictionless_steps: int = 20_000
     compress_steps: int = 200_000
     tail_stages: int = 20
     tol: float = 1e-11
@@ -425,6 +433,7 @@ class FrictionalSettings:
         for name in ("compress_steps", "max_relax_steps", "check_every"):
             put(self, name, positive_int(name, getattr(self, name)))
         put(self, "tail_stages", integer("tail_stages", self.tail_stages, 0))
+        put(self, "frictionless_steps", integer("frictionless_steps", self.frictionless_steps, 0))
         if self.compress_steps < 18:
             raise ValidationError(f"compress_steps must be >= 18 (the tail stages take compress_steps // 18 steps), "
                                   f"got {self.compress_steps}")
