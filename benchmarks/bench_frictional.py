@@ -4,10 +4,11 @@ For every seed and mu: the seeded start of ``shared/peers/system.py`` at phi_sta
 ``initial``, the same numbers), written as an ``atom_style sphere`` data file; LAMMPS runs
 ``shared/peers/frictional_packing.in`` (``pair_style granular`` hooke + mass_velocity + linear_history,
 frictionless stage A, compression with a decelerating tail, relaxation until fmax / <f_n> < ftol) and
-granograph runs :func:`granograph.frictional_fixed_phi` with the same law, compression schedule and tolerance
-(its frictionless stage is FIRE). Printed: time per step and per packing of both, and z, phi, the fraction
-of mobilised contacts (``|f_t| >= mu f_n (1 - 1e-6)``, the same rule for both) and the pressure, as mean
-+- standard deviation over the seeds.
+granograph runs :func:`granograph.frictional_fixed_phi` with the same law, the same frictionless stage
+(``--frictionless-steps``, LAMMPS's ``nA``), compression schedule and tolerance. Printed: time per step and
+per packing of both, and z, phi, the fraction of mobilised contacts (``|f_t| >= mu f_n (1 - 1e-6)``, the same
+rule for both, LAMMPS's tangential forces from its ``pair/local`` ``p1 p2``) and the pressure, as mean +-
+standard deviation over the seeds.
 
     python benchmarks/bench_frictional.py --lmp /tmp/lammps-pypi-venv/bin/lmp --n 512 --seeds 1 2 3
 
@@ -54,7 +55,7 @@ def run_lammps(args, start, seed, mu, work):
     env = dict(os.environ, OMP_NUM_THREADS="1", LD_LIBRARY_PATH=args.mpi_dir)
     cmd = [args.lmp, "-in", os.path.join(PEERS, "frictional_packing.in"), "-var", "data", data, "-var", "out", out,
            "-var", "phi", repr(args.phi), "-var", "mu", repr(mu), "-var", "nB", str(args.compress_steps),
-           "-var", "nK", str(args.tail_stages), "-var", "nA", str(args.lammps_stage_a), "-var", "ftol",
+           "-var", "nK", str(args.tail_stages), "-var", "nA", str(args.frictionless_steps), "-var", "ftol",
            repr(args.tol), "-log", out + ".log", "-screen", "none"]
     t0 = time.perf_counter()
     subprocess.run(cmd, check=True, env=env, cwd=work)
@@ -76,22 +77,20 @@ def run_lammps(args, start, seed, mu, work):
     index = {int(a): k for k, a in enumerate(ids)} if ids is not None else None
     i = rows[:, 0].astype(np.int64) - 1 if index is None else np.array([index[int(a)] for a in rows[:, 0]])
     j = rows[:, 1].astype(np.int64) - 1 if index is None else np.array([index[int(a)] for a in rows[:, 1]])
-    f = rows[:, 3:5].copy()
-    net = gg.ContactNetwork.from_forces(pk, np.stack([i, j], 1), f, mu=mu)
-    if np.mean(net.normal_forces) < 0:  # LAMMPS's fx, fy: the force on the first atom of the pair
-        net = gg.ContactNetwork.from_forces(pk, np.stack([i, j], 1), -f, mu=mu)
+    # columns: patom1 patom2 dist fx fy p1 p2 p4 force p10 p11; (fx, fy) is the normal and (p1, p2) the
+    # tangential force on the first atom, so the force the first exerts on the second is minus their sum
+    f = -(rows[:, 3:5] + rows[:, 5:7])
+    net = gg.ContactNetwork.from_forces(pk, np.stack([i, j], 1), f, frictional=True, mu=mu)
     return {"wall": wall, "loop_time": loop_time, "steps": steps, **_stats(net, mu)}
 
 
 def run_granograph(args, seed, mu):
     t0 = time.perf_counter()
     pk = gg.frictional_fixed_phi(args.n, args.phi, mu, rng=seed, numbering="drawn", compress_steps=args.compress_steps,
-                                 tail_stages=args.tail_stages, tol=args.tol)
+                                 tail_stages=args.tail_stages, tol=args.tol, frictionless_steps=args.frictionless_steps)
     wall = time.perf_counter() - t0
     net = gg.frictional_contacts(pk)
-    frictionless = pk.metadata["stages"][0]["steps"]
-    return {"wall": wall, "steps": pk.metadata["steps"] - frictionless, "fire_steps": frictionless,
-            "status": pk.metadata["status"], **_stats(net, mu)}
+    return {"wall": wall, "steps": pk.metadata["steps"], "status": pk.metadata["status"], **_stats(net, mu)}
 
 
 def main(argv=None):
@@ -104,7 +103,8 @@ def main(argv=None):
     p.add_argument("--seeds", type=int, nargs="+", default=[1, 2, 3])
     p.add_argument("--compress-steps", type=int, default=200_000)
     p.add_argument("--tail-stages", type=int, default=20)
-    p.add_argument("--lammps-stage-a", type=int, default=20_000, help="LAMMPS's frictionless MD steps (nA)")
+    p.add_argument("--frictionless-steps", type=int, default=20_000,
+                   help="steps of the frictionless stage of both (LAMMPS nA, granograph frictionless_steps)")
     p.add_argument("--tol", type=float, default=1e-11)
     args = p.parse_args(argv)
     gg.frictional_fixed_phi(64, 0.84, 0.5, rng=1, compress_steps=200, tail_stages=2)  # compile outside the clock
@@ -116,11 +116,13 @@ def main(argv=None):
                 lmp = run_lammps(args, start, seed, mu, work)
                 ggr = run_granograph(args, seed, mu)
                 rows.append((mu, seed, lmp, ggr))
-                print(f"mu {mu} seed {seed}: LAMMPS {lmp['loop_time']:.2f} s / {lmp['steps']} steps, granograph "
-                      f"{ggr['wall']:.2f} s / {ggr['steps']} steps (+{ggr['fire_steps']} FIRE), {ggr['status']}",
+                print(f"mu {mu} seed {seed}: LAMMPS {lmp['loop_time']:.2f} s / {lmp['steps']} steps, P {lmp['pressure']:.4g}"
+                      f", z {lmp['z']:.3f}; granograph {ggr['wall']:.2f} s / {ggr['steps']} steps, P "
+                      f"{ggr['pressure']:.4g}, z {ggr['z']:.3f}, {ggr['status']}",
                       file=sys.stderr, flush=True)
-    print(f"granograph {gg.__version__}; N = {args.n}, phi = {args.phi}, compress_steps = {args.compress_steps}, "
-          f"tail_stages = {args.tail_stages}, tol = {args.tol:g}, seeds {args.seeds}; one core each")
+    print(f"granograph {gg.__version__}; N = {args.n}, phi = {args.phi}, frictionless_steps = {args.frictionless_steps}, "
+          f"compress_steps = {args.compress_steps}, tail_stages = {args.tail_stages}, tol = {args.tol:g}, "
+          f"seeds {args.seeds}; one core each")
     print()
     print("| mu | code | us / step | s / packing | steps | z | phi | mobilised fraction | pressure | jammed |")
     print("|---|---|---|---|---|---|---|---|---|---|")
@@ -129,7 +131,7 @@ def main(argv=None):
         for name, k in (("LAMMPS", 2), ("granograph", 3)):
             recs = [r[k] for r in sel]
             t = [rec["loop_time" if k == 2 else "wall"] for rec in recs]
-            steps = [rec["steps"] + rec.get("fire_steps", 0) for rec in recs]
+            steps = [rec["steps"] for rec in recs]
             us = 1e6 * np.sum(t) / np.sum(steps)
 
             def ms(key, fmt):
