@@ -278,3 +278,9 @@ def test_cli_generate_frictional(tmp_path, capsys):
     same = gg.frictional_fixed_phi(64, 0.84, 0.5, rng=3, **FAST)
     assert np.array_equal(pk.positions, same.positions)
     assert "n_mobilised=" in capsys.readouterr().out
+    # the frictionless stage's length is a flag too, recorded with the dynamics
+    out2 = os.fspath(tmp_path / "g.npz")
+    assert main(["generate", "frictional", "--n", "64", "--phi", "0.84", "--mu", "0.5", "--seed", "3",
+                 "--compress-steps", "4000", "--tail-stages", "6", "--frictionless-steps", "500",
+                 "-o", out2]) in (0, None)
+    assert gg.load(out2).metadata["dynamics"]["frictionless_steps"] == 500

@@ -98,6 +98,9 @@ def _register_frictional(gsub):
     d = fr.add_argument_group("protocol")
     d.add_argument("--dt", type=float, default=0.05, help="time step (default 0.05)")
     d.add_argument("--phi-start", type=float, default=0.80, help="packing fraction of the random start (default 0.80)")
+    d.add_argument("--frictionless-steps", type=int, default=20_000,
+                   help="steps of damped frictionless dynamics from the random start, before friction is on "
+                        "(LAMMPS's stage A; default 20000)")
     d.add_argument("--compress-steps", type=int, default=200_000,
                    help="steps of the constant-rate compression (default 200000)")
     d.add_argument("--tail-stages", type=int, default=20, help="stages of the decelerating tail (default 20)")
@@ -118,7 +121,8 @@ def _frictional_params(args):
 
     params = {"n": args.n, "mu": args.mu, "size_ratio": args.size_ratio, "fraction_small": args.fraction_small,
               "aspect": args.aspect, "kt": args.kt, "eta_n": args.eta_n, "x_gamma_t": args.x_gamma_t,
-              "dt": args.dt, "phi_start": args.phi_start, "compress_steps": args.compress_steps,
+              "dt": args.dt, "phi_start": args.phi_start, "frictionless_steps": args.frictionless_steps,
+              "compress_steps": args.compress_steps,
               "tail_stages": args.tail_stages, "tol": args.tol, "max_relax_steps": args.max_relax_steps,
               "numbering": args.numbering}
     if args.phi is not None:
