@@ -8,6 +8,8 @@ settings.register_profile("ci", deadline=None, print_blob=True)
 settings.load_profile("ci")
 
 DATA = Path(__file__).parent / "data"
+#: tests/data holds reference data and the scripts that made it (some need LAMMPS): not tests, not doctests
+collect_ignore = ["data"]
 SHARED = Path(__file__).resolve().parents[1].parent / "shared" / "data"
 
 #: ``GRANOGRAPH_TEST_REUSE_BUFFERS=1 python -m pytest tests`` runs every test inside
