@@ -13,6 +13,7 @@ Sign conventions (DESIGN §3, stated once in ``docs/conventions.md``):
 from __future__ import annotations
 
 import math
+import warnings
 from dataclasses import dataclass, field
 from typing import Any, Mapping
 
@@ -745,6 +746,15 @@ def contacts(packing: Packing, potential: str | None = None) -> ContactNetwork:
         relative to themselves, not to the box (``docs/conventions.md``,
         Precision); the rest is float64.
 
+    Warns
+    -----
+    UserWarning
+        For a packing made by the frictional protocols (its metadata records
+        a contact law and tangential history) without ``potential``: these
+        are its normal forces only; :func:`granograph.frictional_contacts`
+        gives its frictional network (the file readers of ensembles and
+        ``info`` use that one).
+
     Examples
     --------
     >>> import granograph as gg
@@ -753,6 +763,10 @@ def contacts(packing: Packing, potential: str | None = None) -> ContactNetwork:
     >>> net.edges.tolist(), round(float(net.normal_forces[0]), 12)
     ([[0, 1]], 0.1)
     """
+    if potential is None and "tangential_history" in packing.metadata:
+        warnings.warn("the packing was made with friction (it records a contact law and tangential history): "
+                      "gg.contacts gives its normal forces only; gg.frictional_contacts(packing) gives its forces",
+                      UserWarning, stacklevel=2)
     potential = potential or packing.potential or DEFAULT_POTENTIAL
     potential_code(potential)
     pk = packing

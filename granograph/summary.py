@@ -7,7 +7,8 @@ import warnings
 import numpy as np
 
 from .clusters import cluster_stresses, sample_clusters
-from .contacts import ContactNetwork, contacts
+from .contacts import ContactNetwork
+from .generate.granular import carried_network
 from .errors import ClosureWarning, GranographError
 from .heights import expected_jumps, height_field
 from .packing import Packing
@@ -79,7 +80,7 @@ def summarize(obj: Packing | ContactNetwork) -> dict:
     Non-finite numbers become ``null``. A multivalued height field is reported
     through ``closure_error``, not warned about.
     """
-    net = obj if isinstance(obj, ContactNetwork) else contacts(obj)
+    net = obj if isinstance(obj, ContactNetwork) else carried_network(obj)
     pk = net.packing
     meta = pk.metadata
     out = {

@@ -284,3 +284,22 @@ def test_cli_generate_frictional(tmp_path, capsys):
                  "--compress-steps", "4000", "--tail-stages", "6", "--frictionless-steps", "500",
                  "-o", out2]) in (0, None)
     assert gg.load(out2).metadata["dynamics"]["frictionless_steps"] == 500
+
+
+def test_files_of_frictional_packings_are_read_with_their_friction(tmp_path):
+    # an ensemble folder, info and analyze take a frictional packing's own forces, never its normal part alone
+    d = tmp_path / "ens"
+    gg.make_ensemble("frictional-fixed-phi", 3, d, seed=5, n=64, phi=0.86, mu=0.5, **FAST)
+    ens = gg.open_ensemble(d)
+    pk = gg.load(ens.files[0])
+    want = gg.frictional_contacts(pk)
+    net = ens.network(0)
+    assert net.frictional and net.mu == 0.5 and net.forces.tobytes() == want.forces.tobytes()
+    assert ens.table["gamma"][0] == want.gamma and ens.table["jammed"][0] == want.jammed
+    info = gg.summarize(pk)
+    assert info["mu"] == 0.5 and info["z"] == want.z
+    with pytest.warns(UserWarning, match="frictional_contacts"):
+        normal_only = gg.contacts(pk)
+    assert not normal_only.frictional
+    res = gg.analyze(d, m=[4])
+    assert res.groups[0].n_packings == sum(ens.usable)

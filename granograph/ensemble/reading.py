@@ -13,7 +13,8 @@ from typing import Sequence
 import numpy as np
 
 from .._parallel import map_items
-from ..contacts import ContactNetwork, contacts
+from ..contacts import ContactNetwork
+from ..generate.granular import carried_network
 from ..errors import GranographError, ValidationError
 from .values import TABLE_COLUMNS, Ensemble, _column
 
@@ -33,7 +34,8 @@ def _read(path, contacts_path):
 
 
 def _network(obj) -> ContactNetwork:
-    return obj if isinstance(obj, ContactNetwork) else contacts(obj)
+    """A network read, or that of a packing (frictional when the frictional protocols made it)."""
+    return obj if isinstance(obj, ContactNetwork) else carried_network(obj)
 
 
 def _load_network(path, contacts_path) -> ContactNetwork:

@@ -21,7 +21,7 @@ from .. import _pool
 from .._kernels.cells import pair_geometry
 from .._kernels.granular import (CONVERGED, DIVERGED, DONE, MAX_STEPS, NO_CONTACTS, PRESSURE, contact_law_forces,
                                  granular_run)
-from ..contacts import ContactNetwork, find_pairs
+from ..contacts import ContactNetwork, contacts, find_pairs
 from ..errors import ConvergenceError, ValidationError
 from ..packing import Packing
 from .settings import ContactLaw, FrictionalSettings
@@ -226,6 +226,19 @@ def frictional_contacts(packing: Packing) -> ContactNetwork:
     return ContactNetwork.from_forces(pk, edges, forces, shifts, frictional=True, mu=law.mu,
                                       potential=law.potential,
                                       metadata={"source": "frictional contact law", "n_sliding": int(nslide)})
+
+
+def carried_network(packing: Packing, potential: str | None = None) -> ContactNetwork:
+    """The contact network a packing carries: :func:`frictional_contacts` for one made by the frictional
+    protocols (it records its contact law and tangential history), else :func:`granograph.contacts`.
+
+    What reads packing files into networks (``open_ensemble``, ``analyze``, ``info``) calls this, so that a
+    frictional packing is never analysed with its normal forces alone.
+    """
+    meta = packing.metadata
+    if potential is None and "contact_law" in meta and "tangential_history" in meta:
+        return frictional_contacts(packing)
+    return contacts(packing, potential)
 
 
 def torque_residual(net: ContactNetwork) -> float:
