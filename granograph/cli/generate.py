@@ -136,32 +136,52 @@ def _frictional_params(args):
 def run_frictional(args) -> int:
     """``granograph generate frictional``: :func:`granograph.frictional_fixed_phi` or
     :func:`granograph.frictional_jam`, one packing or an ensemble."""
-    from ..errors import ValidationError
-    from ..generate import frictional_fixed_phi, frictional_jam, make_ensemble
+    from ..generate import frictional_fixed_phi, frictional_jam
 
     protocol, params = _frictional_params(args)
-    if args.count is None:
-        if args.output is None:
-            raise ValidationError("give -o FILE for one packing, or --count K --out-dir DIR for an ensemble")
-        if args.out_dir is not None or engine_flags(args):
-            raise ValidationError(f"{', '.join((['--out-dir'] if args.out_dir else []) + engine_flags(args))} "
-                                  "go with --count")
-        if isinstance(params.get("target_pressure"), tuple):
-            raise ValidationError("a --target-pressure range LO:HI makes an ensemble: give --count K --out-dir DIR, "
-                                  "not -o FILE")
-        make = frictional_fixed_phi if protocol == "frictional-fixed-phi" else frictional_jam
-        pk = make(rng=args.seed, **params)
-        try:
-            pk.save(args.output)
-        except OSError as exc:  # name the file asked for, not the temporary one
-            raise OSError(exc.errno, exc.strerror, args.output) from None
-        if not args.quiet:
-            m = pk.metadata
-            print(f"{args.output}: n={pk.n} phi={pk.phi:.6g} mu={m['mu']:g} status={m['status']} "
-                  f"steps={m['steps']} pressure={m['pressure']:.6g} z={m['z']:.4g} n_mobilised={m['n_mobilised']} "
-                  f"jammed={m['jammed']} residual={m['residual']:.3g} torque_residual={m['torque_residual']:.3g} "
-                  f"seed={m['seed']}")
-        return 0
+    if args.count is not None:
+        return _ensemble(args, protocol, params)
+    _one_packing_checks(args, params)
+    make = frictional_fixed_phi if protocol == "frictional-fixed-phi" else frictional_jam
+    pk = _saved(make(rng=args.seed, **params), args.output)
+    if not args.quiet:
+        m = pk.metadata
+        print(f"{args.output}: n={pk.n} phi={pk.phi:.6g} mu={m['mu']:g} status={m['status']} "
+              f"steps={m['steps']} pressure={m['pressure']:.6g} z={m['z']:.4g} n_mobilised={m['n_mobilised']} "
+              f"jammed={m['jammed']} residual={m['residual']:.3g} torque_residual={m['torque_residual']:.3g} "
+              f"seed={m['seed']}")
+    return 0
+
+
+def _one_packing_checks(args, params) -> None:
+    """ValidationError for flags that do not go with one packing (``-o FILE``)."""
+    from ..errors import ValidationError
+
+    if args.output is None:
+        raise ValidationError("give -o FILE for one packing, or --count K --out-dir DIR for an ensemble")
+    if args.out_dir is not None or engine_flags(args):
+        raise ValidationError(f"{', '.join((['--out-dir'] if args.out_dir else []) + engine_flags(args))} "
+                              "go with --count")
+    ranged = [k for k in ("target_gamma", "target_pressure") if isinstance(params.get(k), tuple)]
+    if ranged:
+        option = "--" + ranged[0].replace("_", "-")
+        raise ValidationError(f"a {option} range LO:HI makes an ensemble: give --count K --out-dir DIR, "
+                              "not -o FILE")
+
+
+def _saved(pk, path):
+    try:
+        pk.save(path)
+    except OSError as exc:  # name the file asked for, not the temporary one
+        raise OSError(exc.errno, exc.strerror, path) from None
+    return pk
+
+
+def _ensemble(args, protocol: str, params: dict) -> int:
+    """``--count K --out-dir DIR``: :func:`granograph.make_ensemble` on the engine of the flags."""
+    from ..errors import ValidationError
+    from ..generate import make_ensemble
+
     if args.output is not None:
         raise ValidationError("-o is for one packing; an ensemble (--count) writes into --out-dir")
     if args.out_dir is None:
@@ -207,41 +227,16 @@ def _params(args) -> dict:
 
 
 def run(args) -> int:
-    from ..errors import ValidationError
-    from ..generate import fixed_phi, jam, make_ensemble
+    from ..generate import fixed_phi, jam
 
     params = _params(args)
-    if args.count is None:
-        if args.output is None:
-            raise ValidationError("give -o FILE for one packing, or --count K --out-dir DIR for an ensemble")
-        if args.out_dir is not None or engine_flags(args):
-            raise ValidationError(f"{', '.join((['--out-dir'] if args.out_dir else []) + engine_flags(args))} "
-                                  "go with --count")
-        ranged = [k for k in ("target_gamma", "target_pressure") if isinstance(params.get(k), tuple)]
-        if ranged:
-            option = "--" + ranged[0].replace("_", "-")
-            raise ValidationError(f"a {option} range LO:HI makes an ensemble: give --count K --out-dir DIR, "
-                                  "not -o FILE")
-        make = fixed_phi if args.protocol == "fixed-phi" else jam
-        pk = make(rng=args.seed, **params)
-        try:
-            pk.save(args.output)
-        except OSError as exc:  # name the file asked for, not the temporary one
-            raise OSError(exc.errno, exc.strerror, args.output) from None
-        if not args.quiet:
-            m = pk.metadata
-            print(f"{args.output}: n={pk.n} phi={pk.phi:.6g} status={m['status']} steps={m['steps']} "
-                  f"gamma={m['gamma']:.6g} residual={m['residual']:.3g} seed={m['seed']}")
-        return 0
-    if args.output is not None:
-        raise ValidationError("-o is for one packing; an ensemble (--count) writes into --out-dir")
-    if args.out_dir is None:
-        raise ValidationError("--count needs --out-dir DIR")
-    if args.seed is None:
-        raise ValidationError("--count needs --seed (packing k's seed derives from it, so a rerun can resume)")
-    with engine(args, workers_default=1) as how:
-        paths = make_ensemble(args.protocol, args.count, args.out_dir, args.seed, progress=not args.quiet, **how,
-                              **params)
+    if args.count is not None:
+        return _ensemble(args, args.protocol, params)
+    _one_packing_checks(args, params)
+    make = fixed_phi if args.protocol == "fixed-phi" else jam
+    pk = _saved(make(rng=args.seed, **params), args.output)
     if not args.quiet:
-        print(f"{len(paths)} packings in {args.out_dir}", file=sys.stderr)
+        m = pk.metadata
+        print(f"{args.output}: n={pk.n} phi={pk.phi:.6g} status={m['status']} steps={m['steps']} "
+              f"gamma={m['gamma']:.6g} residual={m['residual']:.3g} seed={m['seed']}")
     return 0
