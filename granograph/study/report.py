@@ -88,6 +88,28 @@ def _fmt(v, digits=4):
     return "-" if v is None or (isinstance(v, float) and not math.isfinite(v)) else f"{v:.{digits}g}"
 
 
+#: Where the near-jamming a and b are examined variation by variation (issue 26).
+NEAR_JAMMING_SECTION = "docs/physics.md, \"Near jamming: why a and b come out below 2\""
+
+
+def _near_jamming_note(comparison) -> list:
+    """The paragraph beside the study's a = 2 and b = 2 near jamming (none when the table has no such row)."""
+    if not any(r["quantity"].startswith(("a near jamming", "b in alpha")) for r in comparison):
+        return []
+    return ["", "Near jamming the study's a = 2 and b = 2 are not what granograph finds with its defaults "
+            "(soft-sphere, the jam search, clusters grown from every seed, the half rule, x = N' Gamma_m / Gamma_N, "
+            "maximum likelihood): a and b come out 10-20 % lower and fall with m. Issue 26 measured them under "
+            "one change at a time (pair potential; compression, decompression and slower-quench protocols; "
+            "disjoint, disk and graph-distance clusters, rattlers counted; the boundary rule; N against N' in x; "
+            "least squares on log P, the moment relation, the central width; the Gamma_N range; N = 1024 and "
+            "4096), with errors from resampling packings. None gives a = b = 2 independent of m. The "
+            "linear-spring potential comes closest (N = 1024: a = 1.89, 1.79, 2.00 and b = 1.97, 1.84, 2.24 at "
+            "m = 8, 24, 128, a above the soft-sphere value by 0.07 ± 0.03 at m = 8 with the same seeds and "
+            "targets); boundary rules other than the half rule, or N in place of N', move a far from 2. The "
+            "fall with m is what the ensemble hypothesis predicts for grain virials that are positively "
+            f"correlated across contacts: a(m) = a_inf + c m^(-1/2), with a_inf further below 2. See {NEAR_JAMMING_SECTION}."]
+
+
 def _report(scale_name, analysis, comparison, across_m, figures, params, seconds) -> str:
     lines = [f"# granograph reproduce — the stress-ensemble study ({scale_name} scale)", "",
              f"Run time {seconds:.0f} s. Packings: bidisperse 50:50 disks (diameters 1 and 1/1.4), soft-sphere "
@@ -100,6 +122,7 @@ def _report(scale_name, analysis, comparison, across_m, figures, params, seconds
     for r in comparison:
         lines.append(f"| {r['quantity']} | {r['study']:g} | {_fmt(r['granograph'])} | {_fmt(r['error'], 2)} | "
                      f"{_fmt(r['sigmas'], 2)} | {r['where']} |")
+    lines += _near_jamming_note(comparison)
     lines += ["", "delta-alpha of the same pair at two cluster sizes (independent of m if the ensemble holds):", "",
               "| group | m1 | m2 | pairs | mean z^2 | within 2 sigma |", "|---|---:|---:|---:|---:|---:|"]
     for r in across_m:
