@@ -38,7 +38,7 @@ def packings():
 def runs(packings, tmp_path_factory):
     d = tmp_path_factory.mktemp("runs")
     shuffled = _write_run(d / "shuffled", packings)
-    same_phi = [gg.fixed_phi(N, 0.9, rng=100 + k) for k in range(12)]
+    same_phi = [gg.fixed_phi(N, 0.9, rng=100 + k) for k in range(32)]
     fourfold = _write_run(d / "fourfold", [pk for pk in same_phi for _ in range(4)])
     single = d / "single"
     single.mkdir()
@@ -89,16 +89,17 @@ def test_analyze_takes_the_run_file_and_the_trajectory_alike(runs):
 
 
 def test_a_frame_written_four_times_counts_once(runs):
-    # twelve packings, each written four times in a row: the run holds 12 independent frames, not 48
+    # 32 packings, each written four times in a row: the run holds 32 independent frames, not 128
     dump, local = runs["fourfold"]
     res = gg.analyze(str(dump), m=[8], contacts=local)
     ref = gg.analyze(runs["single"], m=[8])
     g, r = res.groups[0], ref.groups[0]
-    assert g.n_packings == 48 and r.n_packings == 12
+    assert g.n_packings == 128 and r.n_packings == 32
     # duplicating every sample changes no maximum-likelihood estimate
     np.testing.assert_allclose(g.a, r.a, rtol=1e-9)
     t = g.trajectory
-    assert t["tau"] > 1.0 and t["n_effective"] < 24   # exactly fourfold frames: tau_int = 2 in the long run
+    assert t["tau"] > 1.0 and t["n_effective"] < 64   # exactly fourfold frames: tau_int = 2 in the long run
+    assert t["n_blocks"] >= 3 and t["errors"] == "blocks of frames"
     # the frames taken as independent would halve the error (four copies); the blocks of frames do not
     assert 0.35 < t["a_err_frames"] / r.a_err < 0.75
     assert 0.6 < g.a_err / r.a_err < 2.0, (g.a_err, r.a_err)

@@ -116,11 +116,13 @@ class _GroupPlan:
         P = rows.size
         xs = [s.x_of(k) for k in ks]
         self.x_mean = np.array([x.mean() for x in xs])
+        # the spread of x in a frame sets a (a ~ <x> / var x): the cluster statistic whose correlation counts
+        x_var = np.array([x.var() if x.size else np.nan for x in xs])
         blocks = [s.blocks_of(k) for k in ks]
         gammas = [s.gamma_of(k) for k in ks]
         at = np.concatenate([np.arange(s.offsets[k], s.offsets[k + 1]) for k in ks])
         self.time_skips = _Skips()
-        self.time = _time_plan(self.gn / self.nn, self.x_mean, self.time_skips) if time else None
+        self.time = _time_plan(self.gn / self.nn, x_var, self.time_skips) if time else None
         units = self.time["labels"] if self.time is not None and self.time["n_blocks"] >= 2 else None
         self.pieces = [(_scaling_piece, (s.m, _Ragged(xs), _Ragged(blocks), s.gamma[at], s.shear[at],
                                          s.normal_diff[at], units))]
@@ -236,8 +238,9 @@ def _scaling_piece(skips, m, xs, blocks, gamma, shear, normal_diff, units=None):
     return a_p, a_p_err, pooled, _deviatoric(gamma, shear, normal_diff, frame_blocks, skips), as_independent
 
 
-def _time_plan(gamma_per_grain, x_mean, skips) -> dict:
-    """Autocorrelation times of Gamma_N / N' and of the mean x along the frames, and the blocks of frames.
+def _time_plan(gamma_per_grain, x_var, skips) -> dict:
+    """Autocorrelation times of Gamma_N / N' and of var x (the spread of the clusters' x in a frame) along the
+    frames, and the blocks of frames.
 
     The block length follows the longer of the two times
     (:func:`granograph.stats.block_length`); a series too short or constant
@@ -245,14 +248,14 @@ def _time_plan(gamma_per_grain, x_mean, skips) -> dict:
     ``reliable`` False.
     """
     taus = {}
-    for name, series in (("gamma", gamma_per_grain), ("x", x_mean)):
+    for name, series in (("gamma", gamma_per_grain), ("x_var", x_var)):
         series = np.asarray(series, np.float64)
         ok = np.isfinite(series)
         taus[name] = _fit(skips, "autocorrelation time", stats.integrated_autocorrelation_time, series[ok]) \
             if ok.sum() == series.size else None
     known = [t.tau for t in taus.values() if t is not None]
     tau = max(known) if known else 0.5
-    P = int(np.asarray(x_mean).size)
+    P = int(np.asarray(x_var).size)
     longest = max((t for t in taus.values() if t is not None), key=lambda t: t.tau, default=None)
     length = stats.block_length(tau)
     labels = stats.time_blocks(P, length)
