@@ -18,9 +18,9 @@ folder             N      count  protocol
 jam-N4096          4096   16     ``gg.make_ensemble("jam", ...)``, today's defaults
 jam-N1024          1024   64     the same: the seeds and targets of ``reproduce --scale paper``'s
 linear-N1024       1024   64     jam, ``potential="linear-spring"``
-slowfire-N1024     1024   8      jam, FIRE with 4x smaller time steps
-compress-N1024     1024   8      plain compression from phi = 0.80 (below phi_J)
-decompress-N1024   1024   8      decompression from a jammed state at phi = 0.86
+slowfire-N1024     1024   22     jam, FIRE with 4x smaller time steps
+compress-N1024     1024   8      plain compression from phi = 0.80 (below phi_J; slow: 40-100 s a packing)
+decompress-N1024   1024   22     decompression from a jammed state at phi = 0.86
 =================  =====  =====  ===================================================
 
 All at seed 2015 with log-spaced targets Gamma_N = 1e-5 .. 1e-3 (member k of
@@ -66,9 +66,10 @@ SLOW_FIRE = FireParams(dt_start=0.025, dt_max=0.1, dt_min=0.0005)
 FULL = dict(
     sets={"jam-N1024": (1024, 64, "jam", {}),
           "linear-N1024": (1024, 64, "jam", {"potential": "linear-spring"}),
+          # 22 packings: the targets of every third member of the 64; 8: of every ninth (the control rows)
           "compress-N1024": (1024, 8, "compress", {}),
-          "decompress-N1024": (1024, 8, "decompress", {}),
-          "slowfire-N1024": (1024, 8, "jam", {"fire": SLOW_FIRE}),
+          "decompress-N1024": (1024, 22, "decompress", {}),
+          "slowfire-N1024": (1024, 22, "jam", {"fire": SLOW_FIRE}),
           "jam-N4096": (4096, 16, "jam", {})},
     big="jam-N4096", small="jam-N1024", m=(8, 24, 128), m_curve=(2, 4, 8, 16, 24, 48, 128, 256))
 QUICK = dict(
@@ -587,11 +588,12 @@ def variations(cfg):
                   True),
                  (f"N={n_s} combo: linear-spring, Gamma_N 1e-4..1e-3", s, "grow", "half", "nprime", "ml",
                   (1e-4, np.inf), True)]
-    few = [v[1] for k, v in sets.items() if v[0] == n_s and k != small]
-    if few and (sets[small][1] - 1) % (min(few) - 1) == 0:
-        step = (sets[small][1] - 1) // (min(few) - 1)
-        rows.append((f"N={n_s} control: defaults, the {min(few)} packings at the targets of the small sets",
-                     small, "grow", "half", "nprime", "ml", ("every", step), True))
+    few = sorted({v[1] for k, v in sets.items() if v[0] == n_s and k != small and v[1] < sets[small][1]})
+    for count in few:  # the default set cut to the targets of each smaller set: its like-for-like comparison
+        if count > 1 and (sets[small][1] - 1) % (count - 1) == 0:
+            step = (sets[small][1] - 1) // (count - 1)
+            rows.append((f"N={n_s} control: defaults, the {count} packings at the targets of the small sets",
+                         small, "grow", "half", "nprime", "ml", ("every", step), True))
     for s, (n, _, protocol, params) in sets.items():
         if s in (big, small):
             continue
