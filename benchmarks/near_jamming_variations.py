@@ -40,7 +40,8 @@ The results and the write-up: docs/physics.md, "Near jamming: why a and b come
 out below 2". One core: every ensemble is made with ``workers=1``.
 
 Cluster samples are cached under OUT/cache (one ``.npz`` per set, membership,
-boundary rule and m), so a second run only fits.
+boundary rule and m; emptied when a set's packing files change), so a second
+run only fits.
 """
 from __future__ import annotations
 
@@ -254,10 +255,27 @@ def _members(data: PackingData, m: int, kind: str, chunk: int = 256):
     return seeds, out
 
 
+def _check_cache(cache: str, folder: str) -> None:
+    """Empty ``cache`` when the set's packing files are not those it was made from (names, sizes, times)."""
+    files = sorted(f for f in os.listdir(folder) if f.endswith(".npz"))
+    sig = [[f, os.path.getsize(os.path.join(folder, f)), int(os.path.getmtime(os.path.join(folder, f)))]
+           for f in files]
+    mark = os.path.join(cache, "packings.json")
+    if os.path.exists(mark) and json.load(open(mark)) == sig:
+        return
+    for f in os.listdir(cache):
+        if f.endswith(".npz"):
+            os.remove(os.path.join(cache, f))
+    with open(mark + ".tmp", "w") as fh:
+        json.dump(sig, fh)
+    os.replace(mark + ".tmp", mark)
+
+
 def samples(out: str, name: str, folder: str, membership: str, boundary: str, ms, log=print) -> dict:
     """{m: per-packing lists (gamma, x (N' scaling), blocks), n_nr, n, gamma_n} for one set and rule, cached."""
     cache = os.path.join(out, "cache", name)
     os.makedirs(cache, exist_ok=True)
+    _check_cache(cache, folder)
     paths = {m: os.path.join(cache, f"{membership}-{boundary}-m{m}.npz") for m in ms}
     todo = [m for m in ms if not os.path.exists(paths[m])]
     if todo:
