@@ -341,8 +341,12 @@ def _a_moment(xs, m):
     return float(x.mean() / x.var())
 
 
-def _a_lsq(xs, m, bins=40, min_count=5):
-    """Unweighted least squares of log P(x) = c + a (m log x - x) on a histogram (bins from the 0.1 % to 99.9 % points)."""
+def _a_lsq(xs, m, bins=40, min_count=5, weighted=False):
+    """Least squares of log P(x) = c + a (m log x - x) on a histogram (bins from the 0.1 % to 99.9 % points).
+
+    Unweighted (the usual method of the time), or with ``weighted`` each bin by its count (var log P = 1 /
+    count): close to binned ML.
+    """
     x = np.concatenate(xs)
     edges = np.linspace(*np.quantile(x, [0.001, 0.999]), bins + 1)
     cnt, _ = np.histogram(x, edges)
@@ -350,22 +354,13 @@ def _a_lsq(xs, m, bins=40, min_count=5):
     ok = cnt >= min_count
     p = cnt[ok] / (cnt.sum() * np.diff(edges)[ok])
     u = m * np.log(mid[ok]) - mid[ok]
-    A = np.column_stack([np.ones(u.size), u])
-    return float(np.linalg.lstsq(A, np.log(p), rcond=None)[0][1])
+    w = np.sqrt(cnt[ok]) if weighted else np.ones(u.size)
+    A = np.column_stack([np.ones(u.size), u]) * w[:, None]
+    return float(np.linalg.lstsq(A, np.log(p) * w, rcond=None)[0][1])
 
 
 def _a_lsq_weighted(xs, m, bins=40, min_count=5):
-    """The same least squares, each bin weighted by its count (var log P = 1 / count): close to binned ML."""
-    x = np.concatenate(xs)
-    edges = np.linspace(*np.quantile(x, [0.001, 0.999]), bins + 1)
-    cnt, _ = np.histogram(x, edges)
-    mid = 0.5 * (edges[1:] + edges[:-1])
-    ok = cnt >= min_count
-    p = cnt[ok] / (cnt.sum() * np.diff(edges)[ok])
-    u = m * np.log(mid[ok]) - mid[ok]
-    w = np.sqrt(cnt[ok])
-    A = np.column_stack([np.ones(u.size), u]) * w[:, None]
-    return float(np.linalg.lstsq(A, np.log(p) * w, rcond=None)[0][1])
+    return _a_lsq(xs, m, bins, min_count, weighted=True)
 
 
 def _a_iqr(xs, m):
