@@ -10,6 +10,18 @@ settings.load_profile("ci")
 DATA = Path(__file__).parent / "data"
 #: tests/data holds reference data and the scripts that made it (some need LAMMPS): not tests, not doctests
 collect_ignore = ["data"]
+
+
+def traced_peak(run) -> int:
+    """The peak of Python's traced allocations (bytes) while ``run()`` runs (the memory tests of the frame readers)."""
+    import tracemalloc
+
+    tracemalloc.start()
+    try:
+        run()
+        return tracemalloc.get_traced_memory()[1]
+    finally:
+        tracemalloc.stop()
 SHARED = Path(__file__).resolve().parents[1].parent / "shared" / "data"
 
 #: ``GRANOGRAPH_TEST_REUSE_BUFFERS=1 python -m pytest tests`` runs every test inside

@@ -4,7 +4,6 @@ The runs are written by granograph's own dump writer (one frame at a time, appen
 and for damaged files, by hand.
 """
 import os
-import tracemalloc
 import warnings
 
 import numpy as np
@@ -15,6 +14,7 @@ from hypothesis import strategies as st
 import granograph as gg
 from granograph import io
 from granograph.errors import DamagedFrameWarning, FormatError, ValidationError
+from conftest import traced_peak
 
 N_GRAINS = 24
 FUZZ_EXAMPLES = int(os.environ.get("GRANOGRAPH_FUZZ_EXAMPLES", "2000")) // 10
@@ -352,26 +352,18 @@ def test_memory_does_not_grow_with_the_number_of_frames(tmp_path):
     text = one.read_text()
     many.write_text("".join(text.replace("ITEM: TIMESTEP\n0\n", f"ITEM: TIMESTEP\n{k}\n", 1) for k in range(50)))
 
-    def peak(run):
-        tracemalloc.start()
-        try:
-            run()
-            return tracemalloc.get_traced_memory()[1]
-        finally:
-            tracemalloc.stop()
-
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
         io.read_lammps_dump(one)  # imports and caches outside the measurement
         list(io.iter_lammps_frames(one))
-        single = peak(lambda: io.read_lammps_dump(one))
+        single = traced_peak(lambda: io.read_lammps_dump(one))
         n = [0]
 
         def stream():
             for fr in io.iter_lammps_frames(many):
                 n[0] += 1
-        streamed = peak(stream)
-        whole = peak(lambda: io.read_lammps_dump(many))
+        streamed = traced_peak(stream)
+        whole = traced_peak(lambda: io.read_lammps_dump(many))
     assert n[0] == 50
     assert streamed < 3 * single, (streamed, single)
     assert whole > 5 * single  # the measurement sees a whole-file read

@@ -6,7 +6,6 @@ chunk index is damaged is a FormatError as a whole.
 """
 import os
 import struct
-import tracemalloc
 import warnings
 
 import numpy as np
@@ -22,6 +21,7 @@ import granograph as gg  # noqa: E402
 from granograph import io  # noqa: E402
 from granograph.errors import DamagedFrameWarning, FormatError, PrecisionWarning, ValidationError  # noqa: E402
 from granograph.io import gsd as ggsd  # noqa: E402
+from conftest import traced_peak  # noqa: E402
 
 N_GRAINS = 24
 FUZZ_EXAMPLES = max(int(os.environ.get("GRANOGRAPH_FUZZ_EXAMPLES", "2000")) // 20, 20)
@@ -277,24 +277,16 @@ def test_memory_stays_that_of_one_frame(tmp_path):
     for k in range(40):
         ggsd.write_gsd(_packing(k % 2, 400), many, append=True, step=k)
 
-    def peak(run):
-        tracemalloc.start()
-        try:
-            run()
-            return tracemalloc.get_traced_memory()[1]
-        finally:
-            tracemalloc.stop()
-
     io.read_gsd(one)  # imports and caches outside the measurement
     list(io.iter_frames(one))
-    single = peak(lambda: io.read_gsd(one))
+    single = traced_peak(lambda: io.read_gsd(one))
     count = [0]
 
     def stream():
         for _ in io.iter_frames(many):
             count[0] += 1
 
-    streamed = peak(stream)
+    streamed = traced_peak(stream)
     assert count[0] == 40
     assert streamed < 2 * single, (streamed, single)
 

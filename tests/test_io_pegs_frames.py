@@ -7,7 +7,6 @@ its contact angle, as PeGS writes them.
 import dataclasses
 import math
 import os
-import tracemalloc
 import warnings
 
 import numpy as np
@@ -18,6 +17,7 @@ from hypothesis import strategies as st
 import granograph as gg
 from granograph import io
 from granograph.errors import DamagedFrameWarning, FormatError, ValidationError
+from conftest import traced_peak
 
 FUZZ_EXAMPLES = int(os.environ.get("GRANOGRAPH_FUZZ_EXAMPLES", "2000")) // 10
 FRAMES = (1, 2, 3, 4, 5)
@@ -393,24 +393,16 @@ def test_memory_does_not_grow_with_the_number_of_frames(tmp_path):
     one_p, one_a = _series(tmp_path, frames=(1,), side=7, name="one")
     many_p, many_a = _series(tmp_path, frames=range(1, 25), side=7, name="many")
 
-    def peak(run):
-        tracemalloc.start()
-        try:
-            run()
-            return tracemalloc.get_traced_memory()[1]
-        finally:
-            tracemalloc.stop()
-
     io.read_pegs(one_p, one_a)  # imports and caches outside the measurement
     list(io.iter_frames(one_p, one_a))
-    single = peak(lambda: io.read_pegs(one_p, one_a))
+    single = traced_peak(lambda: io.read_pegs(one_p, one_a))
     n = [0]
 
     def stream():
         for fr in io.iter_frames(many_p, many_a):
             n[0] += fr.network.n_contacts > 0
-    streamed = peak(stream)
-    whole = peak(lambda: io.read_pegs(many_p, many_a, frame=20))
+    streamed = traced_peak(stream)
+    whole = traced_peak(lambda: io.read_pegs(many_p, many_a, frame=20))
     assert n[0] == 24
     assert streamed < 2 * single, (streamed, single)
     assert whole > 10 * single  # the measurement sees a whole-file read
