@@ -150,7 +150,7 @@ def constraints_arg(constraints) -> str:
 def trajectory_source(source):
     """The path when ``source`` is one trajectory file (a LAMMPS dump, GSD file or PeGS table), else None."""
     from ..errors import FormatError
-    from ..io import TRAJECTORY_FORMATS, detect_format
+    from ..io import trajectory_format
 
     if not isinstance(source, (str, os.PathLike)):
         items = list(source) if isinstance(source, (list, tuple)) else []
@@ -160,6 +160,7 @@ def trajectory_source(source):
     if not os.path.isfile(source):
         return None
     try:
-        return source if detect_format(source) in TRAJECTORY_FORMATS else None
-    except FormatError:
+        trajectory_format(source)
+    except (FormatError, ValidationError):  # unreadable, or a format of one packing: not a run
         return None
+    return source

@@ -68,8 +68,7 @@ def trajectory_options(args, path) -> dict:
     from .. import io
     from ..errors import ValidationError
 
-    fmt = io.detect_format(path) if args.format is None else args.format
-    fmt = io.trajectory_format(path, fmt)
+    fmt = io.trajectory_format(path, args.format)
     given = {name: getattr(args, name, None) for name in _TRAJECTORY_FLAGS}
     given = {k: v for k, v in given.items() if v is not None}
     extra = sorted(set(given) - set(io.TRAJECTORY_FORMATS[fmt]))

@@ -287,9 +287,7 @@ def read_frame(locator: FrameLocator) -> Frame:
     if not isinstance(locator, FrameLocator):
         raise ValidationError(f"read_frame needs a FrameLocator, got {type(locator).__name__}")
     if locator.damage:
-        raise FormatError(f"frame {locator.index} (timestep "
-                          f"{'unreadable' if locator.timestep is None else locator.timestep}) is damaged: "
-                          f"{locator.damage}", locator.path)
+        raise damaged(FormatError(locator.damage, locator.path), locator.index, locator.timestep)
     _, load = _handlers(locator.format)
     try:
         return load(locator)
