@@ -253,17 +253,16 @@ def _time_plan(gamma_per_grain, x_var, skips) -> dict:
         ok = np.isfinite(series)
         taus[name] = _fit(skips, "autocorrelation time", stats.integrated_autocorrelation_time, series[ok]) \
             if ok.sum() == series.size else None
-    known = [t.tau for t in taus.values() if t is not None]
-    tau = max(known) if known else 0.5
+    found = [t for t in taus.values() if t is not None]
+    longest = max(found, key=lambda t: t.tau, default=None)
+    tau = 0.5 if longest is None else longest.tau
     P = int(np.asarray(x_var).size)
-    longest = max((t for t in taus.values() if t is not None), key=lambda t: t.tau, default=None)
     length = stats.block_length(tau)
     labels = stats.time_blocks(P, length)
     return {"taus": taus, "tau": tau, "block_length": int(length), "labels": labels,
             "n_effective": float(P) if longest is None else float(longest.n_effective),
             "n_blocks": int(labels.max()) + 1 if labels.size else 0,
-            "reliable": bool(known) and all(t.reliable for t in taus.values() if t is not None)
-            and len(known) == len(taus)}
+            "reliable": len(found) == len(taus) and all(t.reliable for t in found)}
 
 
 def _time_summary(plan, pooled_frames, rows, table) -> dict:
