@@ -303,3 +303,65 @@ def test_files_of_frictional_packings_are_read_with_their_friction(tmp_path):
     assert not normal_only.frictional
     res = gg.analyze(d, m=[4])
     assert res.groups[0].n_packings == sum(ens.usable)
+
+
+# ---- near jamming: the search leaves unjammed states, stale brackets, and the float64 floor -------------------
+
+def test_jam_leaves_unjammed_states_by_doubling_steps():
+    """At a low target the first relaxed state is unjammed (P = 0, no secant): each next step is at least
+    twice the last, so the search reaches the jamming point in a few states instead of walking there by
+    target / slope (the old search took 27 of its 30 states for 0.005 in phi)."""
+    pk = gg.frictional_jam(64, 0.5, target_pressure=1e-4, rng=1, compress_steps=4000, tail_stages=10,
+                           frictionless_steps=1000)
+    m = pk.metadata
+    assert m["status"] == "converged" and abs(m["pressure"] / 1e-4 - 1) <= 0.1
+    phis = [t["phi"] for t in m["trials"]]
+    unjammed = [k for k, t in enumerate(m["trials"]) if t["pressure"] == 0.0]
+    assert len(unjammed) >= 3 and unjammed == list(range(len(unjammed)))
+    steps = np.diff(phis[:len(unjammed) + 1])
+    assert (steps > 0).all() and (steps[1:] >= 2 * steps[:-1] * (1 - 1e-9)).all()
+    assert m["iterations"] < m["search"]["max_iterations"]
+
+
+def test_jam_drops_a_stale_end_of_its_bracket():
+    """Friction makes P(phi) depend on the path: a state decompressed below the window and compressed
+    back can stay below it at the phi of an earlier state above it. The search then drops that end of the
+    bracket instead of bisecting towards it for ever (this seed ended with max_iterations before)."""
+    pk = gg.frictional_jam(256, 0.5, target_pressure=1e-4, rng=1, compress_steps=20000, tail_stages=20,
+                           frictionless_steps=2000)
+    m = pk.metadata
+    assert m["status"] == "converged" and abs(m["pressure"] / 1e-4 - 1) <= 0.1
+    trials = m["trials"]
+    lowest_above = min(t["phi"] for t in trials if t["side"] == "above")
+    # the accepted state lies beyond an earlier state that was above the window: that end was dropped
+    assert trials[-1]["side"] == "window" and trials[-1]["phi"] > lowest_above
+
+
+def test_relaxation_stops_at_the_float64_floor_near_jamming():
+    """Near jamming tol <|f|> is below the round-off of the net forces: the relaxation stops at the floor
+    ``8 eps max(L) kn`` (recorded as ``atol``, ``floor_limited``) instead of creeping to its step limit."""
+    pk = gg.frictional_jam(64, 0.5, target_pressure=1e-4, rng=1, compress_steps=4000, tail_stages=10,
+                           frictionless_steps=1000)
+    m = pk.metadata
+    net = gg.frictional_contacts(pk)
+    floor = 8 * np.finfo(float).eps * max(pk.box.lx, pk.box.ly)
+    assert m["atol"] == pytest.approx(floor, rel=1e-12) and m["floor_limited"]
+    assert m["dynamics"]["atol"] is None
+    assert max(net.residual, torque_residual(net)) * net.mean_force <= floor
+    assert 1e-11 * net.mean_force < floor  # the relative tolerance alone could not be met here
+    high = gg.frictional_jam(64, 0.5, target_pressure=2e-2, rng=1, **FAST).metadata
+    assert not high["floor_limited"] and high["residual"] <= 1e-11
+    with pytest.raises(gg.ValidationError, match="atol"):
+        gg.generate.FrictionalSettings(atol=-1.0)
+
+
+def test_mu_zero_gives_a_frictionless_network():
+    """At mu = 0 the Coulomb limit leaves no tangential force: the network is frictionless (rattlers with
+    fewer than 3 contacts, the frictionless isostatic count), and its packing fraction and z are the
+    frictionless jamming point's."""
+    pk = gg.frictional_jam(128, 0.0, target_pressure=1e-3, rng=2, **FAST)
+    net = gg.frictional_contacts(pk)
+    assert not net.frictional and net.mu is None and net.rattler_threshold == 3
+    assert np.abs(net.tangential_forces).max() <= 1e-12 * net.normal_forces.max()  # round-off of the projection
+    assert pk.metadata["mu"] == 0.0 and pk.metadata["jammed"] and net.jammed
+    assert net.n_contacts >= 2 * (net.n_nonrattlers - 1) + 1

@@ -37,7 +37,7 @@ def _run(record, case):
                        (np.zeros(0, np.int64), np.zeros(0)),
                        (law["kn"], law["kt"], law["eta_n"], law["x_gamma_t"], law["mu"]),
                        (s["dt"], case["drag"], case["drag_rot"], 0.2), (side, side, final, final, n_ramp),
-                       (case["steps"], 0.0, 1000, 0.0, 0.0))
+                       (case["steps"], 0.0, 1000, 0.0, 0.0, 0.0))
     return pos, vel, omega, out
 
 

@@ -220,9 +220,10 @@ def granular_run(state, grains, history, law, run, box, stop):
     run : tuple ``(dt, drag, drag_rot, skin)``
     box : tuple ``(lx0, ly0, lx1, ly1, n_ramp)``: the box goes linearly from ``(lx0, ly0)`` to ``(lx1, ly1)``
         at the ends of the first ``n_ramp`` steps (affine remap of the positions), then stays
-    stop : tuple ``(max_steps, tol, check_every, p_stop, f_floor)``: at most ``max_steps`` steps; with
+    stop : tuple ``(max_steps, tol, check_every, p_stop, f_floor, atol)``: at most ``max_steps`` steps; with
         ``tol > 0``, every ``check_every`` steps after the ramp, stop when the static largest net force and
-        largest net torque over radius are both ``<= tol`` x the mean contact force (``CONVERGED``), or when
+        largest net torque over radius are both ``<= max(tol x the mean contact force, atol)`` (``CONVERGED``;
+        ``atol`` the absolute float64 floor, below which round-off moves the forces), or when
         no pair touches or the mean contact force is ``<= f_floor`` (``NO_CONTACTS``); with ``p_stop > 0``
         stop when the pressure ``sum r F_n / (2 lx ly)`` reaches it
 
@@ -239,7 +240,7 @@ def granular_run(state, grains, history, law, run, box, stop):
     keys, vals = history
     dt, drag, drag_rot, skin = run
     lx0, ly0, lx1, ly1, n_ramp = box
-    max_steps, tol, check_every, p_stop, f_floor = stop
+    max_steps, tol, check_every, p_stop, f_floor, atol = stop
     n = pos.shape[0]
     force = np.zeros((n, 2), np.float64)
     torque = np.zeros(n, np.float64)
@@ -341,7 +342,8 @@ def granular_run(state, grains, history, law, run, box, stop):
             if snc == 0 or fmean <= f_floor:
                 status = NO_CONTACTS
                 break
-            if fmax <= tol * fmean and tmax <= tol * fmean:
+            bound = max(tol * fmean, atol)
+            if fmax <= bound and tmax <= bound:
                 status = CONVERGED
                 break
     if status == MAX_STEPS and tol <= 0.0 and p_stop <= 0.0:

@@ -108,6 +108,9 @@ def _register_frictional(gsub):
                    help="relative static residual of forces and torques / radius (default 1e-11)")
     d.add_argument("--max-relax-steps", type=int, default=4_000_000,
                    help="step limit of the relaxation at fixed box (default 4e6)")
+    d.add_argument("--atol", type=float, default=None,
+                   help="absolute floor of the static residuals (default: the float64 floor 8 eps max(L) kn, "
+                        "which decides near jamming)")
     d.add_argument("--window", type=float, default=0.1,
                    help="relative half-width of the pressure window (--target-pressure; default 0.1)")
     d.add_argument("--max-iterations", type=int, default=30,
@@ -124,7 +127,7 @@ def _frictional_params(args):
               "dt": args.dt, "phi_start": args.phi_start, "frictionless_steps": args.frictionless_steps,
               "compress_steps": args.compress_steps,
               "tail_stages": args.tail_stages, "tol": args.tol, "max_relax_steps": args.max_relax_steps,
-              "numbering": args.numbering}
+              "numbering": args.numbering, **({} if args.atol is None else {"atol": args.atol})}
     if args.phi is not None:
         if args.window != 0.1 or args.max_iterations != 30:
             raise ValidationError("--window and --max-iterations go with --target-pressure")

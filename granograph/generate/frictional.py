@@ -76,6 +76,7 @@ def _finish(state, species, law, settings, stages, numbering):
     tolerance halved, at most :data:`FINAL_RETRIES` times), renumber; ``(packing, network, record)``."""
     rec = _relax(state, law, settings, stages)
     tol = settings.tol
+    atol = floor = settings.floor(Box(state.lx, state.ly), state.radii, law)
     retries = 0
     while True:
         pk = _packing(state, species)
@@ -92,23 +93,29 @@ def _finish(state, species, law, settings, stages, numbering):
             break
         if status != "converged":
             break
-        if fres <= settings.tol and tres <= settings.tol:
+        # near jamming tol <|f|> can be below the float64 floor: the floor is then the test
+        bound = max(settings.tol, floor / net.mean_force)
+        if fres <= bound and tres <= bound:
             break
         if retries >= FINAL_RETRIES:
             status = "final-check"
             break
         retries += 1
         tol *= 0.5
-        rec = _relax(state, law, settings, stages, tol=tol)
-    final = {"status": status, "residual": fres, "torque_residual": tres, "final_retries": retries}
+        atol *= 0.5
+        rec = _relax(state, law, settings.replace(atol=atol), stages, tol=tol)
+    floor_limited = net.n_contacts > 0 and settings.tol * net.mean_force < floor
+    final = {"status": status, "residual": fres, "torque_residual": tres, "final_retries": retries,
+             "atol": floor, "floor_limited": bool(floor_limited)}
     return pk, net, final
 
 
 def _metadata(pk, net, final, stages, head):
     sliding = int(net.metadata["n_sliding"])
-    return {**head, "potential": net.potential, "mu": net.mu, "status": final["status"],
+    return {**head, "potential": net.potential, "mu": head["contact_law"]["mu"], "status": final["status"],
             "residual": final["residual"], "torque_residual": final["torque_residual"],
-            "final_retries": final["final_retries"], "steps": int(sum(s["steps"] for s in stages)),
+            "final_retries": final["final_retries"], "atol": final["atol"],
+            "floor_limited": final["floor_limited"], "steps": int(sum(s["steps"] for s in stages)),
             "neighbor_builds": int(sum(s.get("builds", 0) for s in stages)), "stages": stages,
             "gamma": net.gamma, "pressure": net.pressure, "z": net.z, "n_contacts": net.n_contacts,
             "n_rattlers": net.n_rattlers, "n_mobilised": net.n_mobilised, "n_sliding": sliding,
@@ -131,7 +138,7 @@ def _raise_if(strict, pk):
 def frictional_fixed_phi(n, phi, mu, rng=None, *, size_ratio=1.4, fraction_small=0.5, aspect=1.0,
                          kt=0.5, eta_n=0.5, x_gamma_t=1.0, density=1.0, dt=0.05, drag=0.02, drag_rot=0.005,
                          skin=0.2, phi_start=0.80, frictionless_steps=20_000, compress_steps=200_000,
-                         tail_stages=20, tol=1e-11, max_relax_steps=4_000_000, check_every=1000, strict=True,
+                         tail_stages=20, tol=1e-11, max_relax_steps=4_000_000, check_every=1000, atol=None, strict=True,
                          numbering="hilbert"):
     """A static frictional packing at packing fraction ``phi``.
 
@@ -158,8 +165,9 @@ def frictional_fixed_phi(n, phi, mu, rng=None, *, size_ratio=1.4, fraction_small
     kt, eta_n, x_gamma_t, density : float
         The contact law (:class:`~granograph.generate.settings.ContactLaw`; ``kn`` is 1, the unit of force).
     dt, drag, drag_rot, skin, phi_start, frictionless_steps, compress_steps, tail_stages, tol, max_relax_steps,
-    check_every
-        The dynamics and the stopping rule (:class:`~granograph.generate.settings.FrictionalSettings`).
+    check_every, atol
+        The dynamics and the stopping rule (:class:`~granograph.generate.settings.FrictionalSettings`; ``atol``
+        None: the float64 floor ``8 eps max(lx, ly) kn`` of the residuals, which decides near jamming).
     strict : bool
         Raise :class:`~granograph.ConvergenceError` when the relaxation reaches ``max_relax_steps`` (else
         return the packing with status ``max_steps``).
@@ -173,7 +181,8 @@ def frictional_fixed_phi(n, phi, mu, rng=None, *, size_ratio=1.4, fraction_small
         ``mu``, ``contact_law``, ``dynamics``, ``tangential_history`` (read by
         :func:`granograph.frictional_contacts`, which gives the network with the full force vectors),
         ``status`` (``converged``, ``unjammed-no-contacts``, ``max_steps``), ``residual`` and
-        ``torque_residual`` (of that network), ``stages`` (each stage: kind, status, steps, phi, pressure,
+        ``torque_residual`` (of that network), ``atol`` (the absolute floor used) and ``floor_limited``
+        (True when ``tol <|f|>`` was below it, so that the floor decided), ``stages`` (each stage: kind, status, steps, phi, pressure,
         the last static check), ``steps``, ``gamma``, ``pressure``, ``z``, ``n_contacts``, ``n_rattlers``,
         ``n_mobilised``, ``n_sliding`` and ``jammed`` (the generalized isostatic rule).
 
@@ -186,7 +195,7 @@ def frictional_fixed_phi(n, phi, mu, rng=None, *, size_ratio=1.4, fraction_small
     """
     dynamics = dict(dt=dt, drag=drag, drag_rot=drag_rot, skin=skin, phi_start=phi_start,
                     frictionless_steps=frictionless_steps, compress_steps=compress_steps, tail_stages=tail_stages,
-                    tol=tol, max_relax_steps=max_relax_steps, check_every=check_every)
+                    tol=tol, max_relax_steps=max_relax_steps, check_every=check_every, atol=atol)
     law, settings = _records(mu, kt, eta_n, x_gamma_t, density, dynamics)
     phi = positive_number("phi", phi)
     strict = flag("strict", strict)
@@ -219,7 +228,7 @@ def _sides(state, phi):
 def frictional_jam(n, mu, target_pressure, rng=None, *, window=0.1, phi_max=1.2, max_iterations=30, slope=0.5,
                    size_ratio=1.4, fraction_small=0.5, aspect=1.0, kt=0.5, eta_n=0.5, x_gamma_t=1.0, density=1.0,
                    dt=0.05, drag=0.02, drag_rot=0.005, skin=0.2, phi_start=0.80, frictionless_steps=20_000,
-                   compress_steps=200_000, tail_stages=20, tol=1e-11, max_relax_steps=4_000_000, check_every=1000, strict=True,
+                   compress_steps=200_000, tail_stages=20, tol=1e-11, max_relax_steps=4_000_000, check_every=1000, atol=None, strict=True,
                    numbering="hilbert"):
     """A static frictional packing at a target pressure (within ``window``).
 
@@ -230,6 +239,9 @@ def frictional_jam(n, mu, target_pressure, rng=None, *, window=0.1, phi_max=1.2,
     P(phi) (the last two static states, or the first with the guess ``slope``; bisection inside the bracket
     of states below and above the window when the secant leaves it) with the decelerating schedule of
     :func:`frictional_fixed_phi` at that rate, and relaxed again: at most ``max_iterations`` relaxed states.
+    An unjammed state (P = 0, no secant) on the same side as the last takes at least twice the last step;
+    an end of the bracket that the secant crosses twice in a row is dropped as stale (the pressure at a phi
+    depends on the path), and the secant followed (docs/generate.md, "Frictional packings").
 
     Parameters
     ----------
@@ -240,7 +252,7 @@ def frictional_jam(n, mu, target_pressure, rng=None, *, window=0.1, phi_max=1.2,
     window, phi_max, max_iterations, slope
         The search (:class:`~granograph.generate.settings.FrictionalSearch`).
     size_ratio, fraction_small, aspect, kt, eta_n, x_gamma_t, density, dt, drag, drag_rot, skin, phi_start,
-    frictionless_steps, compress_steps, tail_stages, tol, max_relax_steps, check_every, strict, numbering
+    frictionless_steps, compress_steps, tail_stages, tol, max_relax_steps, check_every, atol, strict, numbering
         As :func:`frictional_fixed_phi`.
 
     Returns
@@ -266,7 +278,7 @@ def frictional_jam(n, mu, target_pressure, rng=None, *, window=0.1, phi_max=1.2,
     search = FrictionalSearch(target_pressure, window, phi_max, max_iterations, slope)
     dynamics = dict(dt=dt, drag=drag, drag_rot=drag_rot, skin=skin, phi_start=phi_start,
                     frictionless_steps=frictionless_steps, compress_steps=compress_steps, tail_stages=tail_stages,
-                    tol=tol, max_relax_steps=max_relax_steps, check_every=check_every)
+                    tol=tol, max_relax_steps=max_relax_steps, check_every=check_every, atol=atol)
     law, settings = _records(mu, kt, eta_n, x_gamma_t, density, dynamics)
     strict = flag("strict", strict)
     numbering = one_of("numbering", numbering, NUMBERINGS)
@@ -291,6 +303,8 @@ def frictional_jam(n, mu, target_pressure, rng=None, *, window=0.1, phi_max=1.2,
     below = None  # (phi, pressure) of the last static state below the window
     above = None
     prev = None
+    last_step = last_side = last_crossed = None
+    outside = 0
     status = None
     while True:
         pk, net, final = _finish(state, species, law, settings, stages, numbering)
@@ -312,16 +326,35 @@ def frictional_jam(n, mu, target_pressure, rng=None, *, window=0.1, phi_max=1.2,
             below = (phi_now, p)
         else:
             above = (phi_now, p)
-        s = search.slope
+        s = None
         if prev is not None and p > 0.0 and prev[1] > 0.0 and prev[0] != phi_now:
             sec = (p - prev[1]) / (phi_now - prev[0])
             if sec > 0.0:
                 s = sec
-        nxt = phi_now + (target - p) / s
-        nxt = min(nxt, phi_now + 0.02, search.phi_max)
+        step = (target - p) / (search.slope if s is None else s)
+        if s is None and last_step is not None and last_side == side:
+            # no secant (an unjammed state, P = 0) on the same side as before: double the step, so that a
+            # state far below the frictional jamming point is not left by steps of target / slope
+            step = math.copysign(max(abs(step), 2.0 * abs(last_step)), step)
+        nxt = min(phi_now + step, phi_now + 0.02, search.phi_max)
         if below is not None and above is not None and not (below[0] < nxt < above[0]):
-            nxt = 0.5 * (below[0] + above[0])
+            # the pressure at a phi depends on the path (friction): an end of the bracket that the secant
+            # crosses twice in a row is stale (a state made from the other side); drop it and follow the secant
+            crossed = "above" if nxt >= above[0] else "below"
+            outside = outside + 1 if crossed == last_crossed else 1
+            last_crossed = crossed
+            if outside >= 2:
+                if crossed == "above":
+                    above = None
+                else:
+                    below = None
+                outside, last_crossed = 0, None
+            else:
+                nxt = 0.5 * (below[0] + above[0])
+        else:
+            outside, last_crossed = 0, None
         prev = (phi_now, p)
+        last_step, last_side = nxt - phi_now, side
         sides = _sides(state, nxt)
         n_first = max(18, int(math.ceil(0.9 * abs(state.lx - sides[0]) / rate)))
         _compress(state, sides, law, settings, stages, n_first)

@@ -18,6 +18,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from .. import _pool
+from ..box import Box
 from .._kernels.cells import pair_geometry
 from .._kernels.granular import (CONVERGED, DIVERGED, DONE, MAX_STEPS, NO_CONTACTS, PRESSURE, contact_law_forces,
                                  granular_run)
@@ -82,7 +83,8 @@ def run_stage(state: GranularState, law: ContactLaw, settings: FrictionalSetting
 
     ``box = (lx1, ly1)`` with ``n_ramp`` steps: an affine ramp of the box to those sides (then the stage
     ends after ``max_steps``, default ``n_ramp``); ``tol > 0``: a relaxation at fixed box that stops when the
-    static residual (force and torque over radius, relative to the mean contact force) is below ``tol``, when
+    static residual (force and torque over radius, relative to the mean contact force) is below ``tol`` (or
+    both absolutely below the floor :meth:`FrictionalSettings.floor` of the box), when
     the mean contact force falls below :data:`FORCE_FLOOR` (no contact left: unjammed), or after
     ``max_steps``; ``p_stop > 0``: stop when the pressure reaches it.
 
@@ -98,7 +100,8 @@ def run_stage(state: GranularState, law: ContactLaw, settings: FrictionalSetting
         (state.pos, state.vel, state.omega), (state.radii, state.mass, state.inertia),
         (np.ascontiguousarray(state.keys, np.int64), np.ascontiguousarray(state.vals, np.float64)), law.kernel(),
         settings.kernel_run(), (state.lx, state.ly, float(lx1), float(ly1), n_ramp),
-        (max_steps, float(tol), int(settings.check_every), float(p_stop), FORCE_FLOOR * law.kn))
+        (max_steps, float(tol), int(settings.check_every), float(p_stop), FORCE_FLOOR * law.kn,
+         settings.floor(Box(state.lx, state.ly), state.radii, law) if tol > 0.0 else 0.0))
     state.lx, state.ly, state.keys, state.vals = float(lx), float(ly), keys, vals
     state.steps += int(steps)
     state.builds += int(builds)
@@ -179,7 +182,8 @@ def frictional_contacts(packing: Packing) -> ContactNetwork:
     -------
     ContactNetwork
         ``frictional`` True, rattler threshold 2, ``mu`` of the law (so :attr:`~ContactNetwork.n_mobilised`
-        and the generalized isostatic :attr:`~ContactNetwork.jammed` apply), ``potential`` ``"linear-spring"``
+        and the generalized isostatic :attr:`~ContactNetwork.jammed` apply); at ``mu = 0`` a frictionless
+        network (its forces are normal: the frictionless rattlers and isostatic count); ``potential`` ``"linear-spring"``
         when ``kn == 1`` (the normal part of the energy), metadata ``{"source": "frictional contact law",
         "n_sliding": ...}`` (the contacts held on the limit).
 
@@ -223,8 +227,11 @@ def frictional_contacts(packing: Packing) -> ContactNetwork:
                                      forces)
     if bad >= 0:
         raise ValidationError(f"contact {bad} of the packing does not overlap")
-    return ContactNetwork.from_forces(pk, edges, forces, shifts, frictional=True, mu=law.mu,
-                                      potential=law.potential,
+    # at mu = 0 the Coulomb limit leaves no tangential force: the contacts are frictionless, and so are the
+    # rattlers and the isostatic count (a rotation is then a trivial zero mode, not a degree of freedom)
+    frictional = law.mu > 0.0
+    return ContactNetwork.from_forces(pk, edges, forces, shifts, frictional=frictional,
+                                      mu=law.mu if frictional else None, potential=law.potential,
                                       metadata={"source": "frictional contact law", "n_sliding": int(nslide)})
 
 

@@ -410,6 +410,12 @@ class FrictionalSettings:
         Step limit of the relaxation at fixed box (4 000 000).
     check_every : int
         Steps between two static checks during the relaxation (1000, like LAMMPS ``fix halt 1000``).
+    atol : float or None
+        Absolute floor of the static residual: the relaxation also stops when ``max_i |F_i|`` and
+        ``max_i |tau_i| / R_i`` are both ``<= atol``. None (default): the float64 floor of the box,
+        ``default_atol(box, radii, "linear-spring") * kn`` (``8 eps max(lx, ly) kn``); near jamming
+        ``tol <|f|>`` falls below it, where round-off moves the net forces and a relaxation to ``tol``
+        would only creep to its step limit. >= 0 (0: ``tol`` alone).
     """
 
     dt: float = 0.05
@@ -423,9 +429,12 @@ class FrictionalSettings:
     tol: float = 1e-11
     max_relax_steps: int = 4_000_000
     check_every: int = 1000
+    atol: float | None = None
 
     def __post_init__(self):
         put = object.__setattr__
+        if self.atol is not None:
+            put(self, "atol", nonnegative_number("atol", self.atol))
         for name in ("dt", "skin", "phi_start", "tol"):
             put(self, name, positive_number(name, getattr(self, name)))
         for name in ("drag", "drag_rot"):
@@ -441,6 +450,12 @@ class FrictionalSettings:
     def to_dict(self) -> dict:
         """JSON-able fields (recorded in ``metadata["dynamics"]``)."""
         return asdict(self)
+
+    def floor(self, box, radii, law: "ContactLaw") -> float:
+        """The absolute residual floor in ``box``: ``atol``, or the float64 floor when it is None."""
+        if self.atol is not None:
+            return self.atol
+        return default_atol(box, radii, "linear-spring") * law.kn
 
     def kernel_run(self) -> tuple:
         """``(dt, drag, drag_rot, skin)``: the ``run`` tuple of :func:`granograph._kernels.granular.granular_run`."""
