@@ -1,7 +1,8 @@
 """Which packings are fitted together: the grouping rules of :func:`granograph.analyze` (``--group-by``).
 
 - ``"protocol"`` (the default of an ensemble): :func:`group_key`, packings of
-  one protocol, potential and N (and, but for ``jam``, nominal phi);
+  one protocol, potential (and friction coefficient) and N (and, but for ``jam`` and
+  ``frictional-jam``, nominal phi);
 - ``"run"`` (the default of a trajectory whose frames carry no protocol):
   every frame of one potential and N together;
 - ``"gamma:K"``: K bins of Gamma_N / N', of equal width in log, over the
@@ -55,21 +56,35 @@ def group_by_arg(group_by) -> GroupBy | None:
     raise ValidationError(f"group_by must be one of {', '.join(GROUP_BY)} (K >= 1 bins), got {group_by!r}")
 
 
+#: Protocols whose packings span a range of Gamma_N (or pressure) at no one phi: grouped without phi.
+NEAR_JAMMING_PROTOCOLS = ("jam", "frictional-jam")
+
+
+def _law(table, k: int) -> str:
+    """The potential of row ``k``, with `` mu=MU`` for a frictional one (packings of two mu never mix)."""
+    potential = table["potential"][k]
+    mu = float(table["mu"][k]) if "mu" in table else math.nan
+    return f"{potential} mu={mu:g}".strip() if math.isfinite(mu) else potential
+
+
 def group_key(table, k: int) -> tuple:
-    """The group of table row ``k``: ``("jam", potential, N)`` or ``(protocol, potential, N, phi)``.
+    """The group of table row ``k``: ``(protocol, law, N)`` for the near-jamming protocols
+    (:data:`NEAR_JAMMING_PROTOCOLS`) or ``(protocol, law, N, phi)``.
+
+    ``law`` is the potential, with `` mu=MU`` for frictional packings.
 
     phi is rounded to 3 decimals, so imported packings made at one nominal
     packing fraction fall into one group.
     """
     protocol = table["protocol"][k] or "imported"
     n = int(table["n"][k])
-    if protocol == "jam":
-        return ("jam", table["potential"][k], n)
-    return (protocol, table["potential"][k], n, round(float(table["phi"][k]), 3))
+    if protocol in NEAR_JAMMING_PROTOCOLS:
+        return (protocol, _law(table, k), n)
+    return (protocol, _law(table, k), n, round(float(table["phi"][k]), 3))
 
 
 def _base(table, k: int, run: bool) -> tuple:
-    return ("run" if run else table["protocol"][k] or "imported", table["potential"][k], int(table["n"][k]))
+    return ("run" if run else table["protocol"][k] or "imported", _law(table, k), int(table["n"][k]))
 
 
 def _label(key) -> str:

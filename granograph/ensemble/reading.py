@@ -67,14 +67,14 @@ def _describe_network(path, contacts_path):
                protocol=meta.get("protocol") or "", seed=seed if isinstance(seed, int) else None,
                potential=net.potential or meta.get("potential") or "",
                target_gamma=params.get("target_gamma"), target_pressure=params.get("target_pressure"),
-               frictional=net.frictional)
+               frictional=net.frictional, mu=net.mu if net.frictional else None)
     return row, meta, net
 
 
 _DTYPES = {"file": object, "n": np.float64, "n_nonrattlers": np.float64, "phi": np.float64,
            "gamma": np.float64, "pressure": np.float64, "z": np.float64, "residual": np.float64,
            "jammed": bool, "status": object, "protocol": object, "seed": object, "potential": object,
-           "target_gamma": np.float64, "target_pressure": np.float64, "error": object}
+           "target_gamma": np.float64, "target_pressure": np.float64, "error": object, "mu": np.float64}
 
 
 def _table(rows) -> dict:

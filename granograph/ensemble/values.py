@@ -22,7 +22,7 @@ __all__ = ["Ensemble", "GammaSamples", "TABLE_COLUMNS", "GOOD_STATUS"]
 
 #: Columns of :attr:`Ensemble.table`, in order.
 TABLE_COLUMNS = ("file", "n", "n_nonrattlers", "phi", "gamma", "pressure", "z", "residual", "jammed", "status",
-                 "protocol", "seed", "potential", "target_gamma", "target_pressure", "error")
+                 "protocol", "seed", "potential", "target_gamma", "target_pressure", "error", "mu")
 #: Minimizer statuses of a packing that can be analysed (imported packings have none).
 GOOD_STATUS = ("converged", None)
 
@@ -163,8 +163,9 @@ class Ensemble(FrozenValue):
         ``status`` (the minimizer's, ``""`` for imported files);
         ``protocol`` (``"fixed-phi"``, ``"jam"``, or ``""``); ``seed``
         (a Python int up to 2**64, None when unknown); ``potential``; ``target_gamma``,
-        ``target_pressure`` (NaN unless made by ``jam``); ``error`` (why a
-        file could not be read, else ``""``). Numbers are NaN for unreadable
+        ``target_pressure`` (NaN unless made by ``jam`` or ``frictional-jam``); ``error`` (why a
+        file could not be read, else ``""``); ``mu`` (the friction coefficient of a
+        frictional network, NaN for a frictionless one). Numbers are NaN for unreadable
         files.
     metadata : tuple of mapping
         Each file's provenance (``Packing.metadata``, read-only), empty when unreadable.
