@@ -16,10 +16,12 @@ under ``bench-out/near_jamming-quick``):
 folder             N      count  protocol
 =================  =====  =====  ===================================================
 jam-N4096          4096   16     ``gg.make_ensemble("jam", ...)``, today's defaults
+linear-N4096       4096   16     jam, ``potential="linear-spring"``
 jam-N1024          1024   64     the same: the seeds and targets of ``reproduce --scale paper``'s
 linear-N1024       1024   64     jam, ``potential="linear-spring"``
 slowfire-N1024     1024   22     jam, FIRE with 4x smaller time steps
 compress-N1024     1024   8      plain compression from phi = 0.80 (below phi_J; slow: 40-100 s a packing)
+compress22-N1024   1024   22     the same at the 22 targets of decompress-N1024 and slowfire-N1024
 decompress-N1024   1024   22     decompression from a jammed state at phi = 0.86
 =================  =====  =====  ===================================================
 
@@ -69,9 +71,11 @@ FULL = dict(
           "linear-N1024": (1024, 64, "jam", {"potential": "linear-spring"}),
           # 22 packings: the targets of every third member of the 64; 8: of every ninth (the control rows)
           "compress-N1024": (1024, 8, "compress", {}),
+          "compress22-N1024": (1024, 22, "compress", {}),
           "decompress-N1024": (1024, 22, "decompress", {}),
           "slowfire-N1024": (1024, 22, "jam", {"fire": SLOW_FIRE}),
-          "jam-N4096": (4096, 16, "jam", {})},
+          "jam-N4096": (4096, 16, "jam", {}),
+          "linear-N4096": (4096, 16, "jam", {"potential": "linear-spring"})},
     big="jam-N4096", small="jam-N1024", m=(8, 24, 128), m_curve=(2, 4, 8, 16, 24, 48, 128, 256))
 QUICK = dict(
     sets={"jam-N512": (512, 8, "jam", {}),
