@@ -64,6 +64,7 @@ nav:
   - Graphs, heights, stresses: graphs.md
   - The Hessian: hessian.md
   - Ensembles and analysis: analysis.md
+  - The study with friction: friction.md
   - Running on a cluster: cluster.md
   - Statistics: stats.md
   - Force network ensemble: fne.md

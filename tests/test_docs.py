@@ -10,7 +10,8 @@ ROOT = Path(__file__).resolve().parents[1]
 @pytest.mark.parametrize("page, at_least", [("README.md", 2), ("docs/generate.md", 4), ("docs/graphs.md", 4),
                                             ("docs/plot.md", 8), ("docs/stats.md", 1), ("docs/tutorial.md", 3),
                                             ("docs/analysis.md", 1), ("docs/conventions.md", 2),
-                                            ("docs/fne.md", 1), ("docs/cluster.md", 1), ("docs/hessian.md", 1)])
+                                            ("docs/fne.md", 1), ("docs/cluster.md", 1), ("docs/hessian.md", 1),
+                                            ("docs/friction.md", 1)])
 def test_python_examples_run(page, at_least):
     blocks = python_blocks(ROOT / page)
     assert len(blocks) >= at_least, f"{page} lost its examples"

@@ -30,7 +30,12 @@ names of its modules, one concept each:
 - :mod:`~granograph.study.report`: the reference numbers :data:`STUDY`,
   :func:`delta_alpha_across_m`, ``results.json`` and ``report.md``;
 - :mod:`~granograph.study.load`: :func:`load_analysis`;
-- :mod:`~granograph.study.run`: :func:`reproduce`.
+- :mod:`~granograph.study.run`: :func:`reproduce`;
+- the study with friction (docs/friction.md): :mod:`~granograph.study.friction_scales`
+  (:class:`FrictionScale`, :data:`FRICTION_SCALES`), :mod:`~granograph.study.friction_report`
+  (:func:`jamming_points`, :func:`friction_rows`, its ``report.md``),
+  :mod:`~granograph.study.friction_figures` (:data:`FRICTION_FIGURES`, :func:`draw_friction`) and
+  :mod:`~granograph.study.friction` (:func:`reproduce_friction`).
 
 The constants are importable here and read from their modules: a change (or a
 test's monkeypatch) must be made there, e.g. ``granograph.study.calibration.calibrate``.
@@ -38,10 +43,16 @@ test's monkeypatch) must be made there, e.g. ``granograph.study.calibration.cali
 from .calibration import CALIBRATION_FILE, CALIBRATION_N, calibrate  # noqa: F401
 from .cost import FIXED_PHI_EXPONENT, JAM_EXPONENT, Calibration  # noqa: F401
 from .figures import FIGURES, draw, draw_all, save_drawn, save_figure
+from .friction import reproduce_friction
+from .friction_figures import FRICTION_FIGURES, draw_friction, draw_friction_figures
+from .friction_report import friction_rows, jamming_points
+from .friction_scales import FRICTION_SCALES, FrictionScale
 from .load import load_analysis
 from .report import STUDY, delta_alpha_across_m
 from .run import reproduce
 from .scales import SCALES, Scale
 
 __all__ = ["reproduce", "draw", "draw_all", "save_figure", "save_drawn", "load_analysis", "delta_alpha_across_m", "SCALES",
-           "FIGURES", "STUDY", "Scale", "Calibration", "calibrate"]
+           "FIGURES", "STUDY", "Scale", "Calibration", "calibrate", "reproduce_friction", "FrictionScale",
+           "FRICTION_SCALES", "FRICTION_FIGURES", "draw_friction", "draw_friction_figures", "jamming_points",
+           "friction_rows"]

@@ -123,8 +123,14 @@ def _report(scale_name, analysis, comparison, across_m, figures, params, seconds
         lines.append(f"| {r['quantity']} | {r['study']:g} | {_fmt(r['granograph'])} | {_fmt(r['error'], 2)} | "
                      f"{_fmt(r['sigmas'], 2)} | {r['where']} |")
     lines += _near_jamming_note(comparison)
-    lines += ["", "delta-alpha of the same pair at two cluster sizes (independent of m if the ensemble holds):", "",
-              "| group | m1 | m2 | pairs | mean z^2 | within 2 sigma |", "|---|---:|---:|---:|---:|---:|"]
+    lines += _report_tail(across_m, analysis, figures, params)
+    return "\n".join(lines)
+
+
+def _report_tail(across_m, analysis, figures, params) -> list:
+    """The lines every report ends with: delta-alpha across m, all groups, the figures, the parameters."""
+    lines = ["", "delta-alpha of the same pair at two cluster sizes (independent of m if the ensemble holds):", "",
+             "| group | m1 | m2 | pairs | mean z^2 | within 2 sigma |", "|---|---:|---:|---:|---:|---:|"]
     for r in across_m:
         lines.append(f"| {r['group']} | {r['m1']} | {r['m2']} | {r['n_pairs']} | {_fmt(r['chi2_dof'], 3)} | "
                      f"{_fmt(r['within_2sigma'], 3)} |")
@@ -135,7 +141,7 @@ def _report(scale_name, analysis, comparison, across_m, figures, params, seconds
         else:
             lines += [f"### {kind}", "", f"![{kind}](figures/{kind}.png)", ""]
     lines += ["## Parameters and versions", "", "```", json.dumps(params, indent=1), "```", ""]
-    return "\n".join(lines)
+    return lines
 
 
 def _write_results(out_dir, result: dict, report: str) -> None:

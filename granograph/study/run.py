@@ -31,6 +31,22 @@ def _todo(d: str, count: int) -> int:
     return sum(not os.path.exists(member_path(d, k, count)) for k in range(count))
 
 
+def _pick_scale(scale, scales: dict, kind: type):
+    """``(scale record, its name)`` of a name of ``scales`` or a record of type ``kind`` (named "custom")."""
+    if isinstance(scale, kind):
+        return scale, "custom"
+    if isinstance(scale, str) and scale in scales:
+        return scales[scale], scale
+    raise ValidationError(f"scale must be one of {', '.join(scales)} or a {kind.__name__}, got {scale!r}")
+
+
+def _say(log, progress):
+    """The step logger: ``log``, or a print to stderr when ``progress``, or nothing."""
+    if log is not None:
+        return log
+    return (lambda text: print(text, file=sys.stderr, flush=True)) if progress else (lambda text: None)
+
+
 def reproduce(scale: str = "quick", out_dir="reproduce-out", *, workers: int = 1, executor=None,
               progress: bool = True, log=None) -> dict:
     """Generate, analyse, plot and tabulate the stress-ensemble study; returns the ``results.json`` object.
@@ -69,16 +85,11 @@ def reproduce(scale: str = "quick", out_dir="reproduce-out", *, workers: int = 1
         exponents, ``packings_to_make``, ``left_after`` each ensemble, and the
         ``seconds`` it really took).
     """
-    if isinstance(scale, Scale):
-        sc, scale = scale, "custom"
-    elif scale in SCALES:
-        sc = SCALES[scale]
-    else:
-        raise ValidationError(f"scale must be one of {', '.join(SCALES)} or a Scale, got {scale!r}")
+    sc, scale = _pick_scale(scale, SCALES, Scale)
     workers, executor = check_engine(workers, executor)
     from ..generate import make_ensemble
 
-    say = log or ((lambda text: print(text, file=sys.stderr, flush=True)) if progress else (lambda text: None))
+    say = _say(log, progress)
     out_dir = os.fspath(out_dir)
     t0 = time.monotonic()
     cal, reused = _calibration(sc, out_dir)
