@@ -365,3 +365,24 @@ def test_mu_zero_gives_a_frictionless_network():
     assert np.abs(net.tangential_forces).max() <= 1e-12 * net.normal_forces.max()  # round-off of the projection
     assert pk.metadata["mu"] == 0.0 and pk.metadata["jammed"] and net.jammed
     assert net.n_contacts >= 2 * (net.n_nonrattlers - 1) + 1
+
+
+def test_jam_searches_on_from_a_creeping_relaxation():
+    """A relaxation that ends at its step limit (creeping) is not a result: the search steps on from it (from
+    inside the window by at least CREEP_STEP towards the target) and relaxes again, at most CREEP_TRIALS
+    times, counting them in ``creeping_trials``; past that it ends with the creeping status."""
+    from granograph.generate.frictional import CREEP_STEP, CREEP_TRIALS
+
+    kw = dict(target_pressure=2e-3, rng=1, compress_steps=4000, tail_stages=6)
+    pk = gg.frictional_jam(64, 0.5, max_relax_steps=12000, **kw)  # the first two relaxations are cut short
+    m = pk.metadata
+    assert m["status"] == "converged" and m["creeping_trials"] == 2
+    assert [t["status"] for t in m["trials"]] == ["max_steps", "max_steps", "converged"]
+    assert all(abs(b["phi"] - a["phi"]) >= CREEP_STEP * (1 - 1e-9) for a, b in zip(m["trials"], m["trials"][1:]))
+    net = gg.frictional_contacts(pk)
+    assert max(net.residual, torque_residual(net)) <= max(1e-11, m["atol"] / net.mean_force)
+    stuck = gg.frictional_jam(64, 0.5, max_relax_steps=3000, strict=False, **kw).metadata
+    assert stuck["status"] == "max_steps" and stuck["creeping_trials"] == CREEP_TRIALS + 1
+    with pytest.raises(gg.ConvergenceError) as err:
+        gg.frictional_jam(64, 0.5, max_relax_steps=3000, **kw)
+    assert err.value.status == "max_steps"

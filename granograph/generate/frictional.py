@@ -27,7 +27,13 @@ from .granular import GranularState, compression_schedule, frictional_contacts, 
 from .initial import bidisperse, box_for, initial
 from .settings import NUMBERINGS, ContactLaw, FrictionalSearch, FrictionalSettings
 
-__all__ = ["frictional_fixed_phi", "frictional_jam", "FINAL_RETRIES"]
+__all__ = ["frictional_fixed_phi", "frictional_jam", "FINAL_RETRIES", "CREEP_TRIALS", "CREEP_STEP"]
+
+#: Relaxed states of :func:`frictional_jam` that may end at ``max_relax_steps`` (still creeping: slow sliding
+#: near jamming) and be searched on from, before the search gives up with that status.
+CREEP_TRIALS = 3
+#: The smallest step in phi from a creeping state inside the window (towards the target pressure).
+CREEP_STEP = 1e-5
 
 #: Relaxations the final check may add, each with the tolerance halved, when the network of the returned
 #: packing (its own summation order) misses ``tol`` although the compiled loop's check passed.
@@ -239,6 +245,9 @@ def frictional_jam(n, mu, target_pressure, rng=None, *, window=0.1, phi_max=1.2,
     P(phi) (the last two static states, or the first with the guess ``slope``; bisection inside the bracket
     of states below and above the window when the secant leaves it) with the decelerating schedule of
     :func:`frictional_fixed_phi` at that rate, and relaxed again: at most ``max_iterations`` relaxed states.
+    A relaxation that ends at ``max_relax_steps`` (creeping: slow sliding near jamming) is searched on from
+    like any state, at most :data:`CREEP_TRIALS` times (from inside the window by a step of at least
+    :data:`CREEP_STEP` towards the target); ``metadata["creeping_trials"]`` counts them.
     An unjammed state (P = 0, no secant) on the same side as the last takes at least twice the last step;
     an end of the bracket that the secant crosses twice in a row is dropped as stale (the pressure at a phi
     depends on the path), and the secant followed (docs/generate.md, "Frictional packings").
@@ -304,7 +313,7 @@ def frictional_jam(n, mu, target_pressure, rng=None, *, window=0.1, phi_max=1.2,
     above = None
     prev = None
     last_step = last_side = last_crossed = None
-    outside = 0
+    outside = creeps = 0
     status = None
     while True:
         pk, net, final = _finish(state, species, law, settings, stages, numbering)
@@ -313,18 +322,21 @@ def frictional_jam(n, mu, target_pressure, rng=None, *, window=0.1, phi_max=1.2,
         phi_now = state.phi
         trials.append({"phi": phi_now, "pressure": p, "side": side, "status": final["status"],
                        "stage": len(stages) - 1})
-        if final["status"] in ("max_steps", "final-check"):
-            status = final["status"]
-            break
-        if side == "window":
+        creeping = final["status"] in ("max_steps", "final-check")
+        if creeping:
+            creeps += 1
+            if creeps > CREEP_TRIALS:
+                status = final["status"]
+                break
+        elif side == "window":
             status = "converged"
             break
         if len(trials) >= search.max_iterations:
-            status = "max_iterations"
+            status = final["status"] if creeping else "max_iterations"
             break
         if side == "below":
             below = (phi_now, p)
-        else:
+        elif side == "above":
             above = (phi_now, p)
         s = None
         if prev is not None and p > 0.0 and prev[1] > 0.0 and prev[0] != phi_now:
@@ -336,6 +348,10 @@ def frictional_jam(n, mu, target_pressure, rng=None, *, window=0.1, phi_max=1.2,
             # no secant (an unjammed state, P = 0) on the same side as before: double the step, so that a
             # state far below the frictional jamming point is not left by steps of target / slope
             step = math.copysign(max(abs(step), 2.0 * abs(last_step)), step)
+        if creeping and side == "window":
+            # in the window but still creeping at the step limit: a small step towards the target, and relax
+            # again from there (a static state nearby is what the search wants)
+            step = math.copysign(max(abs(step), CREEP_STEP), target - p)
         nxt = min(phi_now + step, phi_now + 0.02, search.phi_max)
         if below is not None and above is not None and not (below[0] < nxt < above[0]):
             # the pressure at a phi depends on the path (friction): an end of the bracket that the secant
@@ -365,6 +381,7 @@ def frictional_jam(n, mu, target_pressure, rng=None, *, window=0.1, phi_max=1.2,
               "numbering": numbering}
     head = {"protocol": "frictional-jam", "protocol_params": params, "seed": seed, "contact_law": law.to_dict(),
             "dynamics": settings.to_dict(), "search": search.to_dict(), "trials": trials, "iterations": len(trials),
+            "creeping_trials": creeps,
             "phi_j": None}
     pk = pk.replace(metadata=_metadata(pk, net, final, stages, head))
     if strict and status == "max_iterations":
