@@ -38,7 +38,7 @@ def reproduce_friction(scale: str = "quick", out_dir="reproduce-friction-out", *
     Ensembles of :func:`granograph.frictional_jam` at each friction coefficient of the scale (mu = 0, the
     frictionless reference with the same law and protocol, and 0.1, 0.5, 1.0) over target pressures near
     jamming, analysed together by :func:`granograph.analyze` (the frictional rattler and jamming rules,
-    Gamma_m with the tangential forces, alpha(Gamma_N), a, the deviatoric statistics; one group per mu), the
+    Sigma_m from the full contact forces, alpha(Gamma_N), a, the deviatoric statistics; one group per mu), the
     jamming point of each mu extrapolated to P -> 0, the figures and ``report.md`` (docs/friction.md).
 
     Parameters

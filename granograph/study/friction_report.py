@@ -212,7 +212,8 @@ def _friction_report(scale_name, points, rows, across_m, analysis, figures, para
              "box, made by `gg.frictional_jam` (LAMMPS `pair_style granular` hooke / mass_velocity / "
              "linear_history, kn = 1, kt = 0.5; docs/generate.md) at log-spaced target pressures; mu = 0 is the "
              "frictionless reference made with the same law and protocol (not the soft-sphere packings of "
-             "`reproduce`). Gamma_m with the tangential forces (the trace of the force-moment tensor), "
+             "`reproduce`). Sigma_m from the full contact forces; Gamma_m is its trace, to which the tangential forces "
+             "of disks add nothing (their arm is normal to the contact), the deviatoric parts carry them; "
              "clusters grown from every non-rattler seed (frictional rattler rule: fewer than 2 contacts), the "
              "half rule, errors from packings and spatial blocks.", "",
              "## Jamming point of each friction coefficient", "",
