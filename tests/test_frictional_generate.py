@@ -308,9 +308,12 @@ def test_files_of_frictional_packings_are_read_with_their_friction(tmp_path):
 # ---- near jamming: the search leaves unjammed states, stale brackets, and the float64 floor -------------------
 
 def test_jam_leaves_unjammed_states_by_doubling_steps():
-    """At a low target the first relaxed state is unjammed (P = 0, no secant): each next step is at least
-    twice the last, so the search reaches the jamming point in a few states instead of walking there by
-    target / slope (the old search took 27 of its 30 states for 0.005 in phi)."""
+    """At a low target the first relaxed state is unjammed (P = 0, no secant): the step is at least
+    UNJAMMED_STEP and each next one at least twice the last, so the search reaches the jamming point in a
+    few states instead of walking there by target / slope (the old search took 27 of its 30 states for 0.005
+    in phi; at P = 7e-9, N = 1024, the doubling alone from target / slope took 22)."""
+    from granograph.generate.frictional import UNJAMMED_STEP
+
     pk = gg.frictional_jam(64, 0.5, target_pressure=1e-4, rng=1, compress_steps=4000, tail_stages=10,
                            frictionless_steps=1000)
     m = pk.metadata
@@ -320,20 +323,23 @@ def test_jam_leaves_unjammed_states_by_doubling_steps():
     assert len(unjammed) >= 3 and unjammed == list(range(len(unjammed)))
     steps = np.diff(phis[:len(unjammed) + 1])
     assert (steps > 0).all() and (steps[1:] >= 2 * steps[:-1] * (1 - 1e-9)).all()
+    assert steps[0] >= UNJAMMED_STEP * (1 - 1e-9)
     assert m["iterations"] < m["search"]["max_iterations"]
 
 
 def test_jam_drops_a_stale_end_of_its_bracket():
     """Friction makes P(phi) depend on the path: a state decompressed below the window and compressed
     back can stay below it at the phi of an earlier state above it. The search then drops that end of the
-    bracket instead of bisecting towards it for ever (this seed ended with max_iterations before)."""
-    pk = gg.frictional_jam(256, 0.5, target_pressure=1e-4, rng=1, compress_steps=20000, tail_stages=20,
-                           frictionless_steps=2000)
+    bracket instead of bisecting towards it for ever (as N = 256, mu = 0.5, P = 1e-4, seed 1 did, ending
+    with max_iterations)."""
+    pk = gg.frictional_jam(128, 0.5, target_pressure=1e-4, rng=8, compress_steps=4000, tail_stages=10,
+                           frictionless_steps=1000)
     m = pk.metadata
     assert m["status"] == "converged" and abs(m["pressure"] / 1e-4 - 1) <= 0.1
     trials = m["trials"]
     lowest_above = min(t["phi"] for t in trials if t["side"] == "above")
     # the accepted state lies beyond an earlier state that was above the window: that end was dropped
+    assert m["stale_bracket_ends"] >= 1
     assert trials[-1]["side"] == "window" and trials[-1]["phi"] > lowest_above
 
 
@@ -371,14 +377,17 @@ def test_jam_searches_on_from_a_creeping_relaxation():
     """A relaxation that ends at its step limit (creeping) is not a result: the search steps on from it (from
     inside the window by at least CREEP_STEP towards the target) and relaxes again, at most CREEP_TRIALS
     times, counting them in ``creeping_trials``; past that it ends with the creeping status."""
-    from granograph.generate.frictional import CREEP_STEP, CREEP_TRIALS
+    from granograph.generate.frictional import CREEP_TRIALS
 
     kw = dict(target_pressure=2e-3, rng=1, compress_steps=4000, tail_stages=6)
-    pk = gg.frictional_jam(64, 0.5, max_relax_steps=12000, **kw)  # the first two relaxations are cut short
+    pk = gg.frictional_jam(64, 0.5, max_relax_steps=13000, **kw)  # the first relaxation is cut short
     m = pk.metadata
-    assert m["status"] == "converged" and m["creeping_trials"] == 2
-    assert [t["status"] for t in m["trials"]] == ["max_steps", "max_steps", "converged"]
-    assert all(abs(b["phi"] - a["phi"]) >= CREEP_STEP * (1 - 1e-9) for a, b in zip(m["trials"], m["trials"][1:]))
+    assert m["status"] == "converged" and m["creeping_trials"] == 1
+    assert [t["status"] for t in m["trials"]] == ["max_steps", "converged"]
+    # each step from a creeping state in the window moves the pressure by about half the window, towards 2e-3
+    for a, b in zip(m["trials"], m["trials"][1:]):
+        assert b["phi"] != a["phi"] and (b["phi"] - a["phi"]) * (2e-3 - a["pressure"]) > 0
+        assert abs(b["pressure"] / 2e-3 - 1) <= 0.1
     net = gg.frictional_contacts(pk)
     assert max(net.residual, torque_residual(net)) <= max(1e-11, m["atol"] / net.mean_force)
     stuck = gg.frictional_jam(64, 0.5, max_relax_steps=3000, strict=False, **kw).metadata

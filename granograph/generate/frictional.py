@@ -27,13 +27,13 @@ from .granular import GranularState, compression_schedule, frictional_contacts, 
 from .initial import bidisperse, box_for, initial
 from .settings import NUMBERINGS, ContactLaw, FrictionalSearch, FrictionalSettings
 
-__all__ = ["frictional_fixed_phi", "frictional_jam", "FINAL_RETRIES", "CREEP_TRIALS", "CREEP_STEP"]
+__all__ = ["frictional_fixed_phi", "frictional_jam", "FINAL_RETRIES", "CREEP_TRIALS", "UNJAMMED_STEP"]
 
 #: Relaxed states of :func:`frictional_jam` that may end at ``max_relax_steps`` (still creeping: slow sliding
 #: near jamming) and be searched on from, before the search gives up with that status.
 CREEP_TRIALS = 3
-#: The smallest step in phi from a creeping state inside the window (towards the target pressure).
-CREEP_STEP = 1e-5
+#: The smallest step in phi from an unjammed state (P = 0), doubled while the states stay unjammed.
+UNJAMMED_STEP = 1e-3
 
 #: Relaxations the final check may add, each with the tolerance halved, when the network of the returned
 #: packing (its own summation order) misses ``tol`` although the compiled loop's check passed.
@@ -246,11 +246,12 @@ def frictional_jam(n, mu, target_pressure, rng=None, *, window=0.1, phi_max=1.2,
     of states below and above the window when the secant leaves it) with the decelerating schedule of
     :func:`frictional_fixed_phi` at that rate, and relaxed again: at most ``max_iterations`` relaxed states.
     A relaxation that ends at ``max_relax_steps`` (creeping: slow sliding near jamming) is searched on from
-    like any state, at most :data:`CREEP_TRIALS` times (from inside the window by a step of at least
-    :data:`CREEP_STEP` towards the target); ``metadata["creeping_trials"]`` counts them.
-    An unjammed state (P = 0, no secant) on the same side as the last takes at least twice the last step;
-    an end of the bracket that the secant crosses twice in a row is dropped as stale (the pressure at a phi
-    depends on the path), and the secant followed (docs/generate.md, "Frictional packings").
+    like any state, at most :data:`CREEP_TRIALS` times (from inside the window by a step towards the target
+    that moves the pressure by about half the window); ``metadata["creeping_trials"]`` counts them.
+    From an unjammed state (P = 0, no secant) the step is at least :data:`UNJAMMED_STEP`, and at least twice
+    the last one when the last state was unjammed too; an end of the bracket that the secant crosses twice
+    in a row is dropped as stale (the pressure at a phi depends on the path) and the secant followed
+    (``metadata["stale_bracket_ends"]`` counts them; docs/generate.md, "Frictional packings").
 
     Parameters
     ----------
@@ -313,7 +314,7 @@ def frictional_jam(n, mu, target_pressure, rng=None, *, window=0.1, phi_max=1.2,
     above = None
     prev = None
     last_step = last_side = last_crossed = None
-    outside = creeps = 0
+    outside = creeps = drops = 0
     status = None
     while True:
         pk, net, final = _finish(state, species, law, settings, stages, numbering)
@@ -343,15 +344,20 @@ def frictional_jam(n, mu, target_pressure, rng=None, *, window=0.1, phi_max=1.2,
             sec = (p - prev[1]) / (phi_now - prev[0])
             if sec > 0.0:
                 s = sec
-        step = (target - p) / (search.slope if s is None else s)
+        slope = search.slope if s is None else s
+        step = (target - p) / slope
+        if p == 0.0:
+            # unjammed: the distance to the jamming point has nothing to do with target / slope (1e-8 in phi
+            # at P = 1e-8)
+            step = max(step, UNJAMMED_STEP)
         if s is None and last_step is not None and last_side == side:
-            # no secant (an unjammed state, P = 0) on the same side as before: double the step, so that a
-            # state far below the frictional jamming point is not left by steps of target / slope
+            # no secant (an unjammed state) on the same side as before: double the step, so that a state far
+            # below the frictional jamming point is left in a few states
             step = math.copysign(max(abs(step), 2.0 * abs(last_step)), step)
         if creeping and side == "window":
-            # in the window but still creeping at the step limit: a small step towards the target, and relax
-            # again from there (a static state nearby is what the search wants)
-            step = math.copysign(max(abs(step), CREEP_STEP), target - p)
+            # in the window but still creeping at the step limit: a small step towards the target, one that
+            # moves the pressure by about half the window, and relax again from there
+            step = math.copysign(max(abs(step), 0.5 * search.window * target / slope), target - p)
         nxt = min(phi_now + step, phi_now + 0.02, search.phi_max)
         if below is not None and above is not None and not (below[0] < nxt < above[0]):
             # the pressure at a phi depends on the path (friction): an end of the bracket that the secant
@@ -360,6 +366,7 @@ def frictional_jam(n, mu, target_pressure, rng=None, *, window=0.1, phi_max=1.2,
             outside = outside + 1 if crossed == last_crossed else 1
             last_crossed = crossed
             if outside >= 2:
+                drops += 1
                 if crossed == "above":
                     above = None
                 else:
@@ -381,7 +388,7 @@ def frictional_jam(n, mu, target_pressure, rng=None, *, window=0.1, phi_max=1.2,
               "numbering": numbering}
     head = {"protocol": "frictional-jam", "protocol_params": params, "seed": seed, "contact_law": law.to_dict(),
             "dynamics": settings.to_dict(), "search": search.to_dict(), "trials": trials, "iterations": len(trials),
-            "creeping_trials": creeps,
+            "creeping_trials": creeps, "stale_bracket_ends": drops,
             "phi_j": None}
     pk = pk.replace(metadata=_metadata(pk, net, final, stages, head))
     if strict and status == "max_iterations":
