@@ -25,6 +25,10 @@ compress22-N1024   1024   22     the same at the 22 targets of decompress-N1024 
 decompress-N1024   1024   22     decompression from a jammed state at phi = 0.86
 =================  =====  =====  ===================================================
 
+and, with ``--quick`` only, ``dampedmd-N256`` (6 packings, the seeds and targets of ``linear-N256``): damped MD, ``frictional_jam`` at mu = 0 (the
+linear spring of LAMMPS's granular law), the Gamma_N targets as pressures (too slow near jamming for N = 1024:
+one packing at Gamma_N = 1e-5 took over 16 min).
+
 All at seed 2015 with log-spaced targets Gamma_N = 1e-5 .. 1e-3 (member k of
 K: ``member_target(1e-5, 1e-3, k, K)``, seed ``member_seed(2015, k)``), as
 ``granograph reproduce --scale paper``. ``--reuse DIR`` takes the jam folders
@@ -59,12 +63,16 @@ import numpy as np
 import granograph as gg
 from granograph.ensemble import block_side
 from granograph.generate import FireParams, member_seed, member_target
+from granograph.generate.initial import bidisperse
 
 LO, HI = 1e-5, 1e-3
 SEED = 2015
 WINDOW = 0.1
 #: the "slower quench": FIRE with every time step four times smaller than the default
 SLOW_FIRE = FireParams(dt_start=0.025, dt_max=0.1, dt_min=0.0005)
+#: packing fraction of the box that turns a Gamma_N target into a pressure for the damped-MD set (the jam sets'
+#: mean phi_J)
+PHI_J_BOX = 0.843
 
 FULL = dict(
     sets={"jam-N1024": (1024, 64, "jam", {}),
@@ -83,7 +91,10 @@ QUICK = dict(
           "linear-N256": (256, 6, "jam", {"potential": "linear-spring"}),
           "slowfire-N256": (256, 6, "jam", {"fire": SLOW_FIRE}),
           "compress-N256": (256, 6, "compress", {}),
-          "decompress-N256": (256, 6, "decompress", {})},
+          "decompress-N256": (256, 6, "decompress", {}),
+          # damped MD near jamming is slow (N = 1024, Gamma_N = 1e-5: one packing took over 16 min against
+          # seconds for the jam search), so it runs at the quick scale's N = 256 only
+          "dampedmd-N256": (256, 6, "dampedmd", {})},
     big="jam-N512", small="jam-N256", m=(8, 24), m_curve=(4, 8, 24))
 
 
@@ -166,6 +177,16 @@ def make_set(out: str, name: str, spec, progress=print) -> str:
     os.makedirs(d, exist_ok=True)
     if protocol == "jam":
         gg.make_ensemble("jam", count, d, seed=SEED, n=n, target_gamma=(LO, HI), workers=1, **params)
+        return d
+    if protocol == "dampedmd":
+        # damped MD: granograph's frictional generator at mu = 0 (the linear spring of LAMMPS's granular
+        # law, velocity Verlet with drag, compressed and relaxed), Gamma_N targets turned into pressures
+        # with the box at phi = PHI_J_BOX
+        radii = bidisperse(n, 1.4, 0.5)[0]
+        area = float(np.pi * np.sum(radii ** 2)) / PHI_J_BOX
+        gg.make_ensemble("frictional-jam", count, d, seed=SEED, n=n, mu=0.0,
+                         target_pressure=(LO / (2 * area), HI / (2 * area)), compress_steps=20000, tail_stages=20,
+                         frictionless_steps=2000, strict=False, workers=1, **params)
         return d
     manifest = os.path.join(d, "protocol.json")
     done = json.load(open(manifest)) if os.path.exists(manifest) else {}
@@ -598,12 +619,13 @@ def variations(cfg):
     n_s = sets[small][0]
     lin = [k for k, v in sets.items() if v[3].get("potential") == "linear-spring"]
     for s in lin:
-        rows += [(f"N={n_s} combo: linear-spring + central width (IQR) a + central b", s, "grow", "half", "nprime",
+        n_l = sets[s][0]
+        rows += [(f"N={n_l} combo: linear-spring + central width (IQR) a + central b", s, "grow", "half", "nprime",
                   "iqr", None, 0.25),
-                 (f"N={n_s} combo: linear-spring + finite-N' law", s, "grow", "half", "nprime", "beta", None, False),
-                 (f"N={n_s} combo: linear-spring, Gamma_N 1e-5..1e-4", s, "grow", "half", "nprime", "ml", (0, 1e-4),
+                 (f"N={n_l} combo: linear-spring + finite-N' law", s, "grow", "half", "nprime", "beta", None, False),
+                 (f"N={n_l} combo: linear-spring, Gamma_N 1e-5..1e-4", s, "grow", "half", "nprime", "ml", (0, 1e-4),
                   True),
-                 (f"N={n_s} combo: linear-spring, Gamma_N 1e-4..1e-3", s, "grow", "half", "nprime", "ml",
+                 (f"N={n_l} combo: linear-spring, Gamma_N 1e-4..1e-3", s, "grow", "half", "nprime", "ml",
                   (1e-4, np.inf), True)]
     few = sorted({v[1] for k, v in sets.items() if v[0] == n_s and k != small and v[1] < sets[small][1]})
     for count in few:  # the default set cut to the targets of each smaller set: its like-for-like comparison
@@ -614,8 +636,10 @@ def variations(cfg):
     for s, (n, _, protocol, params) in sets.items():
         if s in (big, small):
             continue
+        names = {"dampedmd": "damped MD, linear spring (the granular law at mu = 0)"}
         what = {"linear-spring": "potential: linear-spring"}.get(params.get("potential"), None) or \
-            ("protocol: slower quench (FIRE dt / 4)" if "fire" in params else f"protocol: {protocol}")
+            ("protocol: slower quench (FIRE dt / 4)" if "fire" in params else
+             f"protocol: {names.get(protocol, protocol)} ({sets[s][1]} packings)")
         rows.append((f"N={n} {what}", s, "grow", "half", "nprime", "ml", None, True))
     rows.append((f"N={n_s} combo: linear-spring + full + x = N G/G_N", [k for k, v in sets.items()
                  if v[3].get("potential") == "linear-spring"][0], "grow", "full", "n", "ml", None, True))
@@ -678,7 +702,9 @@ def run(args):
     specs = [(cfg["big"], "grow", "ml"), (cfg["big"], "grow", "beta"), (cfg["big"], "grow", "iqr"),
              (cfg["big"], "disjoint", "ml"), (cfg["big"], "disk", "ml"), (cfg["small"], "grow", "ml"),
              (cfg["small"], "grow", "iqr")] + [(k, "grow", "ml") for k in small_sets
-                                               if cfg["sets"][k][3].get("potential")]
+                                               if cfg["sets"][k][3].get("potential")] \
+        + [(k, "grow", "ml") for k, v in cfg["sets"].items()
+           if v[0] == cfg["sets"][cfg["big"]][0] and k != cfg["big"] and v[3].get("potential")]
     names = {"ml": "ML", "beta": "finite-N' law, ML", "iqr": "central width (IQR)"}
     for s, memb, fit in specs:
         if s not in folders:
@@ -693,20 +719,33 @@ def run(args):
             extra[s] = {"grain": grain_statistics(folders[s]), "ks": ks_table(S, ms)}
     paired = {}
     for s in [k for k, v in cfg["sets"].items() if v[3].get("potential") == "linear-spring"]:
-        if s in folders and cfg["small"] in folders:
-            A = samples(out, cfg["small"], folders[cfg["small"]], "grow", "half", ms, log)
+        # the default set of the same N: the same seeds and targets, so members pair one to one
+        base = cfg["big"] if cfg["sets"][s][0] == cfg["sets"][cfg["big"]][0] else cfg["small"]
+        if s in folders and base in folders:
+            A = samples(out, base, folders[base], "grow", "half", ms, log)
             B = samples(out, s, folders[s], "grow", "half", ms, log)
-            paired[s] = {fit: paired_difference(A, B, ms, n_boot=args.boot, fit=fit) for fit in ("ml", "iqr")}
+            paired[s] = {"base": base, **{fit: paired_difference(A, B, ms, n_boot=args.boot, fit=fit)
+                                          for fit in ("ml", "iqr")}}
+    for s, v in cfg["sets"].items():  # damped MD against FIRE, the same potential, seeds and targets
+        twin = [k for k, w in cfg["sets"].items() if w[2] == "jam" and w[0] == v[0] and w[1] == v[1]
+                and w[3].get("potential") == "linear-spring"]
+        if v[2] == "dampedmd" and twin and s in folders and twin[0] in folders:
+            A = samples(out, twin[0], folders[twin[0]], "grow", "half", ms, log)
+            B = samples(out, s, folders[s], "grow", "half", ms, log)
+            paired[s] = {"base": twin[0], **{fit: paired_difference(A, B, ms, n_boot=args.boot, fit=fit)
+                                             for fit in ("ml", "iqr")}}
     with open(os.path.join(out, "variations.json"), "w") as f:
         json.dump({"rows": [{k if isinstance(k, str) else f"m{k}": v for k, v in r.items()} for r in results],
                    "curve": curve, "extra": extra, "paired": paired}, f, indent=1, default=float)
     print_table(results, ms, curve)
     for s, byfit in paired.items():
         print()
-        print(f"{s} minus {cfg['small']}, members paired (same seed, same target Gamma_N): a difference")
+        print(f"{s} minus {byfit['base']}, members paired (same seed, same target Gamma_N): a difference")
         print("| estimator | " + " | ".join(f"m = {m}" for m in ms) + " |")
         print("|---|" + "---|" * len(ms))
         for fit, rows_ in byfit.items():
+            if fit == "base":
+                continue
             print(f"| {fit} | " + " | ".join("-" if r is None else f"{r[1]:+.3f} ± {r[2]:.3f}" for r in rows_) + " |")
     print()
     print("one grain: var x_1 and the correlation of x_1 across a contact; the gamma law at the fitted a and at a = 2")
