@@ -144,8 +144,8 @@ def _raise_if(strict, pk):
 def frictional_fixed_phi(n, phi, mu, rng=None, *, size_ratio=1.4, fraction_small=0.5, aspect=1.0,
                          kt=0.5, eta_n=0.5, x_gamma_t=1.0, density=1.0, dt=0.05, drag=0.02, drag_rot=0.005,
                          skin=0.2, phi_start=0.80, frictionless_steps=20_000, compress_steps=200_000,
-                         tail_stages=20, tol=1e-11, max_relax_steps=4_000_000, check_every=1000, atol=None, strict=True,
-                         numbering="hilbert"):
+                         tail_stages=20, tol=1e-11, max_relax_steps=4_000_000, check_every=1000, atol=None,
+                         strict=True, numbering="hilbert"):
     """A static frictional packing at packing fraction ``phi``.
 
     The random start of :func:`granograph.fixed_phi` at ``phi_start``, ``frictionless_steps`` steps of the
@@ -188,8 +188,8 @@ def frictional_fixed_phi(n, phi, mu, rng=None, *, size_ratio=1.4, fraction_small
         :func:`granograph.frictional_contacts`, which gives the network with the full force vectors),
         ``status`` (``converged``, ``unjammed-no-contacts``, ``max_steps``), ``residual`` and
         ``torque_residual`` (of that network), ``atol`` (the absolute floor used) and ``floor_limited``
-        (True when ``tol <|f|>`` was below it, so that the floor decided), ``stages`` (each stage: kind, status, steps, phi, pressure,
-        the last static check), ``steps``, ``gamma``, ``pressure``, ``z``, ``n_contacts``, ``n_rattlers``,
+        (True when ``tol <|f|>`` was below it, so that the floor decided), ``stages`` (each stage: kind,
+        status, steps, phi, pressure, the last static check), ``steps``, ``gamma``, ``pressure``, ``z``, ``n_contacts``, ``n_rattlers``,
         ``n_mobilised``, ``n_sliding`` and ``jammed`` (the generalized isostatic rule).
 
     Examples
@@ -234,8 +234,8 @@ def _sides(state, phi):
 def frictional_jam(n, mu, target_pressure, rng=None, *, window=0.1, phi_max=1.2, max_iterations=30, slope=0.5,
                    size_ratio=1.4, fraction_small=0.5, aspect=1.0, kt=0.5, eta_n=0.5, x_gamma_t=1.0, density=1.0,
                    dt=0.05, drag=0.02, drag_rot=0.005, skin=0.2, phi_start=0.80, frictionless_steps=20_000,
-                   compress_steps=200_000, tail_stages=20, tol=1e-11, max_relax_steps=4_000_000, check_every=1000, atol=None, strict=True,
-                   numbering="hilbert"):
+                   compress_steps=200_000, tail_stages=20, tol=1e-11, max_relax_steps=4_000_000, check_every=1000,
+                   atol=None, strict=True, numbering="hilbert"):
     """A static frictional packing at a target pressure (within ``window``).
 
     The start of :func:`frictional_fixed_phi`; the box is compressed at the constant rate that takes phi

@@ -41,7 +41,8 @@ def packing_states(analysis: Analysis) -> list:
         if mu is None:
             law = meta.get("contact_law") or {}
             mu = law.get("mu")
-        out.append({"row": k, "mu": None if mu is None else float(mu), "n": int(t["n"][k]) if math.isfinite(t["n"][k]) else None,
+        n = int(t["n"][k]) if math.isfinite(t["n"][k]) else None
+        out.append({"row": k, "mu": None if mu is None else float(mu), "n": n,
                     "pressure": float(t["pressure"][k]), "phi": float(t["phi"][k]), "z": float(t["z"][k]),
                     "n_nonrattlers": float(t["n_nonrattlers"][k]), "n_mobilised": meta.get("n_mobilised"),
                     "status": t["status"][k], "jammed": bool(t["jammed"][k]), "usable": bool(usable[k])})
@@ -111,9 +112,10 @@ def _mu_of_group(g, analysis) -> float | None:
 
 def friction_rows(analysis: Analysis) -> list:
     """One dict per near-jamming group and m: ``mu``, ``n``, ``m``, ``packings``, ``z``, ``a``, ``a_err``, ``gof``,
-    ``b``, ``b_err``, ``C``, and the deviatoric statistics at fixed Gamma_m (``shear_sd_rel``: the spread of
-    the shear over Gamma_m, ``shear_kurtosis``, ``gauss_p``: the p-value of the Gaussianity test of the shear,
-    ``corr_magnitude``); sorted by mu, N, m."""
+    ``b``, ``b_err``, ``C``, and the deviatoric statistics (``shear_mean``, ``shear_sd``: the mean and spread
+    of the shear component of Sigma_m over the pooled clusters; ``shear_kurtosis`` and its error and
+    ``gauss_p``, the p-value of the Gaussianity test of the shear at fixed Gamma_m; ``corr_magnitude``, the
+    correlation of Gamma_m with the deviatoric magnitude); sorted by mu, N, m."""
     rows = []
     for g in analysis.groups:
         if g.key[0] != "frictional-jam":
@@ -225,12 +227,13 @@ def _friction_report(scale_name, points, rows, across_m, analysis, figures, para
         if not p.get("used"):
             lines.append(f"| {p['mu']:g} | {p['n']} | {p['packings']} (0) | - | - | - | - | - | - | - | - |")
             continue
-        lines.append(f"| {p['mu']:g} | {p['n']} | {p['packings']} ({p['used']}) | {p['pressure'][0]:.2g}..{p['pressure'][1]:.2g} "
+        lo, hi = p["pressure"]
+        lines.append(f"| {p['mu']:g} | {p['n']} | {p['packings']} ({p['used']}) | {lo:.2g}..{hi:.2g} "
                      f"| {_pm(p['phi_j'], p['phi_j_err'])} | {_pm(p['z_j'], p['z_j_err'])} | "
-                     f"{_pm(p['mobilised_j'], p['mobilised_j_err'], 3)} | {p['z_iso']:.3f} | {p['z_j'] - p['z_iso']:.3f} | "
-                     f"{p['mobilised_fraction']:.3f} | {p['rattlers']:.3f} |")
+                     f"{_pm(p['mobilised_j'], p['mobilised_j_err'], 3)} | {p['z_iso']:.3f} | "
+                     f"{p['z_j'] - p['z_iso']:.3f} | {p['mobilised_fraction']:.3f} | {p['rattlers']:.3f} |")
     lines += ["", "## Stress-ensemble statistics beside the frictionless ones", "",
-              "| mu | N | m | packings | <z> | a | b | shear sd / Gamma_m | shear kurtosis | Gaussian p | corr(Gamma_m, tau) |",
+              "| mu | N | m | packings | <z> | a | b | shear sd | shear kurtosis | Gaussian p | corr(Gamma_m, tau) |",
               "|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|"]
     for r in rows:
         lines.append(f"| {_fmt(r['mu'])} | {r['n']} | {r['m']} | {r['packings']} | {_fmt(r['z'])} | "
