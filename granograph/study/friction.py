@@ -21,12 +21,11 @@ from .._parallel import check_engine, engine
 from .._progress import format_seconds
 from .._provenance import library_versions
 from ..analysis import analyze
-from ..errors import ConvergenceError
 from .friction_figures import draw_friction_figures
 from .friction_report import _friction_report, friction_rows, jamming_points
 from .friction_scales import FRICTION_SCALES, FrictionScale
 from .report import _write_results, delta_alpha_across_m
-from .run import _pick_scale, _say, _todo
+from .run import _make_logged, _pick_scale, _say, _todo
 
 __all__ = ["reproduce_friction"]
 
@@ -67,8 +66,6 @@ def reproduce_friction(scale: str = "quick", out_dir="reproduce-friction-out", *
     """
     sc, scale = _pick_scale(scale, FRICTION_SCALES, FrictionScale)
     workers, executor = check_engine(workers, executor)
-    from ..generate import make_ensemble
-
     say = _say(log, progress)
     out_dir = os.fspath(out_dir)
     t0 = time.monotonic()
@@ -85,15 +82,9 @@ def reproduce_friction(scale: str = "quick", out_dir="reproduce-friction-out", *
         made = 0.0  # packings made so far, weighted by N^1.5 (the cost of a frictional packing grows about so)
         spent = 0.0
         left_weight = sum(todo[name] * n ** 1.5 for name, _, _, n, _ in jobs)
-        for (name, protocol, count, n, params), d in zip(jobs, dirs):
-            say(f"ensemble {name}: {count} packings" + (f" ({todo[name]} to make)" if todo[name] < count else ""))
-            t_job = time.monotonic()
-            try:
-                make_ensemble(protocol, count, d, seed=sc.seed, n=n, executor=ex, progress=progress, **params)
-            except ConvergenceError as exc:  # the others are saved; the analysis skips what is missing
-                failed[name] = str(exc)
-                say(f"  {exc}")
-            dt = time.monotonic() - t_job
+        for job, d in zip(jobs, dirs):
+            name, n = job[0], job[3]
+            dt = _make_logged(job, d, sc.seed, todo[name], ex, progress, say, failed)
             generation[name] = {"made": todo[name], "seconds": dt}
             spent += dt
             made += todo[name] * n ** 1.5

@@ -47,6 +47,23 @@ def _say(log, progress):
     return (lambda text: print(text, file=sys.stderr, flush=True)) if progress else (lambda text: None)
 
 
+def _make_logged(job, out_dir, seed, todo, executor, progress, say, failed) -> float:
+    """Make (or finish) the ensemble of ``job = (name, protocol, count, n, params)`` in ``out_dir``, saying so;
+    a :class:`ConvergenceError` is recorded in ``failed[name]`` (the other packings are saved, and the
+    analysis skips what is missing). Returns the seconds it took."""
+    from ..generate import make_ensemble
+
+    name, protocol, count, n, params = job
+    say(f"ensemble {name}: {count} packings" + (f" ({todo} to make)" if todo < count else ""))
+    t0 = time.monotonic()
+    try:
+        make_ensemble(protocol, count, out_dir, seed=seed, n=n, executor=executor, progress=progress, **params)
+    except ConvergenceError as exc:
+        failed[name] = str(exc)
+        say(f"  {exc}")
+    return time.monotonic() - t0
+
+
 def reproduce(scale: str = "quick", out_dir="reproduce-out", *, workers: int = 1, executor=None,
               progress: bool = True, log=None) -> dict:
     """Generate, analyse, plot and tabulate the stress-ensemble study; returns the ``results.json`` object.
@@ -87,8 +104,6 @@ def reproduce(scale: str = "quick", out_dir="reproduce-out", *, workers: int = 1
     """
     sc, scale = _pick_scale(scale, SCALES, Scale)
     workers, executor = check_engine(workers, executor)
-    from ..generate import make_ensemble
-
     say = _say(log, progress)
     out_dir = os.fspath(out_dir)
     t0 = time.monotonic()
@@ -112,15 +127,9 @@ def reproduce(scale: str = "quick", out_dir="reproduce-out", *, workers: int = 1
         predicted_left = expected - tail
         predicted_done = spent = 0.0
         for (name, protocol, count, n, params), d in zip(jobs, dirs):
-            say(f"ensemble {name}: {count} packings" + (f" ({todo[name]} to make)" if todo[name] < count else ""))
-            t_job = time.monotonic()
-            try:
-                make_ensemble(protocol, count, d, seed=sc.seed, n=n, executor=ex, progress=progress, **params)
-            except ConvergenceError as exc:  # the others are saved; analyze skips what is missing
-                failed[name] = str(exc)
-                say(f"  {exc}")
+            spent += _make_logged((name, protocol, count, n, params), d, sc.seed, todo[name], ex, progress, say,
+                                  failed)
             job = todo[name] * sc.packing_seconds(protocol, n, cal) / width
-            spent += time.monotonic() - t_job
             predicted_done += job
             predicted_left -= job
             # the rest as predicted, corrected by how the ensembles so far compared with their prediction
