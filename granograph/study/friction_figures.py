@@ -181,15 +181,18 @@ def _figsize(kind, analysis):
 def draw_friction_figures(analysis, out_dir, kinds=FRICTION_FIGURES, formats=("png", "pdf")) -> dict:
     """Every figure of :data:`FRICTION_FIGURES` in ``out_dir`` (figures pyplot never sees, written atomically);
     returns name -> paths, or the reason a figure was left out."""
-    from .figures import save_drawn
+    from .figures import _detached_figure, _save
 
     os.makedirs(out_dir, exist_ok=True)
     done = {}
     for kind in kinds:
+        fig = _detached_figure(_figsize(kind, analysis))
+        fig.set_layout_engine("constrained")
         try:
-            done[kind] = [save_drawn(lambda fig: _DRAW[kind](analysis, fig),
-                                     os.path.join(os.fspath(out_dir), f"{kind}.{fmt}"),
-                                     figsize=_figsize(kind, analysis)) for fmt in formats]
+            _DRAW[kind](analysis, fig)
         except InsufficientDataError as exc:
             done[kind] = f"not drawn: {exc}"
+            continue
+        # drawn once, written in every format
+        done[kind] = [_save(fig, os.path.join(os.fspath(out_dir), f"{kind}.{fmt}")) for fmt in formats]
     return done
