@@ -314,7 +314,7 @@ def frictional_jam(n, mu, target_pressure, rng=None, *, window=0.1, phi_max=1.2,
     above = None
     prev = None
     last_step = last_side = last_crossed = None
-    outside = creeps = drops = 0
+    creeps = drops = 0
     status = None
     while True:
         pk, net, final = _finish(state, species, law, settings, stages, numbering)
@@ -363,19 +363,18 @@ def frictional_jam(n, mu, target_pressure, rng=None, *, window=0.1, phi_max=1.2,
             # the pressure at a phi depends on the path (friction): an end of the bracket that the secant
             # crosses twice in a row is stale (a state made from the other side); drop it and follow the secant
             crossed = "above" if nxt >= above[0] else "below"
-            outside = outside + 1 if crossed == last_crossed else 1
-            last_crossed = crossed
-            if outside >= 2:
+            if crossed == last_crossed:
                 drops += 1
                 if crossed == "above":
                     above = None
                 else:
                     below = None
-                outside, last_crossed = 0, None
+                last_crossed = None
             else:
+                last_crossed = crossed
                 nxt = 0.5 * (below[0] + above[0])
         else:
-            outside, last_crossed = 0, None
+            last_crossed = None
         prev = (phi_now, p)
         last_step, last_side = nxt - phi_now, side
         sides = _sides(state, nxt)
