@@ -646,6 +646,23 @@ def variations(cfg):
     return rows
 
 
+def pairings(cfg) -> list:
+    """``(set, base)`` of the sets compared member by member (the same seeds and targets, one change): each
+    linear-spring set against the default set of its N, each damped-MD set against the linear-spring FIRE set
+    of its N and count."""
+    sets = cfg["sets"]
+    out = []
+    for s, v in sets.items():
+        if v[3].get("potential") == "linear-spring":
+            out.append((s, cfg["big"] if v[0] == sets[cfg["big"]][0] else cfg["small"]))
+        elif v[2] == "dampedmd":
+            twin = [k for k, w in sets.items() if w[2] == "jam" and w[:2] == v[:2]
+                    and w[3].get("potential") == "linear-spring"]
+            if twin:
+                out.append((s, twin[0]))
+    return out
+
+
 def fmt(v, e):
     if not np.isfinite(v):
         return "-"
@@ -718,22 +735,12 @@ def run(args):
             S = samples(out, s, folders[s], "grow", "half", ms, log)
             extra[s] = {"grain": grain_statistics(folders[s]), "ks": ks_table(S, ms)}
     paired = {}
-    for s in [k for k, v in cfg["sets"].items() if v[3].get("potential") == "linear-spring"]:
-        # the default set of the same N: the same seeds and targets, so members pair one to one
-        base = cfg["big"] if cfg["sets"][s][0] == cfg["sets"][cfg["big"]][0] else cfg["small"]
+    for s, base in pairings(cfg):
         if s in folders and base in folders:
             A = samples(out, base, folders[base], "grow", "half", ms, log)
             B = samples(out, s, folders[s], "grow", "half", ms, log)
             paired[s] = {"base": base, **{fit: paired_difference(A, B, ms, n_boot=args.boot, fit=fit)
                                           for fit in ("ml", "iqr")}}
-    for s, v in cfg["sets"].items():  # damped MD against FIRE, the same potential, seeds and targets
-        twin = [k for k, w in cfg["sets"].items() if w[2] == "jam" and w[0] == v[0] and w[1] == v[1]
-                and w[3].get("potential") == "linear-spring"]
-        if v[2] == "dampedmd" and twin and s in folders and twin[0] in folders:
-            A = samples(out, twin[0], folders[twin[0]], "grow", "half", ms, log)
-            B = samples(out, s, folders[s], "grow", "half", ms, log)
-            paired[s] = {"base": twin[0], **{fit: paired_difference(A, B, ms, n_boot=args.boot, fit=fit)
-                                             for fit in ("ml", "iqr")}}
     with open(os.path.join(out, "variations.json"), "w") as f:
         json.dump({"rows": [{k if isinstance(k, str) else f"m{k}": v for k, v in r.items()} for r in results],
                    "curve": curve, "extra": extra, "paired": paired}, f, indent=1, default=float)
